@@ -1,35 +1,192 @@
-"""The command line and the demo, end to end."""
+"""The command line end to end: every command of the README, --help, exit codes, the user's loop."""
 
+import csv
 import json
+import re
+import shlex
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from geogait.cli import main
+from geogait.cli import build_parser, load_trial, main
 from geogait.measure import per_cycle_motion
-from geogait.systems import NoisyGaitDriver, PurcellSwimmer, purcell_x_extremal_gait, simulate
+from geogait.parametrize import parametrization_from_dict
+from geogait.pipeline import load_models, score_models
+from geogait.systems import NoisyGaitDriver, PurcellSwimmer, cycle_motion, purcell_x_extremal_gait, simulate
+from geogait.predict import model_phases
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_demo_writes_png_and_consistent_figures(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path), "--cycles", "12", "--seed", "3"]) == 0
+def _png_ok(path):
+    path = Path(path)
+    return path.stat().st_size > 20_000 and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_demo_improves_the_true_efficiency(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path), "--iterations", "5", "--cycles", "20", "--seed", "3"]) == 0
     out = capsys.readouterr().out
-    assert "net motion per cycle" in out and "efficiency" in out
+    assert "true efficiency" in out and "wrote" in out
     figures = json.loads((tmp_path / "demo.json").read_text())
-    png = tmp_path / "demo.png"
-    assert png.stat().st_size > 20_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert figures["whole_cycles_measured"] >= 10
-    # noisy measurement of a forward gait: forward, and near the noiseless efficiency
-    assert figures["net_motion_per_cycle_mean"]["x"] > 0.05
-    assert figures["efficiency_measured"] == pytest.approx(figures["noiseless_efficiency"], rel=0.15)
+    assert _png_ok(tmp_path / "demo.png")
+    eff = figures["true_efficiency"]
+    assert len(eff) == 6 and abs(eff[0]) < 1e-6  # reciprocal start: no net motion (scallop theorem)
+    assert eff[-1] > 0.04  # five steps already swim: about half of the thesis's x-extremal gait
+    assert figures["cycles_used"] == pytest.approx(100, rel=0.05)
 
 
-def test_demo_as_installed_command(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "geogait", "demo", "--out", str(tmp_path), "--cycles", "4"],
-                         capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
-    assert (tmp_path / "demo.png").exists()
+def _readme_commands():
+    """The shell commands in the README's ```bash blocks, one per line (continuations joined)."""
+    text = (ROOT / "README.md").read_text()
+    cmds = []
+    for block in re.findall(r"```bash\n(.*?)```", text, flags=re.S):
+        for line in block.replace("\\\n", " ").splitlines():
+            line = line.split(" #")[0].strip()
+            if line and not line.startswith("#"):
+                cmds.append(line)
+    return cmds
+
+
+def test_readme_starts_with_the_two_commands():
+    cmds = _readme_commands()
+    assert cmds[0] == 'python3 -m pip install -e ".[test]" && geogait demo'
+    assert cmds[1] == "python3 -m pytest -q"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "python3 -m pytest -q" in ci
+
+
+@pytest.mark.slow
+def test_every_readme_command_runs(tmp_path):
+    """Each geogait command the README shows runs, in order, in a fresh folder (install and pytest excepted)."""
+    cmds = _readme_commands()
+    geo = [c.split("&&")[-1].strip() for c in cmds if "geogait " in c]
+    assert any(c.startswith("geogait fit") for c in geo) and any(c.startswith("geogait propose") for c in geo)
+    for cmd in geo:
+        argv = shlex.split(cmd)
+        assert argv[0] == "geogait"
+        if argv[1] == "reproduce":
+            argv = [a if a != "full" else "quick" for a in argv]  # full sizes belong to benchmarks, not tests
+        res = subprocess.run([sys.executable, "-m", "geogait", *argv[1:]], cwd=tmp_path,
+                             capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, f"{cmd}\n{res.stderr[-2000:]}"
+
+
+@pytest.mark.parametrize("command", [None, "demo", "simulate", "fit", "propose", "optimize", "reproduce"])
+def test_help_teaches(command, capsys):
+    argv = ["--help"] if command is None else [command, "--help"]
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    assert "usage: geogait" in text
+    expected = {None: ["propose", "exit codes", "fit"], "fit": ["Gamma", "held"], "propose": ["setpoints.csv", "--params"],
+                "optimize": ["--resume", "checkpoint"], "simulate": ["cost"], "demo": ["3-link"],
+                "reproduce": ["--jobs", "full"]}[command]
+    for word in expected:
+        assert word in text, (command, word)
+
+
+def test_installed_command_help():
+    res = subprocess.run([sys.executable, "-m", "geogait", "--help"], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and "COMMAND" in res.stdout
+
+
+def test_simulate_fit_propose_loop(tmp_path, capsys):
+    """A user's loop on a CSV: record, fit (held-out Gamma, saved model), propose the next gait."""
+    trial = tmp_path / "trial.csv"
+    assert main(["simulate", "--out", str(trial), "--cycles", "30", "--seed", "1", "--quiet"]) == 0
+    header = trial.read_text().splitlines()[0].split(",")
+    assert header == ["t", "x", "y", "theta", "r0", "r1", "cost"]
+
+    assert main(["fit", str(trial), "--out", str(tmp_path / "fit")]) == 0
+    fit = json.loads((tmp_path / "fit" / "fit.json").read_text())
+    assert fit["cycles"] == pytest.approx(30, abs=0.5) and fit["has_cost"]
+    assert min(fit["gamma_abs"].values()) > 0.8 and fit["cost_gamma_abs"] > 0.8
+    assert _png_ok(tmp_path / "fit" / "fit.png")
+    fitted = load_models(tmp_path / "fit" / "model.pkl")  # the saved model predicts a new trial of the gait
+    other = tmp_path / "other.npz"
+    assert main(["simulate", "--out", str(other), "--cycles", "12", "--seed", "9", "--quiet"]) == 0
+    assert score_models(fitted, load_trial(other))["gamma_abs"].min() > 0.8
+
+    next_dir = tmp_path / "next"
+    assert main(["propose", str(trial), "--out", str(next_dir), "--rate", "40"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    rows = list(csv.reader(open(next_dir / "setpoints.csv")))
+    assert rows[0][:3] == ["t", "r0", "r1"]
+    table = np.array(rows[1:], dtype=float)
+    assert np.allclose(np.diff(table[:, 0]), 1 / 40)
+    spec = json.loads((next_dir / "params.json").read_text())
+    assert spec["predicted_next"] > spec["predicted_objective"]
+    par = parametrization_from_dict(spec["parametrization"])
+    # the table plays the proposed gait: its samples are the gait at phase 2 pi t / period
+    phi = 2 * np.pi * table[:, 0] / spec["period_s"]
+    np.testing.assert_allclose(table[:, 1:], par.gait(spec["params"])(phi), atol=1e-9)
+
+    # a second step from the proposed gait, now with its parameters known, after running it
+    trial2 = tmp_path / "trial2.csv"
+    assert main(["simulate", "--gait", str(next_dir / "params.json"), "--out", str(trial2), "--seed", "2",
+                 "--quiet"]) == 0
+    assert main(["propose", str(trial2), "--params", str(next_dir / "params.json"),
+                 "--out", str(tmp_path / "next2"), "--quiet"]) == 0
+    spec2 = json.loads((tmp_path / "next2" / "params.json").read_text())
+    assert spec2["started_from"].startswith("the gait in")
+
+
+def test_proposed_gait_is_better_on_the_true_swimmer(tmp_path):
+    """One offline step from a recorded trial of a poor gait improves its true (noiseless) objective."""
+    from geogait.objectives import StraightEfficiency
+
+    trial = tmp_path / "poor.npz"
+    assert main(["simulate", "--gait", "reciprocal", "--amplitude", "0.8", "--out", str(trial), "--quiet"]) == 0
+    # the in-phase reciprocal gait barely swims; fitting it and stepping must give a gait that swims
+    assert main(["propose", str(trial), "--out", str(tmp_path / "n"), "--quiet"]) == 0
+    spec = json.loads((tmp_path / "n" / "params.json").read_text())
+    par = parametrization_from_dict(spec["parametrization"])
+    system = PurcellSwimmer(3)
+    motion = cycle_motion(system, par.shapes(np.asarray(spec["params"]), model_phases(256)))
+    obj = StraightEfficiency()
+    assert float(obj(motion.net, motion.length)) > 0.01
+
+
+def test_optimize_resume_equals_uninterrupted(tmp_path):
+    common = ["optimize", "--cycles", "12", "--seed", "5", "--quiet", "--bumps", "6"]
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(common + ["--iterations", "3", "--out", str(a)]) == 0
+    assert main(common + ["--iterations", "2", "--out", str(b)]) == 0
+    assert main(common + ["--iterations", "3", "--out", str(b)]) == 2  # exists: refuse without --resume
+    assert main(common + ["--iterations", "3", "--out", str(b), "--resume"]) == 0
+    ra, rb = (json.loads((d / "optimize.json").read_text()) for d in (a, b))
+    assert ra["iterations"] == rb["iterations"] == 3
+    np.testing.assert_array_equal(ra["measured_objective"], rb["measured_objective"])
+    fa, fb = (json.loads((d / "final_gait.json").read_text())["params"] for d in (a, b))
+    np.testing.assert_array_equal(fa, fb)
+    assert _png_ok(a / "optimize.png")
+
+
+def test_exit_codes(tmp_path, capsys):
+    assert main([]) == 2
+    with pytest.raises(SystemExit) as exc:
+        main(["demo", "--iterations", "x"])
+    assert exc.value.code == 2
+    assert main(["fit", str(tmp_path / "missing.csv")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    # a readable trial with no rhythm in it: valid input the computation cannot use -> 1
+    rng = np.random.default_rng(0)
+    t = np.arange(2000) * 0.01
+    noise = tmp_path / "noise.csv"
+    with open(noise, "w") as fh:
+        fh.write("t,x,y,theta,r0,r1\n")
+        for k in range(t.size):
+            fh.write(",".join(f"{v:.6f}" for v in [t[k], 0.0, 0.0, 0.0, *rng.normal(size=2)]) + "\n")
+    code = main(["fit", str(noise), "--out", str(tmp_path / "f")])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "failed" in err
+    assert main(["propose", str(noise), "--objective", "straight", "--out", str(tmp_path / "p")]) == 2  # no cost column
+    assert "cost" in capsys.readouterr().err
 
 
 def test_reproduce_command(tmp_path, capsys):
@@ -42,12 +199,9 @@ def test_reproduce_command(tmp_path, capsys):
     assert exc.value.code == 2
 
 
-def test_bad_usage_exit_codes(capsys):
-    assert main([]) == 2
-    with pytest.raises(SystemExit) as exc:
-        main(["demo", "--cycles", "1"])
-    assert exc.value.code == 2
-    assert "--cycles" in capsys.readouterr().err
+def test_parser_lists_every_command():
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert set(sub.choices) == {"demo", "simulate", "fit", "propose", "optimize", "reproduce"}
 
 
 def test_per_cycle_motion_of_noiseless_gait_matches_exact_cycles():

@@ -214,6 +214,39 @@ def test_adaptive_radius_follows_the_trust_region_rule(tmp_path):
     assert fixed._radius(prev(1.0), 0.05) == 1.0
 
 
+def test_noise_aware_radius_judges_steps_against_the_trials_noise(tmp_path):
+    opt, _ = _optimizer(tmp_path, 3)
+    classic, _ = _optimizer(tmp_path, 3, noise_aware=False)
+    prev = {"measured_objective": 0.10, "measured_se": 0.003, "predicted_objective": 0.10,
+            "predicted_next": 0.101, "radius": 0.5}
+    # a predicted gain of 0.001 under noise sigma ~0.004: the trial cannot judge it, so the radius grows
+    # whatever was measured, unless the shortfall is significant (> 2 sigma)
+    assert opt._radius(prev, 0.098, 0.003) == pytest.approx(1.0)
+    assert classic._radius(prev, 0.098, 0.003) == pytest.approx(0.125)
+    assert opt._radius(prev, 0.09, 0.003) == pytest.approx(0.125)  # 0.011 short: 2.6 sigma
+    # a gain the trial can measure is judged by the classic rule
+    big = dict(prev, predicted_next=0.13)
+    assert opt._radius(big, 0.101, 0.003) == pytest.approx(0.125)
+    assert opt._radius(big, 0.126, 0.003) == pytest.approx(1.0)
+
+
+def test_batch_standard_error_matches_the_spread_of_trial_means():
+    """Over many simulated trials of independent cycles, the batch-means SE matches the scatter of the means."""
+    from geogait.optimize import _batch_standard_error
+
+    rng = np.random.default_rng(1)
+    obj = forward_objective()
+    sd, k = 0.02, 30
+    se, means = [], []
+    for _ in range(400):
+        net = np.column_stack([0.1 + sd * rng.standard_normal(k), np.zeros(k), np.zeros(k)])
+        se.append(_batch_standard_error(obj, net, np.ones(k)))
+        means.append(float(obj(net.mean(0), 1.0)))
+    assert np.sqrt(np.mean(np.square(se))) == pytest.approx(np.std(means), rel=0.15)
+    assert np.std(means) == pytest.approx(sd / np.sqrt(k), rel=0.15)
+    assert _batch_standard_error(obj, net[:3], np.ones(3)) == 0.0
+
+
 @pytest.mark.slow
 def test_radius_of_each_step_reflects_the_trial_just_run(tmp_path):
     """In a run, record k's radius is judged by trial k's measurement of the step of record k-1."""
@@ -222,7 +255,7 @@ def test_radius_of_each_step_reflects_the_trial_just_run(tmp_path):
     recs = res.records
     assert recs[0]["radius"] == 1.0
     for prev, rec in zip(recs, recs[1:]):
-        assert rec["radius"] == pytest.approx(opt._radius(prev, rec["measured_objective"]))
+        assert rec["radius"] == pytest.approx(opt._radius(prev, rec["measured_objective"], rec["measured_se"]))
 
 
 @pytest.mark.slow
@@ -235,3 +268,34 @@ def test_checkpoint_with_other_bit_generators(tmp_path):
         rest, _ = _optimizer(tmp_path, 2, f"{bitgen.__name__}_b.json")
         b = rest.run(par.reciprocal([0, 1], 1.0), rng=np.random.Generator(bitgen(0)), resume=True)
         np.testing.assert_array_equal(a.params, b.params)
+
+
+def test_rank_deficient_trial_is_refitted_with_a_ridge(tmp_path, monkeypatch):
+    """A ModelFitError from the default models triggers one refit with ridge models; configured models re-raise."""
+    import geogait.optimize as optmod
+    from geogait.models import ModelFitError
+
+    calls = []
+    real = optmod.fit_models
+
+    def flaky(trajectory, **opts):
+        calls.append(opts)
+        if "connection" not in opts:
+            raise ModelFitError("rank-deficient design at phases [1.0]")
+        return real(trajectory, **opts)
+
+    monkeypatch.setattr(optmod, "fit_models", flaky)
+    opt, par = _optimizer(tmp_path, 1)
+    _, rec = opt.step(par.reciprocal([0, 1], 1.0), np.random.default_rng(0))
+    assert rec["regularised"] is True and np.isfinite(rec["predicted_next"])
+    assert calls[-1]["connection"].ridge == optmod.RIDGE_FALLBACK == calls[-1]["metric"].ridge
+
+    def always(trajectory, **opts):
+        raise ModelFitError("rank-deficient")
+
+    monkeypatch.setattr(optmod, "fit_models", always)
+    from geogait.models import StokesConnectionModel
+
+    configured, _ = _optimizer(tmp_path, 1, fit_options={"connection": StokesConnectionModel()})
+    with pytest.raises(ModelFitError):
+        configured.step(par.reciprocal([0, 1], 1.0), np.random.default_rng(0))

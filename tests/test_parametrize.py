@@ -478,3 +478,33 @@ def test_constructor_rejects_bad_sizes(cls):
 def test_constructor_rejects_bad_overlap(cls, overlap):
     with pytest.raises(ValueError, match="overlap"):
         cls(2, 6, overlap=overlap)
+
+
+def test_ellipse_bumps_fit_recovers_a_gait():
+    from geogait.parametrize import EllipseBumps
+
+    par = EllipseBumps(3, 12)
+    phi = np.linspace(0, 2 * np.pi, 240, endpoint=False)
+    p = par.pack(c=[0.1, -0.2, 0.0], a=[0.5, 0.8, 0.3], phase=[0.0, 1.0, -2.0])
+    q = par.fit(phi, par.shapes(p, phi))
+    np.testing.assert_allclose(par.shapes(q, phi), par.shapes(p, phi), atol=1e-4)  # reproduced
+    rng = np.random.default_rng(0)
+    p2 = p + np.concatenate([np.zeros(9), 0.2 * rng.standard_normal(36)])
+    r2 = par.shapes(p2, phi)
+    err = np.abs(par.shapes(par.fit(phi, r2), phi) - r2).max()
+    assert err < 1e-3 * np.abs(r2).max()
+    with pytest.raises(ValueError, match="shape"):
+        par.fit(phi, r2[:, :2])
+
+
+def test_parametrization_description_round_trip():
+    from geogait.parametrize import BasePointBumps, EllipseBumps, parametrization_from_dict, parametrization_to_dict
+
+    for par in (EllipseBumps(4, 7, overlap=1.5), BasePointBumps(2, 9)):
+        again = parametrization_from_dict(parametrization_to_dict(par))
+        assert repr(again) == repr(par)
+        p = np.linspace(-1, 1, par.n_params)
+        phi = np.linspace(0, 6, 17)
+        np.testing.assert_array_equal(again.shapes(p, phi), par.shapes(p, phi))
+    with pytest.raises(ValueError, match="type"):
+        parametrization_from_dict({"type": "Spline", "shape_dim": 2, "n_bumps": 3})

@@ -24,9 +24,10 @@ ascent cannot settle: near the optimum it steps across it and back (on the
 true efficiencies 0.045 and 0.095 after 30 iterations). By default
 (``adaptive=True``) the radius is adapted by the classic trust-region rule,
 judging each step by the trial that followed it (:meth:`GaitOptimizer._radius`):
-it shrinks when the measured gain falls short of the predicted one and
-grows back (to the thesis's threshold at most) when it is realised; the
-same runs then end at 0.100–0.102. ``adaptive=False`` is the thesis's rule.
+it shrinks when the measured gain falls short of the predicted one by more
+than the trials' noise, and grows back (to the thesis's threshold at most)
+when it is realised or too small to measure; the same runs then end at
+0.099–0.102. ``adaptive=False`` is the thesis's rule.
 Optionally (``backtrack=True``) the step is also halved, at most 6 times,
 until the model predicts an improvement over the current gait.
 """
@@ -43,10 +44,13 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from .measure import measure_cycles
+from .models import ModelFitError, StokesConnectionModel, StokesMetricModel
 from .objectives import Efficiency, Objective
 from .parametrize import GaitParametrization
 from .pipeline import fit_models
 from .predict import model_phases, predict_cycle
+
+RIDGE_FALLBACK = 1e-6  # relative ridge of the refit when a trial leaves a phase's design rank-deficient
 
 __all__ = ["ModelObjective", "finite_difference_gradient", "mahalanobis_step", "GaitOptimizer"]
 
@@ -147,6 +151,22 @@ def mahalanobis_step(parametrization, p0, direction, gait_estimate, *, offset: f
     return hi, Z(hi)
 
 
+def _batch_standard_error(objective, net, length, batches: int = 6) -> float:
+    """Standard error of a trial's measured objective, from ``batches`` contiguous batches of cycles.
+
+    Driver noise is correlated over many cycles, so the scatter of single
+    cycles understates the error of their mean; batch means allow for it.
+    Returns 0 when there are fewer than 4 cycles.
+    """
+    k = len(length)
+    b = min(batches, k // 2)
+    if b < 2:
+        return 0.0
+    groups = np.array_split(np.arange(k), b)
+    values = np.array([objective(net[g].mean(0), length[g].mean()) for g in groups], dtype=float)
+    return float(np.std(values, ddof=1) / np.sqrt(b))
+
+
 class GaitOptimizer:
     """Iterate trial -> phase -> model -> gradient -> step (thesis §2.6); see the module docstring.
 
@@ -163,6 +183,8 @@ class GaitOptimizer:
     candidates are sampled (128), ``fd_step`` of the gradient (1e-4),
     ``backtrack`` when the model predicts the full step to be worse (False),
     ``adaptive`` trust-region radius (True; False is the thesis's fixed threshold),
+    ``noise_aware`` judging of steps by the trials' standard errors (True) and
+    the radius floor ``min_radius`` (1e-3) (see :meth:`_radius`),
     ``fit_options`` for :func:`~geogait.pipeline.fit_models`, ``checkpoint``
     (a path or None), ``progress`` (print one line per iteration to stderr),
     ``callback(iteration, record)``.
@@ -171,7 +193,7 @@ class GaitOptimizer:
     def __init__(self, source, parametrization: GaitParametrization, objective: Objective | None = None, *,
                  iterations: int = 30, cycles: float = 30, threshold: float = 9.5, rtol: float = 0.05,
                  n_phases: int = 128, fd_step: float = 1e-4, backtrack: bool = False,
-                 adaptive: bool = True,
+                 adaptive: bool = True, noise_aware: bool = True, min_radius: float = 1e-3,
                  fit_options: dict | None = None, checkpoint=None, progress: bool = True, callback=None):
         if not hasattr(source, "run"):
             raise TypeError("GaitOptimizer: source must have a run(gait, cycles, rng) -> Trajectory method")
@@ -193,6 +215,10 @@ class GaitOptimizer:
         self.iterations, self.cycles = int(iterations), float(cycles)
         self.threshold, self.rtol, self.n_phases, self.fd_step = float(threshold), float(rtol), int(n_phases), float(fd_step)
         self.backtrack, self.adaptive = bool(backtrack), bool(adaptive)
+        if not (0 < min_radius <= 1):
+            raise ValueError(f"GaitOptimizer: min_radius must be in (0, 1], got {min_radius!r}")
+        self.min_radius = float(min_radius)
+        self.noise_aware = bool(noise_aware)
         self.fit_options = dict(fit_options or {})
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.progress, self.callback = bool(progress), callback
@@ -207,11 +233,12 @@ class GaitOptimizer:
         """
         gait = self.parametrization.gait(p)
         trajectory = self.source.run(gait, self.cycles, rng)
-        fitted = fit_models(trajectory, **self.fit_options)
+        fitted, regularised = self._fit(trajectory)
         _, offset = fitted.gait.aligned_to(gait)  # commanded phase = estimated phase + offset
         cycles = measure_cycles(trajectory, fitted.phase + offset)  # cycles start at commanded phase 0
         measured = float(self.objective(cycles.mean_net, cycles.mean_length))
-        radius = self._radius(previous, measured)
+        measured_se = _batch_standard_error(self.objective, cycles.net, cycles.length)
+        radius = self._radius(previous, measured, measured_se)
         model = ModelObjective(fitted, self.parametrization, self.objective, offset=offset, n_phases=self.n_phases)
         predicted = float(model(p[None])[0])
         grad = finite_difference_gradient(model, p, self.fd_step)
@@ -230,12 +257,30 @@ class GaitOptimizer:
                 f"GaitOptimizer.step: the model gave a non-finite {', '.join(bad)} for this trial; "
                 "nothing was saved for it. Check the trial (enough cycles? a power channel?) "
                 "or the objective")
-        record = {"measured_objective": measured, "predicted_objective": predicted,
+        record = {"measured_objective": measured, "measured_se": measured_se, "predicted_objective": predicted,
                   "predicted_next": float(model(p_next[None])[0]), "step_size": float(alpha),
                   "mahalanobis_limit": float(z), "gradient_norm": float(np.linalg.norm(grad)),
-                  "phase_offset": float(offset), "radius": float(radius), "cycles": float(trajectory.duration / fitted.gait.period),
+                  "phase_offset": float(offset), "regularised": regularised, "radius": float(radius), "cycles": float(trajectory.duration / fitted.gait.period),
                   "measured_net": cycles.mean_net.tolist(), "measured_cost": cycles.mean_length}
         return p_next, record
+
+    def _fit(self, trajectory):
+        """``fit_models`` on the trial; on a rank-deficient phase, refit with a small ridge.
+
+        A trial that explores too little around some phase (low noise, a fast
+        stretch of the gait) leaves the local design rank-deficient there; a
+        long run should not die of it. Models the user configured in
+        ``fit_options`` are left as given (the error is raised).
+        Returns ``(fitted, regularised)``.
+        """
+        try:
+            return fit_models(trajectory, **self.fit_options), False
+        except ModelFitError:
+            if "connection" in self.fit_options or "metric" in self.fit_options:
+                raise
+            opts = dict(self.fit_options, connection=StokesConnectionModel(ridge=RIDGE_FALLBACK),
+                        metric=StokesMetricModel(ridge=RIDGE_FALLBACK))
+            return fit_models(trajectory, **opts), True
 
     # -- the loop -----------------------------------------------------------
     def run(self, p0, *, rng: np.random.Generator | None = None, seed: int | None = None,
@@ -278,26 +323,37 @@ class GaitOptimizer:
                 self.callback(k, record)
         return self._result(history)
 
-    def _radius(self, previous, measured: float) -> float:
+    def _radius(self, previous, measured: float, measured_se: float = 0.0) -> float:
         """Trust-region factor on the threshold, judged by the trial just measured.
 
-        With ``adaptive=True``: ``rho = (measured - previous measured) /
-        (previous predicted_next - previous predicted)``, the realised over the
-        predicted gain of the step that led here. The radius shrinks 4x when
-        ``rho < 0.25`` and grows 2x (to at most 1) when ``rho > 0.75``, the
-        classic trust-region rule; it never falls below 1e-3.
+        With ``adaptive=True`` the step that led here is judged by its
+        realised gain ``d_meas = measured - previous measured`` against its
+        predicted gain ``d_pred = previous predicted_next - previous
+        predicted``, allowing for the measurements' noise ``sigma`` (standard
+        errors of the two trials' objectives, by batch means). The radius
+        shrinks 4x when the model predicted no gain, or when the step fell
+        short (``d_meas < d_pred / 4``) by more than ``2 sigma``; it grows 2x
+        when the gain was realised (``d_meas > 3 d_pred / 4``) or when
+        ``d_pred < sigma``, a step too small for the trial to judge. It stays
+        between ``min_radius`` and 1 (the thesis's threshold): letting it grow
+        to 4 or 8 did not help on the 9-link swimmer, since the full step
+        already leaves the region where the model holds about as often as it
+        succeeds. Without the noise allowance (``noise_aware=False``, the
+        classic rule) noisy measurements of small steps shrink the radius far
+        more often than they grow it, and it collapses to the floor (on the
+        9-link swimmer to 0.001-0.004 within 15 iterations), freezing the run.
         """
         if not self.adaptive or previous is None:
             return 1.0
         gain_pred = previous["predicted_next"] - previous["predicted_objective"]
         gain_meas = measured - previous["measured_objective"]
-        rho = gain_meas / gain_pred if gain_pred > 0 else -1.0
+        sigma = float(np.hypot(previous.get("measured_se", 0.0), measured_se)) if self.noise_aware else 0.0
         r = previous["radius"]
-        if rho < 0.25:
+        if gain_pred <= 0 or (gain_meas < 0.25 * gain_pred and gain_meas < gain_pred - 2 * sigma):
             r = r / 4
-        elif rho > 0.75:
+        elif gain_meas > 0.75 * gain_pred or gain_pred < sigma:
             r = min(1.0, 2 * r)
-        return float(max(r, 1e-3))
+        return float(max(r, self.min_radius))
 
     def _result(self, history) -> OptimizeResult:
         recs = history["records"]

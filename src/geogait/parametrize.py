@@ -32,7 +32,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-__all__ = ["GaitParametrization", "EllipseBumps", "BasePointBumps", "bump_basis"]
+__all__ = ["parametrization_to_dict", "parametrization_from_dict", "GaitParametrization", "EllipseBumps", "BasePointBumps", "bump_basis"]
 
 
 def bump_basis(phi, n_bumps: int, overlap: float = 2.0, *, derivative: bool = False) -> np.ndarray:
@@ -134,6 +134,32 @@ class EllipseBumps(GaitParametrization):
         a[list(joints)] = amplitude
         return self.pack(a=a)
 
+    def fit(self, phi, r, *, ridge: float = 1e-6) -> np.ndarray:
+        """Parameters whose gait best matches samples ``r`` (K, n) at phases ``phi`` (K,).
+
+        For a gait recorded from another controller (the gait estimate of a
+        trial), so it can be optimised in this parametrization. The model is
+        linear in ``(c, s, k, u)`` with ``a sin(phi + phase) = s sin(phi) +
+        k cos(phi)``: one ridge-regularised least-squares solve per joint
+        (``ridge`` times the design's largest eigenvalue keeps it well posed,
+        as the bumps and ``c`` overlap), then ``a = hypot(s, k)`` and
+        ``phase = atan2(k, s)``. A gait of this parametrization is recovered
+        to about ``sqrt(ridge)`` of its size.
+        """
+        phi = self._check_phi(phi)
+        r = np.asarray(r, dtype=float)
+        if r.shape != (phi.size, self.shape_dim):
+            raise ValueError(f"EllipseBumps.fit: samples must have shape ({phi.size}, {self.shape_dim}), got {r.shape}")
+        if phi.size < 3 or not np.all(np.isfinite(r)) or not np.all(np.isfinite(phi)):
+            raise ValueError("EllipseBumps.fit: need at least 3 finite samples")
+        X = np.column_stack([np.ones_like(phi), np.sin(phi), np.cos(phi),
+                             bump_basis(phi, self.n_bumps, self.overlap)])
+        G = X.T @ X
+        lam = ridge * max(np.linalg.eigvalsh(G)[-1], 1e-300)
+        coef = np.linalg.solve(G + lam * np.eye(G.shape[0]), X.T @ r)  # (3 + N_o, n)
+        c, s, k, u = coef[0], coef[1], coef[2], coef[3:].T
+        return self.pack(c=c, a=np.hypot(s, k), phase=np.arctan2(k, s), u=u)
+
     def shapes(self, p, phi):
         c, a, ph, u = self.unpack(p)
         phi = self._check_phi(phi)
@@ -196,3 +222,24 @@ class BasePointBumps(GaitParametrization):
         cos, sin = np.cos(phi)[:, None], np.sin(phi)[:, None]
         return (-(b - c)[..., None, :] * sin + a[..., None, :] * cos
                 + np.einsum("nk,...ik->...ni", self._basis(phi, True), u))
+
+
+PARAMETRIZATIONS = {"EllipseBumps": EllipseBumps, "BasePointBumps": BasePointBumps}
+
+
+def parametrization_to_dict(par: GaitParametrization) -> dict:
+    """A JSON-able description of a parametrization; :func:`parametrization_from_dict` rebuilds it."""
+    name = type(par).__name__
+    if name not in PARAMETRIZATIONS:
+        raise TypeError(f"parametrization_to_dict: cannot describe {name}; known: {sorted(PARAMETRIZATIONS)}")
+    return {"type": name, "shape_dim": par.shape_dim, "n_bumps": par.n_bumps, "overlap": par.overlap}
+
+
+def parametrization_from_dict(spec: dict) -> GaitParametrization:
+    """Rebuild a parametrization from :func:`parametrization_to_dict`'s description."""
+    try:
+        cls = PARAMETRIZATIONS[spec["type"]]
+        return cls(int(spec["shape_dim"]), int(spec["n_bumps"]), float(spec.get("overlap", 2.0)))
+    except KeyError as exc:
+        raise ValueError(f"parametrization_from_dict: bad description {spec!r} (missing or unknown {exc}); "
+                         f"expected type in {sorted(PARAMETRIZATIONS)}, shape_dim, n_bumps") from None

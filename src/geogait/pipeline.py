@@ -14,6 +14,8 @@ fitted on the training trial.
 from __future__ import annotations
 
 import copy
+import os
+import pickle
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,7 +25,9 @@ from .models import PhaseAverageModel, StokesConnectionModel, StokesMetricModel,
 from .phase import Phaser, PhaserError
 from .trajectory import Trajectory
 
-__all__ = ["FittedModels", "fit_models", "score_models", "oscillating_channels"]
+__all__ = ["FittedModels", "fit_models", "score_models", "oscillating_channels", "save_models", "load_models"]
+
+_MODEL_FORMAT = "geogait-fitted-models-1"
 
 
 def oscillating_channels(r, *, relative: float = 0.25) -> np.ndarray:
@@ -147,3 +151,28 @@ def score_models(fitted: FittedModels, trajectory: Trajectory) -> dict:
         out["cost_gamma_abs"] = float(gamma_abs(p, truth, b)[0])
         out["cost_gamma_rms"] = float(gamma_rms(p, truth, b)[0])
     return out
+
+
+def save_models(fitted: FittedModels, path) -> None:
+    """Write fitted models to ``path`` (a pickle tagged with geogait's format; see :func:`load_models`)."""
+    if not isinstance(fitted, FittedModels):
+        raise TypeError(f"save_models: expected FittedModels, got {type(fitted).__name__}")
+    tmp = f"{os.fspath(path)}.tmp"
+    with open(tmp, "wb") as fh:
+        pickle.dump({"format": _MODEL_FORMAT, "models": fitted}, fh, protocol=pickle.HIGHEST_PROTOCOL)
+    os.replace(tmp, path)
+
+
+def load_models(path) -> FittedModels:
+    """Read models written by :func:`save_models`.
+
+    The file is a pickle: load only files you (or geogait) wrote, as with any pickle.
+    """
+    with open(path, "rb") as fh:
+        try:
+            payload = pickle.load(fh)
+        except Exception as exc:
+            raise ValueError(f"load_models: {path} is not a geogait model file ({exc})") from None
+    if not isinstance(payload, dict) or payload.get("format") != _MODEL_FORMAT:
+        raise ValueError(f"load_models: {path} is not a geogait model file (format {_MODEL_FORMAT})")
+    return payload["models"]

@@ -4,18 +4,25 @@ The optimizer needs one method, ``run(gait, cycles, rng) -> Trajectory``:
 drive ``gait`` (a callable of phase in radians returning shapes) for
 ``cycles`` cycles and return what was recorded (time, shapes, poses and a
 cost-rate channel). :class:`SimulatedTrialSource` drives any geogait
-Stokesian system with the noisy driver of eq. 2.18.
+Stokesian system with the noisy driver of eq. 2.18;
+:class:`RecordedTrialSource` replays trials recorded elsewhere (CSV or
+``.npz`` files), so a model can be fitted and a next gait proposed offline.
+A robot is driven by :class:`geogait.hardware.HardwareTrialSource`.
 """
 
 from __future__ import annotations
 
+import glob
+import os
+import re
+from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from .trajectory import Trajectory
 
-__all__ = ["TrialSource", "SimulatedTrialSource"]
+__all__ = ["TrialSource", "SimulatedTrialSource", "RecordedTrialSource", "RecordedTrialsExhausted"]
 
 
 @runtime_checkable
@@ -47,3 +54,154 @@ class SimulatedTrialSource:
                              f"{self.system!r} has {self.system.shape_dim}")
         rec = driver.sample(cycles, rng)
         return simulate(self.system, rec.t, rec.r).trajectory()
+
+
+class RecordedTrialsExhausted(RuntimeError):
+    """A :class:`RecordedTrialSource` was asked for more trials than it has files."""
+
+
+_CSV_OPTIONS = ("time", "x", "y", "theta", "shape", "cost", "delimiter")
+_ABORTED_SUFFIX = ".aborted.npz"  # partial trials written by geogait.hardware
+
+
+def _natural_key(path: Path):
+    """Sort ``trial_2`` before ``trial_10``."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", str(path))]
+
+
+class RecordedTrialSource:
+    """Trials read from files, one file per trial, returned in order by :meth:`run`.
+
+    A recorded trial cannot be commanded: :meth:`run` ignores the gait it is
+    given (except to check that the file has as many shape variables) and
+    returns the next file's trajectory. With one file and
+    ``GaitOptimizer(source, ...).step(p, rng)`` this fits the models to a
+    trial recorded elsewhere (another machine, a motion-capture session, a
+    robot controller's log) and proposes the next gait, offline; ``p`` must be
+    the parameters of the gait that was recorded.
+
+    Parameters
+    ----------
+    files : path, glob pattern or sequence of paths
+        A directory (its ``*.csv`` and ``*.npz`` files in natural order,
+        ``trial_2`` before ``trial_10``, leaving out partial trials named
+        ``*.aborted.npz`` by :class:`geogait.hardware.HardwareTrialSource`),
+        a glob pattern such as ``"runs/trial_*.csv"`` (natural order), a
+        single file, or a sequence of files (in the order given).
+    differentiation : str or Differentiation, optional
+        How the trajectories' derivatives are computed; default: CSV files
+        use ``"central"``, ``.npz`` files the method stored in them.
+    **csv_options
+        Column mapping for CSV files, passed to
+        :meth:`geogait.trajectory.Trajectory.from_csv`: ``time``, ``x``,
+        ``y``, ``theta``, ``shape``, ``cost``, ``delimiter``. (``to_csv``
+        writes a cost rate as a column named ``cost``: pass ``cost="cost"``,
+        or it is read as one more shape variable.)
+
+    Attributes
+    ----------
+    paths : list of Path
+        The files, in the order they are returned.
+    index : int
+        Number of trials returned so far (the next file is ``paths[index]``).
+    last_path : Path or None
+        The file returned by the last :meth:`run`.
+    """
+
+    def __init__(self, files, *, differentiation=None, **csv_options):
+        who = "RecordedTrialSource"
+        unknown = sorted(set(csv_options) - set(_CSV_OPTIONS))
+        if unknown:
+            raise TypeError(f"{who}: unknown option(s) {unknown}; CSV column options are "
+                            f"{list(_CSV_OPTIONS)}")
+        self.csv_options, self.differentiation = dict(csv_options), differentiation
+        self.paths = self._resolve(files, who)
+        self.index, self.last_path = 0, None
+
+    @staticmethod
+    def _resolve(files, who) -> list[Path]:
+        if isinstance(files, (str, os.PathLike)):
+            p = Path(files)
+            if p.is_dir():
+                paths = [q for q in p.iterdir() if q.is_file() and q.suffix.lower() in (".csv", ".npz")
+                         and not q.name.endswith(_ABORTED_SUFFIX)]
+                if not paths:
+                    raise ValueError(f"{who}: directory {str(p)!r} holds no .csv or .npz files")
+                return sorted(paths, key=_natural_key)
+            if p.is_file():
+                paths = [p]
+            elif glob.has_magic(str(files)):
+                paths = sorted((Path(q) for q in glob.glob(str(files))), key=_natural_key)
+                if not paths:
+                    raise ValueError(f"{who}: the pattern {str(files)!r} matches no files")
+            else:
+                raise FileNotFoundError(f"{who}: {str(p)!r} is not a file, directory or glob pattern")
+        else:
+            try:
+                paths = [Path(q) for q in files]
+            except TypeError:
+                raise TypeError(f"{who}: files must be a path, a glob pattern or a sequence of paths, "
+                                f"got {type(files).__name__}") from None
+            if not paths:
+                raise ValueError(f"{who}: files is empty; give at least one trial file")
+        for q in paths:
+            if not q.is_file():
+                raise FileNotFoundError(f"{who}: trial file {str(q)!r} does not exist")
+            if q.suffix.lower() not in (".csv", ".npz"):
+                raise ValueError(f"{who}: {str(q)!r} is neither .csv nor .npz; trial files are read "
+                                 f"with Trajectory.from_csv or Trajectory.load_npz")
+        return paths
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def __repr__(self):
+        return f"RecordedTrialSource({len(self.paths)} files, {self.index} used)"
+
+    @property
+    def remaining(self) -> int:
+        """Trials left."""
+        return len(self.paths) - self.index
+
+    def reset(self) -> None:
+        """Start again from the first file."""
+        self.index, self.last_path = 0, None
+
+    def load(self, path) -> Trajectory:
+        """Read one trial file (CSV with the column options, or npz)."""
+        path = Path(path)
+        if path.suffix.lower() == ".npz":
+            return Trajectory.load_npz(path, differentiation=self.differentiation)
+        options = dict(self.csv_options)
+        if self.differentiation is not None:
+            options["differentiation"] = self.differentiation
+        return Trajectory.from_csv(path, **options)
+
+    def run(self, gait=None, cycles=None, rng=None) -> Trajectory:
+        """The next recorded trial; ``cycles`` and ``rng`` are ignored.
+
+        Raises :class:`RecordedTrialsExhausted` when every file has been
+        returned, and ValueError when the file's number of shape variables
+        differs from the gait's (``gait`` may be None to skip that check).
+        """
+        who = "RecordedTrialSource.run"
+        if self.index >= len(self.paths):
+            raise RecordedTrialsExhausted(
+                f"{who}: all {len(self.paths)} recorded trials have been used (the last was "
+                f"{str(self.paths[-1])!r}); record more trials, pass more files, or call reset()")
+        path = self.paths[self.index]
+        trajectory = self.load(path)
+        if gait is not None:
+            if not callable(gait):
+                raise TypeError(f"{who}: gait must be a callable of phase or None, got {type(gait).__name__}")
+            probe = np.asarray(gait(np.zeros(2)), dtype=float)
+            n = probe.shape[-1] if probe.ndim == 2 else 1
+            if trajectory.shape_dim != n:
+                hint = ""
+                if path.suffix.lower() == ".csv" and "cost" not in self.csv_options:
+                    hint = "; if one column is a cost rate, pass cost=<its name>, or name the shape columns with shape=[...]"
+                raise ValueError(f"{who}: {str(path)!r} has {trajectory.shape_dim} shape variables but "
+                                 f"the gait has {n}{hint}")
+        self.index += 1
+        self.last_path = path
+        return trajectory

@@ -1,0 +1,178 @@
+"""Reports a person would rather look at than read: one PNG per optimisation run or fitted model.
+
+:func:`optimization_report` shows, per iteration, the gait in shape space
+(the two joints themselves for a 2-joint robot, otherwise the first two
+principal components of the final gait), the body path the run's trials
+add up to (each iteration's measured mean net motion per cycle, repeated
+for its cycles and composed on SE(2)), and the objective against the
+cycles of robot data used. :func:`model_report` shows a fitted model's
+prediction of a held-out trial's body velocity against the measurement,
+and Gamma per component (eq. 4.32: 1 is perfect, 0 is no better than the
+phase average).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .lie import se2_cumprod
+from .predict import model_phases
+
+__all__ = ["shape_projection", "body_path", "optimization_report", "model_report"]
+
+
+def shape_projection(gaits: np.ndarray, reference: np.ndarray | None = None):
+    """Project sampled gaits (k, N, n) on 2 axes: the joints if n <= 2, else principal components.
+
+    The components are those of ``reference`` (N, n) (default the last gait),
+    centred on its mean. Returns ``(coords (k, N, 2), labels, explained)``
+    with ``explained`` the fraction of the reference's variance on the axes.
+    """
+    gaits = np.asarray(gaits, dtype=float)
+    n = gaits.shape[-1]
+    if n == 1:
+        return np.stack([gaits[..., 0], np.zeros_like(gaits[..., 0])], -1), ("r1 (rad)", ""), 1.0
+    if n == 2:
+        return gaits, ("r1 (rad)", "r2 (rad)"), 1.0
+    ref = gaits[-1] if reference is None else np.asarray(reference, dtype=float)
+    mean = ref.mean(axis=0)
+    _, sv, vt = np.linalg.svd(ref - mean, full_matrices=False)
+    explained = float((sv[:2] ** 2).sum() / max((sv ** 2).sum(), 1e-300))
+    return (gaits - mean) @ vt[:2].T, ("PC 1 (rad)", "PC 2 (rad)"), explained
+
+
+def body_path(net_per_cycle: np.ndarray, cycles_per_trial) -> np.ndarray:
+    """World poses (M+1, 3) after each whole cycle of consecutive trials, from the origin.
+
+    ``net_per_cycle`` (k, 3) is each trial's mean net motion per cycle and
+    ``cycles_per_trial`` (k,) how many cycles it ran (rounded down).
+    """
+    net = np.asarray(net_per_cycle, dtype=float).reshape(-1, 3)
+    counts = np.floor(np.broadcast_to(np.asarray(cycles_per_trial, dtype=float), (len(net),))).astype(int)
+    steps = np.repeat(net, counts, axis=0)  # poses: cycle k's net motion in its start frame
+    if steps.size == 0:
+        return np.zeros((1, 3))
+    return np.concatenate([np.zeros((1, 3)), se2_cumprod(steps)])
+
+
+def optimization_report(result, parametrization, path, *, title: str = "gait optimisation",
+                        true_objective=None, true_label: str = "true efficiency (noiseless)") -> str:
+    """Write a 2 x 2 PNG of an optimisation run; return its path.
+
+    ``result`` is a :class:`~geogait.optimize.GaitOptimizer` result (its
+    ``params``, ``records``, ``measured_objective``, ``predicted_objective``,
+    ``cycles_used``); ``true_objective`` optionally the true value of each
+    iterate (k+1,), e.g. on the noiseless simulator.
+    """
+    from matplotlib import colormaps
+
+    from .experiments._common import new_figure
+
+    params = np.asarray(result.params)
+    records = result.records
+    phi = model_phases(200)
+    gaits = parametrization.shapes(params, phi)
+    coords, labels, explained = shape_projection(gaits)
+    colors = colormaps["viridis"](np.linspace(0, 1, len(params)))
+    fig, axes = new_figure(2, 2, figsize=(12, 9))
+    ax = axes[0, 0]
+    for k, (xy, c) in enumerate(zip(coords, colors)):
+        ax.plot(np.append(xy[:, 0], xy[0, 0]), np.append(xy[:, 1], xy[0, 1]), color=c,
+                lw=2.5 if k in (0, len(params) - 1) else 0.8)
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_aspect("equal", adjustable="datalim")
+    sub = "" if explained == 1.0 else f" ({100 * explained:.0f} % of the final gait's variance)"
+    ax.set_title(f"gait per iteration, start dark to end yellow{sub}", fontsize=10)
+
+    ax = axes[0, 1]
+    nets = np.array([r["measured_net"] for r in records]).reshape(-1, 3)
+    cyc = np.array([r["cycles"] for r in records])
+    g = body_path(nets, cyc)
+    owner = np.repeat(np.arange(len(records)), np.floor(cyc).astype(int))
+    for k in range(len(records)):
+        idx = np.flatnonzero(owner == k)
+        if idx.size:
+            seg = g[np.r_[idx, idx[-1] + 1]]
+            ax.plot(seg[:, 0], seg[:, 1], color=colors[k], lw=1.5)
+    ax.plot(*g[0, :2], "ko", ms=4)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (body lengths)")
+    ax.set_ylabel("y (body lengths)")
+    ax.set_title("body path of all trials (measured net motion per cycle)", fontsize=10)
+
+    ax = axes[1, 0]
+    used = np.asarray(result.cycles_used)
+    ax.plot(used, result.measured_objective, "o-", label="measured on the trial", color="tab:blue")
+    ax.plot(used, result.predicted_objective, "s--", label="predicted by its model", color="tab:orange", ms=4)
+    ax.set_xlabel("cycles of robot data used")
+    ax.set_ylabel("objective")
+    if true_objective is not None:
+        tv = np.asarray(true_objective, dtype=float)
+        ax2 = ax.twinx()
+        ax2.plot(np.concatenate([[0.0], used])[: tv.size], tv, "k.-", label=true_label)
+        ax2.set_ylabel(true_label)
+        ax2.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title("objective against cycles used", fontsize=10)
+
+    ax = axes[1, 1]
+    it = np.arange(1, len(records) + 1)
+    ax.semilogy(it, np.maximum(result.step_size, 1e-12), "o-", label="step size alpha")
+    ax.semilogy(it, [r["radius"] for r in records], "s--", label="trust radius (fraction of threshold)")
+    ax.set_xlabel("iteration")
+    ax.legend(fontsize=8)
+    ax.set_title("step search", fontsize=10)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    return str(path)
+
+
+def model_report(fitted, trajectory, scores, path, *, title: str = "fitted model", cycles_shown: float = 4) -> str:
+    """Write a PNG of a model's prediction of ``trajectory`` against its measurement; return its path.
+
+    ``scores`` is :func:`~geogait.pipeline.score_models` of ``fitted`` on
+    ``trajectory``.
+    """
+    from .experiments._common import new_figure
+
+    xi_pred, cost_pred = fitted.predict(trajectory)
+    xi = trajectory.body_velocity
+    base = fitted.velocity_baseline.predict(scores["phase"])
+    t = trajectory.t
+    show = t <= t[0] + cycles_shown * fitted.gait.period
+    rows = 4 if cost_pred is not None and trajectory.cost_rate is not None else 3
+    fig, axes = new_figure(rows, 2, figsize=(13, 2.4 * rows + 1), gridspec_kw={"width_ratios": [3, 1]})
+    names = ("v_x (body lengths/s)", "v_y (body lengths/s)", "omega (rad/s)")
+    for i in range(3):
+        ax = axes[i, 0]
+        ax.plot(t[show], xi[show, i], color="0.75", lw=3.5, label="measured")
+        ax.plot(t[show], base[show, i], color="tab:green", lw=1, ls=":", label="phase average")
+        ax.plot(t[show], xi_pred[show, i], color="tab:red", lw=1.0, label="model")
+        ax.set_ylabel(names[i])
+        if i == 0:
+            ax.legend(fontsize=8, ncol=3, loc="upper right")
+    if rows == 4:
+        ax = axes[3, 0]
+        ax.plot(t[show], trajectory.cost_rate[show], color="0.75", lw=3.5, label="measured")
+        ax.plot(t[show], cost_pred[show], color="tab:red", lw=1.2, label="model")
+        ax.set_ylabel("cost rate")
+    axes[rows - 1, 0].set_xlabel("t (s)")
+    gam = list(scores["gamma_abs"]) + ([scores["cost_gamma_abs"]] if scores.get("cost_gamma_abs") is not None else [])
+    lab = ["v_x", "v_y", "omega", "cost"][: len(gam)]
+    ax = axes[0, 1]
+    ax.bar(lab, gam, color=["tab:blue"] * 3 + ["tab:purple"])
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_ylim(min(0.0, min(gam) - 0.1), 1.05)
+    ax.set_title("Gamma (1 = perfect, 0 = phase average)", fontsize=9)
+    for r in range(1, rows):
+        axes[r, 1].axis("off")
+    axes[1, 1].text(0.0, 0.9, f"period {fitted.gait.period:.4g} s\n{len(t)} samples held out\n"
+                    + "\n".join(f"Gamma {a}: {b:.3f}" for a, b in zip(lab, gam)),
+                    va="top", fontsize=9, family="monospace", transform=axes[1, 1].transAxes)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    return str(path)

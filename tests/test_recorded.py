@@ -1,0 +1,133 @@
+"""geogait.runners.RecordedTrialSource: trials replayed from CSV and npz files, and one offline step."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from geogait.objectives import StraightEfficiency
+from geogait.optimize import GaitOptimizer
+from geogait.oracle import true_objective
+from geogait.parametrize import EllipseBumps
+from geogait.runners import RecordedTrialSource, RecordedTrialsExhausted, SimulatedTrialSource, TrialSource
+from geogait.systems import PurcellSwimmer
+from geogait.trajectory import SavitzkyGolay, Trajectory
+
+
+def make_trial(seed, n=2, T=50):
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.01, 0.02, T))
+    r = rng.standard_normal((T, n))
+    g = np.column_stack([np.cumsum(rng.uniform(0, 0.01, T)), rng.normal(0, 0.01, T), rng.normal(0, 0.1, T)])
+    return Trajectory(t=t, r=r, g=g, cost_rate=rng.uniform(0.5, 1.0, T))
+
+
+def two_joint_gait(phi):
+    return np.stack([np.sin(phi), np.cos(phi)], axis=-1)
+
+
+def assert_same(a: Trajectory, b: Trajectory):
+    for name in ("t", "r", "g", "cost_rate"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_directory_of_csv_and_npz_in_natural_order_then_exhausted(tmp_path):
+    trials = {name: make_trial(k) for k, name in enumerate(["trial_1.csv", "trial_2.npz", "trial_10.csv"])}
+    for name, traj in trials.items():
+        (traj.to_csv if name.endswith(".csv") else traj.save_npz)(tmp_path / name)
+    (tmp_path / "trial_3.aborted.npz").write_bytes(b"partial")  # a partial hardware trial: skipped
+    (tmp_path / "notes.txt").write_text("not a trial")
+    src = RecordedTrialSource(tmp_path, cost="cost")
+    assert isinstance(src, TrialSource) and len(src) == 3
+    for name in ["trial_1.csv", "trial_2.npz", "trial_10.csv"]:  # trial_10 after trial_2
+        traj = src.run(two_joint_gait, 30, np.random.default_rng(0))
+        assert src.last_path.name == name
+        assert_same(traj, trials[name])
+    assert src.remaining == 0
+    with pytest.raises(RecordedTrialsExhausted, match="all 3 recorded trials have been used"):
+        src.run(two_joint_gait, 30, None)
+    src.reset()
+    assert_same(src.run(two_joint_gait, 30, None), trials["trial_1.csv"])
+
+
+def test_list_order_and_glob(tmp_path):
+    a, b = make_trial(1), make_trial(2)
+    a.save_npz(tmp_path / "b_first.npz")
+    b.save_npz(tmp_path / "a_second.npz")
+    src = RecordedTrialSource([tmp_path / "b_first.npz", str(tmp_path / "a_second.npz")])
+    assert_same(src.run(two_joint_gait, 30, None), a)
+    assert_same(src.run(two_joint_gait, 30, None), b)
+    globbed = RecordedTrialSource(str(tmp_path / "*_*.npz"))
+    assert [p.name for p in globbed.paths] == ["a_second.npz", "b_first.npz"]
+    single = RecordedTrialSource(tmp_path / "b_first.npz")
+    assert_same(single.run(None), a)
+
+
+def test_csv_column_mapping_is_passed_to_from_csv(tmp_path):
+    traj = make_trial(3)
+    path = tmp_path / "mocap.csv"
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["frame", "power", "j2", "time_s", "X", "Y", "yaw", "j1"])
+        for k in range(traj.n_samples):
+            values = [traj.cost_rate[k], traj.r[k, 1], traj.t[k], *traj.g[k], traj.r[k, 0]]
+            w.writerow([k] + [repr(float(v)) for v in values])
+    src = RecordedTrialSource([path], time="time_s", x="X", y="Y", theta="yaw", shape=["j1", "j2"],
+                              cost="power", differentiation=SavitzkyGolay(window=7, uniform_rtol=0.5))
+    got = src.run(two_joint_gait, 30, None)
+    assert_same(got, traj)
+    assert got.differentiation == SavitzkyGolay(window=7, uniform_rtol=0.5)
+
+
+def test_shape_mismatch_names_the_file_and_the_fix(tmp_path):
+    make_trial(4).to_csv(tmp_path / "t.csv")  # has a cost column: without cost= it reads as a 3rd joint
+    src = RecordedTrialSource(tmp_path)
+    with pytest.raises(ValueError, match=r"t\.csv.* has 3 shape variables but the gait has 2.*cost="):
+        src.run(two_joint_gait, 30, None)
+    assert src.index == 0  # the trial is not consumed
+    three = lambda phi: np.zeros((np.size(phi), 3))  # noqa: E731
+    assert src.run(three, 30, None).shape_dim == 3
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(TypeError, match="unknown option.*colour"):
+        RecordedTrialSource(tmp_path, colour="red")
+    with pytest.raises(ValueError, match="no .csv or .npz files"):
+        RecordedTrialSource(tmp_path)
+    with pytest.raises(FileNotFoundError, match="missing.npz"):
+        RecordedTrialSource([tmp_path / "missing.npz"])
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        RecordedTrialSource(tmp_path / "nowhere")
+    with pytest.raises(ValueError, match="matches no files"):
+        RecordedTrialSource(str(tmp_path / "*.npz"))
+    (tmp_path / "x.json").write_text("{}")
+    with pytest.raises(ValueError, match="neither .csv nor .npz"):
+        RecordedTrialSource([tmp_path / "x.json"])
+    with pytest.raises(ValueError, match="empty"):
+        RecordedTrialSource([])
+
+
+def test_one_offline_step_from_a_recorded_trial(tmp_path):
+    """Fit and propose from a saved trial: the same step as running the simulator live, and a better gait."""
+    sw, par, objective = PurcellSwimmer(3), EllipseBumps(2, 10), StraightEfficiency()
+    p0 = par.reciprocal((0, 1), 1.0)  # reciprocal: no net motion, objective ~0
+    simulator = SimulatedTrialSource(sw, eta=0.02, alpha=0.05)
+    traj = simulator.run(par.gait(p0), 30, np.random.default_rng(3))
+    traj.save_npz(tmp_path / "trial_0.npz")
+    traj.to_csv(tmp_path / "trial_1.csv")
+
+    live_p, live = GaitOptimizer(simulator, par, objective, iterations=1, progress=False).step(
+        p0, np.random.default_rng(3))
+    source = RecordedTrialSource(tmp_path, cost="cost")
+    offline = GaitOptimizer(source, par, objective, iterations=1, progress=False)
+    for _ in range(2):  # from the npz, then from the CSV: both exact copies of the trial
+        p1, record = offline.step(p0, np.random.default_rng(12345))
+        np.testing.assert_array_equal(p1, live_p)
+        assert record["predicted_next"] > record["predicted_objective"] + 0.01
+    assert record["cycles"] == pytest.approx(30, rel=0.05)
+    truth = true_objective(sw, par, objective)
+    assert truth(p1[None])[0] > truth(p0[None])[0] + 0.01  # the proposed gait really swims better
+    with pytest.raises(RecordedTrialsExhausted):
+        offline.step(p0, np.random.default_rng(0))
