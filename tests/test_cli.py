@@ -134,6 +134,13 @@ def test_simulate_fit_propose_loop(tmp_path, capsys):
     spec2 = json.loads((tmp_path / "next2" / "params.json").read_text())
     assert spec2["started_from"].startswith("the gait in")
 
+    # a table for a robot with joint limits and a speed limit respects both
+    assert main(["propose", str(trial), "--out", str(tmp_path / "safe"), "--quiet", "--rate", "40",
+                 "--joint-limits", "0.8", "--max-rate", "3"]) == 0
+    safe = np.loadtxt(tmp_path / "safe" / "setpoints.csv", delimiter=",", skiprows=1)[:, 1:]
+    assert np.abs(table[:, 1:]).max() > 1.0  # the same proposal, unclamped, goes past the limits
+    assert np.abs(safe).max() <= 0.8 + 1e-12 and np.abs(np.diff(safe, axis=0)).max() <= 3 / 40 + 1e-12
+
 
 def test_proposed_gait_is_better_on_the_true_swimmer(tmp_path):
     """One offline step from a recorded trial of a poor gait improves its true (noiseless) objective."""

@@ -232,6 +232,8 @@ def cmd_propose(args):
     from .predict import model_phases
     from .runners import RecordedTrialSource
 
+    if args.joint_limits is not None and len(args.joint_limits) not in (1, 2):
+        raise ValueError(f"--joint-limits takes L or LOW HIGH, got {len(args.joint_limits)} numbers")
     traj = load_trial(args.data, cost=args.cost)
     objective = make_objective(args.objective)
     if objective.__class__.__name__ != "PenalizedDisplacement" and traj.cost_rate is None:
@@ -258,7 +260,10 @@ def cmd_propose(args):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     period = args.period if args.period else float(traj.duration / rec["cycles"])
-    t, r = setpoint_table(par.gait(p1), period=period, rate=args.rate, cycles=args.table_cycles)
+    limits = None if args.joint_limits is None else (
+        args.joint_limits[0] if len(args.joint_limits) == 1 else tuple(args.joint_limits))
+    t, r = setpoint_table(par.gait(p1), period=period, rate=args.rate, cycles=args.table_cycles,
+                          joint_limits=limits, max_rate=args.max_rate)
     write_setpoint_table(out / "setpoints.csv", t, r)
     _write_gait(out / "params.json", par, p1, objective=args.objective, period_s=period,
                 measured_objective=rec["measured_objective"], predicted_objective=rec["predicted_objective"],
@@ -417,6 +422,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=50.0, help="set-point rate, Hz (default: %(default)s)")
     p.add_argument("--period", type=float, default=None, help="seconds per cycle (default: as recorded)")
     p.add_argument("--table-cycles", type=float, default=1.0, help="cycles in the table (default: %(default)s)")
+    p.add_argument("--joint-limits", type=float, nargs="+", default=None, metavar="LIMIT",
+                   help="clamp the table to joint limits: L for (-L, L), or LOW HIGH (radians)")
+    p.add_argument("--max-rate", type=float, default=None,
+                   help="clamp the table's joint speed to this many rad/s (a rate limiter)")
     _add_csv_options(p)
     p.add_argument("--out", default="geogait-out/next", help="output folder (default: %(default)s)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
