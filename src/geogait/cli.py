@@ -348,6 +348,15 @@ def _add_csv_options(p):
                    help="CSV column with the cost rate (power); default: a column named 'cost' if present")
 
 
+def _add_output_options(p, default, what, *):
+    p.add_argument("--out", default=default, help=f"{what} (default: %(default)s)")
+    p.add_argument("--quiet", action="store_true", help=quiet)
+
+
+def _add_seed(p):
+    p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+
+
 def _add_system_options(p):
     p.add_argument("--system", choices=("purcell", "two-slider", "three-branch"), default="purcell",
                    help="simulated swimmer (default: %(default)s)")
@@ -371,7 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="geogait-out", help="output folder (default: %(default)s)")
     p.add_argument("--iterations", type=int, default=12, help="optimiser iterations (default: %(default)s)")
     p.add_argument("--cycles", type=int, default=30, help="cycles per trial (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    _add_seed(p)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("simulate", help="record a noisy simulated trial to CSV or .npz",
@@ -387,9 +396,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cycles", type=float, default=30, help="cycles to record (default: %(default)s)")
     p.add_argument("--period", type=float, default=1.0, help="seconds per cycle (default: %(default)s)")
     p.add_argument("--samples-per-cycle", type=int, default=100, help="default: %(default)s")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
-    p.add_argument("--out", default="trial.csv", help="output file, .csv or .npz (default: %(default)s)")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _add_seed(p)
+    _add_output_options(p, "trial.csv", "output file, .csv or .npz")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("fit", help="phase a trial, fit the models, score them on held-out data, save them",
@@ -402,8 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--holdout", default=None, help="a second trial of the same gait to score on")
     p.add_argument("--holdout-fraction", type=float, default=0.3, help="default: %(default)s")
     _add_csv_options(p)
-    p.add_argument("--out", default="geogait-out/fit", help="output folder (default: %(default)s)")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _add_output_options(p, "geogait-out/fit", "output folder")
     p.set_defaults(func=cmd_fit)
 
     p = sub.add_parser("propose", help="the next gait from a recorded trial, as a set-point table",
@@ -427,8 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-rate", type=float, default=None,
                    help="clamp the table's joint speed to this many rad/s (a rate limiter)")
     _add_csv_options(p)
-    p.add_argument("--out", default="geogait-out/next", help="output folder (default: %(default)s)")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _add_output_options(p, "geogait-out/next", "output folder")
     p.set_defaults(func=cmd_propose)
 
     p = sub.add_parser("optimize", help="a whole optimisation run against a simulated swimmer (--resume)",
@@ -443,10 +449,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bumps", type=int, default=30, help="bumps per joint (default: %(default)s)")
     p.add_argument("--iterations", type=int, default=30, help="default: %(default)s")
     p.add_argument("--cycles", type=float, default=30, help="cycles per trial (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    _add_seed(p)
     p.add_argument("--resume", action="store_true", help="continue the run checkpointed in --out")
-    p.add_argument("--out", default="geogait-out/optimize", help="output folder (default: %(default)s)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    _add_output_options(p, "geogait-out/optimize", "output folder", quiet="no progress lines")
     p.set_defaults(func=cmd_optimize)
 
     from .experiments import EXPERIMENTS
@@ -459,7 +464,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", choices=("quick", "full"), default="quick", help="default: %(default)s")
     p.add_argument("--jobs", type=int, default=1, help="parallel workers through joblib (default: %(default)s)")
     p.add_argument("--backend", default=None, help="joblib backend: loky (default), dask or ray for a cluster")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    _add_seed(p)
     p.add_argument("--out", default="geogait-out/experiments", help="output folder (default: %(default)s)")
     p.set_defaults(func=cmd_reproduce)
     return parser
