@@ -348,7 +348,7 @@ def _add_csv_options(p):
                    help="CSV column with the cost rate (power); default: a column named 'cost' if present")
 
 
-def _add_output_options(p, default, what, *):
+def _add_output_options(p, default, what, *, quiet="print nothing on success"):
     p.add_argument("--out", default=default, help=f"{what} (default: %(default)s)")
     p.add_argument("--quiet", action="store_true", help=quiet)
 
