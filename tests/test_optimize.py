@@ -299,3 +299,19 @@ def test_rank_deficient_trial_is_refitted_with_a_ridge(tmp_path, monkeypatch):
     configured, _ = _optimizer(tmp_path, 1, fit_options={"connection": StokesConnectionModel()})
     with pytest.raises(ModelFitError):
         configured.step(par.reciprocal([0, 1], 1.0), np.random.default_rng(0))
+
+
+def test_momentum_direction_adds_the_previous_step(tmp_path):
+    """With momentum b the step is along unit(gradient) + b unit(previous step); b = 0 is the plain gradient."""
+    par = EllipseBumps(2, 10)
+    p = par.reciprocal([0, 1], 1.0)
+    plain, _ = _optimizer(tmp_path, 1, momentum=0.0)
+    heavy, _ = _optimizer(tmp_path, 1, momentum=0.5)
+    prev = np.random.default_rng(4).standard_normal(par.n_params)
+    d0 = plain.step(p, np.random.default_rng(0), None, prev)[0] - p  # momentum 0 ignores the previous step
+    d1 = heavy.step(p, np.random.default_rng(0), None, prev)[0] - p  # same trial, same model, same gradient
+    unit = lambda v: v / np.linalg.norm(v)
+    np.testing.assert_allclose(unit(d1), unit(unit(d0) + 0.5 * unit(prev)), atol=1e-9)
+    assert np.dot(unit(d0), unit(d1)) < 0.999  # the previous step really changed the direction
+    with pytest.raises(ValueError, match="momentum"):
+        _optimizer(tmp_path, 1, momentum=-1)

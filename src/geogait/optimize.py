@@ -28,6 +28,14 @@ it shrinks when the measured gain falls short of the predicted one by more
 than the trials' noise, and grows back (to the thesis's threshold at most)
 when it is realised or too small to measure; the same runs then end at
 0.099–0.102. ``adaptive=False`` is the thesis's rule.
+The thesis steps along the model's gradient. By default (``momentum=0.5``)
+the direction is the unit gradient plus half the unit vector of the previous
+step, a heavy-ball direction that damps the zig-zag of steepest ascent in a
+264-dimensional, ill-conditioned parametrization; its length is still set by
+the Mahalanobis search. On four 9-link starts (30 x 30 cycles) it raised the
+final true efficiency from 0.31-0.68 to 0.50-0.74 of the oracle; on the
+3-link it changed nothing (0.89 either way); a weight of 1 was worse on the
+3-link. ``momentum=0`` is the thesis's direction.
 Optionally (``backtrack=True``) the step is also halved, at most 6 times,
 until the model predicts an improvement over the current gait.
 """
@@ -184,7 +192,8 @@ class GaitOptimizer:
     ``backtrack`` when the model predicts the full step to be worse (False),
     ``adaptive`` trust-region radius (True; False is the thesis's fixed threshold),
     ``noise_aware`` judging of steps by the trials' standard errors (True) and
-    the radius floor ``min_radius`` (1e-3) (see :meth:`_radius`),
+    the radius floor ``min_radius`` (1e-3) (see :meth:`_radius`), ``momentum``
+    (0.5; 0 is the thesis's plain gradient direction, see the module docstring),
     ``fit_options`` for :func:`~geogait.pipeline.fit_models`, ``checkpoint``
     (a path or None), ``progress`` (print one line per iteration to stderr),
     ``callback(iteration, record)``.
@@ -193,7 +202,7 @@ class GaitOptimizer:
     def __init__(self, source, parametrization: GaitParametrization, objective: Objective | None = None, *,
                  iterations: int = 30, cycles: float = 30, threshold: float = 9.5, rtol: float = 0.05,
                  n_phases: int = 128, fd_step: float = 1e-4, backtrack: bool = False,
-                 adaptive: bool = True, noise_aware: bool = True, min_radius: float = 1e-3,
+                 adaptive: bool = True, noise_aware: bool = True, min_radius: float = 1e-3, momentum: float = 0.5,
                  fit_options: dict | None = None, checkpoint=None, progress: bool = True, callback=None):
         if not hasattr(source, "run"):
             raise TypeError("GaitOptimizer: source must have a run(gait, cycles, rng) -> Trajectory method")
@@ -218,13 +227,16 @@ class GaitOptimizer:
         if not (0 < min_radius <= 1):
             raise ValueError(f"GaitOptimizer: min_radius must be in (0, 1], got {min_radius!r}")
         self.min_radius = float(min_radius)
+        if not (np.isfinite(momentum) and momentum >= 0):
+            raise ValueError(f"GaitOptimizer: momentum must be >= 0, got {momentum!r}")
+        self.momentum = float(momentum)
         self.noise_aware = bool(noise_aware)
         self.fit_options = dict(fit_options or {})
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.progress, self.callback = bool(progress), callback
 
     # -- one iteration ------------------------------------------------------
-    def step(self, p, rng, previous: dict | None = None):
+    def step(self, p, rng, previous: dict | None = None, previous_step=None):
         """Run one trial at parameters ``p`` and return ``(p_next, record)``.
 
         ``previous`` is the record of the trial before (None for the first):
@@ -242,6 +254,8 @@ class GaitOptimizer:
         model = ModelObjective(fitted, self.parametrization, self.objective, offset=offset, n_phases=self.n_phases)
         predicted = float(model(p[None])[0])
         grad = finite_difference_gradient(model, p, self.fd_step)
+        if self.momentum and previous_step is not None and np.any(previous_step) and np.any(grad):
+            grad = grad / np.linalg.norm(grad) + self.momentum * previous_step / np.linalg.norm(previous_step)
         alpha, z = mahalanobis_step(self.parametrization, p, grad, fitted.gait, offset=offset,
                                     threshold=self.threshold * radius, rtol=self.rtol, n_phases=self.n_phases)
         if self.backtrack and alpha > 0:
@@ -306,7 +320,8 @@ class GaitOptimizer:
         cycles_used = sum(r["cycles"] for r in history["records"])
         for k in range(start, self.iterations):
             t0 = time.perf_counter()
-            p, record = self.step(p, rng, history["records"][-1] if history["records"] else None)
+            prev_step = (p - np.asarray(history["params"][-2])) if len(history["params"]) > 1 else None
+            p, record = self.step(p, rng, history["records"][-1] if history["records"] else None, prev_step)
             cycles_used += record["cycles"]
             record["cycles_used"] = cycles_used
             record["wall_time_s"] = time.perf_counter() - t0
