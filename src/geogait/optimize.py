@@ -242,6 +242,8 @@ class GaitOptimizer:
         ``previous`` is the record of the trial before (None for the first):
         with ``adaptive=True`` the step it proposed, which led to ``p``, is
         judged by this trial's measurement, and the radius set accordingly.
+        ``previous_step`` (P,) is the step that led to ``p``, for the momentum
+        direction (None for the first).
         """
         gait = self.parametrization.gait(p)
         trajectory = self.source.run(gait, self.cycles, rng)
@@ -254,18 +256,19 @@ class GaitOptimizer:
         model = ModelObjective(fitted, self.parametrization, self.objective, offset=offset, n_phases=self.n_phases)
         predicted = float(model(p[None])[0])
         grad = finite_difference_gradient(model, p, self.fd_step)
+        direction = grad
         if self.momentum and previous_step is not None and np.any(previous_step) and np.any(grad):
-            grad = grad / np.linalg.norm(grad) + self.momentum * previous_step / np.linalg.norm(previous_step)
-        alpha, z = mahalanobis_step(self.parametrization, p, grad, fitted.gait, offset=offset,
+            direction = grad / np.linalg.norm(grad) + self.momentum * previous_step / np.linalg.norm(previous_step)
+        alpha, z = mahalanobis_step(self.parametrization, p, direction, fitted.gait, offset=offset,
                                     threshold=self.threshold * radius, rtol=self.rtol, n_phases=self.n_phases)
         if self.backtrack and alpha > 0:
             fractions = 0.5 ** np.arange(7)  # 1, 1/2, ..., 1/64
-            values = model(p[None] + (alpha * fractions)[:, None] * grad)
+            values = model(p[None] + (alpha * fractions)[:, None] * direction)
             better = np.flatnonzero(values > predicted)
             alpha = float(alpha * fractions[better[0] if better.size else -1])
-        p_next = p + alpha * grad
+        p_next = p + alpha * direction
         bad = [name for name, v in (("predicted objective", predicted), ("gradient", grad),
-                                    ("step size", alpha), ("next parameters", p_next)) if not np.all(np.isfinite(v))]
+                                    ("direction", direction), ("step size", alpha), ("next parameters", p_next)) if not np.all(np.isfinite(v))]
         if bad:
             raise FloatingPointError(
                 f"GaitOptimizer.step: the model gave a non-finite {', '.join(bad)} for this trial; "
