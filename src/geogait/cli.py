@@ -193,6 +193,8 @@ def cmd_fit(args):
     from .pipeline import fit_models, save_models, score_models
     from .report import model_report
 
+    if not 0 < args.holdout_fraction < 1:
+        raise ValueError(f"--holdout-fraction must be between 0 and 1, got {args.holdout_fraction}")
     traj = load_trial(args.data, cost=args.cost)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
