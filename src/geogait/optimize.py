@@ -33,9 +33,12 @@ the direction is the unit gradient plus half the unit vector of the previous
 step, a heavy-ball direction that damps the zig-zag of steepest ascent in a
 264-dimensional, ill-conditioned parametrization; its length is still set by
 the Mahalanobis search. On four 9-link starts (30 x 30 cycles) it raised the
-final true efficiency from 0.31-0.68 to 0.50-0.74 of the oracle; on the
-3-link it changed nothing (0.89 either way); a weight of 1 was worse on the
-3-link. ``momentum=0`` is the thesis's direction.
+final true efficiency from 0.31-0.68 to 0.50-0.74 of the oracle, and in the
+full Fig. 2.7 study (84 runs) the mean from 0.646 to 0.701 of it; on the
+3-link it costs a little (10 seeds: 0.881 against 0.897 of the oracle). A
+weight of 1 was worse on the 3-link, and dropping the momentum after a
+failed step (a restart) was worse on both. ``momentum=0`` is the thesis's
+direction.
 Optionally (``backtrack=True``) the step is also halved, at most 6 times,
 until the model predicts an improvement over the current gait.
 """
