@@ -40,3 +40,18 @@ def test_fig2_7_fig2_8_fig2_9_quick(tmp_path):
     assert _png(tmp_path / "fig2_9.png")
     steps = [f9["levels"][k]["mean_step_size"] for k in ("0.5", "2.0")]
     assert steps[0] > 0 and steps[1] > 0
+
+
+def test_cached_run_is_reused_only_for_the_same_task_and_optimizer(tmp_path, monkeypatch):
+    from geogait.experiments import _optim
+
+    task = {"n_links": 3, "joints": (0, 1), "seed": 2, "eta_mult": 1.0, "iterations": 1, "cycles": 10,
+            "n_bumps": 4, "cache": str(tmp_path / "run.json")}
+    first = _optim.run_once(task)
+    assert _optim.run_once(task)["true_efficiency"] == first["true_efficiency"]  # read back from the cache
+    with pytest.raises(ValueError, match="holds a run"):
+        _optim.run_once({**task, "seed": 3})
+    # a cache written under other optimizer defaults (an older geogait) is not silently reused
+    monkeypatch.setattr(_optim, "_optimizer_defaults", lambda: {"momentum": 0.0})
+    with pytest.raises(ValueError, match="optimizer's defaults"):
+        _optim.run_once(task)

@@ -16,6 +16,7 @@ the parametrization, :mod:`geogait.oracle`) is cached the same way.
 
 from __future__ import annotations
 
+import inspect
 import json
 from pathlib import Path
 
@@ -43,14 +44,27 @@ def score_true(system, par, params, n_phases: int = 256) -> dict:
     return {"net": motion.net, "cost": motion.length, "efficiency": motion.efficiency}
 
 
+def _optimizer_defaults() -> dict:
+    """The GaitOptimizer defaults that shape a run (step rule, radius, direction), for the cache key."""
+    keep = ("threshold", "rtol", "n_phases", "fd_step", "backtrack", "adaptive", "noise_aware", "min_radius", "momentum")
+    params = inspect.signature(GaitOptimizer.__init__).parameters
+    return {k: params[k].default for k in keep if k in params}
+
+
+def _cache_key(task: dict) -> dict:
+    """What a cached run must match: its task and the optimizer defaults it ran with."""
+    return {**{k: v for k, v in task.items() if k != "cache"}, "optimizer": _optimizer_defaults()}
+
+
 def run_once(task: dict) -> dict:
     """One optimisation run; ``task`` has n_links, joints, seed, eta_mult, iterations, cycles, cache."""
     cache = Path(task["cache"]) if task.get("cache") else None
     if cache is not None and cache.exists():
         saved = json.loads(cache.read_text())
-        wanted = _to_jsonable({k: v for k, v in task.items() if k != "cache"})
+        wanted = _to_jsonable(_cache_key(task))
         if saved["task"] != wanted:
-            raise ValueError(f"run_once: {cache} holds a run of {saved['task']}, not {wanted}; "
+            raise ValueError(f"run_once: {cache} holds a run of {saved['task']}, not {wanted} (the task or "
+                             "the optimizer's defaults differ); "
                              "delete it or use another out_dir")
         return saved
     n_links = task["n_links"]
@@ -62,7 +76,7 @@ def run_once(task: dict) -> dict:
                         checkpoint=None if cache is None else cache.with_suffix(".checkpoint.json"))
     res = opt.run(par.reciprocal(task["joints"], 1.0), seed=task["seed"], resume=True)
     true = score_true(system, par, res.params)
-    out = {"task": {k: v for k, v in task.items() if k != "cache"}, "params": res.params,
+    out = {"task": _cache_key(task), "params": res.params,
            "measured_objective": res.measured_objective, "predicted_objective": res.predicted_objective,
            "step_size": res.step_size, "cycles_used": res.cycles_used,
            "wall_time_s": [r["wall_time_s"] for r in res.records],
