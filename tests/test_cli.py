@@ -94,6 +94,7 @@ def test_installed_command_help():
     assert res.returncode == 0 and "COMMAND" in res.stdout
 
 
+@pytest.mark.slow
 def test_simulate_fit_propose_loop(tmp_path, capsys):
     """A user's loop on a CSV: record, fit (held-out Gamma, saved model), propose the next gait."""
     trial = tmp_path / "trial.csv"
@@ -158,6 +159,7 @@ def test_proposed_gait_is_better_on_the_true_swimmer(tmp_path):
     assert float(obj(motion.net, motion.length)) > 0.01
 
 
+@pytest.mark.slow
 def test_optimize_resume_equals_uninterrupted(tmp_path):
     common = ["optimize", "--cycles", "12", "--seed", "5", "--quiet", "--bumps", "6"]
     a, b = tmp_path / "a", tmp_path / "b"

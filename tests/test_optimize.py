@@ -64,7 +64,7 @@ def test_objectives():
         CustomObjective(3)
 
 
-@pytest.mark.parametrize("n_links,shifted", [(3, False), (3, True), (9, False)])
+@pytest.mark.parametrize("n_links,shifted", [(3, False), (3, True), pytest.param(9, False, marks=pytest.mark.slow)])
 def test_model_gradient_agrees_with_true_gradient(n_links, shifted):
     """Gradient through a model from a low-noise trial vs finite differences on the simulator.
 

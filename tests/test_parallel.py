@@ -163,6 +163,7 @@ def _no_current_client():
     return False
 
 
+@pytest.mark.slow
 def test_dask_starts_and_closes_its_own_local_cluster(tmp_path):
     pytest.importorskip("distributed")
     import dask

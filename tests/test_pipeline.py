@@ -46,7 +46,7 @@ def test_gait_from_phaser_phases_recovers_the_reference():
     assert better >= 6
 
 
-@pytest.mark.parametrize("n_links", [3, 9])
+@pytest.mark.parametrize("n_links", [3, pytest.param(9, marks=pytest.mark.slow)])
 def test_held_out_gamma(n_links):
     sw = PurcellSwimmer(n_links)
     gait = purcell_x_extremal_gait() if n_links == 3 else serpenoid_gait(8, 0.6, 1.0)
@@ -60,6 +60,7 @@ def test_held_out_gamma(n_links):
     assert cycles == pytest.approx(30, abs=1)
 
 
+@pytest.mark.slow
 def test_reciprocal_gaits_are_phased_on_their_moving_joints():
     """A gait that holds most joints still (the optimizer's reciprocal starts) still gets a phase."""
     sw = PurcellSwimmer(9)
