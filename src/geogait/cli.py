@@ -280,9 +280,8 @@ def cmd_propose(args):
 
 def cmd_optimize(args):
     from .optimize import GaitOptimizer
-    from .oracle import true_objective
     from .parametrize import EllipseBumps
-    from .report import optimization_report
+    from .report import optimization_report, run_summary
     from .runners import SimulatedTrialSource
 
     if args.iterations < 1:
@@ -307,7 +306,7 @@ def cmd_optimize(args):
                         checkpoint=checkpoint, progress=not args.quiet)
     with _computing("the optimisation failed (the checkpoint keeps the iterations done)"):
         res = opt.run(p0, seed=args.seed, resume=args.resume)
-    summary = summarize_run(system, par, objective, res, true_objective)
+    summary = run_summary(system, par, objective, res)
     png = optimization_report(res, par, out / "optimize.png", title=f"{system!r}: {args.objective}",
                               true_objective=summary["true_efficiency"])
     _write_gait(out / "final_gait.json", par, res.x, objective=args.objective)
@@ -317,20 +316,6 @@ def cmd_optimize(args):
     _print(f"{res.nit} iterations, {summary['cycles_used']:.0f} cycles: true efficiency "
            f"{summary['true_efficiency'][0]:.4f} -> {summary['true_efficiency'][-1]:.4f}; "
            f"wrote {png}, {out / 'optimize.json'}, {out / 'final_gait.json'}", args.quiet)
-
-
-def summarize_run(system, par, objective, res, true_objective):
-    """Figures of a simulated run: the true (noiseless) efficiency and objective of every iterate."""
-    from .systems import cycle_motion
-    from .predict import model_phases
-
-    motion = cycle_motion(system, par.shapes(res.params, model_phases(256)))
-    return {"iterations": int(res.nit), "cycles_used": float(res.cycles_used[-1]),
-            "measured_objective": res.measured_objective.tolist(),
-            "predicted_objective": res.predicted_objective.tolist(),
-            "true_efficiency": motion.efficiency.tolist(),
-            "true_objective": np.asarray(objective(motion.net, motion.length)).tolist(),
-            "true_net_per_cycle": motion.net.tolist(), "step_size": res.step_size.tolist()}
 
 
 def cmd_reproduce(args):

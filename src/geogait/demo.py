@@ -22,12 +22,10 @@ __all__ = ["run_demo"]
 def run_demo(out_dir="geogait-out", *, iterations: int = 12, cycles: int = 30, seed: int = 0,
              n_links: int = 3, verbose: bool = True) -> dict:
     """Run the demo, write ``demo.png`` and ``demo.json`` into ``out_dir``, return the figures."""
-    from .cli import summarize_run
     from .objectives import StraightEfficiency
     from .optimize import GaitOptimizer
-    from .oracle import true_objective
     from .parametrize import EllipseBumps
-    from .report import optimization_report
+    from .report import optimization_report, run_summary
     from .runners import SimulatedTrialSource
     from .systems import PurcellSwimmer, gait_motion, purcell_x_extremal_gait
 
@@ -43,7 +41,7 @@ def run_demo(out_dir="geogait-out", *, iterations: int = 12, cycles: int = 30, s
               f"start: {iterations} trials of {cycles} cycles", flush=True)
     opt = GaitOptimizer(source, par, objective, iterations=iterations, cycles=cycles, progress=verbose)
     res = opt.run(par.reciprocal(range(min(2, system.shape_dim)), 1.0), seed=seed)
-    figures = summarize_run(system, par, objective, res, true_objective)
+    figures = run_summary(system, par, objective, res)
     reference = float(gait_motion(system, purcell_x_extremal_gait(), 512).efficiency) if n_links == 3 else None
     png = optimization_report(res, par, out_dir / "demo.png", title=f"geogait demo: {system!r}, straight efficiency",
                               true_objective=figures["true_efficiency"])

@@ -18,7 +18,7 @@ import numpy as np
 from .lie import se2_cumprod
 from .predict import model_phases
 
-__all__ = ["shape_projection", "body_path", "optimization_report", "model_report"]
+__all__ = ["shape_projection", "body_path", "run_summary", "optimization_report", "model_report"]
 
 
 def shape_projection(gaits: np.ndarray, reference: np.ndarray | None = None):
@@ -53,6 +53,23 @@ def body_path(net_per_cycle: np.ndarray, cycles_per_trial) -> np.ndarray:
     if steps.size == 0:
         return np.zeros((1, 3))
     return np.concatenate([np.zeros((1, 3)), se2_cumprod(steps)])
+
+
+def run_summary(system, parametrization, objective, result) -> dict:
+    """Figures of an optimisation run on a simulated system: measured, predicted and true values per iterate.
+
+    The true (noiseless) net motion, efficiency and objective of every
+    iterate come from the simulator's exact cycle reconstruction.
+    """
+    from .systems import cycle_motion
+
+    motion = cycle_motion(system, parametrization.shapes(result.params, model_phases(256)))
+    return {"iterations": int(result.nit), "cycles_used": float(result.cycles_used[-1]),
+            "measured_objective": result.measured_objective.tolist(),
+            "predicted_objective": result.predicted_objective.tolist(),
+            "true_efficiency": motion.efficiency.tolist(),
+            "true_objective": np.asarray(objective(motion.net, motion.length)).tolist(),
+            "true_net_per_cycle": motion.net.tolist(), "step_size": result.step_size.tolist()}
 
 
 def optimization_report(result, parametrization, path, *, title: str = "gait optimisation",
