@@ -228,6 +228,7 @@ def cmd_fit(args):
 
 def cmd_propose(args):
     from .hardware import setpoint_table, write_setpoint_table
+    from .objectives import PenalizedDisplacement
     from .optimize import GaitOptimizer
     from .parametrize import EllipseBumps
     from .pipeline import fit_models
@@ -238,7 +239,7 @@ def cmd_propose(args):
         raise ValueError(f"--joint-limits takes L or LOW HIGH, got {len(args.joint_limits)} numbers")
     traj = load_trial(args.data, cost=args.cost)
     objective = make_objective(args.objective)
-    if objective.__class__.__name__ != "PenalizedDisplacement" and traj.cost_rate is None:
+    if not isinstance(objective, PenalizedDisplacement) and traj.cost_rate is None:
         raise ValueError(f"--objective {args.objective} needs a cost-rate column (e.g. 'cost', the power); "
                          f"{args.data} has none. Give --cost COLUMN or use --objective forward")
     if args.params:

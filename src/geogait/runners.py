@@ -20,6 +20,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from .hardware import _ABORTED_SUFFIX  # partial trials are skipped when reading a directory
 from .trajectory import Trajectory
 
 __all__ = ["TrialSource", "SimulatedTrialSource", "RecordedTrialSource", "RecordedTrialsExhausted"]
@@ -61,7 +62,6 @@ class RecordedTrialsExhausted(RuntimeError):
 
 
 _CSV_OPTIONS = ("time", "x", "y", "theta", "shape", "cost", "delimiter")
-_ABORTED_SUFFIX = ".aborted.npz"  # partial trials written by geogait.hardware
 
 
 def _natural_key(path: Path):
