@@ -14,7 +14,8 @@ import pytest
 from geogait.cli import build_parser, load_trial, main
 from geogait.measure import per_cycle_motion
 from geogait.parametrize import parametrization_from_dict
-from geogait.pipeline import load_models, score_models
+from geogait.modelfile import load_models
+from geogait.pipeline import score_models
 from geogait.systems import NoisyGaitDriver, PurcellSwimmer, cycle_motion, purcell_x_extremal_gait, simulate
 from geogait.predict import model_phases
 
@@ -100,14 +101,16 @@ def test_simulate_fit_propose_loop(tmp_path, capsys):
     trial = tmp_path / "trial.csv"
     assert main(["simulate", "--out", str(trial), "--cycles", "30", "--seed", "1", "--quiet"]) == 0
     header = trial.read_text().splitlines()[0].split(",")
-    assert header == ["t", "x", "y", "theta", "r0", "r1", "cost"]
+    assert header[:7] == ["t", "x", "y", "theta", "r0", "r1", "cost"]
+    assert header[7:] in ([], ["cmd_r0", "cmd_r1"])  # the commanded set-points, when the source records them
 
     assert main(["fit", str(trial), "--out", str(tmp_path / "fit")]) == 0
     fit = json.loads((tmp_path / "fit" / "fit.json").read_text())
     assert fit["cycles"] == pytest.approx(30, abs=0.5) and fit["has_cost"]
     assert min(fit["gamma_abs"].values()) > 0.8 and fit["cost_gamma_abs"] > 0.8
     assert _png_ok(tmp_path / "fit" / "fit.png")
-    fitted = load_models(tmp_path / "fit" / "model.pkl")  # the saved model predicts a new trial of the gait
+    assert fit["model"] == str(tmp_path / "fit" / "model.npz") and not (tmp_path / "fit" / "model.pkl").exists()
+    fitted = load_models(tmp_path / "fit" / "model.npz")  # the saved model (no pickle) predicts a new trial
     other = tmp_path / "other.npz"
     assert main(["simulate", "--out", str(other), "--cycles", "12", "--seed", "9", "--quiet"]) == 0
     assert score_models(fitted, load_trial(other))["gamma_abs"].min() > 0.8
@@ -237,3 +240,36 @@ def test_per_cycle_motion_ignores_phase_dither():
     net, s = per_cycle_motion(t, g, np.ones_like(t), phase)
     assert len(s) == 2
     np.testing.assert_allclose(s, 1.0, atol=0.02)
+
+
+def test_fit_writes_a_pickle_free_model_that_reproduces_the_fit(tmp_path):
+    """``geogait fit`` writes model.npz (no pickle, nothing half-written) that predicts like a fresh fit."""
+    from geogait.pipeline import fit_models
+
+    trial, other = tmp_path / "trial.npz", tmp_path / "other.npz"
+    assert main(["simulate", "--out", str(trial), "--cycles", "15", "--seed", "4", "--quiet"]) == 0
+    assert main(["simulate", "--out", str(other), "--cycles", "8", "--seed", "5", "--quiet"]) == 0
+    out = tmp_path / "fit"
+    assert main(["fit", str(trial), "--out", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["fit.json", "fit.png", "model.npz"]  # no temp files left
+    model = out / "model.npz"
+    assert model.read_bytes()[:4] == b"PK\x03\x04"  # a zip of .npy arrays, not a pickle (b"\x80...")
+    with np.load(model, allow_pickle=False) as npz:  # readable without enabling pickle
+        assert all(npz[k].dtype != object for k in npz.files)
+    loaded = load_models(model)
+    direct = fit_models(load_trial(trial))  # fit refits on the whole trial for the saved model
+    test = load_trial(other)
+    xi_a, cost_a = loaded.predict(test)
+    xi_b, cost_b = direct.predict(test)
+    np.testing.assert_array_equal(xi_a, xi_b)
+    np.testing.assert_array_equal(cost_a, cost_b)
+
+
+def test_a_truncated_gait_file_is_bad_input_naming_the_file(tmp_path, capsys):
+    trial = tmp_path / "trial.npz"
+    assert main(["simulate", "--out", str(trial), "--cycles", "10", "--quiet"]) == 0
+    bad = tmp_path / "params.json"
+    bad.write_text('{"parametrization": {"kind": "EllipseBumps", "n"')
+    assert main(["propose", str(trial), "--params", str(bad), "--out", str(tmp_path / "n"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "corrupt or truncated" in err

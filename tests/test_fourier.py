@@ -59,3 +59,42 @@ def test_fit_errors():
         FourierSeries.fit(np.arange(9.0), np.zeros(9), order=1, weights=-np.ones(9))
     with pytest.raises(ValueError, match="non-negative integer"):
         fourier_basis(np.zeros(3), -1)
+
+
+def test_state_round_trip_through_a_file_is_bit_identical(tmp_path):
+    from geogait.fileio import load_state, save_state
+
+    rng = np.random.default_rng(5)
+    f = _random_series(rng, order=5, dim=3)
+    save_state(tmp_path / "f.npz", f.to_state())
+    g = FourierSeries.from_state(load_state(tmp_path / "f.npz"))
+    phi = rng.uniform(-20, 20, (7, 11))  # new phases, not the ones the series came from
+    assert np.array_equal(g(phi), f(phi))
+    assert np.array_equal(g.derivative()(phi), f.derivative()(phi))
+    assert np.array_equal(g.integral()(phi), f.integral()(phi))
+
+
+def test_from_state_refuses_malformed_states():
+    from geogait.errors import GeogaitError
+    from geogait.fileio import FileFormatError
+
+    good = np.zeros((5, 2))
+    for state, match in [({"kind": "Phaser", "coef": good}, "kind 'Phaser'"),
+                         ({"kind": "FourierSeries", "coef": np.zeros((4, 2))}, r"expected \(2K\+1, n\)"),
+                         ({"kind": "FourierSeries", "coef": np.zeros(5)}, "2 dimensions"),
+                         ({"kind": "FourierSeries", "coef": np.full((3, 1), np.nan)}, "NaN"),
+                         ({"kind": "FourierSeries", "coef": np.zeros((3, 1), dtype=int)}, "dtype int"),
+                         ({"kind": "FourierSeries", "coef": [[0.0]]}, "must be an array"),
+                         ({"kind": "FourierSeries"}, "missing")]:
+        with pytest.raises(FileFormatError, match=match) as exc:
+            FourierSeries.from_state(state)
+        assert isinstance(exc.value, GeogaitError)
+
+
+def test_errors_are_geogait_errors_and_value_errors():
+    from geogait.errors import GeogaitError
+    from geogait.fourier import FourierError
+
+    with pytest.raises(FourierError) as exc:
+        FourierSeries(np.zeros((2, 1)))
+    assert isinstance(exc.value, GeogaitError) and isinstance(exc.value, ValueError)

@@ -522,3 +522,88 @@ def test_every_parameter_is_documented():
                 assert name in doc, (fn.__name__, name)
     with pytest.raises(TypeError):
         extract_gait(np.zeros(10), np.zeros((10, 2)), orders=3)
+
+
+# -- the one Mahalanobis distance, the state protocol, errors -----------------------------------
+
+def test_mahalanobis_distance_matches_an_explicit_loop_and_is_what_the_estimate_uses(serp_estimate):
+    from geogait.gait import mahalanobis_distance
+
+    est = serp_estimate
+    rng = np.random.default_rng(3)
+    N, n = 64, est.shape_dim
+    phi = phase_grid(N)
+    precision = np.linalg.inv(est.covariance_at(phi))
+    deltas = 0.02 * rng.standard_normal((2, 3, N, n))
+    loop = np.array([[np.mean([d[j] @ precision[j] @ d[j] for j in range(N)]) for d in row] for row in deltas])
+    z = mahalanobis_distance(deltas, precision)
+    assert z.shape == (2, 3)
+    np.testing.assert_allclose(z, loop, rtol=1e-12)
+    assert isinstance(mahalanobis_distance(deltas[0, 0], precision), float)
+    # GaitEstimate.mahalanobis is this function with C^-1 from the clipped eigendecomposition
+    np.testing.assert_allclose(est.mahalanobis(est.theta(phi) + deltas[0]), loop[0], rtol=1e-10)
+    np.testing.assert_allclose(est.precision_at(phi) @ est.covariance_at(phi), np.broadcast_to(np.eye(n), (N, n, n)),
+                               atol=1e-8)
+    # isotropic noise: Z is the mean squared offset over sigma^2
+    iso = np.broadcast_to(np.eye(n) / 0.04, (N, n, n))
+    assert mahalanobis_distance(deltas[0, 0], iso) == pytest.approx(np.mean(np.sum(deltas[0, 0] ** 2, -1)) / 0.04,
+                                                                     rel=1e-12)
+
+
+def test_mahalanobis_distance_rejects_mismatched_shapes():
+    from geogait.gait import GaitError, mahalanobis_distance
+
+    with pytest.raises(GaitError, match=r"precision must have shape \(\.\.\., 8, 2, 2\)"):
+        mahalanobis_distance(np.zeros((8, 2)), np.zeros((8, 3, 3)))
+    with pytest.raises(ValueError, match=r"delta must have shape \(\.\.\., N, n\)"):
+        mahalanobis_distance(np.zeros(8), np.zeros((8, 1, 1)))
+
+
+def test_gait_estimate_round_trip_through_a_file_is_bit_identical(serp_estimate, tmp_path):
+    from geogait.fileio import load_state, save_state
+
+    est = serp_estimate
+    save_state(tmp_path / "gait.npz", est.to_state())
+    back = GaitEstimate.from_state(load_state(tmp_path / "gait.npz"))
+    phi = np.random.default_rng(8).uniform(-30, 30, 300)  # new phases
+    assert np.array_equal(back(phi), est(phi))
+    assert np.array_equal(back.theta_dot(phi), est.theta_dot(phi))
+    assert np.array_equal(back.covariance_at(phi), est.covariance_at(phi))
+    assert np.array_equal(back.omega_integral(phi), est.omega_integral(phi))
+    assert np.array_equal(back.filter_weight, est.filter_weight)
+    other = est.theta(phase_grid(64)) + 0.01
+    assert back.mahalanobis(other) == est.mahalanobis(other)
+    assert (back.period, back.order, back.covariance_floor, back.n_cycles) == (
+        est.period, est.order, est.covariance_floor, est.n_cycles)
+
+
+def test_gait_estimate_from_state_refuses_malformed_states(serp_estimate):
+    from geogait.fileio import FileFormatError
+
+    good = serp_estimate.to_state()
+    nan_cycles = GaitEstimate.from_state({**good, "n_cycles": float("nan")})  # unknown cycle count is allowed
+    assert np.isnan(nan_cycles.n_cycles)
+    bad_cov = {"kind": "FourierSeries", "coef": np.zeros((5, 3))}
+    for change, match in [({"period": -1.0}, "period must be positive"),
+                          ({"covariance": bad_cov}, "n\\(n\\+1\\)/2"),
+                          ({"filter_weight": np.zeros((3, 8))}, "filter_weight must have the shape"),
+                          ({"order": 8.0}, "'order' must be int"),
+                          ({"theta": None}, "expected a dict"),
+                          ({"kind": "Phaser"}, "not 'GaitEstimate'")]:
+        with pytest.raises(FileFormatError, match=match):
+            GaitEstimate.from_state({**good, **change})
+
+
+def test_gait_errors_are_geogait_errors_and_the_cycle_rule_is_named(small_record):
+    from geogait.errors import GeogaitError
+    from geogait.gait import GAIT_MIN_CYCLES, MIN_CYCLES, GaitError, GaitTypeError
+
+    assert MIN_CYCLES == GAIT_MIN_CYCLES == 3.0
+    rec = small_record
+    cut = int(rec.t.size * (GAIT_MIN_CYCLES - 0.5) / 6)  # 2.5 of the record's 6 cycles
+    with pytest.raises(GaitError, match="at least 3 cycles") as exc:
+        extract_gait(rec.phase[:cut], rec.r[:cut], t=rec.t[:cut])
+    assert isinstance(exc.value, GeogaitError) and isinstance(exc.value, ValueError)
+    with pytest.raises(GaitTypeError) as exc:
+        phase_offset(np.zeros(3), rec.phase, rec.r)
+    assert isinstance(exc.value, GeogaitError) and isinstance(exc.value, TypeError)

@@ -1,20 +1,19 @@
 """geogait.hardware: the safety clamp, set-point tables, and HardwareTrialSource against stand-in robots.
 
-Two stand-ins are used:
+No test here reads the wall clock: every trial runs on a :class:`FakeClock` whose ``sleep``
+advances simulated time, injected through ``HardwareTrialSource(clock=, sleep=)``. Two stand-ins:
 
-* :class:`StandInRobot`, a separate process (multiprocessing, spawn) that simulates a
-  3-link Purcell swimmer in real time: a first-order servo follows the received set-points,
-  the pose integrates ``xi = A(r) rdot`` with exact SE(2) steps, and samples on the robot's
-  own clock come back through a pipe with 25-35 ms latency (so some arrive out of order),
-  10 % dropped and 3 % duplicated;
-* :class:`LoopbackRobot`, in-process on a simulated clock, for the abort/error paths that
-  need exact control of when things happen.
+* :class:`SimulatedRobot`, a 3-link Purcell swimmer on the simulated clock: a first-order servo
+  follows the received set-points, the pose integrates ``xi = A(r) rdot`` with exact SE(2) steps,
+  and samples on the robot's own clock (offset by 1000 s) come back with 25-35 ms latency (so
+  some arrive out of order), 10 % dropped and 3 % duplicated, all from a seeded generator;
+* :class:`LoopbackRobot`, which reports the last set-point as its joint angles, for the
+  abort/error paths that need exact control of when things happen.
 """
 
 from __future__ import annotations
 
 import heapq
-import multiprocessing as mp
 import pickle
 import threading
 import warnings
@@ -25,6 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from geogait.hardware import (
+    ABORTED_SUFFIX,
     HardwareTrialSource,
     SetpointClampWarning,
     TrialAborted,
@@ -32,13 +32,16 @@ from geogait.hardware import (
     setpoint_table,
     write_setpoint_table,
 )
-from geogait.lie import se2_compose, se2_inverse
+from geogait.lie import se2_compose, se2_exp, se2_inverse
 from geogait.parametrize import EllipseBumps
 from geogait.systems import PurcellSwimmer, gait_motion
 from geogait.trajectory import Trajectory, TrajectoryError
 
 PERIOD, RATE, CYCLES = 0.5, 100.0, 4
 LIMIT, MAX_RATE = 1.5, 20.0  # rad, rad/s; the test gait peaks at 0.8 rad and 10 rad/s
+HAS_COMMANDED = "commanded" in getattr(Trajectory, "__dataclass_fields__", {})
+needs_commanded = pytest.mark.skipif(not HAS_COMMANDED, reason="Trajectory has no commanded field yet "
+                                     "(issue 10: being added in trajectory.py)")
 
 
 def circle_gait():
@@ -47,117 +50,98 @@ def circle_gait():
     return par.gait(par.pack(a=[0.8, 0.8], phase=[0.0, np.pi / 2]))
 
 
-# ------------------------------------------------------------------ stand-in robot process
-
-def _robot_main(cmd, data):
-    """The robot process: serve commands on ``cmd``, stream samples on ``data`` while running."""
-    import time
-
-    from geogait.lie import se2_compose, se2_exp
-    from geogait.systems import PurcellSwimmer
-
-    system = PurcellSwimmer(3)
-    running, received = False, []
-    while True:
-        if cmd.poll(0.002 if running else None):
-            while cmd.poll():
-                msg = cmd.recv()
-                kind = msg[0]
-                if kind == "sp":
-                    received.append((msg[1], list(msg[2])))
-                    setpoint = np.asarray(msg[2], dtype=float)
-                elif kind == "start":
-                    cfg = msg[1]
-                    rng = np.random.default_rng(cfg["seed"])
-                    r = np.asarray(cfg["r0"], dtype=float)
-                    setpoint, g = r.copy(), np.zeros(3)
-                    received, pending, order = [], [], 0
-                    t_start = last = next_sample = time.monotonic()
-                    running = True
-                    cmd.send(("started",))
-                elif kind == "halt":
-                    running = False
-                    cmd.send(("log", received))
-                elif kind == "quit":
-                    return
-        if not running:
-            continue
-        now = time.monotonic()
-        # servo: first-order lag (time constant tau) towards the latest set-point, in sub-steps
-        span = now - last
-        steps = max(1, int(np.ceil(span / 0.002)))
-        h = span / steps
-        power = 0.0
-        for _ in range(steps):
-            r_new = r + (setpoint - r) * (1.0 - np.exp(-h / cfg["tau"]))
-            dr = r_new - r
-            A, M = system.connection_and_metric(0.5 * (r + r_new))
-            g = se2_compose(g, se2_exp(A @ dr))
-            power = float(dr @ M @ dr) / h ** 2 if h > 0 else 0.0
-            r = r_new
-        last = now
-        # sensor: a sample every 1 / sample_rate on the robot's clock; drops, latency, duplicates
-        while next_sample <= now:
-            next_sample += 1.0 / cfg["sample_rate"]
-            sample = (now - t_start + cfg["clock_offset"], g.tolist(), r.tolist(), power)
-            drop, lat, dup = rng.random(), rng.uniform(*cfg["latency"]), rng.random()
-            if drop < cfg["drop"]:
-                continue
-            heapq.heappush(pending, (now + lat, order, sample))
-            order += 1
-            if dup < cfg["duplicate"]:
-                heapq.heappush(pending, (now + lat + 0.001, order, sample))
-                order += 1
-        while pending and pending[0][0] <= now:
-            data.send(heapq.heappop(pending)[2])
-
-
-class StandInRobot:
-    """Parent-side handle of the robot process; ``send_setpoint`` and ``read_state`` for the source."""
+class FakeClock:
+    """Simulated time: ``sleep`` advances ``clock``."""
 
     def __init__(self):
-        ctx = mp.get_context("spawn")
-        self.cmd, child_cmd = ctx.Pipe()
-        self.data, child_data = ctx.Pipe(duplex=False)  # (receiving end here, sending end for the child)
-        self.proc = ctx.Process(target=_robot_main, args=(child_cmd, child_data), daemon=True)
-        self.proc.start()
+        self.now = 0.0
 
-    def start(self, *, r0=(0.0, 0.0), seed=0, tau=0.01, sample_rate=100.0, latency=(0.025, 0.035),
-              drop=0.10, duplicate=0.03, clock_offset=1000.0):
-        self.cmd.send(("start", dict(r0=r0, seed=seed, tau=tau, sample_rate=sample_rate,
-                                     latency=latency, drop=drop, duplicate=duplicate,
-                                     clock_offset=clock_offset)))
-        assert self.cmd.recv() == ("started",)
-        # the trial source starts from the robot's reported joint angles: wait for the first sample
-        assert self.data.poll(10.0), "the stand-in robot sent no sample"
+    def clock(self):
+        return self.now
+
+    def sleep(self, dt):
+        assert dt > 0
+        self.now += dt
+
+
+# ------------------------------------------------------------------ stand-in robot on simulated time
+
+class SimulatedRobot:
+    """A 3-link Purcell swimmer driven by a servo, sampled by a lossy sensor link, on ``clk``'s time.
+
+    Its state is advanced to the clock's time whenever the trial source calls it, in sub-steps
+    of ``substep`` seconds, each sample taken exactly at its own time on the robot's clock.
+    """
+
+    def __init__(self, clk, *, r0=(0.0, 0.0), seed=0, tau=0.01, sample_rate=100.0,
+                 latency=(0.025, 0.035), drop=0.10, duplicate=0.03, clock_offset=1000.0,
+                 substep=0.002, passive_gain=None):
+        self.clk, self.system = clk, PurcellSwimmer(3)
+        self.rng = np.random.default_rng(seed)
+        self.r = np.asarray(r0, dtype=float).copy()
+        self.setpoint, self.g, self.power = self.r.copy(), np.zeros(3), 0.0
+        self.tau, self.sample_rate, self.latency = tau, sample_rate, latency
+        self.drop, self.duplicate, self.offset, self.substep = drop, duplicate, clock_offset, substep
+        self.passive_gain = passive_gain  # None: both joints driven; else joint 1 = gain * joint 0
+        self.t_start = self.last = self.next_sample = clk.now
+        self.pending, self.order, self.received = [], 0, []
+
+    def _integrate(self, until):
+        span = until - self.last
+        if span <= 0:
+            return
+        steps = max(1, int(np.ceil(span / self.substep)))
+        h = span / steps
+        for _ in range(steps):
+            r_new = self.r.copy()
+            if self.passive_gain is None:
+                r_new += (self.setpoint - self.r) * (1.0 - np.exp(-h / self.tau))
+            else:  # one driven joint; the other follows it mechanically
+                r_new[0] += (self.setpoint[0] - self.r[0]) * (1.0 - np.exp(-h / self.tau))
+                r_new[1] = self.passive_gain * r_new[0]
+            dr = r_new - self.r
+            A, M = self.system.connection_and_metric(0.5 * (self.r + r_new))
+            self.g = se2_compose(self.g, se2_exp(A @ dr))
+            self.power = float(dr @ M @ dr) / h ** 2
+            self.r = r_new
+        self.last = until
+
+    def _advance(self):
+        now = self.clk.now
+        while self.next_sample <= now:
+            ts = self.next_sample
+            self._integrate(ts)
+            self.next_sample += 1.0 / self.sample_rate
+            sample = (ts - self.t_start + self.offset, self.g.tolist(), self.r.tolist(), self.power)
+            drop, lat, dup = self.rng.random(), self.rng.uniform(*self.latency), self.rng.random()
+            if drop < self.drop:
+                continue
+            heapq.heappush(self.pending, (ts + lat, self.order, sample))
+            self.order += 1
+            if dup < self.duplicate:
+                heapq.heappush(self.pending, (ts + lat + 0.001, self.order, sample))
+                self.order += 1
+        self._integrate(now)
 
     def send_setpoint(self, t, r):
-        self.cmd.send(("sp", float(t), [float(v) for v in r]))
+        self._advance()
+        self.received.append((t, [float(v) for v in r]))
+        self.setpoint = np.array(r, dtype=float) if self.passive_gain is None else \
+            np.array([float(r[0]), 0.0])
 
     def read_state(self):
-        return self.data.recv() if self.data.poll() else None
-
-    def halt(self):
-        """Stop the robot; return the set-points it received, [(t, r), ...], in order of arrival."""
-        self.cmd.send(("halt",))
-        kind, received = self.cmd.recv()
-        assert kind == "log"
-        while self.data.poll():
-            self.data.recv()
-        return received
-
-    def close(self):
-        self.cmd.send(("quit",))
-        self.proc.join(5.0)
-        if self.proc.is_alive():
-            self.proc.terminate()
+        self._advance()
+        if self.pending and self.pending[0][0] <= self.clk.now:
+            return heapq.heappop(self.pending)[2]
+        return None
 
 
-@pytest.fixture(scope="module")
-def robot():
-    r = StandInRobot()
-    yield r
-    r.close()
+def _standin(r0=(0.0, 0.0), seed=0, warmup=0.05, **kw):
+    """A fake clock and a simulated robot that has been running (and sampling) for ``warmup`` s."""
+    clk = FakeClock()
+    bot = SimulatedRobot(clk, r0=r0, seed=seed, **kw)
+    clk.now = warmup
+    return clk, bot
 
 
 def _phase_fit(t, r, gait, period):
@@ -175,16 +159,16 @@ def _pose_at(traj, t):
                      np.interp(t, traj.t, th)])
 
 
-@pytest.mark.slow
-def test_standin_robot_follows_the_gait_and_swims_as_geometry_predicts(robot, tmp_path):
+def test_standin_robot_follows_the_gait_and_swims_as_geometry_predicts(tmp_path):
     gait = circle_gait()
-    robot.start(r0=(0.0, 0.0), seed=1)
+    clk, robot = _standin(r0=(0.0, 0.0), seed=1)
     source = HardwareTrialSource(robot.send_setpoint, robot.read_state, period=PERIOD, rate=RATE,
-                                 joint_limits=LIMIT, max_rate=MAX_RATE, save_dir=tmp_path)
+                                 joint_limits=LIMIT, max_rate=MAX_RATE, save_dir=tmp_path,
+                                 clock=clk.clock, sleep=clk.sleep)
     # the robot stands at r = (0, 0) and the gait starts at (0, 0.8): the first steps are rate-limited
     with pytest.warns(SetpointClampWarning, match="clamp changed"):
         traj = source.run(gait, CYCLES, np.random.default_rng(0))
-    received = robot.halt()
+    received = robot.received
     rep = source.last_report
 
     # what the robot received is exactly the clamped table, from its measured start
@@ -224,9 +208,10 @@ def test_standin_robot_follows_the_gait_and_swims_as_geometry_predicts(robot, tm
     assert abs(rel[2] - expected[2]) < 0.05
 
 
-def test_abort_mid_trial_saves_samples_and_stops_sending(robot, tmp_path):
+def test_abort_mid_trial_saves_samples_and_stops_sending(tmp_path):
+    """Deterministic (simulated clock): it used to fail 1 time in 3 on a loaded machine on wall time."""
     gait = circle_gait()
-    robot.start(r0=gait(np.zeros(1))[0], seed=2)
+    clk, robot = _standin(r0=gait(np.zeros(1))[0], seed=2)
     stop = threading.Event()
     log = []
 
@@ -238,17 +223,18 @@ def test_abort_mid_trial_saves_samples_and_stops_sending(robot, tmp_path):
 
     source = HardwareTrialSource(send, robot.read_state, period=PERIOD, rate=RATE,
                                  joint_limits=LIMIT, max_rate=MAX_RATE, save_dir=tmp_path,
-                                 abort=stop, on_abort=lambda: log.append("hold"))
+                                 abort=stop, on_abort=lambda: log.append("hold"),
+                                 clock=clk.clock, sleep=clk.sleep)
     with pytest.raises(TrialAborted) as info:
         source.run(gait, CYCLES, np.random.default_rng(0))
-    received = robot.halt()
     exc = info.value
     assert isinstance(exc, RuntimeError) and exc.reason == "abort"
     assert log.count("send") == 60 and log[-1] == "hold" and log.count("hold") == 1
-    assert len(received) == 60  # the robot got nothing after the abort
-    assert exc.path == tmp_path / "trial_0000.aborted.npz" and exc.path.exists()
+    assert len(robot.received) == 60  # the robot got nothing after the abort
+    assert exc.path == tmp_path / f"trial_0000{ABORTED_SUFFIX}" and exc.path.exists()
     partial = Trajectory.load_npz(exc.path)
-    assert partial.n_samples == exc.n_samples == exc.trajectory.n_samples >= 20
+    # 0.6 s of 100 Hz samples, 10 % dropped, the last ~30 ms still in flight: about 45 kept
+    assert partial.n_samples == exc.n_samples == exc.trajectory.n_samples >= 30
     np.testing.assert_array_equal(partial.t, exc.trajectory.t)
     # the partial record is the robot's motion during the 0.6 s that ran, not padding
     assert partial.duration < 60 / RATE + 0.1
@@ -257,21 +243,43 @@ def test_abort_mid_trial_saves_samples_and_stops_sending(robot, tmp_path):
     assert source._paths()[0] == tmp_path / "trial_0001.npz"
 
 
+@needs_commanded
+def test_passive_joint_robot_records_setpoints_beside_the_measured_shape(tmp_path):
+    """A robot with 2 joints, only joint 0 driven: limits and clamp act on it, commanded is recorded."""
+    clk, robot = _standin(r0=(0.0, 0.0), seed=3, passive_gain=-0.5)
+    sent = []
+
+    def send(t, r):
+        sent.append(np.array(r))
+        robot.send_setpoint(t, r)
+
+    one = lambda phi: 0.8 * np.sin(np.asarray(phi))[..., None]  # noqa: E731  the driven joint only
+    source = HardwareTrialSource(send, robot.read_state, period=PERIOD, rate=RATE,
+                                 actuated=np.array([True, False]), joint_limits=(-0.6, 0.6),
+                                 max_rate=[MAX_RATE, 1e-9],  # per joint of the robot: only [0] used
+                                 clock=clk.clock, sleep=clk.sleep)
+    with pytest.warns(SetpointClampWarning):
+        traj = source.run(one, 2, None)
+    sent = np.array(sent)
+    assert sent.shape[1] == 1 and np.abs(sent).max() <= 0.6 + 1e-15  # clipped: the gait reaches 0.8
+    assert traj.shape_dim == 2 and traj.commanded.shape == (traj.n_samples, 1)
+    np.testing.assert_array_equal(traj.actuated_mask, [True, False])
+    # every recorded set-point is one that was sent (the one in force when the sample arrived)
+    assert all(np.any(np.all(sent == c, axis=1)) for c in traj.commanded)
+    # a set-point is recorded when a sample arrives, 25-35 ms (latency) after it was measured, and
+    # the servo lags 10 ms more: shifted by that much, the commanded channel matches the measured one
+    lags = np.linspace(0.0, 0.1, 101)
+    t = traj.t
+    rms = [np.sqrt(np.mean((traj.r[:, 0] - np.interp(t - lag, t, traj.commanded[:, 0])) ** 2))
+           for lag in lags]
+    best = int(np.argmin(rms))
+    assert rms[best] < 0.05 and 0.02 <= lags[best] <= 0.06, (rms[best], lags[best])
+    np.testing.assert_allclose(traj.r[:, 1], -0.5 * traj.r[:, 0], atol=1e-12)  # the passive joint
+    with pytest.raises(ValueError, match="actuated marks 1"):
+        source.run(circle_gait(), 1, None)
+
+
 # ------------------------------------------------------------------ in-process stand-in
-
-class FakeClock:
-    """Simulated time: ``sleep`` advances ``clock``."""
-
-    def __init__(self):
-        self.now = 0.0
-
-    def clock(self):
-        return self.now
-
-    def sleep(self, dt):
-        assert dt > 0
-        self.now += dt
-
 
 class LoopbackRobot:
     """Reports, every 1/sample_rate of simulated time, the last set-point as its joint angles."""

@@ -674,8 +674,27 @@ def test_public_api():
     expected = {
         "wrap_angle", "se2_exp", "se2_log", "se2_compose", "se2_inverse", "se2_adjoint",
         "se2_matrix", "se2_from_matrix", "se2_cumprod", "se2_product", "se2_distance",
-        "se3_exp", "se3_log",
+        "se3_exp", "se3_log", "se3_compose", "se3_inverse", "se3_adjoint", "se3_product",
+        "se3_cumprod", "so3_hat", "checked_array", "time_axis", "checked_weight",
     }
-    assert set(lie.__all__) == expected
+    assert set(lie.__all__) == expected | {"GroupError", "GroupTypeError"}
     for name in expected:
         assert callable(getattr(lie, name)) and getattr(lie, name).__doc__
+    from geogait.errors import GeogaitError
+    assert issubclass(lie.GroupError, GeogaitError) and issubclass(lie.GroupError, ValueError)
+    assert issubclass(lie.GroupTypeError, GeogaitError) and issubclass(lie.GroupTypeError, TypeError)
+
+
+def test_se3_product_functions_edge_cases():
+    # empty products are the identity; batch shapes that do not broadcast are named
+    np.testing.assert_array_equal(lie.se3_product(np.zeros((0, 2, 4, 4))), np.broadcast_to(np.eye(4), (2, 4, 4)))
+    assert lie.se3_cumprod(np.zeros((0, 4, 4))).shape == (0, 4, 4)
+    with pytest.raises(ValueError, match=r"se3_compose: the batch .*\(2,\).*\(3,\).*broadcast"):
+        lie.se3_compose(np.zeros((2, 4, 4)), np.zeros((3, 4, 4)))
+    with pytest.raises(ValueError, match="pose-component axis"):
+        lie.se3_product(np.zeros((5, 4, 4)), axis=-2)
+    with pytest.raises(ValueError, match=r"se3_inverse: g must have shape \(\.\.\., 4, 4\)"):
+        lie.se3_inverse(np.zeros((3, 3)))
+    # hat(w) u = w x u
+    w, u = np.array([0.3, -1.2, 2.0]), np.array([1.0, 0.5, -0.7])
+    np.testing.assert_allclose(lie.so3_hat(w) @ u, np.cross(w, u))

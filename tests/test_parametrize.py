@@ -508,3 +508,134 @@ def test_parametrization_description_round_trip():
         np.testing.assert_array_equal(again.shapes(p, phi), par.shapes(p, phi))
     with pytest.raises(ValueError, match="type"):
         parametrization_from_dict({"type": "Spline", "shape_dim": 2, "n_bumps": 3})
+
+
+# ----------------------------------------------------------------------------------------------
+# Parameter masks and locked joints (thesis §3.8)
+# ----------------------------------------------------------------------------------------------
+
+from geogait.parametrize import (  # noqa: E402
+    MaskedParametrization,
+    ParametrizationError,
+    lock_joint,
+    parametrization_from_dict,
+    parametrization_to_dict,
+)
+
+FAMILIES = [EllipseBumps(3, 6), BasePointBumps(3, 8, overlap=3.0)]
+
+
+@pytest.mark.parametrize("par", FAMILIES, ids=repr)
+def test_joint_parameters_are_exactly_the_ones_that_move_that_joint(par):
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=par.n_params)
+    phi = np.linspace(0, TWO_PI, 23)
+    base = par.shapes(p, phi)
+    owned = [par.joint_parameters(i) for i in range(par.shape_dim)]
+    assert sorted(np.concatenate(owned).tolist()) == list(range(par.n_params))  # a partition
+    for i, idx in enumerate(owned):
+        for k in range(par.n_params):  # perturbing one parameter moves its own joint only
+            q = p.copy()
+            q[k] += 0.5
+            moved = np.abs(par.shapes(q, phi) - base).max(axis=0) > 0
+            others = np.delete(moved, i)
+            if k in idx:
+                assert not others.any()
+            else:
+                assert not moved[i]
+    with pytest.raises(ParametrizationError, match="joint"):
+        par.joint_parameters(par.shape_dim)
+
+
+@pytest.mark.parametrize("par", FAMILIES, ids=repr)
+def test_masked_parametrization_is_the_base_at_the_expanded_parameters(par):
+    rng = np.random.default_rng(1)
+    values = rng.normal(size=par.n_params)
+    free = rng.random(par.n_params) < 0.5
+    free[0] = True
+    masked = MaskedParametrization(par, free, values)
+    assert masked.n_params == free.sum() and masked.shape_dim == par.shape_dim
+    q = rng.normal(size=(4, 2, masked.n_params))  # batched over leading axes
+    p = masked.expand(q)
+    np.testing.assert_array_equal(p[..., ~free], np.broadcast_to(values[~free], p[..., ~free].shape))
+    np.testing.assert_array_equal(masked.restrict(p), q)
+    phi = np.linspace(-1, 7, 19)
+    np.testing.assert_array_equal(masked.shapes(q, phi), par.shapes(p, phi))
+    np.testing.assert_array_equal(masked.phase_derivative(q, phi), par.phase_derivative(p, phi))
+    np.testing.assert_array_equal(masked.gait(q[0, 0])(phi), par.gait(p[0, 0])(phi))
+    # the same mask by indices; and the description round trip
+    again = MaskedParametrization(par, np.flatnonzero(free), values)
+    np.testing.assert_array_equal(again.expand(q), p)
+    back = parametrization_from_dict(parametrization_to_dict(masked))
+    np.testing.assert_array_equal(back.shapes(q, phi), masked.shapes(q, phi))
+    assert parametrization_to_dict(back) == parametrization_to_dict(masked)
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., "):
+        masked.shapes(np.zeros(masked.n_params + 1), phi)
+
+
+def test_gradient_of_a_masked_objective_is_the_base_gradient_on_the_free_parameters():
+    """Finite differences through the mask agree with the base's on the free coordinates."""
+    from geogait.optimize import finite_difference_gradient
+
+    par = EllipseBumps(2, 5)
+    rng = np.random.default_rng(2)
+    values = rng.normal(size=par.n_params) * 0.3
+    free = np.zeros(par.n_params, bool)
+    free[[0, 3, 7, 12]] = True
+    masked = MaskedParametrization(par, free, values)
+    phi = np.linspace(0, TWO_PI, 64, endpoint=False)
+    weight = np.array([1.0, -2.0])
+
+    def f_base(p):  # a smooth nonlinear functional of the gait: mean of (w . r)^3 and |dr|^2
+        r, dr = par.shapes(p, phi), par.phase_derivative(p, phi)
+        return np.mean((r @ weight) ** 3 + (dr ** 2).sum(-1), axis=-1)
+
+    def f_masked(q):
+        return f_base(masked.expand(q))
+
+    q = masked.restrict(values)
+    g_masked = finite_difference_gradient(f_masked, q, step=1e-5)
+    g_base = finite_difference_gradient(f_base, values, step=1e-5)
+    np.testing.assert_allclose(g_masked, g_base[free], rtol=1e-7, atol=1e-9)
+    # and an independent one-sided check in a random direction
+    d = rng.normal(size=q.size)
+    one_sided = (f_masked(q + 1e-6 * d) - f_masked(q)) / 1e-6
+    assert abs(one_sided - g_masked @ d) < 1e-4 * max(1.0, abs(one_sided))
+
+
+@pytest.mark.parametrize("par", FAMILIES, ids=repr)
+def test_locked_joint_is_constant_at_its_phase_zero_value(par):
+    rng = np.random.default_rng(3)
+    p = rng.normal(size=par.n_params)
+    phi = np.linspace(0, TWO_PI, 101)
+    r0 = par.shapes(p, np.zeros(1))[0]
+    locked = lock_joint(par, p, 1)
+    q0 = locked.restrict(locked.values)
+    assert locked.n_params == par.n_params - par.joint_parameters(1).size
+    assert locked.joint_parameters(1).size == 0
+    for q in (q0, q0 + rng.normal(size=q0.size)):  # wherever the free parameters go
+        r = locked.shapes(q, phi)
+        np.testing.assert_allclose(r[:, 1], r0[1], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(locked.phase_derivative(q, phi)[:, 1], 0.0, atol=1e-14)
+    # the other joints keep their gait at the start
+    np.testing.assert_array_equal(locked.shapes(q0, phi)[:, [0, 2]], par.shapes(p, phi)[:, [0, 2]])
+    # lock another joint of the locked parametrization
+    both = lock_joint(locked, q0, 2)
+    r = both.shapes(both.restrict(both.values), phi)
+    np.testing.assert_allclose(r[:, 1:], np.broadcast_to(r0[1:], (phi.size, 2)), atol=1e-14)
+    np.testing.assert_array_equal(r[:, 0], par.shapes(p, phi)[:, 0])
+    one = EllipseBumps(1, 4)
+    with pytest.raises(ParametrizationError, match="no free parameter"):
+        lock_joint(one, one.pack(a=[1.0]), 0)
+
+
+def test_mask_input_is_checked():
+    par = EllipseBumps(2, 3)
+    with pytest.raises(ParametrizationError, match="no parameter is free"):
+        MaskedParametrization(par, np.zeros(par.n_params, bool), np.zeros(par.n_params))
+    with pytest.raises(ParametrizationError, match="shape"):
+        MaskedParametrization(par, np.ones(3, bool), np.zeros(par.n_params))
+    with pytest.raises(ParametrizationError, match="distinct"):
+        MaskedParametrization(par, [0, 0], np.zeros(par.n_params))
+    with pytest.raises(ParametrizationError, match="values"):
+        MaskedParametrization(par, [0], np.zeros(par.n_params - 1))

@@ -379,3 +379,77 @@ def test_bad_container():
         Phaser().fit("data.csv")
     with pytest.raises(PhaserError, match="empty list"):
         Phaser().fit([])
+
+
+# -- state protocol, errors, the minimum-cycles rule ----------------------------------------------
+
+def test_fitted_phaser_round_trip_through_a_file_is_bit_identical(hopf_fit, tmp_path):
+    from geogait.fileio import load_state, save_state
+
+    phaser, trials, _ = hopf_fit
+    save_state(tmp_path / "phaser.npz", phaser.to_state())
+    restored = Phaser.from_state(load_state(tmp_path / "phaser.npz"))
+    assert repr(restored) == repr(phaser)
+    # new data the phaser has not seen: a fresh Hopf record, and a slice of a training trial
+    _, Z = simulate_hopf(1, 12, np.random.default_rng(99), sigma=0.1)
+    new = _xy(Z)[0]
+    assert np.array_equal(restored.phase(new), phaser.phase(new))
+    assert np.array_equal(restored.phase(trials[1][500:]), phaser.phase(trials[1][500:]))
+    assert np.array_equal(restored.channel_phases(new, corrected=False), phaser.channel_phases(new, corrected=False))
+    for name in ("n_channels", "cycles_seen", "samples_per_cycle", "offset", "section_events"):
+        assert getattr(restored, name) == getattr(phaser, name)
+
+
+def test_unfitted_phaser_round_trip_keeps_the_configuration(tmp_path):
+    from geogait.fileio import load_state, save_state
+    from geogait.errors import NotFittedError
+
+    phaser = Phaser(order=6, section_channel=1, section_direction="down", section_level=0.25, lowpass=None,
+                    highpass=0.2, weighted=False, min_cycles=9)
+    save_state(tmp_path / "p.npz", phaser.to_state())
+    restored = Phaser.from_state(load_state(tmp_path / "p.npz"))
+    assert repr(restored) == repr(phaser)
+    with pytest.raises(NotFittedError):
+        restored.phase(np.zeros((100, 2)))
+
+
+def test_phaser_from_state_refuses_malformed_states(hopf_fit):
+    from geogait.fileio import FileFormatError
+
+    good = hopf_fit[0].to_state()
+    cases = [
+        (dict(config={**good["config"], "order": 0}), "invalid configuration.*order"),
+        (dict(config={**good["config"], "exec": "x"}), "unknown configuration entries"),
+        (dict(mean=np.zeros(3)), r"'mean' has shape \(3,\)"),
+        (dict(scale=-np.ones(2)), "'scale' must be positive"),
+        (dict(principal_axes=np.zeros((4, 3))), "principal_axes"),
+        (dict(channel_corrections=np.zeros((2, 4))), r"expected \(n, 2K\+1\)"),
+        (dict(offset="0"), "'offset' must be float"),
+        (dict(n_channels=True), "'n_channels' must be int"),
+        (dict(correction={"kind": "FourierSeries", "coef": np.zeros((3, 2))}), "scalar series"),
+        (dict(principal_mean=np.full(4, np.inf)), "NaN or infinite"),
+    ]
+    for change, match in cases:
+        with pytest.raises(FileFormatError, match=match):
+            Phaser.from_state({**good, **change})
+
+
+def test_not_fitted_is_the_shared_error_and_a_phaser_error():
+    from geogait.errors import GeogaitError, NotFittedError
+    from geogait.phase import PhaserNotFittedError
+
+    with pytest.raises(PhaserNotFittedError) as exc:
+        Phaser().channel_phases(np.zeros((100, 2)))
+    assert isinstance(exc.value, NotFittedError) and isinstance(exc.value, PhaserError)
+    assert isinstance(exc.value, GeogaitError) and issubclass(PhaserError, GeogaitError)
+
+
+def test_min_cycles_default_is_the_public_constant(clean_trial):
+    from geogait.phase import PHASER_MIN_CYCLES
+
+    assert Phaser().min_cycles == PHASER_MIN_CYCLES == 7
+    cycle = int(round(Phaser().fit(clean_trial).samples_per_cycle))
+    just_under = clean_trial[: int((PHASER_MIN_CYCLES - 0.6) * cycle)]
+    with pytest.raises(PhaserError, match=f"min_cycles={PHASER_MIN_CYCLES}"):
+        Phaser().fit(just_under)
+    Phaser().fit(clean_trial[: int((PHASER_MIN_CYCLES + 0.6) * cycle)])

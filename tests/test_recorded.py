@@ -131,3 +131,26 @@ def test_one_offline_step_from_a_recorded_trial(tmp_path):
     assert truth(p1[None])[0] > truth(p0[None])[0] + 0.01  # the proposed gait really swims better
     with pytest.raises(RecordedTrialsExhausted):
         offline.step(p0, np.random.default_rng(0))
+
+
+@pytest.mark.skipif("commanded" not in getattr(Trajectory, "__dataclass_fields__", {}),
+                    reason="Trajectory has no commanded/actuated fields yet (issue 10, trajectory.py)")
+def test_recorded_trials_pass_through_setpoints_and_joint_roles(tmp_path):
+    from geogait.systems import PassiveJointPlant
+
+    plant = PassiveJointPlant(PurcellSwimmer(3), [True, False], stiffness=0.05)
+    traj = SimulatedTrialSource(plant).run(lambda phi: np.sin(phi)[..., None], 2, np.random.default_rng(0))
+    traj.save_npz(tmp_path / "trial_0.npz")
+    back = RecordedTrialSource(tmp_path).run(lambda phi: np.sin(phi)[..., None], 2, None)
+    assert_same(back, traj)
+    np.testing.assert_array_equal(back.commanded, traj.commanded)
+    np.testing.assert_array_equal(back.actuated_mask, [True, False])
+
+
+def test_aborted_suffix_is_one_public_constant(tmp_path):
+    from geogait import hardware, runners
+
+    assert runners.ABORTED_SUFFIX is hardware.ABORTED_SUFFIX
+    make_trial(0).save_npz(tmp_path / "trial_0.npz")
+    make_trial(1).save_npz(tmp_path / f"trial_1{hardware.ABORTED_SUFFIX}")
+    assert [p.name for p in RecordedTrialSource(tmp_path).paths] == ["trial_0.npz"]

@@ -256,3 +256,26 @@ def test_cycle_motion_batched_over_candidates():
         np.testing.assert_allclose(batch.length[k], one.length, atol=1e-14)
     # small strokes: displacement ~ area ~ scale^2, length ~ scale, so efficiency grows ~ scale
     assert batch.efficiency[0] < batch.efficiency[1]
+
+
+def test_poses_from_steps_on_se2_and_on_a_translation_group():
+    """The chord reconstruction is the product of exponentials in whichever group the body moves on."""
+    from geogait.lie import se2_compose, se2_exp
+    from geogait.systems import poses_from_steps
+
+    rng = np.random.default_rng(4)
+    steps = rng.normal(scale=0.3, size=(20, 3))
+    g = poses_from_steps(steps, g0=(0.1, -0.2, 0.3))
+    ref = [np.array([0.1, -0.2, 0.3])]
+    for s in steps:  # an independent, step-by-step composition
+        ref.append(se2_compose(ref[-1], se2_exp(s)))
+    np.testing.assert_allclose(g, np.array(ref), atol=1e-12)
+    try:
+        from geogait.groups import SE2, Translations
+    except ImportError:
+        pytest.skip("geogait.groups is not present yet")
+    np.testing.assert_array_equal(poses_from_steps(steps, group=SE2), poses_from_steps(steps))
+    R2 = Translations(2)
+    flat = rng.normal(size=(10, 2))
+    np.testing.assert_allclose(poses_from_steps(flat, group=R2),
+                               np.vstack([np.zeros(2), np.cumsum(flat, axis=0)]), atol=1e-14)

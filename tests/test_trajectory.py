@@ -393,3 +393,345 @@ def test_csv_time_and_length_errors(tmp_path):
         Trajectory.from_csv(p, time="time", x="px", y="py", theta="yaw")
     with pytest.raises(TrajectoryError, match="empty"):
         Trajectory.from_csv(write(tmp_path, "\n\n", name="e.csv"))
+
+
+# ================================================================ groups, rddot, roles
+# (issue 10: Trajectory on any group, second derivatives, commanded set-points)
+
+from geogait.groups import R1, SE2, SE3, Translations  # noqa: E402
+from geogait.lie import se2_inverse, se2_log  # noqa: E402
+from geogait.trajectory import COMMANDED_PREFIX, Differentiation  # noqa: E402
+
+
+def three_point_reference(t, y):
+    """The explicit unequal-step three-point formulas (interior and one-sided ends)."""
+    h = np.diff(t)
+    h0, h1 = h[:-1, None], h[1:, None]
+    d = np.empty_like(y)
+    d[1:-1] = (-h1 / (h0 * (h0 + h1)) * y[:-2] + (h1 - h0) / (h0 * h1) * y[1:-1]
+               + h0 / (h1 * (h0 + h1)) * y[2:])
+    a, b = h[0], h[1]
+    d[0] = -(2 * a + b) / (a * (a + b)) * y[0] + (a + b) / (a * b) * y[1] - a / (b * (a + b)) * y[2]
+    a, b = h[-2], h[-1]
+    d[-1] = b / (a * (a + b)) * y[-3] - (a + b) / (a * b) * y[-2] + (a + 2 * b) / (b * (a + b)) * y[-1]
+    return d
+
+
+def test_central_derivative_is_the_three_point_formula_on_random_grids():
+    # the strategy delegates to numpy.gradient(edge_order=2): same computation
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(50):
+        T = int(rng.integers(3, 300))
+        t = np.cumsum(rng.uniform(0.01, 1.0, T)) * 10.0 ** rng.uniform(-3, 2)
+        y = rng.normal(size=(T, 3))
+        ref = three_point_reference(t, y)
+        scale = np.abs(ref).max()
+        worst = max(worst, np.abs(CentralDifference().derivative(t, y) - ref).max() / scale)
+    assert worst < 1e-14
+
+
+def test_second_derivative_exact_for_quadratics_on_nonuniform_grid():
+    rng = np.random.default_rng(2)
+    t = np.cumsum(rng.uniform(0.2, 1.8, 30))
+    y = np.column_stack([3.0 - 2.0 * t + 0.7 * t**2, -1.5 * t**2])
+    d2 = differentiate(t, y, order=2)
+    np.testing.assert_allclose(d2, np.broadcast_to([1.4, -3.0], d2.shape), rtol=1e-9)
+    # the ends (four-point cubics) are also exact for cubics
+    cubic = t**3 - t
+    end = CentralDifference().second_derivative(t, cubic)
+    np.testing.assert_allclose(end[[0, -1]], 6 * t[[0, -1]], rtol=1e-8)
+
+
+def test_second_derivative_convergence_rates():
+    f, f2 = np.sin, lambda s: -np.sin(s)
+    # uniform grid: second order everywhere (interior and ends)
+    errs = []
+    for n in (50, 100, 200):
+        t = np.linspace(0.0, 2.0, n + 1)
+        e = np.abs(differentiate(t, f(t), order=2) - f2(t))
+        errs.append((e[1:-1].max(), max(e[0], e[-1])))
+    for (ci, ce), (fi, fe) in zip(errs[:-1], errs[1:]):
+        assert rate(ci, fi) == pytest.approx(2.0, abs=0.2)
+        assert rate(ce, fe) == pytest.approx(2.0, abs=0.3)
+    # steps alternating h/2, 3h/2: interior first order (documented), ends second order
+    errs = []
+    for n in (50, 100, 200):
+        t = alternating_grid(n) + 0.3
+        e = np.abs(differentiate(t, f(t), order=2) - f2(t))
+        errs.append((e[1:-1].max(), max(e[0], e[-1])))
+    for (ci, ce), (fi, fe) in zip(errs[:-1], errs[1:]):
+        assert rate(ci, fi) == pytest.approx(1.0, abs=0.2)
+        assert rate(ce, fe) == pytest.approx(2.0, abs=0.3)
+
+
+def test_savgol_second_derivative_exact_for_polynomials_and_needs_polyorder_2():
+    t = np.linspace(0.0, 3.0, 61)
+    y = 2.0 * t**3 - t**2 + 4.0
+    d2 = differentiate(t, y, method="savgol", order=2, window=9, polyorder=3)
+    np.testing.assert_allclose(d2, 12.0 * t - 2.0, atol=1e-9)
+    with pytest.raises(TrajectoryError, match="polyorder >= 2"):
+        differentiate(t, y, method="savgol", order=2, polyorder=1)
+    with pytest.raises(TrajectoryError, match="order must be 1"):
+        differentiate(t, y, order=3)
+
+
+def test_rddot_lazy_cached_read_only():
+    t = np.linspace(0.0, 1.0, 101)
+    r = np.column_stack([t**2, np.sin(t)])
+    tr = Trajectory(t, r, np.zeros((101, 3)))
+    assert "rddot" not in vars(tr)      # not computed at construction
+    first = tr.rddot
+    assert tr.rddot is first             # cached
+    assert not first.flags.writeable
+    np.testing.assert_allclose(first[:, 0], 2.0, rtol=1e-9)
+    np.testing.assert_allclose(first[:, 1], -np.sin(t), atol=1e-3)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        tr.r = r
+
+
+class _TwoArgumentStrategy(Differentiation):
+    """A strategy written before groups and second derivatives existed."""
+
+    name = "legacy"
+
+    def derivative(self, t, y):
+        return np.gradient(y, t, axis=0)
+
+    def body_velocity(self, t, g):  # no group argument
+        return np.zeros((t.shape[0], 3))
+
+
+def test_old_style_strategies_keep_working_on_se2():
+    t = np.linspace(0.0, 1.0, 41)
+    r = np.column_stack([t**3])
+    tr = Trajectory(t, r, np.zeros((41, 3)), differentiation=_TwoArgumentStrategy())
+    np.testing.assert_array_equal(tr.body_velocity, 0.0)
+    # generic second derivative: the derivative applied twice
+    np.testing.assert_array_equal(tr.rddot, np.gradient(np.gradient(r, t, axis=0), t, axis=0))
+
+
+def test_se2_body_velocity_is_the_one_step_logs_interpolated_to_the_samples():
+    # independent formulation: the exact one-step twists c_j live at the step mid
+    # points m_j; the samples get their linear interpolation (np.interp) and, at
+    # the two ends, the straight line through the first / last two mid points
+    rng = np.random.default_rng(8)
+    t = np.cumsum(rng.uniform(0.005, 0.02, 300))
+    g, _ = world_motion(t)
+    tr = Trajectory(t, rng.normal(size=(300, 2)), g)
+    c = se2_log(se2_compose(se2_inverse(g[:-1]), g[1:])) / np.diff(t)[:, None]
+    m = 0.5 * (t[1:] + t[:-1])
+    ref = np.column_stack([np.interp(t, m, c[:, j]) for j in range(3)])
+    for end, (i, k) in ((0, (0, 1)), (-1, (-2, -1))):
+        ref[end] = c[i] + (t[end] - m[i]) * (c[k] - c[i]) / (m[k] - m[i])
+    np.testing.assert_allclose(tr.body_velocity, ref, rtol=1e-12, atol=1e-12)
+    # the group path of the array function gives the same numbers bit for bit
+    np.testing.assert_array_equal(body_velocity_from_poses(t, g, group="SE2"), tr.body_velocity)
+    assert tr.group is SE2
+
+
+def test_r1_trajectory_accepts_1d_poses_and_differentiates_them():
+    t = np.linspace(0.0, 2.0, 201)
+    x = np.sin(3 * t)
+    tr = Trajectory(t, np.cos(t), x, group="R1")
+    assert tr.group == R1 and tr.g.shape == (201, 1) and tr.body_velocity.shape == (201, 1)
+    # R^1: log is the identity, so this is a second-order derivative of x
+    np.testing.assert_allclose(tr.body_velocity[:, 0], 3 * np.cos(3 * t), atol=5e-3)
+    tr_fine = Trajectory(np.linspace(0, 2, 401), np.zeros(401), np.sin(3 * np.linspace(0, 2, 401)),
+                         group=R1)
+    e_c = np.abs(tr.body_velocity[:, 0] - 3 * np.cos(3 * t)).max()
+    e_f = np.abs(tr_fine.body_velocity[:, 0] - 3 * np.cos(3 * np.linspace(0, 2, 401))).max()
+    assert rate(e_c, e_f) == pytest.approx(2.0, abs=0.3)
+    # savgol on R^k smooths and differentiates g directly
+    sg = Trajectory(t, np.cos(t), x, group=R1, differentiation=SavitzkyGolay(window=7))
+    np.testing.assert_allclose(sg.body_velocity,
+                               differentiate(t, x[:, None], "savgol", window=7), rtol=0, atol=0)
+    with pytest.raises(TrajectoryError, match=r"g must have shape \(T, 1\) \(or \(T,\)\)"):
+        Trajectory(t, np.cos(t), np.zeros((201, 3)), group=R1)
+    with pytest.raises(TrajectoryError, match="group='R1'"):
+        Trajectory(t, np.cos(t), x)  # SE2 by default: a hint for 1-D poses
+
+
+def test_se3_constant_twist_recovered_exactly_on_nonuniform_grid():
+    rng = np.random.default_rng(4)
+    t = np.cumsum(rng.uniform(0.01, 0.03, 120))
+    xi = np.array([0.4, -0.1, 0.25, 0.9, -1.3, 2.2])  # turns well past pi in total
+    g = SE3.compose(SE3.exp([1.0, 2.0, 3.0, 0.3, 0.2, 0.1]), SE3.exp(t[:, None] * xi))
+    tr = Trajectory(t, np.zeros((120, 1)), g, group="SE3")
+    assert tr.body_velocity.shape == (120, 6)
+    np.testing.assert_allclose(tr.body_velocity, np.broadcast_to(xi, (120, 6)), atol=1e-12)
+    np.testing.assert_allclose(body_velocity_from_poses(t, g, group=SE3), tr.body_velocity,
+                               rtol=0, atol=0)
+    with pytest.raises(TrajectoryError, match="savgol body velocities.*SE3.*central"):
+        Trajectory(np.linspace(0, 1, 120), np.zeros(120), g, group=SE3, differentiation="savgol")
+    bad = g.copy()
+    bad[7, 0, 0] += 0.1
+    with pytest.raises(TrajectoryError, match=r"batch index \(7,\) is not a rigid motion"):
+        Trajectory(t, np.zeros(120), bad, group=SE3)
+    with pytest.raises(TrajectoryError, match=r"g must have shape \(T, 4, 4\)"):
+        Trajectory(t, np.zeros(120), np.zeros((120, 3)), group=SE3)
+    with pytest.raises(TrajectoryError, match="unknown group 'SO3'"):
+        Trajectory(t, np.zeros(120), g, group="SO3")
+
+
+def test_commanded_and_actuated_roles():
+    t, r, g, c = simple_traj(T=30, n=3)
+    mask = np.array([True, False, True])
+    cmd = r[:, mask] + 0.01
+    tr = Trajectory(t, r, g, c, commanded=cmd, actuated=mask)
+    assert tr.n_actuated == 2
+    np.testing.assert_array_equal(tr.actuated_mask, mask)
+    np.testing.assert_array_equal(tr.passive_mask, ~mask)
+    np.testing.assert_array_equal(tr.commanded, cmd)
+    assert not tr.commanded.flags.writeable and not tr.actuated.flags.writeable
+    # defaults: every joint actuated, no commanded record
+    plain = Trajectory(t, r, g)
+    assert plain.actuated is None and plain.commanded is None and plain.n_actuated == 3
+    np.testing.assert_array_equal(plain.actuated_mask, True)
+    assert not plain.passive_mask.any()
+    # one actuated joint: (T,) commanded is one column
+    one = Trajectory(t, r, g, commanded=r[:, 1], actuated=np.array([False, True, False]))
+    assert one.commanded.shape == (30, 1)
+    # slicing carries everything
+    part = tr[5:20]
+    np.testing.assert_array_equal(part.commanded, cmd[5:20])
+    np.testing.assert_array_equal(part.actuated, mask)
+    assert part.group is tr.group
+
+
+def test_commanded_and_actuated_validation():
+    t, r, g, _ = simple_traj(T=30, n=3)
+    with pytest.raises(TrajectoryError, match=r"commanded must have shape \(T, n_u\) = \(T, 2\)"):
+        Trajectory(t, r, g, commanded=r, actuated=np.array([True, False, True]))
+    with pytest.raises(TrajectoryError, match=r"\(T, 3\).*every joint is actuated"):
+        Trajectory(t, r, g, commanded=r[:, :2])
+    with pytest.raises(TrajectoryError, match="actuated must be a boolean mask"):
+        Trajectory(t, r, g, actuated=[1, 0, 1])
+    with pytest.raises(TrajectoryError, match=r"actuated must have shape \(n,\) = \(3,\)"):
+        Trajectory(t, r, g, actuated=np.array([True, False]))
+    with pytest.raises(TrajectoryError, match="commanded has 29"):
+        Trajectory(t, r, g, commanded=r[:-1])
+    bad = r.copy()
+    bad[4, 1] = np.nan
+    with pytest.raises(TrajectoryError, match="commanded has a NaN at sample 4, column 1"):
+        Trajectory(t, r, g, commanded=bad)
+    with pytest.raises(TypeError):
+        Trajectory(t, r, g, None, "central", SE2)  # the new fields are keyword-only
+
+
+def test_npz_round_trip_groups_and_roles(tmp_path):
+    rng = np.random.default_rng(9)
+    t = np.cumsum(rng.uniform(0.01, 0.02, 40))
+    r = rng.normal(size=(40, 2))
+    mask = np.array([False, True])
+    cases = [
+        Trajectory(t, r, SE3.exp(t[:, None] * [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]), group=SE3,
+                   commanded=r[:, 1] + 1, actuated=mask),
+        Trajectory(t, r, np.sin(t), group=R1, cost_rate=r[:, 0] ** 2),
+        Trajectory(t, r, rng.normal(size=(40, 3)), actuated=mask),
+    ]
+    for k, tr in enumerate(cases):
+        path = tmp_path / f"case{k}.npz"
+        tr.save_npz(path)
+        back = Trajectory.load_npz(path)
+        assert back.group == tr.group
+        for name in ("t", "r", "g", "cost_rate", "commanded", "actuated", "body_velocity"):
+            a, b = getattr(tr, name), getattr(back, name)
+            assert (a is None) == (b is None)
+            if a is not None:
+                np.testing.assert_array_equal(b, a)
+        with np.load(path, allow_pickle=False) as data:  # plain arrays only
+            assert int(data["format_version"]) == 2
+
+
+def test_npz_version_1_files_read_as_se2(tmp_path):
+    t, r, g, c = simple_traj(T=20, n=2)
+    path = tmp_path / "v1.npz"
+    with open(path, "wb") as fh:  # the layout written before groups existed
+        np.savez(fh, t=t, r=r, g=g, cost_rate=c, differentiation=np.array("central"),
+                 differentiation_options=np.array("{}"), format_version=np.array(1))
+    back = Trajectory.load_npz(path)
+    assert back.group is SE2 and back.commanded is None and back.actuated is None
+    np.testing.assert_array_equal(back.g, g)
+    newer = tmp_path / "v9.npz"
+    with open(newer, "wb") as fh:
+        np.savez(fh, t=t, r=r, g=g, format_version=np.array(9))
+    with pytest.raises(TrajectoryError, match="version 9 is newer"):
+        Trajectory.load_npz(newer)
+
+
+class _Boom:
+    def __reduce__(self):
+        return (pytest.fail, ("unpickled code ran",))
+
+
+def test_npz_with_pickled_object_array_is_refused_without_running_it(tmp_path):
+    t, r, g, _ = simple_traj(T=20, n=2)
+    path = tmp_path / "evil.npz"
+    evil = np.empty(1, dtype=object)
+    evil[0] = _Boom()
+    with open(path, "wb") as fh:
+        np.savez(fh, t=t, r=r, g=g, group=evil, format_version=np.array(2))
+    with pytest.raises(TrajectoryError, match="needs pickle"):
+        Trajectory.load_npz(path)
+
+
+def test_csv_r1_reads_x_only_and_commanded_columns_round_trip(tmp_path):
+    rng = np.random.default_rng(12)
+    t = np.cumsum(rng.uniform(0.01, 0.02, 30))
+    r = rng.normal(size=(30, 3))
+    mask = np.array([True, False, True])
+    tr = Trajectory(t, r, rng.normal(size=30), rng.uniform(size=30), group=R1,
+                    commanded=r[:, mask] * 0.9, actuated=mask)
+    path = tmp_path / "r1.csv"
+    tr.to_csv(path, shape_names=["a", "b", "c"])
+    with open(path) as fh:
+        assert fh.readline().strip() == "t,x,a,b,c,cost,cmd_a,cmd_c"
+    back = Trajectory.from_csv(path, cost="cost", group="R1")
+    assert back.group == R1
+    for name in ("t", "r", "g", "cost_rate", "commanded", "actuated"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(tr, name))
+    # a file with y/theta columns read as R1: only x is the pose
+    se2_path = tmp_path / "se2.csv"
+    Trajectory(t, r, rng.normal(size=(30, 3))).to_csv(se2_path)
+    line = Trajectory.from_csv(se2_path, group=R1, shape=["r0", "r1"])
+    with open(se2_path) as fh:
+        rows = np.loadtxt(fh, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(line.g[:, 0], rows[:, 1])
+    # SE(2) files without cmd_ columns are exactly as before
+    with open(se2_path) as fh:
+        assert fh.readline().strip() == "t,x,y,theta,r0,r1,r2"
+    assert Trajectory.from_csv(se2_path).commanded is None
+    assert COMMANDED_PREFIX == "cmd_"
+
+
+def test_csv_errors_for_groups_and_commanded(tmp_path):
+    rng = np.random.default_rng(13)
+    t = np.cumsum(rng.uniform(0.01, 0.02, 20))
+    se3 = Trajectory(t, np.zeros(20), SE3.identity((20,)), group=SE3)
+    with pytest.raises(TrajectoryError, match="no CSV column form; use Trajectory.save_npz"):
+        se3.to_csv(tmp_path / "x.csv")
+    path = tmp_path / "stray.csv"
+    Trajectory(t, rng.normal(size=(20, 2)), rng.normal(size=(20, 3))).to_csv(path)
+    text = open(path).read().splitlines()
+    text = [text[0] + ",cmd_q"] + [row + ",0.5" for row in text[1:]]
+    open(path, "w").write("\n".join(text) + "\n")
+    with pytest.raises(TrajectoryError, match=r"commanded column\(s\) \['cmd_q'\] name no shape column"):
+        Trajectory.from_csv(path)
+    # turning the convention off reads cmd_q as a shape column
+    assert Trajectory.from_csv(path, commanded_prefix=None).shape_dim == 3
+    with pytest.raises(TrajectoryError, match="no CSV column form"):
+        Trajectory.from_csv(path, group=SE3)
+    with pytest.raises(TrajectoryError, match=r"missing column 'x0' \(for pose x0\).*pose="):
+        Trajectory.from_csv(path, group="R3")
+    three = Trajectory.from_csv(path, group="R3", pose=["x", "y", "theta"], commanded_prefix=None)
+    assert three.group == Translations(3) and three.g.shape == (20, 3)
+
+
+def test_construction_time_not_much_slower_with_lazy_rddot():
+    # rddot is lazy: constructing a Trajectory does not compute it (no timing asserted)
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.009, 0.011, 3000))
+    tr = Trajectory(t, rng.normal(size=(3000, 8)), np.cumsum(rng.normal(size=(3000, 3)) * 0.01, 0))
+    assert "rddot" not in vars(tr)
+    assert tr.rddot.shape == (3000, 8)

@@ -16,17 +16,23 @@ Exit codes a script can rely on: 0 success; 1 the computation failed on valid
 input (phase or model could not be estimated from the data); 2 bad usage or
 invalid input (message on stderr); 130 interrupted (an optimisation's
 checkpoint is kept; ``--resume`` continues it).
+
+Every file the commands write goes through :mod:`geogait.fileio` (atomic:
+an interrupted command never leaves a half-written file); the model file of
+``fit`` is ``model.npz``, arrays plus JSON without pickle
+(:mod:`geogait.modelfile`), so a model file from someone else cannot run code.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
+
+from .fileio import read_json, write_json
 
 __all__ = ["main", "load_trial", "OBJECTIVES"]
 
@@ -35,7 +41,7 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 EPILOG = """\
 the loop on your own robot:
   geogait simulate --out trial.csv          # or record a CSV: t,x,y,theta,<joint columns>[,cost]
-  geogait fit trial.csv --out fit/          # phase, models, held-out Gamma, fit/model.pkl
+  geogait fit trial.csv --out fit/          # phase, models, held-out Gamma, fit/model.npz
   geogait propose trial.csv --out next/     # next/setpoints.csv: the next gait to play
   ... run next/setpoints.csv on the robot, record, propose again with --params next/params.json
 
@@ -102,19 +108,29 @@ def _system(name: str, links: int):
 def _read_params(path):
     from .parametrize import parametrization_from_dict
 
+    spec = read_json(path, what="gait file")
     try:
-        spec = json.loads(Path(path).read_text())
         par = parametrization_from_dict(spec["parametrization"])
         return par, par.check(spec["params"]), spec
-    except (KeyError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path} is not a geogait gait file (JSON with 'parametrization' and 'params'): {exc}") from None
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"{path} is not a geogait gait file (JSON with 'parametrization' and 'params'): "
+                         f"{type(exc).__name__}: {exc}") from None
 
 
 def _write_gait(path, par, p, **extra):
+    """Write a gait file (JSON: parametrization, params and ``extra`` notes), atomically.
+
+    The parameters must be finite (a gait file with NaN could not be played);
+    a non-finite note (e.g. an objective that could not be measured) is
+    written as ``null``.
+    """
     from .parametrize import parametrization_to_dict
 
-    spec = {"parametrization": parametrization_to_dict(par), "params": np.asarray(p).tolist(), **extra}
-    Path(path).write_text(json.dumps(spec, indent=1))
+    p = np.asarray(p, dtype=float)
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"cannot write the gait file {path}: its parameters contain NaN or inf")
+    spec = {"parametrization": parametrization_to_dict(par), "params": p.tolist(), **extra}
+    write_json(path, spec, indent=1, nonfinite="null")
 
 
 def _gait_for(args, system):
@@ -159,11 +175,12 @@ def _print(msg, quiet=False):
 # -- commands ----------------------------------------------------------------
 def cmd_demo(args):
     from .demo import run_demo
+    from .phase import PHASER_MIN_CYCLES
 
     if args.iterations < 1:
         raise ValueError(f"--iterations must be at least 1, got {args.iterations}")
-    if args.cycles < 7:
-        raise ValueError(f"--cycles must be at least 7 (Phaser needs them), got {args.cycles}")
+    if args.cycles < PHASER_MIN_CYCLES:
+        raise ValueError(f"--cycles must be at least {PHASER_MIN_CYCLES} (Phaser needs them), got {args.cycles}")
     run_demo(args.out, iterations=args.iterations, cycles=args.cycles, seed=args.seed)
 
 
@@ -190,7 +207,8 @@ def cmd_simulate(args):
 
 
 def cmd_fit(args):
-    from .pipeline import fit_models, save_models, score_models
+    from .modelfile import MODEL_FILE_NAME, save_models
+    from .pipeline import fit_models, score_models
     from .report import model_report
 
     if not 0 < args.holdout_fraction < 1:
@@ -209,7 +227,8 @@ def cmd_fit(args):
         fitted = fit_models(train)
         scores = score_models(fitted, test)
         final = fit_models(traj) if not args.holdout else fitted
-    save_models(final, out / "model.pkl")
+    model_file = out / MODEL_FILE_NAME
+    save_models(final, model_file)
     png = model_report(fitted, test, scores, out / "fit.png", title=f"model fitted to {Path(args.data).name}")
     cycles = float(traj.duration / final.gait.period)
     summary = {"data": str(args.data), "samples": len(traj.t), "cycles": cycles, "period_s": final.gait.period,
@@ -217,13 +236,13 @@ def cmd_fit(args):
                "has_cost": traj.cost_rate is not None, "held_out": held,
                "gamma_abs": dict(zip(("v_x", "v_y", "omega"), map(float, scores["gamma_abs"]))),
                "gamma_rms": dict(zip(("v_x", "v_y", "omega"), map(float, scores["gamma_rms"]))),
-               "cost_gamma_abs": scores["cost_gamma_abs"], "model": str(out / "model.pkl"), "plot": png}
-    (out / "fit.json").write_text(json.dumps(summary, indent=2))
+               "cost_gamma_abs": scores["cost_gamma_abs"], "model": str(model_file), "plot": png}
+    write_json(out / "fit.json", summary, nonfinite="null")
     g = summary["gamma_abs"]
     _print(f"fitted {summary['shape_dim']} joints, {cycles:.1f} cycles, period {final.gait.period:.4g} s\n"
            f"  held-out Gamma ({held}): v_x {g['v_x']:.3f}, v_y {g['v_y']:.3f}, omega {g['omega']:.3f}"
            + ("" if scores["cost_gamma_abs"] is None else f", cost {scores['cost_gamma_abs']:.3f}")
-           + f"\n  wrote {out / 'model.pkl'}, {out / 'fit.json'}, {png}", args.quiet)
+           + f"\n  wrote {model_file}, {out / 'fit.json'}, {png}", args.quiet)
 
 
 def cmd_propose(args):
@@ -313,7 +332,7 @@ def cmd_optimize(args):
     _write_gait(out / "final_gait.json", par, res.x, objective=args.objective)
     summary.update(system=repr(system), objective=args.objective, seed=args.seed, plot=png,
                    final_gait=str(out / "final_gait.json"))
-    (out / "optimize.json").write_text(json.dumps(summary, indent=2))
+    write_json(out / "optimize.json", summary, nonfinite="null")
     _print(f"{res.nit} iterations, {summary['cycles_used']:.0f} cycles: true efficiency "
            f"{summary['true_efficiency'][0]:.4f} -> {summary['true_efficiency'][-1]:.4f}; "
            f"wrote {png}, {out / 'optimize.json'}, {out / 'final_gait.json'}", args.quiet)
@@ -392,7 +411,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Estimate the phase of every sample (Phaser), the gait as executed, and "
                        "the phase-local models of the connection (eqs. 2.12-2.13) and, with a cost column, "
                        "the metric (eq. 2.14). Gamma (1 perfect, 0 no better than the phase average) is measured on held-out data: "
-                       "--holdout, or the last --holdout-fraction of DATA. Writes model.pkl, "
+                       "--holdout, or the last --holdout-fraction of DATA. Writes model.npz (the fitted models as "
+                       "arrays and JSON, no pickle; geogait.modelfile.load_models reads it), "
                        "fit.json and fit.png into --out.")
     p.add_argument("data", help="trial: CSV with header t,x,y,theta,<joints>[,cost] or a geogait .npz")
     p.add_argument("--holdout", default=None, help="a second trial of the same gait to score on")

@@ -10,11 +10,12 @@ swimmer. Writes ``demo.png`` (the run's report) and ``demo.json``.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
+
+from .fileio import write_json
 
 __all__ = ["run_demo"]
 
@@ -49,7 +50,7 @@ def run_demo(out_dir="geogait-out", *, iterations: int = 12, cycles: int = 30, s
                    objective=repr(objective), x_extremal_gait_efficiency=reference, plot=png,
                    units="efficiency g_x/s in body lengths per unit metric length (sqrt(power) * time)",
                    wall_time_s=time.perf_counter() - started)
-    (out_dir / "demo.json").write_text(json.dumps(figures, indent=2))
+    write_json(out_dir / "demo.json", figures, nonfinite="null")  # atomic; NaN/inf (none expected) as null
     if verbose:
         eff = figures["true_efficiency"]
         net = np.asarray(figures["true_net_per_cycle"][-1])

@@ -20,7 +20,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["FourierSeries", "fourier_basis"]
+from .errors import GeogaitError
+from .fileio import FileFormatError, check_kind, state_array
+
+__all__ = ["FourierSeries", "FourierError", "fourier_basis"]
+
+
+class FourierError(GeogaitError, ValueError):
+    """Bad coefficients, order or fitting data for a Fourier series (a ``ValueError``)."""
 
 
 def fourier_basis(phi, order: int) -> np.ndarray:
@@ -41,7 +48,7 @@ def fourier_basis(phi, order: int) -> np.ndarray:
 
 def _check_order(order) -> int:
     if int(order) != order or order < 0:
-        raise ValueError(f"order must be a non-negative integer, got {order!r}")
+        raise FourierError(f"order must be a non-negative integer, got {order!r}")
     return int(order)
 
 
@@ -63,12 +70,12 @@ class FourierSeries:
         if coef.ndim == 1:
             coef = coef[:, None]
         if coef.ndim != 2 or coef.shape[0] % 2 != 1:
-            raise ValueError(
+            raise FourierError(
                 "FourierSeries: coef must have shape (2K+1, n), got "
                 f"{np.shape(self.coef)}"
             )
         if not np.all(np.isfinite(coef)):
-            raise ValueError("FourierSeries: coef contains NaN or inf")
+            raise FourierError("FourierSeries: coef contains NaN or inf")
         coef.setflags(write=False)
         object.__setattr__(self, "coef", coef)
 
@@ -80,7 +87,7 @@ class FourierSeries:
         cos = np.asarray(cos, dtype=float).reshape(-1, mean.size)
         sin = np.asarray(sin, dtype=float).reshape(-1, mean.size)
         if cos.shape != sin.shape:
-            raise ValueError(
+            raise FourierError(
                 f"FourierSeries.from_cos_sin: cos {cos.shape} and sin "
                 f"{sin.shape} must have the same shape (K, n)"
             )
@@ -104,23 +111,23 @@ class FourierSeries:
         scalar = y.ndim == 1
         y = y.reshape(phi.size, -1) if not scalar else y[:, None]
         if y.shape[0] != phi.size:
-            raise ValueError(
+            raise FourierError(
                 f"FourierSeries.fit: {phi.size} phases but {y.shape[0]} samples"
             )
         n_coef = 2 * order + 1
         if phi.size < n_coef:
-            raise ValueError(
+            raise FourierError(
                 f"FourierSeries.fit: {phi.size} samples cannot determine "
                 f"{n_coef} coefficients of order {order}; lower the order or "
                 "give more samples"
             )
         if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(y))):
-            raise ValueError("FourierSeries.fit: phases or values contain NaN/inf")
+            raise FourierError("FourierSeries.fit: phases or values contain NaN/inf")
         X = fourier_basis(phi, order)
         if weights is not None:
             w = np.asarray(weights, dtype=float).reshape(-1)
             if w.shape != phi.shape or not np.all(np.isfinite(w)) or np.any(w < 0):
-                raise ValueError(
+                raise FourierError(
                     f"FourierSeries.fit: weights must be {phi.size} finite non-negative numbers"
                 )
             w = np.sqrt(w)
@@ -130,6 +137,23 @@ class FourierSeries:
             X = np.vstack([X, reg])
             y = np.vstack([y, np.zeros((n_coef - 1, y.shape[1]))])
         coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+        return cls(coef)
+
+    # -- state protocol (geogait.fileio) ---------------------------------------
+    def to_state(self) -> dict:
+        """The series as a state dict (``kind``, ``coef``) for :func:`geogait.fileio.save_state`."""
+        return {"kind": "FourierSeries", "coef": self.coef}
+
+    @classmethod
+    def from_state(cls, state) -> "FourierSeries":
+        """Rebuild a series from :meth:`to_state`; a malformed state raises ``FileFormatError``.
+
+        ``coef`` must be a finite float array of shape ``(2K+1, n)``.
+        """
+        what = "FourierSeries.from_state"
+        coef = state_array(check_kind(state, "FourierSeries"), "coef", what=what, kind="f", ndim=2)
+        if coef.shape[0] % 2 != 1 or coef.shape[1] < 1:
+            raise FileFormatError(f"{what}: 'coef' has shape {coef.shape}; expected (2K+1, n)")
         return cls(coef)
 
     # -- properties ---------------------------------------------------------

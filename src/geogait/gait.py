@@ -110,20 +110,39 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import minimize_scalar
 from scipy.signal import fftconvolve
 
+from .errors import GeogaitError
+from .fileio import FileFormatError, check_kind, state_array, state_value
 from .fourier import FourierSeries, fourier_basis
 from .trajectory import differentiate
 
 __all__ = [
     "GaitEstimate",
+    "GaitError",
+    "GaitTypeError",
     "extract_gait",
     "phase_offset",
     "phase_grid",
+    "mahalanobis_distance",
+    "GAIT_MIN_CYCLES",
     "MIN_CYCLES",
     "DEFAULT_ORDER",
 ]
 
-#: Fewest cycles (``(phase[-1] - phase[0]) / 2 pi``) :func:`extract_gait` accepts.
-MIN_CYCLES = 3.0
+
+class GaitError(GeogaitError, ValueError):
+    """Bad input to gait extraction, alignment or the Mahalanobis distance (a ``ValueError``)."""
+
+
+class GaitTypeError(GeogaitError, TypeError):
+    """An argument of the wrong type (e.g. a non-callable reference gait) (a ``TypeError``)."""
+
+
+#: Fewest cycles (``(phase[-1] - phase[0]) / 2 pi``) :func:`extract_gait` accepts: the gait
+#: extraction rule (three cycles give the two Fourier fits and the phase bins of C(phi) samples
+#: from more than one pass), not the Phaser's :data:`geogait.phase.PHASER_MIN_CYCLES`.
+GAIT_MIN_CYCLES = 3.0
+#: former name of :data:`GAIT_MIN_CYCLES`, kept for existing callers
+MIN_CYCLES = GAIT_MIN_CYCLES
 #: Default Fourier order of the gait fits: enough for the 5th harmonic of the
 #: 3-link x-extremal gait with margin; raise it for gaits with sharp corners.
 DEFAULT_ORDER = 8
@@ -149,6 +168,44 @@ def phase_grid(n_phases: int) -> np.ndarray:
     """
     n_phases = _check_int("n_phases", n_phases, "phase_grid", minimum=1)
     return 2 * np.pi * np.arange(n_phases) / n_phases
+
+
+def mahalanobis_distance(delta, precision) -> np.ndarray | float:
+    """Mahalanobis distance ``Z`` of eq. 2.22 from gait differences sampled on a phase grid.
+
+    ``Z = mean_j delta_j^T C_j^-1 delta_j``: the rectangle rule, on
+    ``phase_grid(N)``, of ``(1 / 2 pi) * integral of delta^T C^-1 delta d phi``
+    (spectrally accurate for periodic integrands). This is the one definition
+    of the distance; :meth:`GaitEstimate.mahalanobis` and the optimizer's
+    step-size search (``geogait.optimize.mahalanobis_step``) both call it.
+
+    Parameters
+    ----------
+    delta : array_like (..., N, n)
+        Differences ``theta_a(phi_j) - theta(phi_j)`` between a candidate gait
+        and the reference gait at the ``N`` grid phases; leading axes are
+        candidates.
+    precision : array_like (N, n, n) or (..., N, n, n)
+        ``C(phi_j)^-1``, the inverse noise covariance at the same phases
+        (e.g. ``np.linalg.inv(estimate.covariance_at(phi))`` or
+        :meth:`GaitEstimate.precision_at`), broadcast against ``delta``'s
+        leading axes.
+
+    Returns
+    -------
+    float for ``delta`` of shape (N, n), else an array of the leading shape (...).
+    """
+    where = "mahalanobis_distance"
+    delta = np.asarray(delta, dtype=float)
+    precision = np.asarray(precision, dtype=float)
+    if delta.ndim < 2:
+        raise GaitError(f"{where}: delta must have shape (..., N, n) (N phases, n shapes), got shape {delta.shape}")
+    N, n = delta.shape[-2:]
+    if precision.ndim < 3 or precision.shape[-3:] != (N, n, n):
+        raise GaitError(f"{where}: precision must have shape (..., {N}, {n}, {n}) to match delta "
+                        f"{delta.shape}, got shape {precision.shape}")
+    z = np.mean(np.einsum("...ni,...nij,...nj->...n", delta, precision, delta), axis=-1)
+    return float(z) if np.ndim(z) == 0 else z
 
 
 # --------------------------------------------------------------------------
@@ -201,28 +258,28 @@ class GaitEstimate:
         where = "GaitEstimate"
         for name in ("theta", "covariance", "theta0", "omega"):
             if not isinstance(getattr(self, name), FourierSeries):
-                raise TypeError(f"{where}: {name} must be a FourierSeries, "
+                raise GaitTypeError(f"{where}: {name} must be a FourierSeries, "
                                 f"got {type(getattr(self, name)).__name__}")
         n = self.theta.dim
         for name in ("theta0", "omega"):
             if getattr(self, name).dim != n:
-                raise ValueError(f"{where}: {name} has {getattr(self, name).dim} components "
+                raise GaitError(f"{where}: {name} has {getattr(self, name).dim} components "
                                  f"but theta has {n}")
         if self.covariance.dim != n * (n + 1) // 2:
-            raise ValueError(f"{where}: covariance must have n(n+1)/2 = {n * (n + 1) // 2} "
+            raise GaitError(f"{where}: covariance must have n(n+1)/2 = {n * (n + 1) // 2} "
                              f"entries for n = {n} shape variables, got {self.covariance.dim}")
         period = float(self.period)
         if not (np.isfinite(period) and period > 0):
-            raise ValueError(f"{where}: period must be positive and finite, got {self.period!r}")
+            raise GaitError(f"{where}: period must be positive and finite, got {self.period!r}")
         object.__setattr__(self, "period", period)
         floor = float(self.covariance_floor)
         if not (np.isfinite(floor) and floor >= 0):
-            raise ValueError(f"{where}: covariance_floor must be >= 0, "
+            raise GaitError(f"{where}: covariance_floor must be >= 0, "
                              f"got {self.covariance_floor!r}")
         object.__setattr__(self, "covariance_floor", floor)
         w = np.array(self.filter_weight, dtype=float)
         if w.shape != self.theta.coef.shape:
-            raise ValueError(f"{where}: filter_weight must have the shape of theta.coef "
+            raise GaitError(f"{where}: filter_weight must have the shape of theta.coef "
                              f"{self.theta.coef.shape}, got {w.shape}")
         w.setflags(write=False)
         object.__setattr__(self, "filter_weight", w)
@@ -282,6 +339,21 @@ class GaitEstimate:
         w, v = np.linalg.eigh(c)
         return np.maximum(w, self.covariance_floor), v
 
+    def precision_at(self, phi) -> np.ndarray:
+        """Inverse noise covariance ``C(phi)^-1`` (..., n, n) at phases (...).
+
+        From the same clipped eigendecomposition as :meth:`covariance_at`
+        (``V diag(1/w) V^T``), so it is exactly symmetric and as accurate as
+        the eigenvalues. Raises :class:`GaitError` when the covariance is
+        singular (noise-free data with ``covariance_floor = 0``).
+        """
+        w, v = self._covariance_eig(phi)
+        if np.any(w <= 0):
+            raise GaitError("GaitEstimate.precision_at: the noise covariance is singular (noise-free "
+                            "data and covariance_floor = 0?), so C^-1 and Z are undefined")
+        p = (v / w[..., None, :]) @ np.swapaxes(v, -1, -2)
+        return 0.5 * (p + np.swapaxes(p, -1, -2))
+
     def mahalanobis(self, other, n_phases: int | None = None) -> np.ndarray | float:
         """Mahalanobis distance ``Z`` of eq. 2.22 between another gait and this one.
 
@@ -316,27 +388,51 @@ class GaitEstimate:
         else:
             values = np.asarray(other, dtype=float)
             if values.ndim < 2:
-                raise ValueError(f"{where}: an array of gait samples must have shape "
+                raise GaitError(f"{where}: an array of gait samples must have shape "
                                  f"(..., N, n), got shape {values.shape}")
             N = values.shape[-2]
             if n_phases is not None and _check_int("n_phases", n_phases, where, minimum=1) != N:
-                raise ValueError(f"{where}: n_phases={n_phases} but the samples have "
+                raise GaitError(f"{where}: n_phases={n_phases} but the samples have "
                                  f"N = {N} phases (axis -2 of shape {values.shape}); "
                                  f"sample the gait on phase_grid(n_phases)")
             phi = phase_grid(N)
         if values.ndim < 2 or values.shape[-2:] != (N, n):
-            raise ValueError(f"{where}: the other gait must give shapes (..., {N}, {n}) on "
+            raise GaitError(f"{where}: the other gait must give shapes (..., {N}, {n}) on "
                              f"{N} phases, got shape {values.shape}")
         if not np.all(np.isfinite(values)):
-            raise ValueError(f"{where}: the other gait's samples contain NaN or inf")
-        w, v = self._covariance_eig(phi)  # (N, n), (N, n, n)
-        if np.any(w <= 0):
-            raise ValueError(f"{where}: the noise covariance is singular (noise-free "
-                             f"data and covariance_floor = 0?), so Z is undefined")
-        d = values - self.theta(phi)  # (..., N, n)
-        proj = np.einsum("...ji,...j->...i", v, d)  # V^T d per phase
-        z = np.mean(np.sum(proj**2 / w, axis=-1), axis=-1)
-        return float(z) if np.ndim(z) == 0 else z
+            raise GaitError(f"{where}: the other gait's samples contain NaN or inf")
+        return mahalanobis_distance(values - self.theta(phi), self.precision_at(phi))
+
+    # -- state protocol (geogait.fileio) ------------------------------------
+    def to_state(self) -> dict:
+        """The estimate as a state dict for :func:`geogait.fileio.save_state` (see :meth:`from_state`)."""
+        return {"kind": "GaitEstimate", "theta": self.theta.to_state(), "period": self.period,
+                "covariance": self.covariance.to_state(), "theta0": self.theta0.to_state(),
+                "omega": self.omega.to_state(), "order": self.order, "filter_weight": self.filter_weight,
+                "covariance_floor": self.covariance_floor, "n_cycles": self.n_cycles}
+
+    @classmethod
+    def from_state(cls, state) -> "GaitEstimate":
+        """Rebuild an estimate from :meth:`to_state`; a malformed state raises ``FileFormatError``.
+
+        The series are rebuilt with :meth:`FourierSeries.from_state` and the
+        whole is re-validated by the constructor (matching dimensions,
+        positive period, non-negative floor); ``n_cycles`` may be NaN
+        (unknown).
+        """
+        what = "GaitEstimate.from_state"
+        check_kind(state, "GaitEstimate")
+        series = {name: FourierSeries.from_state(state.get(name))
+                  for name in ("theta", "covariance", "theta0", "omega")}
+        order = state_value(state, "order", int, what=what)
+        n_cycles = state_value(state, "n_cycles", float, what=what, finite=False)
+        try:
+            return cls(**series, period=state_value(state, "period", float, what=what), order=order,
+                       filter_weight=state_array(state, "filter_weight", what=what, ndim=2),
+                       covariance_floor=state_value(state, "covariance_floor", float, what=what),
+                       n_cycles=n_cycles)
+        except (GaitError, GaitTypeError) as exc:
+            raise FileFormatError(f"{what}: inconsistent estimate: {exc}") from None
 
     # -- phase changes ------------------------------------------------------
     def shifted(self, offset: float) -> "GaitEstimate":
@@ -443,7 +539,7 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
     n_bins = _check_int("n_bins", n_bins, where, minimum=1)
     cov_order = _check_int("cov_order", cov_order, where, minimum=0)
     if 2 * cov_order + 1 > n_bins:
-        raise ValueError(f"{where}: cov_order={cov_order} needs at least {2 * cov_order + 1} "
+        raise GaitError(f"{where}: cov_order={cov_order} needs at least {2 * cov_order + 1} "
                          f"phase bins, got n_bins={n_bins}; raise n_bins or lower cov_order")
     bandwidth = _check_nonneg("bandwidth", bandwidth, where)
     floor = _check_nonneg("floor", floor, where)
@@ -455,16 +551,16 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
     if t is not None:
         t = np.asarray(t, dtype=float)
         if t.shape != (T,):
-            raise ValueError(f"{where}: t must have shape ({T},) like phase, got {t.shape}")
+            raise GaitError(f"{where}: t must have shape ({T},) like phase, got {t.shape}")
         if not np.all(np.isfinite(t)):
-            raise ValueError(f"{where}: t contains NaN or inf")
+            raise GaitError(f"{where}: t contains NaN or inf")
         if not np.all(np.diff(t) > 0):
             k = int(np.flatnonzero(~(np.diff(t) > 0))[0]) + 1
-            raise ValueError(f"{where}: t is not strictly increasing at sample {k}; "
+            raise GaitError(f"{where}: t is not strictly increasing at sample {k}; "
                              f"sort the samples by time")
     if rdot is None:
         if t is None:
-            raise ValueError(f"{where}: give rdot (shape velocities) or t (sample times, "
+            raise GaitError(f"{where}: give rdot (shape velocities) or t (sample times, "
                              f"to differentiate r)")
         rdot = differentiate(t, r, differentiation)
     else:
@@ -472,36 +568,36 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
 
     advance = float(phase[-1] - phase[0])
     if not advance > 0:
-        raise ValueError(f"{where}: the phase must advance over the record, but "
+        raise GaitError(f"{where}: the phase must advance over the record, but "
                          f"phase[-1] - phase[0] = {advance!r} rad; pass an increasing "
                          f"(unwrapped) phase, e.g. -phase if it runs backwards")
     n_cycles = advance / (2 * np.pi)
     if n_cycles < MIN_CYCLES:
-        raise ValueError(f"{where}: the record holds only {n_cycles:.3g} cycles "
+        raise GaitError(f"{where}: the record holds only {n_cycles:.3g} cycles "
                          f"(phase advances {advance:.3g} rad); at least {MIN_CYCLES:g} "
                          f"cycles are needed; record more cycles")
     samples_per_cycle = T / n_cycles
     if 2 * order + 1 > samples_per_cycle:
-        raise ValueError(f"{where}: order={order} is too high for the data: harmonic "
+        raise GaitError(f"{where}: order={order} is too high for the data: harmonic "
                          f"{order} needs at least {2 * order + 1} samples per cycle, got "
                          f"{samples_per_cycle:.3g}; lower order to at most "
                          f"{max(int((samples_per_cycle - 1) // 2), 0)}")
     wrapped = np.mod(phase, 2 * np.pi)
     gap = _largest_gap(wrapped)
     if gap > np.pi / order:
-        raise ValueError(f"{where}: order={order} is too high for the data: the phases "
+        raise GaitError(f"{where}: order={order} is too high for the data: the phases "
                          f"leave a gap of {gap:.3g} rad in the cycle, longer than half a "
                          f"period of harmonic {order} ({np.pi / order:.3g} rad); lower the order")
 
     if period is None:
         if t is None:
-            raise ValueError(f"{where}: t (sample times) is needed to estimate the period; "
+            raise GaitError(f"{where}: t (sample times) is needed to estimate the period; "
                              f"pass t or period")
         period = 2 * np.pi * float(t[-1] - t[0]) / advance
     else:
         period = float(period)
         if not (np.isfinite(period) and period > 0):
-            raise ValueError(f"{where}: period must be positive and finite, got {period!r}")
+            raise GaitError(f"{where}: period must be positive and finite, got {period!r}")
 
     # --- the two fits (ordinary least squares on one design matrix, as
     # FourierSeries.fit; normal equations, which are well conditioned for a
@@ -509,7 +605,7 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
     X = fourier_basis(phase, order)
     xtx = X.T @ X
     if np.linalg.cond(xtx) > 1e10:
-        raise ValueError(f"{where}: order={order} is too high for the data: the Fourier "
+        raise GaitError(f"{where}: order={order} is too high for the data: the Fourier "
                          f"design matrix is (nearly) singular at these phases; lower the order")
     G = cho_solve(cho_factor(xtx), X.T)  # (p, T): coefficient error = G @ residual
     theta0 = FourierSeries(G @ r)
@@ -577,7 +673,7 @@ def _fit_covariance(wrapped, delta, n_bins, cov_order, floor, where):
     counts = np.bincount(idx, minlength=n_bins)
     if np.any(counts == 0):
         empty = np.flatnonzero(counts == 0)
-        raise ValueError(f"{where}: {empty.size} of the n_bins={n_bins} phase bins receive no "
+        raise GaitError(f"{where}: {empty.size} of the n_bins={n_bins} phase bins receive no "
                          f"samples (first: bin {int(empty[0])}); lower n_bins or give more data")
     iu = np.triu_indices(n)
     outer = delta[:, iu[0]] * delta[:, iu[1]]  # (T, m) unique entries of delta delta^T
@@ -625,14 +721,14 @@ def phase_offset(reference: Callable, phase, r, *, grid: int = DEFAULT_GRID) -> 
     """
     where = "phase_offset"
     if not callable(reference):
-        raise TypeError(f"{where}: reference must be a callable of phase, got "
+        raise GaitTypeError(f"{where}: reference must be a callable of phase, got "
                         f"{type(reference).__name__}")
     grid = _check_int("grid", grid, where, minimum=8)
     phase = _as_phase(phase, where)
     r = _as_samples("r", r, phase.size, where)
     probe = np.asarray(reference(phase[:2]), dtype=float)
     if probe.shape != (min(2, phase.size), r.shape[1]):
-        raise ValueError(f"{where}: reference(phi) must map phases (T,) to shapes (T, "
+        raise GaitError(f"{where}: reference(phi) must map phases (T,) to shapes (T, "
                          f"{r.shape[1]}) like r; for 2 phases it gave shape {probe.shape}")
 
     def cost(c):
@@ -641,7 +737,7 @@ def phase_offset(reference: Callable, phase, r, *, grid: int = DEFAULT_GRID) -> 
     candidates = 2 * np.pi * np.arange(grid) / grid
     costs = np.array([cost(c) for c in candidates])
     if not np.all(np.isfinite(costs)):
-        raise ValueError(f"{where}: the reference gait gives NaN or inf values")
+        raise GaitError(f"{where}: the reference gait gives NaN or inf values")
     best = candidates[int(np.argmin(costs))]
     step = 2 * np.pi / grid
     res = minimize_scalar(cost, bounds=(best - step, best + step), method="bounded",
@@ -656,9 +752,9 @@ def phase_offset(reference: Callable, phase, r, *, grid: int = DEFAULT_GRID) -> 
 
 def _check_int(name, value, where, *, minimum):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{where}: {name} must be an integer, got {value!r}")
+        raise GaitError(f"{where}: {name} must be an integer, got {value!r}")
     if value < minimum:
-        raise ValueError(f"{where}: {name} must be >= {minimum}, got {value!r}")
+        raise GaitError(f"{where}: {name} must be >= {minimum}, got {value!r}")
     return int(value)
 
 
@@ -666,20 +762,20 @@ def _check_nonneg(name, value, where):
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{where}: {name} must be a number, got {value!r}") from None
+        raise GaitError(f"{where}: {name} must be a number, got {value!r}") from None
     if not (np.isfinite(v) and v >= 0):
-        raise ValueError(f"{where}: {name} must be finite and >= 0, got {value!r}")
+        raise GaitError(f"{where}: {name} must be finite and >= 0, got {value!r}")
     return v
 
 
 def _as_phase(phase, where):
     phase = np.asarray(phase, dtype=float)
     if phase.ndim != 1 or phase.size == 0:
-        raise ValueError(f"{where}: phase must be a non-empty 1-D array (T,), "
+        raise GaitError(f"{where}: phase must be a non-empty 1-D array (T,), "
                          f"got shape {phase.shape}")
     bad = np.flatnonzero(~np.isfinite(phase))
     if bad.size:
-        raise ValueError(f"{where}: phase has NaN or inf at sample {int(bad[0])}; remove "
+        raise GaitError(f"{where}: phase has NaN or inf at sample {int(bad[0])}; remove "
                          f"or interpolate missing samples")
     return phase
 
@@ -690,12 +786,12 @@ def _as_samples(name, value, T, where, n=None):
         arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[0] != T or (n is not None and arr.shape[1] != n):
         want = f"({T}, {n if n is not None else 'n'})"
-        raise ValueError(f"{where}: {name} must have shape {want}, one row per phase "
+        raise GaitError(f"{where}: {name} must have shape {want}, one row per phase "
                          f"sample, got shape {arr.shape}")
     bad = np.argwhere(~np.isfinite(arr))
     if bad.size:
         i, j = (int(x) for x in bad[0])
-        raise ValueError(f"{where}: {name} has NaN or inf at sample {i}, column {j}; "
+        raise GaitError(f"{where}: {name} has NaN or inf at sample {i}, column {j}; "
                          f"remove or interpolate missing samples")
     return arr
 

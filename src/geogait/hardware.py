@@ -5,14 +5,21 @@ its trials on a physical robot. The roboticist supplies two small callables
 and no other code:
 
 ``send_setpoint(t, r) -> None``
-    Command the shape set-point ``r`` (n,) (joint angles, radians) at time
-    ``t``, seconds since the start of the trial.
+    Command the set-point ``r`` (n_u,) of the actuated joints (joint angles,
+    radians) at time ``t``, seconds since the start of the trial.
 ``read_state() -> (t, g, r) | (t, g, r, cost_rate) | None``
     The newest sample the robot has, or ``None`` when none has arrived since
     the last call. ``t`` is in seconds of the *robot's* clock, ``g`` the world
     pose ``(x, y, theta)`` (body lengths, radians), ``r`` (n,) the measured
-    joint angles and ``cost_rate`` an optional instantaneous cost (e.g.
-    electrical power).
+    angles of *all* joints and ``cost_rate`` an optional instantaneous cost
+    (e.g. electrical power).
+
+A robot may have passive joints: ``actuated`` (an (n,) bool mask or the
+indices of the driven joints) says which of the ``n`` measured joints the
+``n_u`` set-points drive; the gait, the set-point table, the joint and rate
+limits and the safety clamp are about the actuated joints only. The recorded
+Trajectory holds the measured shape of every joint and, as ``commanded``, the
+set-point in force (the last one sent) when each sample was received.
 
 Both are called from one thread, in turn: there is no concurrency to get
 right on the robot's side.
@@ -57,6 +64,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .errors import GeogaitError
+from .fileio import atomic_path, atomic_writer
 from .trajectory import MIN_SAMPLES, Trajectory, TrajectoryError
 
 __all__ = [
@@ -67,9 +76,12 @@ __all__ = [
     "safety_clamp",
     "setpoint_table",
     "write_setpoint_table",
+    "ABORTED_SUFFIX",
 ]
 
-_ABORTED_SUFFIX = ".aborted.npz"
+#: File-name suffix of the partial record of an aborted trial; readers of a
+#: directory of trials (:class:`geogait.runners.RecordedTrialSource`) skip these.
+ABORTED_SUFFIX = ".aborted.npz"
 _LIMIT_NAMES = ("joint_limits lower", "joint_limits upper")
 _EPS = 1e-9  # seconds: what counts as "now" when comparing schedule times
 
@@ -121,7 +133,7 @@ class TrialReport:
     wall_time: float
 
 
-class TrialAborted(RuntimeError):
+class TrialAborted(GeogaitError, RuntimeError):
     """A hardware trial stopped early; the data recorded so far was saved.
 
     Attributes
@@ -135,7 +147,8 @@ class TrialAborted(RuntimeError):
         save location was configured or writing failed). With at least
         :data:`~geogait.trajectory.MIN_SAMPLES` samples it is a
         ``Trajectory.save_npz`` file, otherwise a plain ``.npz`` of the arrays
-        ``t``, ``r``, ``g`` (and ``cost_rate``).
+        ``t``, ``r``, ``g``, ``commanded`` (and ``cost_rate``; ``actuated``
+        when some joints are passive).
     trajectory : Trajectory or None
         The partial trajectory (None with too few samples).
     n_samples : int
@@ -405,12 +418,10 @@ def write_setpoint_table(path, t, r, *, delimiter: str = ",") -> Path:
     if np.any(np.diff(t) <= 0):
         raise ValueError(f"{who}: t must be strictly increasing")
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
+    with atomic_writer(path, "w", newline="") as fh:
         writer = csv.writer(fh, delimiter=delimiter, lineterminator="\n")
         writer.writerow(["t"] + [f"r{i}" for i in range(r.shape[1])])
         writer.writerows([repr(v) for v in row] for row in np.column_stack([t, r]).tolist())
-    os.replace(tmp, path)
     return path
 
 
@@ -429,19 +440,24 @@ class _Stop(Exception):
 class _Samples:
     """Collects samples from ``read_state``: validation, dropping duplicates and invalid ones."""
 
-    def __init__(self, n: int, last_t: float = -np.inf):
+    def __init__(self, n: int, last_t: float = -np.inf, actuated: np.ndarray | None = None):
         self.n, self.last_t = n, last_t
+        self.actuated = np.ones(n, dtype=bool) if actuated is None else actuated
         self.t: list[float] = []
         self.g: list[np.ndarray] = []
         self.r: list[np.ndarray] = []
+        self.cmd: list[np.ndarray] = []  # the set-point in force when each kept sample arrived
         self.cost: list[float] = []  # NaN where a sample had no cost rate
         self.duplicates = self.invalid = 0
 
     def __len__(self):
         return len(self.t)
 
-    def add(self, sample) -> bool:
-        """Validate one sample; keep it if it is finite and newer than the last kept. True if kept."""
+    def add(self, sample, commanded: np.ndarray | None = None) -> bool:
+        """Validate one sample; keep it if it is finite and newer than the last kept. True if kept.
+
+        ``commanded`` is the set-point in force (n_u,), recorded beside a kept sample.
+        """
         if not isinstance(sample, (tuple, list)) or len(sample) not in (3, 4):
             raise TypeError(f"HardwareTrialSource: read_state must return (t, g, r), (t, g, r, "
                             f"cost_rate) or None, got {type(sample).__name__} {sample!r:.200}")
@@ -458,7 +474,11 @@ class _Samples:
                              f"numbers, got {g.size}")
         if r.shape != (self.n,):
             raise ValueError(f"HardwareTrialSource: read_state's joint angles r have {r.size} "
-                             f"values but the gait has {self.n} shape variables")
+                             f"values but the gait has {self.n} shape variables"
+                             if self.actuated.all() else
+                             f"HardwareTrialSource: read_state's joint angles r have {r.size} "
+                             f"values but the robot has {self.n} joints (actuated mask of length "
+                             f"{self.n})")
         if not (np.isfinite(t) and np.isfinite(g).all() and np.isfinite(r).all()) or np.isinf(c):
             self.invalid += 1
             return False
@@ -469,6 +489,7 @@ class _Samples:
         self.t.append(t)
         self.g.append(g)
         self.r.append(r)
+        self.cmd.append(r[self.actuated] if commanded is None else np.asarray(commanded, dtype=float))
         self.cost.append(c)
         return True
 
@@ -479,19 +500,22 @@ class _Samples:
         cost = np.array(self.cost, dtype=float)
         return t, r, g, (cost if cost.size and not np.isnan(cost).any() else None)
 
+    def commanded(self) -> np.ndarray:
+        return np.array(self.cmd, dtype=float).reshape(-1, int(np.count_nonzero(self.actuated)))
+
     def trajectory(self) -> Trajectory | None:
         """The samples as a Trajectory, or None if there are too few; may raise TrajectoryError."""
         if len(self) < MIN_SAMPLES:
             return None
         t, r, g, cost = self.arrays()
-        return Trajectory(t=t, r=r, g=g, cost_rate=cost)
+        return Trajectory(t, r, g, cost, commanded=self.commanded(), actuated=self.actuated)
 
 
 def _write_atomic(path: Path, write) -> None:
+    """``write(tmp)`` to a temporary file that replaces ``path`` on success (:func:`geogait.fileio.atomic_path`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        write(tmp)
 
 
 class HardwareTrialSource:
@@ -517,13 +541,19 @@ class HardwareTrialSource:
         keyword-only). Phase ``= 2 pi t / period``.
     rate : float
         Set-points per second, Hz (default 50).
+    actuated : None or bool array (n,)
+        Which of the robot's ``n`` joints (as ``read_state`` reports them) the
+        set-points drive; None (default): every joint, ``n = n_u``. The gait
+        then has ``n_u = actuated.sum()`` shape variables.
     joint_limits : None, float or (lower, upper)
-        A scalar ``L`` means ``(-L, L)`` for every joint; ``lower``/``upper``
-        are scalars or per-joint arrays (radians). None: unlimited (set it on
+        A scalar ``L`` means ``(-L, L)`` for every actuated joint;
+        ``lower``/``upper`` are scalars or per-joint arrays (radians) of
+        length ``n_u`` (or ``n``: the actuated entries are used). None:
+        unlimited (set it on real hardware).
+    max_rate : None, float or array (n_u,) or (n,)
+        Largest speed of an actuated joint, rad/s; set-points never change by
+        more than ``max_rate / rate`` per step. None: unlimited (set it on
         real hardware).
-    max_rate : None, float or array (n,)
-        Largest joint speed, rad/s; set-points never change by more than
-        ``max_rate / rate`` per step. None: unlimited (set it on real hardware).
     clock : callable () -> float
         Host clock in seconds (default :func:`time.monotonic`); used for the
         send schedule and the timeout.
@@ -563,7 +593,7 @@ class HardwareTrialSource:
     Notes
     -----
     ``run`` first reads every sample already waiting (they predate the trial
-    and are discarded); the joint angles of the newest one are the start of
+    and are discarded); the actuated joint angles of the newest one are the start of
     the rate limiter, so the first set-point does not jump away from where the
     robot is. The returned trajectory's time stamps are the robot's.
     If the loop falls behind schedule it sends the newest due set-point and
@@ -572,7 +602,7 @@ class HardwareTrialSource:
 
     def __init__(self, send_setpoint: Callable[[float, np.ndarray], None],
                  read_state: Callable[[], Any], *, period: float, rate: float = 50.0,
-                 joint_limits=None, max_rate=None, clock: Callable[[], float] = time.monotonic,
+                 actuated=None, joint_limits=None, max_rate=None, clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep, save_dir=None, save_path=None,
                  abort=None, on_abort: Callable[[], None] | None = None,
                  timeout: float | None = 1.0, drain: float = 0.2, poll_interval: float | None = None):
@@ -600,6 +630,14 @@ class HardwareTrialSource:
                              f"({sorted(sizes)}); give scalars or arrays of one length n")
         _limit_arrays(who, self.lower, self.upper, max_rate, sizes.pop() if sizes else 1, _LIMIT_NAMES)
         self.max_rate = max_rate
+        if actuated is None:
+            self.actuated = None
+        else:
+            mask = np.asarray(actuated)
+            if mask.dtype != bool or mask.ndim != 1 or not mask.any():
+                raise ValueError(f"{who}: actuated must be None or a bool array with one flag per joint "
+                                 f"the robot reports and at least one True, got {actuated!r}")
+            self.actuated = mask.copy()
         self.clock, self.sleep = clock, sleep
         self.save_dir = None if save_dir is None else Path(save_dir)
         self.save_path = None if save_path is None else str(os.fspath(save_path))
@@ -631,7 +669,7 @@ class HardwareTrialSource:
             k = self._trial
             while True:
                 done = self.save_dir / f"trial_{k:04d}.npz"
-                aborted = self.save_dir / f"trial_{k:04d}{_ABORTED_SUFFIX}"
+                aborted = self.save_dir / f"trial_{k:04d}{ABORTED_SUFFIX}"
                 if not done.exists() and not aborted.exists():
                     self._trial = k + 1
                     return done, aborted
@@ -641,7 +679,7 @@ class HardwareTrialSource:
             self._trial += 1
             done = Path(name)
             stem = done.name[:-4] if done.name.endswith(".npz") else done.name
-            return done, done.with_name(stem + _ABORTED_SUFFIX)
+            return done, done.with_name(stem + ABORTED_SUFFIX)
         self._trial += 1
         return None, None
 
@@ -653,19 +691,44 @@ class HardwareTrialSource:
             return bool(self.abort())
         return bool(self.abort.is_set())
 
-    def _poll(self, samples: _Samples, max_polls: int = 1000) -> int:
-        """Read every waiting sample (at most ``max_polls``); returns the number kept."""
+    def _poll(self, samples: _Samples, commanded: np.ndarray, max_polls: int = 1000) -> int:
+        """Read every waiting sample (at most ``max_polls``); returns the number kept.
+
+        ``commanded`` is the set-point in force, recorded beside each kept sample.
+        """
         kept = 0
         for _ in range(max_polls):
             s = self.read_state()
             if s is None:
                 break
-            kept += samples.add(s)
+            kept += samples.add(s, commanded)
         return kept
 
-    def _flush(self, n: int) -> tuple[np.ndarray | None, float]:
-        """Discard samples that predate the trial; the newest one's joint angles and time."""
-        pre = _Samples(n)
+    def _joint_roles(self, who: str, n_u: int) -> np.ndarray:
+        """The (n,) actuated mask for a gait of ``n_u`` shape variables; checked against ``actuated``."""
+        if self.actuated is None:
+            return np.ones(n_u, dtype=bool)
+        if int(np.count_nonzero(self.actuated)) != n_u:
+            raise ValueError(f"{who}: the gait has {n_u} shape variables but actuated marks "
+                             f"{int(np.count_nonzero(self.actuated))} of the robot's {self.actuated.size} "
+                             f"joints as actuated; give a gait of the actuated joints only")
+        return self.actuated
+
+    def _limits(self, who: str, mask: np.ndarray):
+        """(lower, upper, max_rate) of the actuated joints, shape (n_u,)."""
+        n, n_u = mask.size, int(np.count_nonzero(mask))
+
+        def actuated_part(v):
+            if n != n_u and v is not None and np.ndim(v) == 1 and np.size(v) == n:
+                return np.asarray(v, dtype=float)[mask]
+            return v
+
+        return _limit_arrays(who, actuated_part(self.lower), actuated_part(self.upper),
+                             actuated_part(self.max_rate), n_u, _LIMIT_NAMES)
+
+    def _flush(self, n: int, mask: np.ndarray) -> tuple[np.ndarray | None, float]:
+        """Discard samples that predate the trial; the newest one's actuated joint angles and time."""
+        pre = _Samples(n, actuated=mask)
         for _ in range(10000):
             s = self.read_state()
             if s is None:
@@ -675,7 +738,7 @@ class HardwareTrialSource:
             if pre.duplicates > before:
                 break  # a robot that repeats its latest sample: nothing new will come
         if len(pre):
-            return pre.r[-1], pre.t[-1]
+            return pre.r[-1][mask], pre.t[-1]
         return None, -np.inf
 
     # -- the trial -----------------------------------------------------------
@@ -692,16 +755,17 @@ class HardwareTrialSource:
         who = "HardwareTrialSource.run"
         cycles = _positive(who, "cycles", cycles)
         t_sp, r_sp = setpoint_table(gait, self.period, self.rate, cycles)
-        n = r_sp.shape[1]
-        lo, hi, mr = _limit_arrays(who, self.lower, self.upper, self.max_rate, n, _LIMIT_NAMES)
+        mask = self._joint_roles(who, r_sp.shape[1])
+        n = mask.size
+        lo, hi, mr = self._limits(who, mask)
         path, aborted_path = self._paths()
         dt = 1.0 / self.rate
         K = t_sp.shape[0]
-        samples = _Samples(n)
+        samples = _Samples(n, actuated=mask)
         counts = {"sent": 0, "skipped": 0, "clamped": 0}
         wall0 = self.clock()
         try:
-            start, last_t = self._flush(n)
+            start, last_t = self._flush(n, mask)
             samples.last_t = last_t
             safe = safety_clamp(r_sp, dt, lo, hi, mr, start=start)
             counts["clamped"] = int(np.count_nonzero((safe != r_sp).any(axis=1)))
@@ -743,6 +807,7 @@ class HardwareTrialSource:
         t0 = self.clock()
         last_new = t0
         k = 0
+        current = r_sp[0].copy()  # the set-point in force (before the first send: the first one)
         t_end = None  # host time (since t0) at which the last set-point went out
         while True:
             now = self.clock() - t0
@@ -752,12 +817,13 @@ class HardwareTrialSource:
                 j = min(K - 1, int(math.floor((now + _EPS) * self.rate)))
                 j = max(j, k)
                 self.send_setpoint(float(t_sp[j]), r_sp[j].copy())
+                current = r_sp[j].copy()
                 counts["sent"] += 1
                 counts["skipped"] += j - k
                 k = j + 1
                 if k == K:
                     t_end = now
-            if self._poll(samples):
+            if self._poll(samples, current):
                 last_new = self.clock()
             now_abs = self.clock()
             now = now_abs - t0
@@ -798,7 +864,9 @@ class HardwareTrialSource:
                     _write_atomic(path, trajectory.save_npz)
                 else:
                     t, r, g, cost = samples.arrays()
-                    arrays = {"t": t, "r": r, "g": g}
+                    arrays = {"t": t, "r": r, "g": g, "commanded": samples.commanded()}
+                    if samples.actuated is not None and not samples.actuated.all():
+                        arrays["actuated"] = samples.actuated
                     if cost is not None:
                         arrays["cost_rate"] = cost
 

@@ -1,4 +1,4 @@
-"""Lie-group utilities for planar (SE(2)) and spatial (SE(3)) rigid motions.
+"""Lie-group functions for planar (SE(2)) and spatial (SE(3)) rigid motions.
 
 Conventions (see DESIGN.md §2)
 ------------------------------
@@ -20,6 +20,14 @@ Conventions (see DESIGN.md §2)
   (translation first), shape ``(..., 6)``; SE(3) elements are homogeneous
   ``(..., 4, 4)`` matrices. (``scipy.spatial.transform.RigidTransform`` orders
   its exponential coordinates rotation first.)
+  ``se3_compose`` is the matrix product; ``se3_product`` / ``se3_cumprod``
+  reduce along an axis with log-depth vectorised matrix products.
+* **Errors.** Bad input raises :class:`GroupError` (a
+  :class:`~geogait.errors.GeogaitError` and :class:`ValueError`) or
+  :class:`GroupTypeError` (also a :class:`TypeError`), naming the function,
+  the argument and the expected shape. :mod:`geogait.groups` wraps these
+  functions as group objects and shares their input checks
+  (:func:`checked_array`, :func:`time_axis`, :func:`checked_weight`).
 
 Numerics
 --------
@@ -40,7 +48,11 @@ import operator
 
 import numpy as np
 
+from .errors import GeogaitError
+
 __all__ = [
+    "GroupError",
+    "GroupTypeError",
     "wrap_angle",
     "se2_exp",
     "se2_log",
@@ -54,9 +66,27 @@ __all__ = [
     "se2_distance",
     "se3_exp",
     "se3_log",
+    "se3_compose",
+    "se3_inverse",
+    "se3_adjoint",
+    "se3_product",
+    "se3_cumprod",
+    "so3_hat",
+    "checked_array",
+    "time_axis",
+    "checked_weight",
 ]
 
 _TWO_PI = 2.0 * math.pi
+
+
+class GroupError(GeogaitError, ValueError):
+    """Bad group data (wrong shape, bad axis, non-finite poses) or an unknown group name."""
+
+
+class GroupTypeError(GeogaitError, TypeError):
+    """An argument of the wrong type (non-numeric array, non-integer axis, bad group spec)."""
+
 
 # ---------------------------------------------------------------------------
 # input checking
@@ -66,22 +96,31 @@ _TWO_PI = 2.0 * math.pi
 def _as_float(x, name: str, func: str) -> np.ndarray:
     arr = np.asarray(x)
     if arr.dtype.kind not in "iuf":
-        raise TypeError(
+        raise GroupTypeError(
             f"{func}: {name} must be a real numeric array, got dtype {arr.dtype}"
         )
     return arr.astype(np.float64, copy=False)
 
 
-def _checked(x, name: str, func: str, tail: tuple[int, ...]) -> np.ndarray:
-    """Convert ``x`` to float64 and check that its trailing shape is ``tail``."""
-    arr = _as_float(x, name, func)
+def checked_array(x, name: str, where: str, tail: tuple[int, ...]) -> np.ndarray:
+    """``x`` as a float64 array whose trailing shape is ``tail``.
+
+    The one shape check of every group map (here and in
+    :mod:`geogait.groups`): raises :class:`GroupTypeError` for non-numeric
+    input and :class:`GroupError` naming ``where``, ``name``, the expected
+    and the actual shape. Finiteness is not checked (the maps propagate NaN).
+    """
+    arr = _as_float(x, name, where)
     k = len(tail)
     if arr.ndim < k or arr.shape[arr.ndim - k:] != tail:
         expected = "(..., " + ", ".join(str(n) for n in tail) + ")"
-        raise ValueError(
-            f"{func}: {name} must have shape {expected}, got {arr.shape}"
+        raise GroupError(
+            f"{where}: {name} must have shape {expected}, got {arr.shape}"
         )
     return arr
+
+
+_checked = checked_array
 
 
 def _batch_shape(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
@@ -89,7 +128,7 @@ def _batch_shape(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
         return np.broadcast_shapes(*shapes.values())
     except ValueError:
         desc = " and ".join(f"{n} {s}" for n, s in shapes.items())
-        raise ValueError(
+        raise GroupError(
             f"{func}: the batch (leading) shapes of {desc} do not broadcast "
             f"together"
         ) from None
@@ -296,32 +335,43 @@ def se2_from_matrix(m):
     return _stack3(m[..., 0, 2], m[..., 1, 2], th)
 
 
-def _time_axis(steps, axis, func) -> int:
+def time_axis(steps: np.ndarray, axis, where: str, n_tail: int = 1) -> int:
+    """Validate the product axis ``axis`` of ``steps`` (last ``n_tail`` axes are components).
+
+    Returns the axis as a non-negative index. Raises :class:`GroupTypeError`
+    for a non-integer and :class:`GroupError` for an axis out of range or on
+    the components. Shared by the ``*_product`` / ``*_cumprod`` functions and
+    :mod:`geogait.groups`.
+    """
     try:
         ax = operator.index(axis)
     except TypeError:
-        raise TypeError(
-            f"{func}: axis must be an integer, got {type(axis).__name__}"
+        raise GroupTypeError(
+            f"{where}: axis must be an integer, got {type(axis).__name__}"
         ) from None
     nd = steps.ndim
-    if nd < 2:
-        raise ValueError(
-            f"{func}: steps must have shape (..., T, ..., 3) with at least one "
+    comps = ", ".join(str(n) for n in steps.shape[nd - n_tail:]) if nd >= n_tail else "..."
+    if nd < n_tail + 1:
+        raise GroupError(
+            f"{where}: steps must have shape (..., T, ..., {comps}) with at least one "
             f"axis before the pose components, got {steps.shape}"
         )
     if not -nd <= ax < nd:
-        raise ValueError(
-            f"{func}: axis {axis} is out of range for steps of shape "
+        raise GroupError(
+            f"{where}: axis {axis} is out of range for steps of shape "
             f"{steps.shape}"
         )
     ax %= nd
-    if ax == nd - 1:
-        raise ValueError(
-            f"{func}: axis {axis} is the pose-component axis of steps with "
-            f"shape {steps.shape}; pass the time axis instead (e.g. axis=-2 "
+    if ax >= nd - n_tail:
+        raise GroupError(
+            f"{where}: axis {axis} is a pose-component axis of steps with "
+            f"shape {steps.shape}; pass the time axis instead (e.g. axis={-n_tail - 1} "
             f"for the last axis before the components)"
         )
     return ax
+
+
+_time_axis = time_axis
 
 
 def _cumprod_axis0(s):
@@ -363,6 +413,17 @@ def se2_product(steps, axis=0):
     return _cumprod_axis0(moved)[-1]
 
 
+def checked_weight(weight, name: str, where: str) -> np.ndarray:
+    """``weight`` as float64, checked finite and non-negative (a distance's rotation weight)."""
+    w = _as_float(weight, name, where)
+    if not np.all(np.isfinite(w) & (w >= 0)):
+        raise GroupError(
+            f"{where}: {name} must be finite and non-negative, got {weight!r}; the "
+            f"default 1/pi weighs half a turn (pi rad) like one body length"
+        )
+    return w
+
+
 def se2_distance(g, h, *, angle_weight=1.0 / math.pi):
     """Left-invariant distance between poses ``g`` and ``h``, ``(..., 3)``.
 
@@ -375,12 +436,7 @@ def se2_distance(g, h, *, angle_weight=1.0 / math.pi):
     g = _checked(g, "g", func, (3,))
     h = _checked(h, "h", func, (3,))
     _batch_shape(func, g=g.shape[:-1], h=h.shape[:-1])
-    aw = _as_float(angle_weight, "angle_weight", func)
-    if not np.all(np.isfinite(aw) & (aw >= 0)):
-        raise ValueError(
-            f"{func}: angle_weight must be finite and non-negative, got "
-            f"{angle_weight!r}"
-        )
+    aw = checked_weight(angle_weight, "angle_weight", func)
     xi = se2_log(_compose(_inverse(g), h))
     return np.hypot(np.hypot(xi[..., 0], xi[..., 1]), aw * xi[..., 2])
 
@@ -390,7 +446,8 @@ def se2_distance(g, h, *, angle_weight=1.0 / math.pi):
 # ---------------------------------------------------------------------------
 
 
-def _hat3(w):
+def so3_hat(w):
+    """Skew matrices ``hat(w)`` (``hat(w) u = w x u``), ``(..., 3, 3)``, of vectors ``(..., 3)``."""
     out = np.zeros(w.shape[:-1] + (3, 3))
     out[..., 0, 1] = -w[..., 2]
     out[..., 0, 2] = w[..., 1]
@@ -416,7 +473,7 @@ def se3_exp(xi):
     xi = _checked(xi, "xi", "se3_exp", (6,))
     v, w = xi[..., :3], xi[..., 3:]
     t = _norm3(w)
-    K = _hat3(w)
+    K = so3_hat(w)
     K2 = K @ K
     A = _sinc(t)[..., None, None]
     B = _cosc(t)[..., None, None]
@@ -489,8 +546,99 @@ def se3_log(T):
     T = _checked(T, "T", "se3_log", (4, 4))
     w, t = _so3_log(T[..., :3, :3])
     p = T[..., :3, 3]
-    K = _hat3(w)
+    K = so3_hat(w)
     D = _cotc(t)[..., None, None]
     Vinv = np.eye(3) - 0.5 * K + D * (K @ K)
     v = (Vinv @ p[..., None])[..., 0]
     return np.concatenate([v, w], axis=-1)
+
+
+def se3_compose(g, h):
+    """Group product ``g · h`` of homogeneous SE(3) matrices ``(..., 4, 4)`` (matrix product).
+
+    The bottom row of the result is exactly ``(0, 0, 0, 1)`` when the inputs'
+    are; leading axes broadcast.
+    """
+    g = _checked(g, "g", "se3_compose", (4, 4))
+    h = _checked(h, "h", "se3_compose", (4, 4))
+    _batch_shape("se3_compose", g=g.shape[:-2], h=h.shape[:-2])
+    return g @ h
+
+
+def se3_inverse(g):
+    """Group inverse ``[[Rᵀ, -Rᵀ p], [0, 1]]`` of homogeneous SE(3) matrices ``(..., 4, 4)``."""
+    g = _checked(g, "g", "se3_inverse", (4, 4))
+    Rt = np.swapaxes(g[..., :3, :3], -1, -2)
+    out = np.zeros(g.shape)
+    out[..., :3, :3] = Rt
+    out[..., :3, 3] = -(Rt @ g[..., :3, 3:4])[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def se3_adjoint(g):
+    """Adjoint matrices ``(..., 6, 6)`` of SE(3) poses, for twists ordered ``(v, w)``.
+
+    ``Ad_g = [[R, hat(p) R], [0, R]]``: ``Ad_g ξ`` is the twist of
+    ``g exp(ξ) g⁻¹``.
+    """
+    g = _checked(g, "g", "se3_adjoint", (4, 4))
+    R = g[..., :3, :3]
+    out = np.zeros(g.shape[:-2] + (6, 6))
+    out[..., :3, :3] = R
+    out[..., 3:, 3:] = R
+    out[..., :3, 3:] = so3_hat(g[..., :3, 3]) @ R
+    return out
+
+
+def _matprod_axis0(m):
+    """Ordered matrix product ``m_0 m_1 ··· m_{T-1}`` along axis 0, ``T >= 1``.
+
+    Pairwise (tree) reduction: ``ceil(log2 T)`` vectorised matmuls instead of
+    ``T - 1`` sequential ones; the order of the factors is kept.
+    """
+    while m.shape[0] > 1:
+        n = m.shape[0]
+        paired = m[0:n - 1:2] @ m[1:n:2]
+        m = np.concatenate([paired, m[n - 1:]], axis=0) if n % 2 else paired
+    return m[0]
+
+
+def _matcumprod_axis0(m):
+    """Running matrix products along axis 0 (Hillis-Steele inclusive scan).
+
+    After the pass with offset ``d``, ``out[k]`` is the product of the
+    ``min(2d, k+1)`` factors ending at ``k``; ``ceil(log2 T)`` passes.
+    """
+    out = np.array(m, dtype=np.float64, copy=True)
+    d = 1
+    while d < out.shape[0]:
+        out[d:] = out[:-d] @ out[d:]
+        d *= 2
+    return out
+
+
+def se3_cumprod(steps, axis=0):
+    """Running products ``s_0 · s_1 ··· s_k`` of SE(3) matrices along ``axis``.
+
+    ``steps`` has shape ``(..., T, ..., 4, 4)``; ``axis`` may not be one of
+    the two matrix axes. Log-depth vectorised scan. Returns the same shape.
+    """
+    steps = _checked(steps, "steps", "se3_cumprod", (4, 4))
+    ax = time_axis(steps, axis, "se3_cumprod", n_tail=2)
+    out = _matcumprod_axis0(np.moveaxis(steps, ax, 0))
+    return np.moveaxis(out, 0, ax)
+
+
+def se3_product(steps, axis=0):
+    """Total product ``s_0 · s_1 ··· s_{T-1}`` of SE(3) matrices along ``axis``.
+
+    Equal (to rounding) to the last element of :func:`se3_cumprod`; the
+    identity for ``T = 0``. Returns ``steps``'s shape with ``axis`` removed.
+    """
+    steps = _checked(steps, "steps", "se3_product", (4, 4))
+    ax = time_axis(steps, axis, "se3_product", n_tail=2)
+    moved = np.moveaxis(steps, ax, 0)
+    if moved.shape[0] == 0:
+        return np.broadcast_to(np.eye(4), moved.shape[1:]).copy()
+    return _matprod_axis0(moved)

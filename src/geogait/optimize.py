@@ -1,96 +1,95 @@
 """Data-driven geometric gait optimisation (thesis §2.6): trial -> phase -> model -> gradient -> step.
 
-Each iteration runs the current gait for a trial of noisy cycles on a trial
-source (anything with ``run(gait, cycles, rng) -> Trajectory``), fits the
-phase-local connection and metric models to it (:func:`geogait.pipeline.fit_models`),
-finds the constant offset between the commanded and the estimated phase
-(:meth:`geogait.gait.GaitEstimate.aligned_to`), predicts the objective of the current
-gait and of a batch of perturbed gaits through the model
-(:mod:`geogait.predict`), takes the gradient by central finite differences
-over that batch (all ``2 P`` candidates in one vectorised prediction; see
-``benchmarks/optimizer_speed.py``), and steps along it by the step size of
-§2.6.2: the ``alpha`` at which the Mahalanobis distance (eq. 2.22)
+Each iteration runs the current gait — or each gait of a library, each for its
+own trial — on a trial source (anything with ``run(gait, cycles, rng) ->
+Trajectory``), fits the phase-local models to each trial
+(:func:`geogait.pipeline.fit_models`), finds the constant offset between the
+commanded and the estimated phase (:meth:`geogait.gait.GaitEstimate.aligned_to`),
+predicts the objective of the current gaits and of a batch of perturbed ones
+through the models (:mod:`geogait.predict`), takes the gradient by central
+finite differences over that batch (all ``2 P`` candidates of a gait in one
+vectorised prediction), and steps each gait along its gradient by the step
+size of §2.6.2: the ``alpha`` at which the Mahalanobis distance (eq. 2.22,
+:func:`geogait.gait.mahalanobis_distance`)
 
     Z(alpha) = 1/(2 pi) int (theta_alpha - theta_0)^T C^-1 (theta_alpha - theta_0) dphi
 
 between the stepped and the current gait reaches ``threshold`` (9.5),
 located by bisection to a relative tolerance of 5 %. ``C(phi)`` is the
-offset covariance of the trial (:class:`geogait.gait.GaitEstimate`), so the
-step reaches as far as the trial's own noise explored, and no further.
+offset covariance of that gait's trial, so each step reaches as far as its
+trial's own noise explored, and no further.
 
-The thesis takes that full step every time. With a fixed radius, gradient
-ascent cannot settle: near the optimum it steps across it and back (on the
-3-link swimmer, with the straight-swimming objective, runs wander between
-true efficiencies 0.045 and 0.095 after 30 iterations). By default
-(``adaptive=True``) the radius is adapted by the classic trust-region rule,
-judging each step by the trial that followed it (:meth:`GaitOptimizer._radius`):
-it shrinks when the measured gain falls short of the predicted one by more
-than the trials' noise, and grows back (to the thesis's threshold at most)
-when it is realised or too small to measure; the same runs then end at
-0.099–0.102. ``adaptive=False`` is the thesis's rule.
-The thesis steps along the model's gradient. By default (``momentum=0.5``)
-the direction is the unit gradient plus half the unit vector of the previous
-step, a heavy-ball direction that damps the zig-zag of steepest ascent in a
-264-dimensional, ill-conditioned parametrization; its length is still set by
-the Mahalanobis search. On four 9-link starts (30 x 30 cycles) it raised the
-final true efficiency from 0.31-0.68 to 0.50-0.74 of the oracle, and in the
-full Fig. 2.7 study (84 runs) the mean from 0.646 to 0.701 of it; on the
-3-link it costs a little (10 seeds: 0.881 against 0.897 of the oracle). A
-weight of 1 was worse on the 3-link, and dropping the momentum after a
-failed step (a restart) was worse on both. ``momentum=0`` is the thesis's
-direction.
+An objective of one gait (:class:`~geogait.objectives.Objective`) is
+optimised as a library of one; a :class:`~geogait.objectives.LibraryObjective`
+(e.g. coverage, Chapter III) scores K gaits together, and every gait's
+gradient is that of the library objective with respect to its own parameters.
+
+Beyond the thesis's rule, three options are on by default (each switchable
+to the thesis's behaviour; their measured effect is in the closing notes and
+``benchmarks/sample_efficiency.py``): an adaptive trust-region radius on the
+threshold (``adaptive``; :meth:`GaitOptimizer._radius`), judged against the
+trials' noise (``noise_aware``); and a heavy-ball direction (``momentum``):
+the unit gradient plus ``momentum`` times the unit previous step.
 Optionally (``backtrack=True``) the step is also halved, at most 6 times,
 until the model predicts an improvement over the current gait.
+
+The run returns an :class:`OptimizationResult` whose ``records`` are
+:class:`IterationRecord` objects; a ``callback(intermediate_result)`` in
+scipy's manner sees the result so far after each iteration and may raise
+``StopIteration`` to stop cleanly (the checkpoint is written before).
 """
 
 from __future__ import annotations
 
-import json
-import os
-import sys
+import dataclasses
+import inspect
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from .errors import GeogaitError
+from .fileio import read_json, write_json
+from .gait import mahalanobis_distance
 from .measure import measure_cycles
-from .models import ModelFitError, StokesConnectionModel, StokesMetricModel
-from .objectives import Efficiency, Objective
-from .parametrize import GaitParametrization
+from .models import ModelFitError
+from .objectives import Efficiency, LibraryObjective, Objective, as_library
+from .parametrize import GaitParametrization, parametrization_to_dict
+from .phase import PHASER_MIN_CYCLES
 from .pipeline import fit_models
 from .predict import model_phases, predict_cycle
+from .progress import get_reporter
 
-RIDGE_FALLBACK = 1e-6  # relative ridge of the refit when a trial leaves a phase's design rank-deficient
+__all__ = ["ModelObjective", "GaitModel", "finite_difference_gradient", "mahalanobis_step", "GaitOptimizer",
+           "IterationRecord", "OptimizationResult", "CheckpointError", "RIDGE_FALLBACK", "DEFAULT_THRESHOLD"]
 
-__all__ = ["ModelObjective", "finite_difference_gradient", "mahalanobis_step", "GaitOptimizer"]
-
-
-def _to_jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
-
-
-def _restore_state(saved, template):
-    """A bit generator's saved state with arrays restored to the template's dtypes."""
-    if isinstance(template, dict):
-        if not isinstance(saved, dict) or saved.get("bit_generator", template.get("bit_generator")) != template.get(
-                "bit_generator", saved.get("bit_generator")):
-            raise ValueError(f"GaitOptimizer: the checkpoint's random generator {saved.get('bit_generator')!r} "
-                             f"is not the one given ({template.get('bit_generator')!r})")
-        return {k: _restore_state(v, template[k]) if k in template else v for k, v in saved.items()}
-    if isinstance(template, np.ndarray):
-        return np.asarray(saved, dtype=template.dtype)
-    return saved
+#: Relative ridge of the refit when a trial leaves a phase's design rank-deficient.
+RIDGE_FALLBACK = 1e-6
+#: Mahalanobis threshold of the step (thesis §2.6.2).
+DEFAULT_THRESHOLD = 9.5
+#: Relative tolerance of the bisection on Z(alpha) = threshold (thesis §2.6.2).
+DEFAULT_RTOL = 0.05
+#: Trust-radius rule (:meth:`GaitOptimizer._radius`): shrink factor, growth factor, and the
+#: fractions of the predicted gain below which a step failed / above which it succeeded
+#: (the classic trust-region constants, Nocedal & Wright, Algorithm 4.1).
+RADIUS_SHRINK, RADIUS_GROW, RHO_FAIL, RHO_SUCCEED = 4.0, 2.0, 0.25, 0.75
+#: A shortfall counts as real only beyond this many standard errors of the two trials' difference.
+NOISE_SIGMAS = 2.0
+#: Contiguous batches of cycles for the standard error of a trial's objective.
+SE_BATCHES = 6
+#: Halvings tried by ``backtrack=True``.
+BACKTRACK_HALVINGS = 6
+_CHECKPOINT_VERSION = 2
 
 
-class ModelObjective:
-    """The objective of parametrised gaits as the fitted models predict it.
+class CheckpointError(GeogaitError, ValueError):
+    """A checkpoint belongs to another run, or is not a geogait checkpoint."""
+
+
+class GaitModel:
+    """What one gait's fitted models predict for parametrised candidate gaits.
 
     ``offset`` is the commanded-minus-estimated phase offset: a gait with
     parameters ``p`` is sampled at commanded phases ``psi_j = 2 pi j / N``,
@@ -98,16 +97,26 @@ class ModelObjective:
     commanded gait's phase 0 as it does on the robot and in the oracle.
     """
 
-    def __init__(self, fitted, parametrization: GaitParametrization, objective: Objective, *,
-                 offset: float = 0.0, n_phases: int = 128):
-        self.fitted, self.parametrization, self.objective = fitted, parametrization, objective
+    def __init__(self, fitted, parametrization: GaitParametrization, *, offset: float = 0.0, n_phases: int = 128):
+        self.fitted, self.parametrization = fitted, parametrization
         self.offset, self.phases = float(offset), model_phases(n_phases)
 
     def predict(self, p):
+        """:class:`~geogait.predict.GaitPrediction` of parameters (..., P)."""
         psi = self.phases
         return predict_cycle(self.fitted.connection, self.fitted.metric,
                              self.parametrization.shapes(p, psi), self.parametrization.phase_derivative(p, psi),
-                             period=self.fitted.gait.period, phases=psi - self.offset)
+                             period=self.fitted.gait.period, phases=psi - self.offset,
+                             group=getattr(self.fitted, "group", None))
+
+
+class ModelObjective(GaitModel):
+    """The objective of one parametrised gait as the fitted models predict it (see :class:`GaitModel`)."""
+
+    def __init__(self, fitted, parametrization: GaitParametrization, objective: Objective, *,
+                 offset: float = 0.0, n_phases: int = 128):
+        super().__init__(fitted, parametrization, offset=offset, n_phases=n_phases)
+        self.objective = objective
 
     def __call__(self, p) -> np.ndarray:
         pred = self.predict(p)
@@ -123,7 +132,7 @@ def finite_difference_gradient(f, p, step: float = 1e-4) -> np.ndarray:
 
 
 def mahalanobis_step(parametrization, p0, direction, gait_estimate, *, offset: float = 0.0,
-                     threshold: float = 9.5, rtol: float = 0.05, n_phases: int = 128,
+                     threshold: float = DEFAULT_THRESHOLD, rtol: float = DEFAULT_RTOL, n_phases: int = 128,
                      max_halvings: int = 60):
     """The step ``alpha`` along ``direction`` with Z(alpha) = threshold (eq. 2.22), by bisection.
 
@@ -139,8 +148,7 @@ def mahalanobis_step(parametrization, p0, direction, gait_estimate, *, offset: f
     base = parametrization.shapes(p0, phi + offset)
 
     def Z(alpha):
-        d = parametrization.shapes(p0 + alpha * direction, phi + offset) - base
-        return float(np.mean(np.einsum("ni,nij,nj->n", d, Cinv, d)))
+        return mahalanobis_distance(parametrization.shapes(p0 + alpha * direction, phi + offset) - base, Cinv)
 
     # first guess from the quadratic growth of Z for a parametrization linear in p
     z1 = Z(1.0)
@@ -162,21 +170,171 @@ def mahalanobis_step(parametrization, p0, direction, gait_estimate, *, offset: f
     return hi, Z(hi)
 
 
-def _batch_standard_error(objective, net, length, batches: int = 6) -> float:
-    """Standard error of a trial's measured objective, from ``batches`` contiguous batches of cycles.
+def _library_standard_error(objective: LibraryObjective, nets, lengths, batches: int = SE_BATCHES) -> float:
+    """Standard error of a library's measured objective from contiguous batches of each gait's cycles.
 
     Driver noise is correlated over many cycles, so the scatter of single
     cycles understates the error of their mean; batch means allow for it.
-    Returns 0 when there are fewer than 4 cycles.
+    ``nets[k]`` (c_k, *pose) and ``lengths[k]`` (c_k,) are gait k's cycles.
+    Returns 0 when a gait has fewer than 4 cycles.
     """
-    k = len(length)
-    b = min(batches, k // 2)
+    b = min(batches, min(len(length) for length in lengths) // 2)
     if b < 2:
         return 0.0
-    groups = np.array_split(np.arange(k), b)
-    values = np.array([objective(net[g].mean(0), length[g].mean()) for g in groups], dtype=float)
+    groups = [np.array_split(np.arange(len(length)), b) for length in lengths]
+    values = np.array([objective(np.stack([net[g[j]].mean(0) for net, g in zip(nets, groups)]),
+                                 np.array([length[g[j]].mean() for length, g in zip(lengths, groups)]))
+                       for j in range(b)], dtype=float)
     return float(np.std(values, ddof=1) / np.sqrt(b))
 
+
+def _batch_standard_error(objective, net, length, batches: int = SE_BATCHES) -> float:
+    """:func:`_library_standard_error` of one gait's trial."""
+    return _library_standard_error(as_library(objective), [np.asarray(net)], [np.asarray(length)], batches)
+
+
+# --------------------------------------------------------------------------
+# records and results
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class IterationRecord:
+    """What one iteration measured, predicted and did.
+
+    Library-level numbers are floats; per-gait ones are floats for a single
+    gait and lists of K values for a library: ``step_size``,
+    ``mahalanobis_limit``, ``gradient_norm``, ``phase_offset``,
+    ``regularised``, ``measured_net`` (the mean net motion per cycle of the
+    trial, a pose) and ``measured_cost`` (mean metric length per cycle).
+    ``cycles`` counts every trial's cycles of this iteration, ``cycles_used``
+    all cycles so far. Indexing by field name (``record["radius"]``) is
+    supported (with ``get``, ``keys``, ``items``), as for the dicts of earlier versions.
+    """
+
+    measured_objective: float
+    measured_se: float
+    predicted_objective: float
+    predicted_next: float
+    step_size: float | list
+    mahalanobis_limit: float | list
+    gradient_norm: float | list
+    phase_offset: float | list
+    regularised: bool | list
+    radius: float
+    cycles: float
+    measured_net: list
+    measured_cost: float | list
+    cycles_used: float = float("nan")
+    wall_time_s: float = float("nan")
+
+    def __getitem__(self, key):
+        if key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def get(self, key, default=None):
+        return getattr(self, key) if key in self.__dataclass_fields__ else default
+
+    def __contains__(self, key):
+        return key in self.__dataclass_fields__
+
+    def keys(self):
+        return [f.name for f in dataclasses.fields(self)]
+
+    def items(self):
+        return [(k, getattr(self, k)) for k in self.keys()]
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d) -> "IterationRecord":
+        if not isinstance(d, dict):
+            raise CheckpointError(f"an iteration record must be a JSON object, got {type(d).__name__}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        missing = sorted(n for n in names - set(d) if n not in ("cycles_used", "wall_time_s"))
+        if missing:
+            raise CheckpointError(f"an iteration record lacks {missing}")
+        return cls(**{k: _nan_for_none(v) for k, v in d.items() if k in names})
+
+
+def _nan_for_none(v):
+    """Checkpoints write NaN as null (strict JSON); read it back as NaN."""
+    if v is None:
+        return float("nan")
+    if isinstance(v, list):
+        return [_nan_for_none(x) for x in v]
+    return v
+
+
+class OptimizationResult(OptimizeResult):
+    """The result of :meth:`GaitOptimizer.run`, a :class:`scipy.optimize.OptimizeResult`.
+
+    Attributes
+    ----------
+    x : ndarray (P,) or (K, P)
+        The parameters after the last step (of each gait of a library).
+    params : ndarray (nit + 1, P) or (nit + 1, K, P)
+        Every iterate, the start first.
+    nit : int
+        Iterations (trials, or trial rounds for a library) done.
+    success : bool
+        True unless the run was stopped before its iterations were done.
+    message : str
+    fun : float
+        The model's prediction of the objective at ``x``.
+    records : list of IterationRecord
+    measured_objective, predicted_objective, predicted_next, step_size,
+    mahalanobis_limit, gradient_norm, cycles_used : ndarray
+        Per-iteration arrays of the records' fields (per-gait fields have a
+        trailing axis K for a library).
+    """
+
+
+def _make_result(history, *, stopped: bool = False, iterations: int | None = None) -> OptimizationResult:
+    recs = history["records"]
+    params = np.asarray(history["params"], dtype=float)
+    arr = lambda key: np.array([r[key] for r in recs], dtype=float)
+    done = len(recs)
+    msg = f"completed {done} iterations" if not stopped else f"stopped by the callback after {done} iterations"
+    return OptimizationResult(
+        x=params[-1], params=params, nit=done, success=not stopped, message=msg,
+        fun=recs[-1]["predicted_next"] if recs else np.nan,
+        measured_objective=arr("measured_objective"), predicted_objective=arr("predicted_objective"),
+        predicted_next=arr("predicted_next"), step_size=arr("step_size"), mahalanobis_limit=arr("mahalanobis_limit"),
+        gradient_norm=arr("gradient_norm"), cycles_used=arr("cycles_used"), records=list(recs))
+
+
+def _restore_state(saved, template):
+    """A bit generator's saved state with arrays restored to the template's dtypes."""
+    if isinstance(template, dict):
+        if not isinstance(saved, dict) or saved.get("bit_generator", template.get("bit_generator")) != template.get(
+                "bit_generator", saved.get("bit_generator")):
+            got = saved.get("bit_generator") if isinstance(saved, dict) else saved
+            raise CheckpointError(f"GaitOptimizer: the checkpoint's random generator {got!r} "
+                                  f"is not the one given ({template.get('bit_generator')!r})")
+        return {k: _restore_state(v, template[k]) if k in template else v for k, v in saved.items()}
+    if isinstance(template, np.ndarray):
+        return np.asarray(saved, dtype=template.dtype)
+    return saved
+
+
+def _callback_style(callback) -> str:
+    """``"result"`` for scipy's ``callback(intermediate_result)``, ``"legacy"`` for ``callback(iteration, record)``."""
+    try:
+        params = inspect.signature(callback).parameters
+    except (TypeError, ValueError):
+        return "legacy"
+    if "intermediate_result" in params:
+        return "result"
+    positional = [p for p in params.values() if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    has_varargs = any(p.kind == p.VAR_POSITIONAL for p in params.values())
+    return "legacy" if len(positional) >= 2 or has_varargs else "result"
+
+
+# --------------------------------------------------------------------------
+# the optimizer
+# --------------------------------------------------------------------------
 
 class GaitOptimizer:
     """Iterate trial -> phase -> model -> gradient -> step (thesis §2.6); see the module docstring.
@@ -186,8 +344,10 @@ class GaitOptimizer:
     source : object with ``run(gait, cycles, rng) -> Trajectory``
         The robot, simulator or recorded-data adapter; ``gait`` is a callable of phase.
     parametrization : GaitParametrization
-    objective : Objective
-        What to maximise (default :class:`~geogait.objectives.Efficiency`).
+        Of each gait (a library's gaits share it).
+    objective : Objective or LibraryObjective
+        What to maximise (default :class:`~geogait.objectives.Efficiency`);
+        a library objective of K gaits makes the iterates (K, P).
 
     Keyword-only: ``iterations`` (30), ``cycles`` per trial (30), ``threshold``
     (9.5) and ``rtol`` (0.05) of the step search, ``n_phases`` at which
@@ -196,17 +356,19 @@ class GaitOptimizer:
     ``adaptive`` trust-region radius (True; False is the thesis's fixed threshold),
     ``noise_aware`` judging of steps by the trials' standard errors (True) and
     the radius floor ``min_radius`` (1e-3) (see :meth:`_radius`), ``momentum``
-    (0.5; 0 is the thesis's plain gradient direction, see the module docstring),
-    ``fit_options`` for :func:`~geogait.pipeline.fit_models`, ``checkpoint``
-    (a path or None), ``progress`` (print one line per iteration to stderr),
-    ``callback(iteration, record)``.
+    (0.5; 0 is the thesis's plain gradient direction), ``fit_options`` for
+    :func:`~geogait.pipeline.fit_models`, ``checkpoint`` (a path or None),
+    ``progress`` (True: a bar in a terminal, lines otherwise; False; or a
+    reporter, :mod:`geogait.progress`), ``callback`` (scipy's
+    ``callback(intermediate_result)``; ``callback(iteration, record)`` is
+    still accepted).
     """
 
-    def __init__(self, source, parametrization: GaitParametrization, objective: Objective | None = None, *,
-                 iterations: int = 30, cycles: float = 30, threshold: float = 9.5, rtol: float = 0.05,
-                 n_phases: int = 128, fd_step: float = 1e-4, backtrack: bool = False,
+    def __init__(self, source, parametrization: GaitParametrization, objective=None, *,
+                 iterations: int = 30, cycles: float = 30, threshold: float = DEFAULT_THRESHOLD,
+                 rtol: float = DEFAULT_RTOL, n_phases: int = 128, fd_step: float = 1e-4, backtrack: bool = False,
                  adaptive: bool = True, noise_aware: bool = True, min_radius: float = 1e-3, momentum: float = 0.5,
-                 fit_options: dict | None = None, checkpoint=None, progress: bool = True, callback=None):
+                 fit_options: dict | None = None, checkpoint=None, progress=True, callback=None):
         if not hasattr(source, "run"):
             raise TypeError("GaitOptimizer: source must have a run(gait, cycles, rng) -> Trajectory method")
         if not isinstance(parametrization, GaitParametrization):
@@ -217,72 +379,138 @@ class GaitOptimizer:
         for nm, v in (("cycles", cycles), ("threshold", threshold), ("rtol", rtol), ("fd_step", fd_step)):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"GaitOptimizer: {nm} must be positive, got {v!r}")
-        if cycles < 7 and "phaser" not in (fit_options or {}):
+        if cycles < PHASER_MIN_CYCLES and "phaser" not in (fit_options or {}):
             raise ValueError(f"GaitOptimizer: cycles={cycles!r} per trial is too few to estimate phase "
-                             "(Phaser needs at least 7 cycles; the thesis uses 30)")
+                             f"(Phaser needs at least {PHASER_MIN_CYCLES} cycles; the thesis uses 30)")
         if callback is not None and not callable(callback):
-            raise TypeError("GaitOptimizer: callback must be callable(iteration, record)")
+            raise TypeError("GaitOptimizer: callback must be callable(intermediate_result)")
+        if not (0 < min_radius <= 1):
+            raise ValueError(f"GaitOptimizer: min_radius must be in (0, 1], got {min_radius!r}")
+        if not (np.isfinite(momentum) and momentum >= 0):
+            raise ValueError(f"GaitOptimizer: momentum must be >= 0, got {momentum!r}")
         self.source, self.parametrization = source, parametrization
         self.objective = Efficiency() if objective is None else objective
+        self.library = as_library(self.objective)
+        self.is_library = isinstance(self.objective, LibraryObjective)
         self.iterations, self.cycles = int(iterations), float(cycles)
         self.threshold, self.rtol, self.n_phases, self.fd_step = float(threshold), float(rtol), int(n_phases), float(fd_step)
         self.backtrack, self.adaptive = bool(backtrack), bool(adaptive)
-        if not (0 < min_radius <= 1):
-            raise ValueError(f"GaitOptimizer: min_radius must be in (0, 1], got {min_radius!r}")
         self.min_radius = float(min_radius)
-        if not (np.isfinite(momentum) and momentum >= 0):
-            raise ValueError(f"GaitOptimizer: momentum must be >= 0, got {momentum!r}")
         self.momentum = float(momentum)
         self.noise_aware = bool(noise_aware)
         self.fit_options = dict(fit_options or {})
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
-        self.progress, self.callback = bool(progress), callback
+        self.progress = get_reporter(progress)
+        self.callback = callback
+
+    @property
+    def n_gaits(self) -> int:
+        return self.library.n_gaits
+
+    def _as_library_params(self, p) -> np.ndarray:
+        """Parameters as (K, P): a single gait's (P,) becomes (1, P)."""
+        p = np.asarray(p, dtype=float)
+        want = (self.n_gaits, self.parametrization.n_params)
+        if not self.is_library:
+            p = self.parametrization.check(p)
+            if p.ndim != 1:
+                raise ValueError(f"GaitOptimizer: one parameter vector ({want[1]},) expected, got {p.shape}")
+            return p[None]
+        if p.shape != want:
+            raise ValueError(f"GaitOptimizer: a library of {want[0]} gaits needs parameters of shape {want}, "
+                             f"got {p.shape}")
+        return self.parametrization.check(p)
+
+    def _per_gait(self, values):
+        """A record's per-gait values: a scalar for a single gait, a list for a library."""
+        return values[0] if not self.is_library else list(values)
 
     # -- one iteration ------------------------------------------------------
-    def step(self, p, rng, previous: dict | None = None, previous_step=None):
-        """Run one trial at parameters ``p`` and return ``(p_next, record)``.
+    def step(self, p, rng, previous=None, previous_step=None):
+        """Run one trial per gait at parameters ``p`` and return ``(p_next, record)``.
 
-        ``previous`` is the record of the trial before (None for the first):
-        with ``adaptive=True`` the step it proposed, which led to ``p``, is
-        judged by this trial's measurement, and the radius set accordingly.
-        ``previous_step`` (P,) is the step that led to ``p``, for the momentum
-        direction (None for the first).
+        ``previous`` is the record of the iteration before (None for the
+        first): with ``adaptive=True`` the step it proposed, which led to
+        ``p``, is judged by this iteration's measurement, and the radius set
+        accordingly. ``previous_step`` is the step that led to ``p``, for the
+        momentum direction (None for the first).
         """
-        gait = self.parametrization.gait(p)
-        trajectory = self.source.run(gait, self.cycles, rng)
-        fitted, regularised = self._fit(trajectory)
-        _, offset = fitted.gait.aligned_to(gait)  # commanded phase = estimated phase + offset
-        cycles = measure_cycles(trajectory, fitted.phase + offset)  # cycles start at commanded phase 0
-        measured = float(self.objective(cycles.mean_net, cycles.mean_length))
-        measured_se = _batch_standard_error(self.objective, cycles.net, cycles.length)
+        P = self._as_library_params(p)
+        K = self.n_gaits
+        prev_steps = None if previous_step is None else np.asarray(previous_step, dtype=float).reshape(P.shape)
+        models, offsets, regs, nets, lengths, cycles = [], [], [], [], [], 0.0
+        for k in range(K):  # trials one after another, on one random stream
+            gait = self.parametrization.gait(P[k])
+            trajectory = self.source.run(gait, self.cycles, rng)
+            fitted, regularised = self._fit(trajectory)
+            _, offset = fitted.gait.aligned_to(gait)  # commanded phase = estimated phase + offset
+            measured = measure_cycles(trajectory, fitted.phase + offset)  # cycles start at commanded phase 0
+            models.append(GaitModel(fitted, self.parametrization, offset=offset, n_phases=self.n_phases))
+            offsets.append(float(offset))
+            regs.append(regularised)
+            nets.append(measured.net)
+            lengths.append(measured.length)
+            cycles += float(trajectory.duration / fitted.gait.period)
+        mean_nets = np.stack([n.mean(axis=0) for n in nets])
+        mean_lengths = np.array([length.mean() for length in lengths])
+        measured = float(self.library(mean_nets, mean_lengths))
+        measured_se = _library_standard_error(self.library, nets, lengths)
         radius = self._radius(previous, measured, measured_se)
-        model = ModelObjective(fitted, self.parametrization, self.objective, offset=offset, n_phases=self.n_phases)
-        predicted = float(model(p[None])[0])
-        grad = finite_difference_gradient(model, p, self.fd_step)
-        direction = grad
-        if self.momentum and previous_step is not None and np.any(previous_step) and np.any(grad):
-            direction = grad / np.linalg.norm(grad) + self.momentum * previous_step / np.linalg.norm(previous_step)
-        alpha, z = mahalanobis_step(self.parametrization, p, direction, fitted.gait, offset=offset,
-                                    threshold=self.threshold * radius, rtol=self.rtol, n_phases=self.n_phases)
-        if self.backtrack and alpha > 0:
-            fractions = 0.5 ** np.arange(7)  # 1, 1/2, ..., 1/64
-            values = model(p[None] + (alpha * fractions)[:, None] * direction)
-            better = np.flatnonzero(values > predicted)
-            alpha = float(alpha * fractions[better[0] if better.size else -1])
-        p_next = p + alpha * direction
-        bad = [name for name, v in (("predicted objective", predicted), ("gradient", grad),
-                                    ("direction", direction), ("step size", alpha), ("next parameters", p_next)) if not np.all(np.isfinite(v))]
-        if bad:
-            raise FloatingPointError(
-                f"GaitOptimizer.step: the model gave a non-finite {', '.join(bad)} for this trial; "
-                "nothing was saved for it. Check the trial (enough cycles? a power channel?) "
-                "or the objective")
-        record = {"measured_objective": measured, "measured_se": measured_se, "predicted_objective": predicted,
-                  "predicted_next": float(model(p_next[None])[0]), "step_size": float(alpha),
-                  "mahalanobis_limit": float(z), "gradient_norm": float(np.linalg.norm(grad)),
-                  "phase_offset": float(offset), "regularised": regularised, "radius": float(radius), "cycles": float(trajectory.duration / fitted.gait.period),
-                  "measured_net": cycles.mean_net.tolist(), "measured_cost": cycles.mean_length}
-        return p_next, record
+
+        now = [m.predict(P[k][None]) for k, m in enumerate(models)]
+        now_nets = np.concatenate([pr.net for pr in now])  # (K, *pose)
+        now_costs = np.concatenate([pr.cost for pr in now])  # (K,)
+
+        def library_value(k, candidates):
+            """The library objective with gait k at candidate parameters (B, P), the others as they are."""
+            pred = models[k].predict(candidates)
+            B = candidates.shape[0]
+            all_nets = np.broadcast_to(now_nets, (B,) + now_nets.shape).copy()
+            all_costs = np.broadcast_to(now_costs, (B, K)).copy()
+            all_nets[:, k] = pred.net
+            all_costs[:, k] = pred.cost
+            return self.library(all_nets, all_costs)
+
+        predicted = float(self.library(now_nets, now_costs))
+        P_next, alphas, zs, grad_norms = P.copy(), [], [], []
+        for k in range(K):
+            grad = finite_difference_gradient(lambda c: library_value(k, c), P[k], self.fd_step)
+            direction = grad
+            prev = None if prev_steps is None else prev_steps[k]
+            if self.momentum and prev is not None and np.any(prev) and np.any(grad):
+                direction = grad / np.linalg.norm(grad) + self.momentum * prev / np.linalg.norm(prev)
+            alpha, z = mahalanobis_step(self.parametrization, P[k], direction, models[k].fitted.gait,
+                                        offset=offsets[k], threshold=self.threshold * radius, rtol=self.rtol,
+                                        n_phases=self.n_phases)
+            if self.backtrack and alpha > 0:
+                fractions = 0.5 ** np.arange(BACKTRACK_HALVINGS + 1)  # 1, 1/2, ..., 1/64
+                values = library_value(k, P[k][None] + (alpha * fractions)[:, None] * direction)
+                better = np.flatnonzero(values > predicted)
+                alpha = float(alpha * fractions[better[0] if better.size else -1])
+            P_next[k] = P[k] + alpha * direction
+            bad = [name for name, v in (("gradient", grad), ("direction", direction), ("step size", alpha),
+                                        ("next parameters", P_next[k])) if not np.all(np.isfinite(v))]
+            if not np.isfinite(predicted):
+                bad.insert(0, "predicted objective")
+            if bad:
+                raise FloatingPointError(
+                    f"GaitOptimizer.step: the model gave a non-finite {', '.join(bad)} for this trial; "
+                    "nothing was saved for it. Check the trial (enough cycles? a power channel?) "
+                    "or the objective")
+            alphas.append(float(alpha))
+            zs.append(float(z))
+            grad_norms.append(float(np.linalg.norm(grad)))
+        nxt = [m.predict(P_next[k][None]) for k, m in enumerate(models)]
+        predicted_next = float(self.library(np.concatenate([pr.net for pr in nxt]),
+                                            np.concatenate([pr.cost for pr in nxt])))
+        record = IterationRecord(
+            measured_objective=measured, measured_se=measured_se, predicted_objective=predicted,
+            predicted_next=predicted_next, step_size=self._per_gait(alphas), mahalanobis_limit=self._per_gait(zs),
+            gradient_norm=self._per_gait(grad_norms), phase_offset=self._per_gait(offsets),
+            regularised=self._per_gait(regs), radius=float(radius), cycles=cycles,
+            measured_net=self._per_gait([n.tolist() for n in mean_nets]),
+            measured_cost=self._per_gait([float(c) for c in mean_lengths]))
+        return (P_next[0] if not self.is_library else P_next), record
 
     def _fit(self, trajectory):
         """``fit_models`` on the trial; on a rank-deficient phase, refit with a small ridge.
@@ -298,14 +526,16 @@ class GaitOptimizer:
         except ModelFitError:
             if "connection" in self.fit_options or "metric" in self.fit_options:
                 raise
+            from .models import StokesConnectionModel, StokesMetricModel
+
             opts = dict(self.fit_options, connection=StokesConnectionModel(ridge=RIDGE_FALLBACK),
                         metric=StokesMetricModel(ridge=RIDGE_FALLBACK))
             return fit_models(trajectory, **opts), True
 
     # -- the loop -----------------------------------------------------------
     def run(self, p0, *, rng: np.random.Generator | None = None, seed: int | None = None,
-            resume: bool = False) -> OptimizeResult:
-        """Optimise from parameters ``p0``; returns an ``OptimizeResult`` with the history.
+            resume: bool = False) -> OptimizationResult:
+        """Optimise from parameters ``p0`` ((P,), or (K, P) for a library); returns an :class:`OptimizationResult`.
 
         Give ``rng`` or ``seed``. With ``resume=True`` and an existing checkpoint
         the run continues from it (``p0`` and the random state come from the file).
@@ -316,7 +546,8 @@ class GaitOptimizer:
             rng = np.random.default_rng(seed)
         state = self._load() if (resume and self.checkpoint is not None and self.checkpoint.exists()) else None
         if state is None:
-            p = self.parametrization.check(p0).copy()
+            p = self._as_library_params(p0)
+            p = p[0] if not self.is_library else p
             history = {"params": [p.tolist()], "records": []}
         else:
             history = state["history"]
@@ -324,25 +555,35 @@ class GaitOptimizer:
             rng.bit_generator.state = _restore_state(state["rng_state"], rng.bit_generator.state)
         start = len(history["records"])
         cycles_used = sum(r["cycles"] for r in history["records"])
-        for k in range(start, self.iterations):
-            t0 = time.perf_counter()
-            prev_step = (p - np.asarray(history["params"][-2])) if len(history["params"]) > 1 else None
-            p, record = self.step(p, rng, history["records"][-1] if history["records"] else None, prev_step)
-            cycles_used += record["cycles"]
-            record["cycles_used"] = cycles_used
-            record["wall_time_s"] = time.perf_counter() - t0
-            history["records"].append(record)
-            history["params"].append(p.tolist())
-            if self.checkpoint is not None:
-                self._save(history, rng)
-            if self.progress:
-                print(f"iteration {k + 1}/{self.iterations}: {cycles_used:.0f} cycles, "
-                      f"{self.objective.name} measured {record['measured_objective']:.4g}, "
-                      f"predicted {record['predicted_objective']:.4g} -> next {record['predicted_next']:.4g}, "
-                      f"step {record['step_size']:.3g}", file=sys.stderr, flush=True)
-            if self.callback is not None:
-                self.callback(k, record)
-        return self._result(history)
+        style = None if self.callback is None else _callback_style(self.callback)
+        stopped = False
+        self.progress.start(self.iterations, "iteration")
+        try:
+            for k in range(start, self.iterations):
+                t0 = time.perf_counter()
+                prev_step = (p - np.asarray(history["params"][-2])) if len(history["params"]) > 1 else None
+                p, record = self.step(p, rng, history["records"][-1] if history["records"] else None, prev_step)
+                cycles_used += record.cycles
+                record = dataclasses.replace(record, cycles_used=cycles_used,
+                                             wall_time_s=time.perf_counter() - t0)
+                history["records"].append(record)
+                history["params"].append(p.tolist())
+                if self.checkpoint is not None:
+                    self._save(history, rng)
+                self.progress.update(k + 1, f"{cycles_used:.0f} cycles, {self.library.name} measured "
+                                            f"{record.measured_objective:.4g}, predicted "
+                                            f"{record.predicted_objective:.4g} -> next {record.predicted_next:.4g}")
+                if style == "legacy":
+                    self.callback(k, record)
+                elif style == "result":
+                    try:
+                        self.callback(intermediate_result=_make_result(history))
+                    except StopIteration:
+                        stopped = k + 1 < self.iterations
+                        break
+        finally:
+            self.progress.close()
+        return _make_result(history, stopped=stopped)
 
     def _radius(self, previous, measured: float, measured_se: float = 0.0) -> float:
         """Trust-region factor on the threshold, judged by the trial just measured.
@@ -352,17 +593,15 @@ class GaitOptimizer:
         predicted gain ``d_pred = previous predicted_next - previous
         predicted``, allowing for the measurements' noise ``sigma`` (standard
         errors of the two trials' objectives, by batch means). The radius
-        shrinks 4x when the model predicted no gain, or when the step fell
-        short (``d_meas < d_pred / 4``) by more than ``2 sigma``; it grows 2x
-        when the gain was realised (``d_meas > 3 d_pred / 4``) or when
+        shrinks :data:`RADIUS_SHRINK` times when the model predicted no gain,
+        or when the step fell short (``d_meas < RHO_FAIL d_pred``) by more
+        than ``NOISE_SIGMAS sigma``; it grows :data:`RADIUS_GROW` times when
+        the gain was realised (``d_meas > RHO_SUCCEED d_pred``) or when
         ``d_pred < sigma``, a step too small for the trial to judge. It stays
-        between ``min_radius`` and 1 (the thesis's threshold): letting it grow
-        to 4 or 8 did not help on the 9-link swimmer, since the full step
-        already leaves the region where the model holds about as often as it
-        succeeds. Without the noise allowance (``noise_aware=False``, the
-        classic rule) noisy measurements of small steps shrink the radius far
-        more often than they grow it, and it collapses to the floor (on the
-        9-link swimmer to 0.001-0.004 within 15 iterations), freezing the run.
+        between ``min_radius`` and 1 (the thesis's threshold). Without the
+        noise allowance (``noise_aware=False``, the classic rule) noisy
+        measurements of small steps shrink the radius far more often than
+        they grow it.
         """
         if not self.adaptive or previous is None:
             return 1.0
@@ -370,36 +609,54 @@ class GaitOptimizer:
         gain_meas = measured - previous["measured_objective"]
         sigma = float(np.hypot(previous.get("measured_se", 0.0), measured_se)) if self.noise_aware else 0.0
         r = previous["radius"]
-        if gain_pred <= 0 or (gain_meas < 0.25 * gain_pred and gain_meas < gain_pred - 2 * sigma):
-            r = r / 4
-        elif gain_meas > 0.75 * gain_pred or gain_pred < sigma:
-            r = min(1.0, 2 * r)
+        if gain_pred <= 0 or (gain_meas < RHO_FAIL * gain_pred and gain_meas < gain_pred - NOISE_SIGMAS * sigma):
+            r = r / RADIUS_SHRINK
+        elif gain_meas > RHO_SUCCEED * gain_pred or gain_pred < sigma:
+            r = min(1.0, RADIUS_GROW * r)
         return float(max(r, self.min_radius))
 
-    def _result(self, history) -> OptimizeResult:
-        recs = history["records"]
-        params = np.asarray(history["params"])
-        arr = lambda key: np.array([r[key] for r in recs])
-        return OptimizeResult(
-            x=params[-1], params=params, nit=len(recs), success=True,
-            message=f"completed {len(recs)} iterations",
-            fun=recs[-1]["predicted_next"] if recs else np.nan,
-            measured_objective=arr("measured_objective"), predicted_objective=arr("predicted_objective"),
-            predicted_next=arr("predicted_next"), step_size=arr("step_size"), mahalanobis_limit=arr("mahalanobis_limit"),
-            gradient_norm=arr("gradient_norm"), cycles_used=arr("cycles_used"), records=recs)
+    def _result(self, history) -> OptimizationResult:
+        return _make_result(history)
+
+    # -- checkpoints ----------------------------------------------------------
+    def config(self) -> dict:
+        """What identifies a run: the objective and the parametrization, by configuration."""
+        try:
+            par = parametrization_to_dict(self.parametrization)
+        except TypeError:  # a user's own parametrization: its repr is all there is
+            par = {"repr": repr(self.parametrization)}
+        return {"objective": self.objective.to_dict(), "parametrization": par, "n_gaits": self.n_gaits}
 
     def _save(self, history, rng):
-        payload = {"version": 1, "parametrization": repr(self.parametrization), "objective": repr(self.objective),
-                   "history": history, "rng_state": _to_jsonable(rng.bit_generator.state)}
-        tmp = self.checkpoint.with_suffix(self.checkpoint.suffix + ".tmp")
+        payload = {"format": "geogait-checkpoint", "version": _CHECKPOINT_VERSION, "config": self.config(),
+                   "history": {"params": history["params"],
+                               "records": [r.to_dict() if isinstance(r, IterationRecord) else r
+                                           for r in history["records"]]},
+                   "rng_state": rng.bit_generator.state}
         self.checkpoint.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_text(json.dumps(payload))
-        os.replace(tmp, self.checkpoint)
+        write_json(self.checkpoint, payload, indent=None, nonfinite="null")
 
     def _load(self):
-        payload = json.loads(self.checkpoint.read_text())
-        for key, mine in (("parametrization", repr(self.parametrization)), ("objective", repr(self.objective))):
-            if payload.get(key) != mine:
-                raise ValueError(f"GaitOptimizer: checkpoint {self.checkpoint} was written for {key} "
-                                 f"{payload.get(key)}, not {mine}; use another checkpoint path")
-        return payload
+        payload = read_json(self.checkpoint, what="GaitOptimizer checkpoint")
+        where = f"GaitOptimizer: checkpoint {self.checkpoint}"
+        if not isinstance(payload, dict) or "history" not in payload:
+            raise CheckpointError(f"{where} is not a geogait checkpoint")
+        if payload.get("version") == 1:  # written before configurations: compared by repr
+            saved = {k: payload.get(k) for k in ("parametrization", "objective")}
+            mine = {"parametrization": repr(self.parametrization), "objective": repr(self.objective)}
+        else:
+            saved, mine = payload.get("config"), self.config()
+        if saved != mine:
+            for key in ("objective", "parametrization", "n_gaits"):
+                if not isinstance(saved, dict) or saved.get(key) != mine.get(key):
+                    raise CheckpointError(f"{where} was written for {key} "
+                                          f"{None if not isinstance(saved, dict) else saved.get(key)}, "
+                                          f"not {mine.get(key)}; use another checkpoint path")
+        history = payload["history"]
+        if not (isinstance(history, dict) and isinstance(history.get("params"), list)
+                and isinstance(history.get("records"), list) and len(history["params"]) == len(history["records"]) + 1):
+            raise CheckpointError(f"{where} has a malformed history (params and records do not match)")
+        records = [IterationRecord.from_dict(r) for r in history["records"]]
+        if "rng_state" not in payload:
+            raise CheckpointError(f"{where} has no random state")
+        return {"history": {"params": history["params"], "records": records}, "rng_state": payload["rng_state"]}

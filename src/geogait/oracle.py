@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult, minimize
 
-from .objectives import Efficiency
+from .objectives import STRAIGHT_WEIGHT, Efficiency, sidling_turning_penalty
 from .optimize import finite_difference_gradient
 from .predict import model_phases
 from .systems import cycle_motion
@@ -47,7 +47,7 @@ def true_objective(system, parametrization, objective=None, *, n_phases: int = 1
 
 def optimize_oracle(system, parametrization, starts, objective=None, *, n_phases: int = 128,
                     maxiter: int = 500, fd_step: float = 1e-6, gtol: float = 1e-8,
-                    straight: bool = False, straight_weight: float = 10.0):
+                    straight: bool = False, straight_weight: float = STRAIGHT_WEIGHT):
     """Maximise the true objective from each start (P,) or (k, P); return the best ``OptimizeResult``.
 
     ``maxiter=0`` only scores the starts. The result's ``fun`` is the best
@@ -63,7 +63,7 @@ def optimize_oracle(system, parametrization, starts, objective=None, *, n_phases
         def f(p):
             motion = cycle_motion(system, parametrization.shapes(p, phi))
             net = motion.net
-            return objective(net, motion.length) - straight_weight * (net[..., 1] ** 2 + net[..., 2] ** 2)
+            return objective(net, motion.length) - sidling_turning_penalty(net, straight_weight)
     else:
         f = plain
     starts = np.atleast_2d(np.asarray(starts, dtype=float))

@@ -32,7 +32,14 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-__all__ = ["parametrization_to_dict", "parametrization_from_dict", "GaitParametrization", "EllipseBumps", "BasePointBumps", "bump_basis"]
+from .errors import GeogaitError
+
+
+class ParametrizationError(GeogaitError, ValueError):
+    """A parameter mask, a locked joint or a parametrization description is not valid."""
+
+__all__ = ["parametrization_to_dict", "parametrization_from_dict", "GaitParametrization", "EllipseBumps",
+           "BasePointBumps", "MaskedParametrization", "ParametrizationError", "lock_joint", "bump_basis"]
 
 
 def bump_basis(phi, n_bumps: int, overlap: float = 2.0, *, derivative: bool = False) -> np.ndarray:
@@ -84,6 +91,20 @@ class GaitParametrization(ABC):
             return self.shapes(p, phi.reshape(-1)).reshape(phi.shape + (self.shape_dim,))
 
         return gait
+
+    def joint_parameters(self, i: int) -> np.ndarray:
+        """Indices (into the flat parameter vector) of the parameters of shape variable ``i``.
+
+        The families here lay parameters out as three per-joint scalars
+        (blocks of length n) followed by each joint's bumps; a subclass with
+        another layout overrides this.
+        """
+        if isinstance(i, bool) or int(i) != i or not -self.shape_dim <= i < self.shape_dim:
+            raise ParametrizationError(f"{type(self).__name__}.joint_parameters: joint must be an integer "
+                                       f"in [0, {self.shape_dim}), got {i!r}")
+        i, n = int(i) % self.shape_dim, self.shape_dim
+        k = (self.n_params - 3 * n) // n  # bumps per joint
+        return np.concatenate([np.arange(3) * n + i, 3 * n + i * k + np.arange(k)])
 
     def check(self, p) -> np.ndarray:
         p = np.asarray(p, dtype=float)
@@ -224,22 +245,158 @@ class BasePointBumps(GaitParametrization):
                 + np.einsum("nk,...ik->...ni", self._basis(phi, True), u))
 
 
+class MaskedParametrization(GaitParametrization):
+    """A parametrization over some of another's parameters, the rest held fixed (a parameter mask).
+
+    ``q`` (..., Q) are the free parameters; :meth:`expand` puts them into a
+    full vector of ``base`` (the others taken from ``values``) and
+    :meth:`restrict` takes them out again. Shapes, phase derivatives and
+    gaits are the base's at the expanded parameters, so everything
+    downstream (objective, gradient, Mahalanobis step) sees a smaller,
+    ordinary parametrization. A locked joint (thesis §3.8) is a mask
+    (:func:`lock_joint`) plus a plant change.
+
+    Parameters
+    ----------
+    base : GaitParametrization
+    free : bool array (P,) or integer indices
+        The parameters that stay free (at least one).
+    values : array (P,)
+        A full parameter vector of ``base``; its entries outside ``free`` are
+        the held values (its free entries are only a starting point,
+        ``restrict(values)``).
+    """
+
+    def __init__(self, base: GaitParametrization, free, values):
+        who = "MaskedParametrization"
+        if not isinstance(base, GaitParametrization):
+            raise ParametrizationError(f"{who}: base must be a GaitParametrization, got {type(base).__name__}")
+        P = base.n_params
+        f = np.asarray(free)
+        if f.dtype == bool:
+            if f.shape != (P,):
+                raise ParametrizationError(f"{who}: free as a mask must have shape ({P},), one flag per "
+                                           f"parameter of {base!r}, got shape {f.shape}")
+            mask = f.copy()
+        else:
+            if f.ndim != 1 or (f.size and not np.issubdtype(f.dtype, np.integer)):
+                raise ParametrizationError(f"{who}: free must be a bool mask of shape ({P},) or integer "
+                                           f"indices, got {free!r}")
+            idx = f.astype(int)
+            if np.any((idx < 0) | (idx >= P)) or np.unique(idx).size != idx.size:
+                raise ParametrizationError(f"{who}: free indices must be distinct and in [0, {P}), "
+                                           f"got {idx.tolist()}")
+            mask = np.zeros(P, dtype=bool)
+            mask[idx] = True
+        if not mask.any():
+            raise ParametrizationError(f"{who}: no parameter is free; free at least one")
+        try:
+            values = base.check(values)
+        except ValueError as exc:
+            raise ParametrizationError(f"{who}: values: {exc}") from None
+        if values.shape != (P,):
+            raise ParametrizationError(f"{who}: values must be one parameter vector ({P},), got {values.shape}")
+        mask.setflags(write=False)
+        values = values.copy()
+        values.setflags(write=False)
+        self.base, self.free, self.values = base, mask, values
+        self.free_indices = np.flatnonzero(mask)
+        self.shape_dim, self.n_params = base.shape_dim, int(self.free_indices.size)
+
+    def __repr__(self):
+        return f"MaskedParametrization({self.base!r}, {self.n_params} of {self.base.n_params} parameters free)"
+
+    def expand(self, q) -> np.ndarray:
+        """Full base parameters (..., P) from free parameters q (..., Q)."""
+        q = self.check(q)
+        p = np.broadcast_to(self.values, q.shape[:-1] + self.values.shape).copy()
+        p[..., self.free_indices] = q
+        return p
+
+    def restrict(self, p) -> np.ndarray:
+        """The free parameters (..., Q) of full base parameters p (..., P)."""
+        return self.base.check(p)[..., self.free_indices]
+
+    def shapes(self, q, phi):
+        return self.base.shapes(self.expand(q), phi)
+
+    def phase_derivative(self, q, phi):
+        return self.base.phase_derivative(self.expand(q), phi)
+
+    def joint_parameters(self, i: int) -> np.ndarray:
+        """Indices into q of the free parameters of shape variable ``i`` (may be empty)."""
+        return np.flatnonzero(np.isin(self.free_indices, self.base.joint_parameters(i)))
+
+
+def lock_joint(par: GaitParametrization, p, joint: int) -> MaskedParametrization:
+    """The parametrization that holds shape variable ``joint`` at its value at phase 0 (thesis §3.8).
+
+    "We locked this joint at its value taken at the base point of the
+    parametrization": the joint's parameters are fixed so that
+    ``r_joint(phi) = r_joint(0)`` for all phases (for :class:`EllipseBumps`:
+    offset ``c = r_joint(0)``, amplitude, phase and bumps 0; for
+    :class:`BasePointBumps`: ``c = b = r_joint(0)``, amplitude and bumps 0);
+    every other parameter stays free, starting from ``p``. ``par`` may itself
+    be a :class:`MaskedParametrization` (joints locked one after another);
+    ``p`` is then its free parameters. Start the locked study from
+    ``locked.restrict(locked.values)``.
+    """
+    who = "lock_joint"
+    if isinstance(par, MaskedParametrization):
+        base, full, free = par.base, par.expand(p), par.free.copy()
+    else:
+        base, full, free = par, par.check(p), np.ones(par.n_params, dtype=bool)
+    if full.shape != (base.n_params,):
+        raise ParametrizationError(f"{who}: p must be one parameter vector, got shape {np.shape(p)}")
+    if not isinstance(base, (EllipseBumps, BasePointBumps)):
+        raise ParametrizationError(f"{who}: locking a joint needs the layout of EllipseBumps or "
+                                   f"BasePointBumps, got {type(base).__name__}")
+    idx = base.joint_parameters(joint)
+    value = base.shapes(full, np.zeros(1))[0, int(joint) % base.shape_dim]
+    held = full.copy()
+    held[idx] = 0.0
+    n, j = base.shape_dim, int(joint) % base.shape_dim
+    held[j] = value  # c
+    if isinstance(base, BasePointBumps):
+        held[n + j] = value  # b
+    free[idx] = False
+    if not free.any():
+        raise ParametrizationError(f"{who}: locking joint {joint} leaves no free parameter")
+    return MaskedParametrization(base, free, held)
+
+
 PARAMETRIZATIONS = {"EllipseBumps": EllipseBumps, "BasePointBumps": BasePointBumps}
 
 
 def parametrization_to_dict(par: GaitParametrization) -> dict:
-    """A JSON-able description of a parametrization; :func:`parametrization_from_dict` rebuilds it."""
+    """A JSON-able description of a parametrization; :func:`parametrization_from_dict` rebuilds it.
+
+    A :class:`MaskedParametrization` is described by its base's description,
+    the indices of its free parameters and the held values.
+    """
+    if isinstance(par, MaskedParametrization):
+        return {"type": "MaskedParametrization", "base": parametrization_to_dict(par.base),
+                "free": par.free_indices.tolist(), "values": par.values.tolist()}
     name = type(par).__name__
-    if name not in PARAMETRIZATIONS:
-        raise TypeError(f"parametrization_to_dict: cannot describe {name}; known: {sorted(PARAMETRIZATIONS)}")
+    if name not in PARAMETRIZATIONS or type(par) is not PARAMETRIZATIONS[name]:
+        raise TypeError(f"parametrization_to_dict: cannot describe {name}; known: "
+                        f"{sorted(PARAMETRIZATIONS) + ['MaskedParametrization']}")
     return {"type": name, "shape_dim": par.shape_dim, "n_bumps": par.n_bumps, "overlap": par.overlap}
 
 
 def parametrization_from_dict(spec: dict) -> GaitParametrization:
     """Rebuild a parametrization from :func:`parametrization_to_dict`'s description."""
+    known = sorted(PARAMETRIZATIONS) + ["MaskedParametrization"]
+    if not isinstance(spec, dict):
+        raise ParametrizationError(f"parametrization_from_dict: expected a dict, got {type(spec).__name__}")
     try:
+        if spec["type"] == "MaskedParametrization":
+            base = parametrization_from_dict(spec["base"])
+            free = np.asarray(spec["free"], dtype=int)
+            return MaskedParametrization(base, free, np.asarray(spec["values"], dtype=float))
         cls = PARAMETRIZATIONS[spec["type"]]
         return cls(int(spec["shape_dim"]), int(spec["n_bumps"]), float(spec.get("overlap", 2.0)))
-    except KeyError as exc:
-        raise ValueError(f"parametrization_from_dict: bad description {spec!r} (missing or unknown {exc}); "
-                         f"expected type in {sorted(PARAMETRIZATIONS)}, shape_dim, n_bumps") from None
+    except (KeyError, TypeError) as exc:
+        raise ParametrizationError(
+            f"parametrization_from_dict: bad description {spec!r} (missing or unknown {exc}); expected "
+            f"type in {known}, with shape_dim, n_bumps (or base, free, values for a mask)") from None

@@ -93,9 +93,11 @@ import numpy as np
 from scipy.fft import next_fast_len
 from scipy.signal import butter, detrend, sosfiltfilt
 
+from .errors import GeogaitError, NotFittedError
+from .fileio import FileFormatError, check_kind, state_array, state_value
 from .fourier import FourierSeries
 
-__all__ = ["Phaser", "PhaserError"]
+__all__ = ["Phaser", "PhaserError", "PhaserNotFittedError", "PHASER_MIN_CYCLES"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -109,10 +111,23 @@ PAD_PERIODS = 3.0
 SHORT_RECORD_PERIODS = 1.5
 #: the section events must agree in phase: smallest resultant length allowed
 MIN_SECTION_COHERENCE = 0.5
+#: fewest cycles a Phaser fit accepts (the default ``min_cycles``): with fewer, the ``2 * order``
+#: density coefficients of the corrections and the section offsets are too noisy to improve on the
+#: raw protophase (see :class:`Phaser`); the one minimum-cycles rule of phase estimation, which the
+#: optimizer also applies to its trials
+PHASER_MIN_CYCLES = 7
 
 
-class PhaserError(ValueError):
+class PhaserError(GeogaitError, ValueError):
     """Bad input to, or a failed fit of, :class:`Phaser` (a ``ValueError``)."""
+
+
+class PhaserNotFittedError(NotFittedError, PhaserError):
+    """A :class:`Phaser` was used before :meth:`Phaser.fit`.
+
+    Both the package's one "not fitted" error (:class:`geogait.errors.NotFittedError`)
+    and a :class:`PhaserError`, so either ``except`` catches it.
+    """
 
 
 # ---------------------------------------------------------------------------
@@ -401,7 +416,7 @@ class Phaser:
         ``tests/test_phase.py`` one channel with strong measurement noise
         (+0.31 rad on its own protophase) costs the plain combination +0.06
         rad and the weighted one +0.001 rad.
-    min_cycles : float, default 7
+    min_cycles : float, default :data:`PHASER_MIN_CYCLES` (7)
         Fewest cycles the training data must hold (summed over trials). The
         corrections estimate ``2 * order`` Fourier coefficients of a density
         on the circle and the section offsets average over cycles; with fewer
@@ -440,7 +455,7 @@ class Phaser:
     def __init__(self, *, order: int = 10, section_channel: int = 0,
                  section_direction: str = "up", section_level: float | None = None,
                  lowpass: float | None = 2.0, highpass: float | None = 0.3,
-                 weighted: bool = True, min_cycles: float = 7):
+                 weighted: bool = True, min_cycles: float = PHASER_MIN_CYCLES):
         if isinstance(order, bool) or not isinstance(order, numbers.Integral) or order < 1:
             raise PhaserError(f"Phaser: order must be an integer >= 1, got {order!r}")
         if (isinstance(section_channel, bool) or not isinstance(section_channel, numbers.Integral)
@@ -537,7 +552,82 @@ class Phaser:
 
     def _require_fitted(self, who: str):
         if self.correction is None:
-            raise PhaserError(f"Phaser.{who}: this Phaser is not fitted yet; call fit(trials) first")
+            raise PhaserNotFittedError(f"Phaser.{who}: this Phaser is not fitted yet; call fit(trials) first")
+
+    # -- state protocol (geogait.fileio) ----------------------------------------
+    _CONFIG = ("order", "section_channel", "section_direction", "section_level", "lowpass", "highpass",
+               "weighted", "min_cycles")
+
+    def to_state(self) -> dict:
+        """Configuration and (when fitted) everything :meth:`phase` needs, as a state dict.
+
+        For :func:`geogait.fileio.save_state`; :meth:`from_state` rebuilds a
+        Phaser whose :meth:`phase` and :meth:`channel_phases` are
+        bit-identical to this one's.
+        """
+        state = {"kind": "Phaser", "config": {name: getattr(self, name) for name in self._CONFIG},
+                 "fitted": self.correction is not None}
+        if self.correction is not None:
+            state.update(
+                n_channels=self.n_channels, cycles_seen=self.cycles_seen,
+                samples_per_cycle=self.samples_per_cycle, mean=self.mean, scale=self.scale,
+                channel_corrections=np.stack([c.coef[:, 0] for c in self.channel_corrections]),
+                channel_offsets=self.channel_offsets, principal_mean=self.principal_mean,
+                principal_axes=self.principal_axes, channel_weights=self.channel_weights,
+                correction=self.correction.to_state(), offset=self.offset, section_events=self.section_events)
+        return state
+
+    @classmethod
+    def from_state(cls, state) -> "Phaser":
+        """Rebuild a Phaser from :meth:`to_state`; a malformed state raises ``FileFormatError``.
+
+        The configuration is re-validated by the constructor; the fitted
+        arrays are checked for dtype, finiteness and consistent shapes
+        (``n`` channels: ``mean``, ``scale``, ``channel_offsets``,
+        ``channel_weights`` (n,), ``principal_mean`` (2n,), ``principal_axes``
+        (2n, 2), ``channel_corrections`` (n, 2K+1)).
+        """
+        what = "Phaser.from_state"
+        check_kind(state, "Phaser")
+        config = state_value(state, "config", dict, what=what)
+        unknown = set(config) - set(cls._CONFIG)
+        if unknown:
+            raise FileFormatError(f"{what}: unknown configuration entries {sorted(unknown)}")
+        try:
+            phaser = cls(**config)
+        except PhaserError as exc:
+            raise FileFormatError(f"{what}: invalid configuration: {exc}") from None
+        if not state_value(state, "fitted", bool, what=what):
+            return phaser
+        n = state_value(state, "n_channels", int, what=what)
+        if n < 1:
+            raise FileFormatError(f"{what}: 'n_channels' must be >= 1, got {n}")
+        vec = {key: state_array(state, key, what=what, shape=(n,))
+               for key in ("mean", "scale", "channel_offsets", "channel_weights")}
+        if not np.all(vec["scale"] > 0):
+            raise FileFormatError(f"{what}: 'scale' must be positive")
+        corrections = state_array(state, "channel_corrections", what=what, shape=(n, None))
+        if corrections.shape[1] % 2 != 1:
+            raise FileFormatError(f"{what}: 'channel_corrections' has shape {corrections.shape}; "
+                                  "expected (n, 2K+1)")
+        phaser.n_channels = n
+        phaser.cycles_seen = state_value(state, "cycles_seen", float, what=what)
+        phaser.samples_per_cycle = state_value(state, "samples_per_cycle", float, what=what)
+        if not phaser.samples_per_cycle > 0:
+            raise FileFormatError(f"{what}: 'samples_per_cycle' must be positive")
+        phaser.mean, phaser.scale = vec["mean"], vec["scale"]
+        phaser.channel_corrections = [FourierSeries(c) for c in corrections]
+        phaser.channel_offsets = vec["channel_offsets"]
+        phaser.principal_mean = state_array(state, "principal_mean", what=what, shape=(2 * n,))
+        phaser.principal_axes = state_array(state, "principal_axes", what=what, shape=(2 * n, 2))
+        phaser.channel_weights = vec["channel_weights"]
+        correction = FourierSeries.from_state(state.get("correction"))
+        if correction.dim != 1:
+            raise FileFormatError(f"{what}: 'correction' must be a scalar series, got dimension {correction.dim}")
+        phaser.correction = correction
+        phaser.offset = state_value(state, "offset", float, what=what)
+        phaser.section_events = state_value(state, "section_events", int, what=what)
+        return phaser
 
     # -- fitting ------------------------------------------------------------
     def fit(self, trials) -> "Phaser":

@@ -14,21 +14,18 @@ fitted on the training trial.
 from __future__ import annotations
 
 import copy
-import os
-import pickle
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .gait import GaitEstimate, extract_gait
-from .models import PhaseAverageModel, StokesConnectionModel, StokesMetricModel, gamma_abs, gamma_rms
+from .groups import SE2, LieGroup
+from .models import (PhaseAverageModel, PhaseLocalModel, StokesConnectionModel, StokesMetricModel, gamma_abs,
+                     gamma_rms)
 from .phase import Phaser, PhaserError
 from .trajectory import Trajectory
 
 __all__ = ["FittedModels", "fit_models", "score_models", "oscillating_channels", "save_models", "load_models"]
-
-_MODEL_FORMAT = "geogait-fitted-models-1"
-
 
 def oscillating_channels(r, *, relative: float = 0.25) -> np.ndarray:
     """Indices of the shape channels that carry the rhythm, for phase estimation.
@@ -44,16 +41,24 @@ def oscillating_channels(r, *, relative: float = 0.25) -> np.ndarray:
 
 @dataclass(frozen=True)
 class FittedModels:
-    """Everything estimated from one training trial."""
+    """Everything estimated from one training trial.
+
+    ``connection`` predicts the body velocity (in the algebra of ``group``),
+    ``metric`` the cost rate (None without a cost channel); ``extra`` holds
+    any further models the caller asked :func:`fit_models` for, by name
+    (e.g. a passive-joint model), each fitted on the same phase and gait.
+    """
 
     phaser: Phaser
     channels: np.ndarray  # shape channels the phaser uses
     phase: np.ndarray  # (T,) phase of each training sample, radians
     gait: GaitEstimate
-    connection: StokesConnectionModel
-    metric: StokesMetricModel | None
+    connection: PhaseLocalModel
+    metric: PhaseLocalModel | None
     velocity_baseline: PhaseAverageModel  # phase average of the body velocity
     cost_baseline: PhaseAverageModel | None = field(default=None)
+    group: LieGroup = field(default=SE2)
+    extra: dict = field(default_factory=dict)
 
     def phase_of(self, trajectory: Trajectory) -> np.ndarray:
         """Phases of another trial's samples, with the training Phaser."""
@@ -93,15 +98,19 @@ def _fit_phaser(r, phaser):
 
 
 def fit_models(trajectory: Trajectory, *, phaser: Phaser | None = None,
-               connection: StokesConnectionModel | None = None,
-               metric: StokesMetricModel | None = None, gait_options: dict | None = None,
-               rdot=None, body_velocity=None) -> FittedModels:
+               connection: PhaseLocalModel | None = None,
+               metric: PhaseLocalModel | None = None, models: dict | None = None,
+               gait_options: dict | None = None, rdot=None, body_velocity=None) -> FittedModels:
     """Phase, gait and phase-local models from one trial of noisy cycles.
 
     ``phaser``, ``connection`` and ``metric`` are unfitted configured objects
     (defaults: ``Phaser()``, ``StokesConnectionModel()``,
-    ``StokesMetricModel()``; copies are fitted, the caller's objects are left
-    untouched); the phaser sees only the
+    ``StokesMetricModel()``; any :class:`~geogait.models.PhaseLocalModel`
+    whose outputs are the body velocity, resp. the cost rate, will do;
+    copies are fitted, the caller's objects are left untouched). ``models``
+    maps names to further unfitted models (any output channels, e.g.
+    ``PhaseLocalModel(blocks, outputs="passive_rdot")``), fitted on the same
+    phase and gait into :attr:`FittedModels.extra`. The phaser sees only the
     :func:`oscillating_channels` (a given Phaser's ``section_channel``
     indexes those), and by default puts its Poincaré section on the one with
     the largest standard deviation, dropping weak channels that Phaser
@@ -114,21 +123,33 @@ def fit_models(trajectory: Trajectory, *, phaser: Phaser | None = None,
     """
     if not isinstance(trajectory, Trajectory):
         raise TypeError(f"fit_models: expected a Trajectory, got {type(trajectory).__name__}")
+    for name, m in (("connection", connection), ("metric", metric), *(models or {}).items()):
+        if m is not None and not isinstance(m, PhaseLocalModel):
+            raise TypeError(f"fit_models: {name} must be an unfitted PhaseLocalModel, got {type(m).__name__}")
+    group = getattr(trajectory, "group", SE2)
     phaser, channels = _fit_phaser(trajectory.r, phaser)
     phase = np.asarray(phaser.phase(trajectory.r[:, channels]))
     rdot = trajectory.rdot if rdot is None else np.asarray(rdot, dtype=float)
     xi = trajectory.body_velocity if body_velocity is None else np.asarray(body_velocity, dtype=float)
     gait = extract_gait(phase, trajectory.r, rdot, trajectory.t, **(gait_options or {}))
-    conn = StokesConnectionModel() if connection is None else copy.deepcopy(connection)
-    conn.fit_arrays(phase, trajectory.r, rdot, xi, gait)
+
+    def fit_copy(model, y, names):
+        model = copy.deepcopy(model)
+        rddot = trajectory.rddot if model._needs_acceleration(trajectory.shape_dim) else None
+        return model.fit_arrays(phase, trajectory.r, rdot, y, gait, rddot=rddot, output_names=names)
+
+    conn = fit_copy(StokesConnectionModel() if connection is None else connection, xi,
+                    list(getattr(group, "velocity_names", None) or [f"xi{k}" for k in range(xi.shape[1])]))
     met, cost_base = None, None
     if trajectory.cost_rate is not None:
-        met = StokesMetricModel() if metric is None else copy.deepcopy(metric)
-        met.fit_arrays(phase, trajectory.r, rdot, trajectory.cost_rate, gait)
+        met = fit_copy(StokesMetricModel() if metric is None else metric, trajectory.cost_rate, ["cost_rate"])
         cost_base = PhaseAverageModel().fit(phase, trajectory.cost_rate)
+    extra = {}
+    for name, model in (models or {}).items():
+        extra[name] = copy.deepcopy(model).fit(trajectory, phase, gait)
     base = PhaseAverageModel().fit(phase, xi)
     return FittedModels(phaser=phaser, channels=channels, phase=phase, gait=gait, connection=conn, metric=met,
-                        velocity_baseline=base, cost_baseline=cost_base)
+                        velocity_baseline=base, cost_baseline=cost_base, group=group, extra=extra)
 
 
 def score_models(fitted: FittedModels, trajectory: Trajectory) -> dict:
@@ -153,26 +174,5 @@ def score_models(fitted: FittedModels, trajectory: Trajectory) -> dict:
     return out
 
 
-def save_models(fitted: FittedModels, path) -> None:
-    """Write fitted models to ``path`` (a pickle tagged with geogait's format; see :func:`load_models`)."""
-    if not isinstance(fitted, FittedModels):
-        raise TypeError(f"save_models: expected FittedModels, got {type(fitted).__name__}")
-    tmp = f"{os.fspath(path)}.tmp"
-    with open(tmp, "wb") as fh:
-        pickle.dump({"format": _MODEL_FORMAT, "models": fitted}, fh, protocol=pickle.HIGHEST_PROTOCOL)
-    os.replace(tmp, path)
 
-
-def load_models(path) -> FittedModels:
-    """Read models written by :func:`save_models`.
-
-    The file is a pickle: load only files you (or geogait) wrote, as with any pickle.
-    """
-    with open(path, "rb") as fh:
-        try:
-            payload = pickle.load(fh)
-        except Exception as exc:
-            raise ValueError(f"load_models: {path} is not a geogait model file ({exc})") from None
-    if not isinstance(payload, dict) or payload.get("format") != _MODEL_FORMAT:
-        raise ValueError(f"load_models: {path} is not a geogait model file (format {_MODEL_FORMAT})")
-    return payload["models"]
+from .modelfile import load_models, save_models  # noqa: E402  (model files: npz + JSON, no pickle)

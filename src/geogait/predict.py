@@ -14,7 +14,12 @@ averaging neighbours makes the ordered product second-order accurate, where
 ``exp(xi_j T / N)`` alone would be first-order) and its metric length
 ``s = sum_j sqrt(max(P_j, 0)) T / N``. Both are independent of ``T`` up to
 the sampling error. Everything is vectorised over candidates: shapes of
-``(..., N, n)`` give net motions ``(..., 3)``.
+``(..., N, n)`` give net motions ``(..., *group.pose_shape)``.
+
+The group is the connection model's (``connection.group``, SE(2) for models
+without one) unless given: the body velocity has ``group.dim`` components
+and the exponentials and their ordered product are the group's (for SE(2)
+exactly :func:`geogait.lie.se2_exp` and :func:`geogait.lie.se2_product`).
 """
 
 from __future__ import annotations
@@ -23,10 +28,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import GeogaitError
 from .gait import phase_grid
-from .lie import se2_exp, se2_product
+from .groups import SE2, get_group
 
-__all__ = ["GaitPrediction", "predict_cycle", "model_phases"]
+__all__ = ["GaitPrediction", "PredictionError", "predict_cycle", "model_phases"]
+
+
+class PredictionError(GeogaitError, ValueError):
+    """A model's prediction does not fit the group (wrong number of body-velocity components)."""
 
 
 def model_phases(n_phases: int) -> np.ndarray:
@@ -36,7 +46,10 @@ def model_phases(n_phases: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class GaitPrediction:
-    """Predicted body velocity (..., N, 3), cost rate (..., N), net motion (..., 3), metric length (...)."""
+    """Predicted body velocity (..., N, dim), cost rate (..., N), net motion (..., *pose_shape), metric length (...).
+
+    ``dim`` and ``pose_shape`` are the group's (SE(2): 3 and (3,)).
+    """
 
     body_velocity: np.ndarray
     cost_rate: np.ndarray
@@ -44,22 +57,34 @@ class GaitPrediction:
     cost: np.ndarray
 
 
-def predict_cycle(connection, metric, shapes, dshapes, *, period: float, phases=None) -> GaitPrediction:
+def predict_cycle(connection, metric, shapes, dshapes, *, period: float, phases=None,
+                  group=None) -> GaitPrediction:
     """Predict candidate cycles from their shapes and phase derivatives at ``phases``.
 
     ``connection`` and ``metric`` are fitted models with ``predict(phase, r,
     rdot)`` (a metric of None gives zero cost); ``shapes`` and ``dshapes``
     (dr/dphi) have shape (..., N, n) and are sampled at the model phases
     ``phases`` (N,) (default :func:`model_phases`), evenly spaced over one cycle.
+    ``group`` (a LieGroup or anything :func:`geogait.groups.get_group`
+    accepts) defaults to ``getattr(connection, "group", SE2)``; the
+    connection's prediction must have ``group.dim`` components.
     """
     shapes = np.asarray(shapes, dtype=float)
     N = shapes.shape[-2]
     phi = model_phases(N) if phases is None else np.asarray(phases, dtype=float)
     rdot = np.asarray(dshapes, dtype=float) * (2 * np.pi / period)
     dt = period / N
-    xi = connection.predict(phi, shapes, rdot)
+    group = get_group(getattr(connection, "group", SE2) if group is None else group)
+    xi = np.asarray(connection.predict(phi, shapes, rdot), dtype=float)
+    if xi.ndim < 2 or xi.shape[-1] != group.dim:
+        raise PredictionError(
+            f"predict_cycle: the connection predicts body velocities of shape {xi.shape}, "
+            f"but group {group.name} needs {group.dim} components (..., N, {group.dim}); "
+            f"pass the group the connection was fitted on (group=...)"
+        )
     xi_mid = 0.5 * (xi + np.roll(xi, -1, axis=-2))
-    net = se2_product(se2_exp(xi_mid * dt), axis=-2)
+    # the phase axis of the poses sits before the pose axes (-2 for SE(2), -3 for SE(3))
+    net = group.product(group.exp(xi_mid * dt), axis=-1 - len(group.pose_shape))
     if metric is None:
         P = np.zeros(xi.shape[:-1])
     else:

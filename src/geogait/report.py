@@ -4,8 +4,10 @@
 (the two joints themselves for a 2-joint robot, otherwise the first two
 principal components of the final gait), the body path the run's trials
 add up to (each iteration's measured mean net motion per cycle, repeated
-for its cycles and composed on SE(2)), and the objective against the
-cycles of robot data used. :func:`model_report` shows a fitted model's
+for its cycles and composed on the group), and the objective against the
+cycles of robot data used. For a gait library each gait gets its own
+colour: its start (thin) and final (thick) stroke, and the body path of its
+final net motion repeated for a few cycles. :func:`model_report` shows a fitted model's
 prediction of a held-out trial's body velocity against the measurement,
 and Gamma per component (eq. 4.32: 1 is perfect, 0 is no better than the
 phase average).
@@ -15,8 +17,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lie import se2_cumprod
+from .groups import SE2, get_group
+from .plotting import new_figure, save_figure
 from .predict import model_phases
+
+#: Cycles of each library gait's final net motion drawn in the body-path panel.
+LIBRARY_PATH_CYCLES = 6
 
 __all__ = ["shape_projection", "body_path", "run_summary", "optimization_report", "model_report"]
 
@@ -41,18 +47,30 @@ def shape_projection(gaits: np.ndarray, reference: np.ndarray | None = None):
     return (gaits - mean) @ vt[:2].T, ("PC 1 (rad)", "PC 2 (rad)"), explained
 
 
-def body_path(net_per_cycle: np.ndarray, cycles_per_trial) -> np.ndarray:
-    """World poses (M+1, 3) after each whole cycle of consecutive trials, from the origin.
+def body_path(net_per_cycle: np.ndarray, cycles_per_trial, group=SE2) -> np.ndarray:
+    """World poses (M+1, *pose) after each whole cycle of consecutive trials, from the identity.
 
-    ``net_per_cycle`` (k, 3) is each trial's mean net motion per cycle and
+    ``net_per_cycle`` (k, *pose) is each trial's mean net motion per cycle and
     ``cycles_per_trial`` (k,) how many cycles it ran (rounded down).
     """
-    net = np.asarray(net_per_cycle, dtype=float).reshape(-1, 3)
+    group = get_group(group)
+    net = np.asarray(net_per_cycle, dtype=float).reshape((-1,) + group.pose_shape)
     counts = np.floor(np.broadcast_to(np.asarray(cycles_per_trial, dtype=float), (len(net),))).astype(int)
     steps = np.repeat(net, counts, axis=0)  # poses: cycle k's net motion in its start frame
+    start = group.identity((1,))
     if steps.size == 0:
-        return np.zeros((1, 3))
-    return np.concatenate([np.zeros((1, 3)), se2_cumprod(steps)])
+        return start
+    return np.concatenate([start, group.cumprod(steps)])
+
+
+def _plane(g, group) -> np.ndarray:
+    """The x, y translation of poses (..., *pose) for plotting (y = 0 on R^1)."""
+    g = np.asarray(g, dtype=float)
+    if group.name == "SE3":
+        return g[..., :2, 3]
+    if g.shape[-1] == 1:
+        return np.stack([g[..., 0], np.zeros_like(g[..., 0])], -1)
+    return g[..., :2]
 
 
 def run_summary(system, parametrization, objective, result) -> dict:
@@ -73,50 +91,73 @@ def run_summary(system, parametrization, objective, result) -> dict:
 
 
 def optimization_report(result, parametrization, path, *, title: str = "gait optimisation",
-                        true_objective=None, true_label: str = "true efficiency (noiseless)") -> str:
-    """Write a 2 x 2 PNG of an optimisation run; return its path.
+                        true_objective=None, true_label: str = "true efficiency (noiseless)", group=SE2) -> str:
+    """Write a 2 x 2 PNG of an optimisation run (one gait or a library); return its path.
 
-    ``result`` is a :class:`~geogait.optimize.GaitOptimizer` result (its
+    ``result`` is a :class:`~geogait.optimize.OptimizationResult` (its
     ``params``, ``records``, ``measured_objective``, ``predicted_objective``,
     ``cycles_used``); ``true_objective`` optionally the true value of each
-    iterate (k+1,), e.g. on the noiseless simulator.
+    iterate (k+1,), e.g. on the noiseless simulator; ``group`` that of the
+    net motions.
     """
     from matplotlib import colormaps
 
-    from .experiments._common import new_figure
-
     params = np.asarray(result.params)
     records = result.records
+    group = get_group(group)
+    library = params.ndim == 3  # (iterations + 1, K, P)
     phi = model_phases(200)
-    gaits = parametrization.shapes(params, phi)
-    coords, labels, explained = shape_projection(gaits)
-    colors = colormaps["viridis"](np.linspace(0, 1, len(params)))
     fig, axes = new_figure(2, 2, figsize=(12, 9))
     ax = axes[0, 0]
-    for k, (xy, c) in enumerate(zip(coords, colors)):
-        ax.plot(np.append(xy[:, 0], xy[0, 0]), np.append(xy[:, 1], xy[0, 1]), color=c,
-                lw=2.5 if k in (0, len(params) - 1) else 0.8)
+    if library:
+        K = params.shape[1]
+        gaits = parametrization.shapes(params[[0, -1]], phi)  # (2, K, N, n)
+        coords, labels, explained = shape_projection(gaits.reshape((-1,) + gaits.shape[2:]))
+        coords = coords.reshape(gaits.shape[:3] + (2,))
+        colors = colormaps["tab10"](np.arange(K) % 10)
+        for k in range(K):
+            for j, lw in ((0, 0.8), (1, 2.5)):
+                xy = coords[j, k]
+                ax.plot(np.append(xy[:, 0], xy[0, 0]), np.append(xy[:, 1], xy[0, 1]), color=colors[k], lw=lw,
+                        label=f"gait {k + 1}" if j else None)
+        ax.legend(fontsize=8)
+        title_gaits = "each gait's start (thin) and final (thick) stroke"
+    else:
+        gaits = parametrization.shapes(params, phi)
+        coords, labels, explained = shape_projection(gaits)
+        colors = colormaps["viridis"](np.linspace(0, 1, len(params)))
+        for k, (xy, c) in enumerate(zip(coords, colors)):
+            ax.plot(np.append(xy[:, 0], xy[0, 0]), np.append(xy[:, 1], xy[0, 1]), color=c,
+                    lw=2.5 if k in (0, len(params) - 1) else 0.8)
+        title_gaits = "gait per iteration, start dark to end yellow"
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
     ax.set_aspect("equal", adjustable="datalim")
     sub = "" if explained == 1.0 else f" ({100 * explained:.0f} % of the final gait's variance)"
-    ax.set_title(f"gait per iteration, start dark to end yellow{sub}", fontsize=10)
+    ax.set_title(f"{title_gaits}{sub}", fontsize=10)
 
     ax = axes[0, 1]
-    nets = np.array([r["measured_net"] for r in records]).reshape(-1, 3)
-    cyc = np.array([r["cycles"] for r in records])
-    g = body_path(nets, cyc)
-    owner = np.repeat(np.arange(len(records)), np.floor(cyc).astype(int))
-    for k in range(len(records)):
-        idx = np.flatnonzero(owner == k)
-        if idx.size:
-            seg = g[np.r_[idx, idx[-1] + 1]]
-            ax.plot(seg[:, 0], seg[:, 1], color=colors[k], lw=1.5)
-    ax.plot(*g[0, :2], "ko", ms=4)
+    if library and records:
+        final = np.asarray(records[-1]["measured_net"], dtype=float)  # (K, *pose)
+        for k in range(len(final)):
+            g = _plane(body_path(final[k][None], LIBRARY_PATH_CYCLES, group), group)
+            ax.plot(g[:, 0], g[:, 1], "o-", color=colors[k], lw=1.5, ms=3, label=f"gait {k + 1}")
+        ax.set_title(f"each gait's last measured net motion, {LIBRARY_PATH_CYCLES} cycles", fontsize=10)
+    else:
+        nets = np.array([r["measured_net"] for r in records]).reshape((-1,) + group.pose_shape)
+        cyc = np.array([r["cycles"] for r in records])
+        g = _plane(body_path(nets, cyc, group), group)
+        owner = np.repeat(np.arange(len(records)), np.floor(cyc).astype(int))
+        for k in range(len(records)):
+            idx = np.flatnonzero(owner == k)
+            if idx.size:
+                seg = g[np.r_[idx, idx[-1] + 1]]
+                ax.plot(seg[:, 0], seg[:, 1], color=colors[k], lw=1.5)
+        ax.set_title("body path of all trials (measured net motion per cycle)", fontsize=10)
+    ax.plot(0.0, 0.0, "ko", ms=4)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (body lengths)")
     ax.set_ylabel("y (body lengths)")
-    ax.set_title("body path of all trials (measured net motion per cycle)", fontsize=10)
 
     ax = axes[1, 0]
     used = np.asarray(result.cycles_used)
@@ -135,15 +176,17 @@ def optimization_report(result, parametrization, path, *, title: str = "gait opt
 
     ax = axes[1, 1]
     it = np.arange(1, len(records) + 1)
-    ax.semilogy(it, np.maximum(result.step_size, 1e-12), "o-", label="step size alpha")
+    steps = np.maximum(np.asarray(result.step_size, dtype=float).reshape(len(records), -1), 1e-12)
+    for k in range(steps.shape[1]):
+        ax.semilogy(it, steps[:, k], "o-", label="step size alpha" + (f", gait {k + 1}" if library else ""),
+                    color=colors[k] if library else None)
     ax.semilogy(it, [r["radius"] for r in records], "s--", label="trust radius (fraction of threshold)")
     ax.set_xlabel("iteration")
     ax.legend(fontsize=8)
     ax.set_title("step search", fontsize=10)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    return str(path)
+    return save_figure(fig, path)
 
 
 def model_report(fitted, trajectory, scores, path, *, title: str = "fitted model", cycles_shown: float = 4) -> str:
@@ -152,17 +195,18 @@ def model_report(fitted, trajectory, scores, path, *, title: str = "fitted model
     ``scores`` is :func:`~geogait.pipeline.score_models` of ``fitted`` on
     ``trajectory``.
     """
-    from .experiments._common import new_figure
-
     xi_pred, cost_pred = fitted.predict(trajectory)
     xi = trajectory.body_velocity
     base = fitted.velocity_baseline.predict(scores["phase"])
     t = trajectory.t
     show = t <= t[0] + cycles_shown * fitted.gait.period
-    rows = 4 if cost_pred is not None and trajectory.cost_rate is not None else 3
-    fig, axes = new_figure(rows, 2, figsize=(13, 2.4 * rows + 1), gridspec_kw={"width_ratios": [3, 1]})
-    names = ("v_x (body lengths/s)", "v_y (body lengths/s)", "omega (rad/s)")
-    for i in range(3):
+    group = getattr(fitted, "group", SE2)
+    comps = list(group.velocity_names)
+    names = [f"{c} ({'rad/s' if group.rotation_mask[i] else 'body lengths/s'})" for i, c in enumerate(comps)]
+    rows = len(comps) + (1 if cost_pred is not None and trajectory.cost_rate is not None else 0)
+    fig, axes = new_figure(rows, 2, figsize=(13, 2.4 * rows + 1), gridspec_kw={"width_ratios": [3, 1]},
+                           squeeze=False)
+    for i in range(len(comps)):
         ax = axes[i, 0]
         ax.plot(t[show], xi[show, i], color="0.75", lw=3.5, label="measured")
         ax.plot(t[show], base[show, i], color="tab:green", lw=1, ls=":", label="phase average")
@@ -170,26 +214,25 @@ def model_report(fitted, trajectory, scores, path, *, title: str = "fitted model
         ax.set_ylabel(names[i])
         if i == 0:
             ax.legend(fontsize=8, ncol=3, loc="upper right")
-    if rows == 4:
-        ax = axes[3, 0]
+    if rows > len(comps):
+        ax = axes[rows - 1, 0]
         ax.plot(t[show], trajectory.cost_rate[show], color="0.75", lw=3.5, label="measured")
         ax.plot(t[show], cost_pred[show], color="tab:red", lw=1.2, label="model")
         ax.set_ylabel("cost rate")
     axes[rows - 1, 0].set_xlabel("t (s)")
     gam = list(scores["gamma_abs"]) + ([scores["cost_gamma_abs"]] if scores.get("cost_gamma_abs") is not None else [])
-    lab = ["v_x", "v_y", "omega", "cost"][: len(gam)]
+    lab = (comps + ["cost"])[: len(gam)]
     ax = axes[0, 1]
-    ax.bar(lab, gam, color=["tab:blue"] * 3 + ["tab:purple"])
+    ax.bar(lab, gam, color=["tab:blue"] * len(comps) + ["tab:purple"])
     ax.axhline(1.0, color="k", lw=0.8)
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_ylim(min(0.0, min(gam) - 0.1), 1.05)
     ax.set_title("Gamma (1 = perfect, 0 = phase average)", fontsize=9)
     for r in range(1, rows):
         axes[r, 1].axis("off")
-    axes[1, 1].text(0.0, 0.9, f"period {fitted.gait.period:.4g} s\n{len(t)} samples held out\n"
+    axes[min(1, rows - 1), 1].text(0.0, 0.9 if rows > 1 else 0.5, f"period {fitted.gait.period:.4g} s\n{len(t)} samples held out\n"
                     + "\n".join(f"Gamma {a}: {b:.3f}" for a, b in zip(lab, gam)),
-                    va="top", fontsize=9, family="monospace", transform=axes[1, 1].transAxes)
+                    va="top", fontsize=9, family="monospace", transform=axes[min(1, rows - 1), 1].transAxes)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    return str(path)
+    return save_figure(fig, path)

@@ -2,9 +2,11 @@
 
 The optimizer needs one method, ``run(gait, cycles, rng) -> Trajectory``:
 drive ``gait`` (a callable of phase in radians returning shapes) for
-``cycles`` cycles and return what was recorded (time, shapes, poses and a
-cost-rate channel). :class:`SimulatedTrialSource` drives any geogait
-Stokesian system with the noisy driver of eq. 2.18;
+``cycles`` cycles and return what was recorded (time, shapes, poses, a
+cost-rate channel and, where the source knows them, the commanded set-points
+and which joints are actuated). :class:`SimulatedTrialSource` drives a
+plant (:mod:`geogait.systems.plants`; a Stokesian system is wrapped in a
+:class:`~geogait.systems.KinematicPlant`) with the noisy driver of eq. 2.18;
 :class:`RecordedTrialSource` replays trials recorded elsewhere (CSV or
 ``.npz`` files), so a model can be fitted and a next gait proposed offline.
 A robot is driven by :class:`geogait.hardware.HardwareTrialSource`.
@@ -20,10 +22,12 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .hardware import _ABORTED_SUFFIX  # partial trials are skipped when reading a directory
+from .errors import GeogaitError
+from .hardware import ABORTED_SUFFIX  # partial trials are skipped when reading a directory
 from .trajectory import Trajectory
 
-__all__ = ["TrialSource", "SimulatedTrialSource", "RecordedTrialSource", "RecordedTrialsExhausted"]
+__all__ = ["TrialSource", "SimulatedTrialSource", "SimulatedTrialError", "RecordedTrialSource",
+           "RecordedTrialsExhausted"]
 
 
 @runtime_checkable
@@ -33,31 +37,76 @@ class TrialSource(Protocol):
     def run(self, gait, cycles: float, rng: np.random.Generator) -> Trajectory: ...
 
 
-class SimulatedTrialSource:
-    """A simulated robot: ``system`` driven along a noisy copy (eq. 2.18) of the commanded gait.
+_DRIVER_OPTIONS = ("alpha", "eta", "period", "samples_per_cycle")
 
-    ``driver_options`` go to :class:`geogait.systems.NoisyGaitDriver`
-    (``alpha``, ``eta``, ``period``, ``samples_per_cycle``).
+
+class SimulatedTrialSource:
+    """A simulated robot: a plant driven along a noisy copy (eq. 2.18) of the commanded gait.
+
+    Parameters
+    ----------
+    system_or_plant : StokesianSystem or Plant
+        A :class:`~geogait.systems.StokesianSystem` is wrapped in
+        :class:`~geogait.systems.KinematicPlant` (every joint actuated,
+        exactly today's simulated robot, bit for bit); any
+        :class:`~geogait.systems.Plant` is used as it is.
+    **driver_options
+        For :class:`geogait.systems.NoisyGaitDriver`: ``alpha``, ``eta``,
+        ``period``, ``samples_per_cycle``.
+
+    The gait given to :meth:`run` has one shape variable per *actuated*
+    joint (``plant.n_actuated``); the driver's noisy set-points drive those
+    joints, and the returned Trajectory carries them as ``commanded`` beside
+    the executed shape, with the plant's ``actuated`` mask and group.
+
+    Attributes
+    ----------
+    plant : Plant
+    system : StokesianSystem or None
+        The system given, or the plant's ``system`` attribute if it has one.
     """
 
-    def __init__(self, system, **driver_options):
-        self.system, self.driver_options = system, dict(driver_options)
+    def __init__(self, system_or_plant, **driver_options):
+        from .systems import KinematicPlant, Plant
+
+        unknown = sorted(set(driver_options) - set(_DRIVER_OPTIONS))
+        if unknown:
+            raise TypeError(f"SimulatedTrialSource: unknown driver option(s) {unknown}; the driver "
+                            f"takes {list(_DRIVER_OPTIONS)}")
+        if isinstance(system_or_plant, Plant):
+            self.plant = system_or_plant
+            self.system = getattr(system_or_plant, "system", None)
+            self._shown = system_or_plant
+        elif hasattr(system_or_plant, "connection_and_metric") and hasattr(system_or_plant, "shape_dim"):
+            self.plant = KinematicPlant(system_or_plant)
+            self.system = self._shown = system_or_plant
+        else:
+            raise TypeError(f"SimulatedTrialSource: expected a StokesianSystem or a Plant, got "
+                            f"{type(system_or_plant).__name__}")
+        self.driver_options = dict(driver_options)
 
     def __repr__(self):
-        return f"SimulatedTrialSource({self.system!r}, {self.driver_options})"
+        return f"SimulatedTrialSource({self._shown!r}, {self.driver_options})"
 
     def run(self, gait, cycles, rng) -> Trajectory:
-        from .systems import NoisyGaitDriver, simulate
+        """Drive the plant along a noisy copy of ``gait`` for ``cycles`` cycles; the recorded trajectory."""
+        from .systems import NoisyGaitDriver
 
         driver = NoisyGaitDriver(gait, **self.driver_options)
-        if driver.shape_dim != self.system.shape_dim:
-            raise ValueError(f"SimulatedTrialSource: the gait has {driver.shape_dim} shape variables, "
-                             f"{self.system!r} has {self.system.shape_dim}")
+        if driver.shape_dim != self.plant.n_actuated:
+            raise SimulatedTrialError(
+                f"SimulatedTrialSource: the gait has {driver.shape_dim} shape variables, "
+                f"{self._shown!r} has {self.plant.n_actuated} actuated joints "
+                f"(of {self.plant.shape_dim}); give the gait of the actuated joints only")
         rec = driver.sample(cycles, rng)
-        return simulate(self.system, rec.t, rec.r).trajectory()
+        return self.plant.run(rec.t, rec.r).trajectory()
 
 
-class RecordedTrialsExhausted(RuntimeError):
+class SimulatedTrialError(GeogaitError, ValueError):
+    """The gait given to a :class:`SimulatedTrialSource` does not fit its plant."""
+
+
+class RecordedTrialsExhausted(GeogaitError, RuntimeError):
     """A :class:`RecordedTrialSource` was asked for more trials than it has files."""
 
 
@@ -124,7 +173,7 @@ class RecordedTrialSource:
             p = Path(files)
             if p.is_dir():
                 paths = [q for q in p.iterdir() if q.is_file() and q.suffix.lower() in (".csv", ".npz")
-                         and not q.name.endswith(_ABORTED_SUFFIX)]
+                         and not q.name.endswith(ABORTED_SUFFIX)]
                 if not paths:
                     raise ValueError(f"{who}: directory {str(p)!r} holds no .csv or .npz files")
                 return sorted(paths, key=_natural_key)
@@ -181,8 +230,10 @@ class RecordedTrialSource:
         """The next recorded trial; ``cycles`` and ``rng`` are ignored.
 
         Raises :class:`RecordedTrialsExhausted` when every file has been
-        returned, and ValueError when the file's number of shape variables
-        differs from the gait's (``gait`` may be None to skip that check).
+        returned, and ValueError when the file's number of actuated joints
+        (all its shape variables, unless it records joint roles) differs from
+        the gait's (``gait`` may be None to skip that check). The trajectory
+        is returned as the file holds it, with its set-points and joint roles.
         """
         who = "RecordedTrialSource.run"
         if self.index >= len(self.paths):
@@ -196,12 +247,15 @@ class RecordedTrialSource:
                 raise TypeError(f"{who}: gait must be a callable of phase or None, got {type(gait).__name__}")
             probe = np.asarray(gait(np.zeros(2)), dtype=float)
             n = probe.shape[-1] if probe.ndim == 2 else 1
-            if trajectory.shape_dim != n:
+            # a gait commands the actuated joints; a file without joint roles has every joint actuated
+            n_actuated = int(getattr(trajectory, "n_actuated", trajectory.shape_dim))
+            if n_actuated != n:
                 hint = ""
                 if path.suffix.lower() == ".csv" and "cost" not in self.csv_options:
                     hint = "; if one column is a cost rate, pass cost=<its name>, or name the shape columns with shape=[...]"
-                raise ValueError(f"{who}: {str(path)!r} has {trajectory.shape_dim} shape variables but "
-                                 f"the gait has {n}{hint}")
+                what = (f"{trajectory.shape_dim} shape variables" if n_actuated == trajectory.shape_dim else
+                        f"{n_actuated} actuated joints (of {trajectory.shape_dim} shape variables)")
+                raise ValueError(f"{who}: {str(path)!r} has {what} but the gait has {n}{hint}")
         self.index += 1
         self.last_path = path
         return trajectory

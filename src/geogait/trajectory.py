@@ -6,14 +6,25 @@ motion-capture system delivers it:
 * ``t`` (T,) sample times in seconds, strictly increasing (not necessarily
   uniformly spaced);
 * ``r`` (T, n) shape variables (joint angles in radians, ...);
-* ``g`` (T, 3) world-frame body poses ``(x, y, theta)`` (body lengths,
-  radians); ``theta`` may be wrapped to ``[-pi, pi)`` or unwrapped;
+* ``g`` (T, *group.pose_shape) world-frame body poses on the trial's Lie
+  group (:mod:`geogait.groups`; keyword ``group``, default SE(2)): for SE(2)
+  ``(T, 3)`` as ``(x, y, theta)`` (body lengths, radians; ``theta`` may be
+  wrapped to ``[-pi, pi)`` or unwrapped), for R^k ``(T, k)`` (the 1-D
+  swimmers of thesis §4.1 use R^1), for SE(3) ``(T, 4, 4)`` homogeneous
+  matrices;
 * ``cost_rate`` (T,) or ``None``: an instantaneous cost such as dissipated or
-  electrical power.
+  electrical power;
+* ``commanded`` (T, n_u) or ``None`` and ``actuated`` (n,) bool or ``None``:
+  the commanded set-points of the actuated joints, recorded by the trial
+  source next to the measured shape, and which joints are actuated (None:
+  all); passive joints follow their own dynamics (thesis §4.1).
 
 On construction it validates the data once and computes, once, the shape
-velocities ``rdot`` (T, n) and the body velocities ``body_velocity`` (T, 3),
-``xi = g^-1 g-dot`` as ``(v_x, v_y, omega)`` in the body frame (DESIGN.md §2).
+velocities ``rdot`` (T, n) and the body velocities ``body_velocity``
+(T, group.dim), ``xi = g^-1 g-dot`` in the body frame (SE(2):
+``(v_x, v_y, omega)``, DESIGN.md §2). The shape accelerations ``rddot``
+(T, n), needed by the perturbed-Stokes regressors of thesis §4.2, are
+computed on first access and cached.
 
 Numerical differentiation
 -------------------------
@@ -31,18 +42,23 @@ derivative at ``t_k`` of the parabola through the three samples)::
     y'_k = -h1/(h0 (h0+h1)) y_{k-1} + (h1-h0)/(h0 h1) y_k + h0/(h1 (h0+h1)) y_{k+1}
 
 and the two end samples use the second-order one-sided three-point formulas
-(derivative of the same parabola at its first or last node). It is exact for
-quadratics on any grid, has an ``O(h^2)`` error for smooth data, adds no lag
-and needs no parameters, which is why it is the default for clean (simulated
-or well-filtered) data. It amplifies noise of size ``sigma`` to roughly
-``sigma / h``.
+(derivative of the same parabola at its first or last node). These are
+exactly the formulas of :func:`numpy.gradient` with ``edge_order=2``, which
+computes them. It is exact for quadratics on any grid, has an ``O(h^2)``
+error for smooth data, adds no lag and needs no parameters, which is why it
+is the default for clean (simulated or well-filtered) data. It amplifies
+noise of size ``sigma`` to roughly ``sigma / h``. Second derivatives use the
+second derivative of the same parabola in the interior (exact for
+quadratics; second order on uniform grids, first order where consecutive
+steps differ by O(h)) and of the cubic through the first / last four samples
+at the ends (second order on any grid); noise grows like ``sigma / h^2``.
 
 Body velocities from poses respect the group: a world-frame derivative of
 ``(x, y, theta)`` would need unwrapping and a rotation, and is not exact even
 for motion along a circle. Instead the one-step relative motions are taken
-through the SE(2) logarithm,
+through the group logarithm (``group.log``; SE(2): ``se2_log``),
 
-    c_j = se2_log(g_j^-1 g_{j+1}) / (t_{j+1} - t_j),
+    c_j = log(g_j^-1 g_{j+1}) / (t_{j+1} - t_j),
 
 which is the *exact* constant twist that carries ``g_j`` to ``g_{j+1}``. By
 the Magnus (BCH) expansion ``c_j`` equals the true body velocity at the mid
@@ -61,7 +77,10 @@ extrapolation from the first or last two mid points). The result is
   than half a turn rather than each pair of steps.)
 
 Requirement: the body must turn by less than pi radians between consecutive
-samples; otherwise no method can tell a wrap from fast rotation.
+samples; otherwise no method can tell a wrap from fast rotation. On R^k the
+log is the identity and this is the second-order derivative of ``g`` on the
+one-step differences; on SE(3) the same construction holds with 6 twist
+components.
 
 ``"savgol"``: the Savitzky-Golay filter (:func:`scipy.signal.savgol_filter`
 with ``deriv=1``): a least-squares polynomial of degree ``polyorder`` over a
@@ -70,18 +89,28 @@ the first/last window. It averages over the window, so it is much less
 sensitive to measurement noise than three-point differences, at the price of
 smoothing away features shorter than the window. It requires uniform
 sampling (checked to a relative tolerance ``uniform_rtol``; resample with
-:func:`numpy.interp` first, or use ``"central"``). Body velocities: the
-world-frame ``(x, y, unwrapped theta)`` are smoothed and differentiated, and
-the world velocity is rotated into the body frame with the smoothed heading.
+:func:`numpy.interp` first, or use ``"central"``). Second derivatives use
+``deriv=2`` (``polyorder >= 2``). Body velocities: on SE(2) the world-frame
+``(x, y, unwrapped theta)`` are smoothed and differentiated, and the world
+velocity is rotated into the body frame with the smoothed heading; on R^k
+the poses are smoothed and differentiated directly; SE(3) is refused (use
+``"central"``).
 
-:func:`differentiate` and :func:`body_velocity_from_poses` expose both
-strategies for plain arrays.
+:func:`differentiate` (``order=1`` or ``2``) and
+:func:`body_velocity_from_poses` expose both strategies for plain arrays.
+
+Files: :meth:`Trajectory.save_npz` / :meth:`Trajectory.load_npz` keep every
+field (format version 2; version-1 files read as SE(2)); CSV keeps the SE(2)
+format ``t,x,y,theta,<shapes>[,cost]`` and adds ``cmd_<shape name>`` columns
+for commanded set-points; R^k trials use the group's pose names; SE(3)
+trials are npz only.
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import json
 import os
 import types
@@ -93,10 +122,12 @@ from typing import Any, ClassVar, Sequence
 import numpy as np
 from scipy.signal import savgol_filter
 
-from .lie import se2_compose, se2_inverse, se2_log
+from .errors import GeogaitError
+from .groups import SE2, GroupError, LieGroup, Translations, get_group
 
 __all__ = [
     "MIN_SAMPLES",
+    "COMMANDED_PREFIX",
     "TrajectoryError",
     "Trajectory",
     "Differentiation",
@@ -115,14 +146,18 @@ __all__ = [
 #: Savitzky-Golay filter needs at least ``window`` samples).
 MIN_SAMPLES = 5
 
-_POSE_COLUMNS = ("x", "y", "theta")
-_NPZ_FORMAT_VERSION = 1
+#: Version 2 adds the group (JSON of ``LieGroup.to_dict``), ``commanded`` and
+#: ``actuated``; version-1 files are read as SE(2) with neither.
+_NPZ_FORMAT_VERSION = 2
+#: Prefix of the CSV columns holding commanded set-points: ``cmd_<shape name>``.
+COMMANDED_PREFIX = "cmd_"
 
 
-class TrajectoryError(ValueError):
+class TrajectoryError(GeogaitError, ValueError):
     """Invalid trajectory data (or a differentiation method unfit for it).
 
-    Subclasses :class:`ValueError`, so ``except ValueError`` also catches it.
+    Subclasses :class:`~geogait.errors.GeogaitError` and :class:`ValueError`,
+    so ``except ValueError`` also catches it.
     Messages name the array or file, the offending sample, column, line or
     value, and how to fix it.
     """
@@ -200,14 +235,30 @@ def _check_min_samples(n: int, needed: int, where: str, why: str,
 # differentiation strategies
 # --------------------------------------------------------------------------
 
+def _cubic_second_derivative_weights(tn: np.ndarray, t0: float) -> np.ndarray:
+    """Weights ``w`` (4,) with ``y''(t0) = w @ y(tn)`` for the cubic through four nodes ``tn``.
+
+    The Lagrange basis polynomial of node ``j`` is
+    ``prod_{l != j} (t - t_l) / (t_j - t_l)``; its second derivative is
+    ``2 sum_{l != j} (t - t_l) / prod_{l != j} (t_j - t_l)``. Exact for cubics.
+    """
+    w = np.empty(4)
+    for j in range(4):  # the four stencil nodes, not samples
+        others = np.delete(tn, j)
+        w[j] = 2.0 * np.sum(t0 - others) / np.prod(tn[j] - others)
+    return w
+
+
 class Differentiation(ABC):
     """Strategy that differentiates sampled data along its first (time) axis.
 
     Subclasses set :attr:`name` and implement :meth:`derivative` and
-    :meth:`body_velocity`. Both receive validated input (``t`` 1-D, finite,
-    strictly increasing, at least :attr:`min_samples` samples; data finite and
-    of matching length); checks that depend on the strategy (uniform
-    sampling, window length) are the strategy's own.
+    :meth:`body_velocity`; :meth:`second_derivative` has a generic default
+    (the derivative of the derivative) that strategies override with a
+    direct formula. All receive validated input (``t`` 1-D, finite, strictly
+    increasing, at least :attr:`min_samples` samples; data finite and of
+    matching length; poses of the group's shape); checks that depend on the
+    strategy (uniform sampling, window length) are the strategy's own.
     """
 
     #: Registry name, stored by :meth:`Trajectory.save_npz`.
@@ -222,9 +273,22 @@ class Differentiation(ABC):
     def derivative(self, t: np.ndarray, y: np.ndarray) -> np.ndarray:
         """``dy/dt`` of ``y`` (T, ...) sampled at ``t`` (T,); same shape as ``y``."""
 
+    def second_derivative(self, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``d^2y/dt^2`` of ``y`` (T, ...); same shape as ``y``.
+
+        Default: :meth:`derivative` applied twice (its accuracy and noise
+        amplification compound); the built-in strategies override it.
+        """
+        return self.derivative(t, self.derivative(t, y))
+
     @abstractmethod
-    def body_velocity(self, t: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """Body velocity ``g^-1 g-dot`` (T, 3) of world poses ``g`` (T, 3)."""
+    def body_velocity(self, t: np.ndarray, g: np.ndarray, group: LieGroup = SE2) -> np.ndarray:
+        """Body velocity ``g^-1 g-dot`` (T, group.dim) of world poses ``g`` (T, *group.pose_shape).
+
+        :class:`Trajectory` passes ``group`` only for groups other than SE(2),
+        so strategies written before groups existed (``body_velocity(t, g)``)
+        keep working on SE(2) data.
+        """
 
     def options(self) -> dict[str, Any]:
         """Keyword arguments that rebuild this strategy (JSON-serialisable)."""
@@ -237,37 +301,55 @@ class Differentiation(ABC):
 class CentralDifference(Differentiation):
     """Second-order differences for non-uniform grids (see the module docstring).
 
-    Three-point central formula for unequal steps in the interior,
-    second-order one-sided formulas at the two ends; body velocities from
-    one-step SE(2) logs interpolated to the samples. No parameters.
+    First derivative: the three-point formula for unequal steps in the
+    interior and second-order one-sided formulas at the two ends; this is
+    exactly :func:`numpy.gradient` with ``edge_order=2`` (the same formulas,
+    bit-identical results), which is therefore used. Body velocities: one-step
+    group logs interpolated to the samples. Second derivative: see
+    :meth:`second_derivative`. No parameters.
     """
 
     name: ClassVar[str] = "central"
 
     def derivative(self, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.gradient(np.asarray(y, dtype=float), t, axis=0, edge_order=2)
+
+    def second_derivative(self, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Three-point second derivative for unequal steps; four-point ends.
+
+        Interior (steps ``h0 = t_k - t_{k-1}``, ``h1 = t_{k+1} - t_k``), the
+        second derivative of the parabola through the three samples::
+
+            y''_k = 2 (h1 y_{k-1} - (h0 + h1) y_k + h0 y_{k+1}) / (h0 h1 (h0 + h1))
+
+        exact for quadratics on any grid; its error is
+        ``(h1 - h0) y'''/3 + O(h^2)``: second order on uniform (and smoothly
+        graded) grids, first order where consecutive steps differ by O(h)
+        (jittered time stamps). The two end samples use the second derivative
+        of the cubic through the first (last) four samples, which is second
+        order on any grid (exact for cubics). Needs four samples; with three,
+        all samples get the parabola's constant second derivative (first
+        order at the ends).
+        """
         y = np.asarray(y, dtype=float)
         bshape = (-1,) + (1,) * (y.ndim - 1)  # broadcast (T,) weights over (T, ...)
         h = np.diff(t)
         h0, h1 = h[:-1].reshape(bshape), h[1:].reshape(bshape)
         d = np.empty_like(y)
-        d[1:-1] = (-h1 / (h0 * (h0 + h1)) * y[:-2]
-                   + (h1 - h0) / (h0 * h1) * y[1:-1]
-                   + h0 / (h1 * (h0 + h1)) * y[2:])
-        a, b = h[0], h[1]  # first two steps
-        d[0] = (-(2 * a + b) / (a * (a + b)) * y[0]
-                + (a + b) / (a * b) * y[1]
-                - a / (b * (a + b)) * y[2])
-        a, b = h[-2], h[-1]  # last two steps
-        d[-1] = (b / (a * (a + b)) * y[-3]
-                 - (a + b) / (a * b) * y[-2]
-                 + (a + 2 * b) / (b * (a + b)) * y[-1])
+        d[1:-1] = 2.0 * (h1 * y[:-2] - (h0 + h1) * y[1:-1] + h0 * y[2:]) / (h0 * h1 * (h0 + h1))
+        if t.shape[0] < 4:
+            d[0], d[-1] = d[1], d[-2]
+            return d
+        d[0] = np.tensordot(_cubic_second_derivative_weights(t[:4], t[0]), y[:4], axes=(0, 0))
+        d[-1] = np.tensordot(_cubic_second_derivative_weights(t[-4:], t[-1]), y[-4:],
+                             axes=(0, 0))
         return d
 
-    def body_velocity(self, t: np.ndarray, g: np.ndarray) -> np.ndarray:
+    def body_velocity(self, t: np.ndarray, g: np.ndarray, group: LieGroup = SE2) -> np.ndarray:
         h = np.diff(t)
         # exact constant twist over each step, ~ xi at the step's mid point
-        c = se2_log(se2_compose(se2_inverse(g[:-1]), g[1:])) / h[:, None]
-        xi = np.empty((t.shape[0], 3))
+        c = group.log(group.between(g[:-1], g[1:])) / h[:, None]
+        xi = np.empty((t.shape[0], group.dim))
         h0, h1 = h[:-1, None], h[1:, None]
         xi[1:-1] = (h1 * c[:-1] + h0 * c[1:]) / (h0 + h1)
         a, b = h[0], h[1]
@@ -360,7 +442,28 @@ class SavitzkyGolay(Differentiation):
         dt = self._uniform_step(t)
         return self._filter(np.asarray(y, dtype=float), 1, dt)
 
-    def body_velocity(self, t: np.ndarray, g: np.ndarray) -> np.ndarray:
+    def second_derivative(self, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``deriv=2`` of the local polynomial; needs ``polyorder >= 2``."""
+        dt = self._uniform_step(t)
+        if self.polyorder < 2:
+            raise TrajectoryError(
+                f"SavitzkyGolay: second derivatives need polyorder >= 2, got "
+                f"polyorder={self.polyorder} (a local line has no curvature); use "
+                f"SavitzkyGolay(window={self.window}, polyorder=3) or method='central'"
+            )
+        return self._filter(np.asarray(y, dtype=float), 2, dt)
+
+    def body_velocity(self, t: np.ndarray, g: np.ndarray, group: LieGroup = SE2) -> np.ndarray:
+        """SE(2): rotate the smoothed world velocity into the smoothed heading's frame;
+        R^k: smooth and differentiate ``g`` directly. Other groups are refused."""
+        if isinstance(group, Translations):
+            return self.derivative(t, g)
+        if group != SE2:
+            raise TrajectoryError(
+                f"SavitzkyGolay: savgol body velocities are implemented for SE2 and R^k "
+                f"only, not for {group.name}; use differentiation='central' (one-step "
+                f"group logs), or smooth the poses before building the Trajectory"
+            )
         dt = self._uniform_step(t)
         world = np.column_stack([g[:, 0], g[:, 1], np.unwrap(g[:, 2])])
         rate = self._filter(world, 1, dt)
@@ -416,9 +519,9 @@ def get_differentiation(method: str | Differentiation = "central",
     return cls(**options)
 
 
-def differentiate(t, y, method: str | Differentiation = "central",
+def differentiate(t, y, method: str | Differentiation = "central", *, order: int = 1,
                   **options: Any) -> np.ndarray:
-    """Time derivative of sampled data along axis 0.
+    """Time derivative (first or second) of sampled data along axis 0.
 
     Parameters
     ----------
@@ -428,6 +531,9 @@ def differentiate(t, y, method: str | Differentiation = "central",
         Samples; any trailing shape.
     method : {"central", "savgol"} or Differentiation
         See the module docstring. ``"savgol"`` needs uniform sampling.
+    order : {1, 2}
+        1 for ``dy/dt`` (default), 2 for ``d^2y/dt^2``
+        (:meth:`Differentiation.second_derivative`).
     **options
         Options of the named method, e.g. ``window=21, polyorder=3``.
 
@@ -436,6 +542,11 @@ def differentiate(t, y, method: str | Differentiation = "central",
     ndarray, same shape as ``y``.
     """
     where = "differentiate"
+    if isinstance(order, bool) or order not in (1, 2):
+        raise TrajectoryError(
+            f"{where}: order must be 1 (first derivative) or 2 (second derivative), got "
+            f"{order!r}"
+        )
     strategy = get_differentiation(method, **options)
     t = _float_array("t", t, where)
     _check_time(t, where)
@@ -449,31 +560,90 @@ def differentiate(t, y, method: str | Differentiation = "central",
     _check_min_samples(t.shape[0], strategy.min_samples, where,
                        f"for the {type(strategy).__name__} method",
                        "use more samples or a method that needs fewer (e.g. a smaller window)")
+    if order == 2:
+        return strategy.second_derivative(t, y)
     return strategy.derivative(t, y)
 
 
-def body_velocity_from_poses(t, g, method: str | Differentiation = "central",
-                             **options: Any) -> np.ndarray:
-    """Body velocities ``xi = g^-1 g-dot`` (T, 3) of world poses ``g`` (T, 3).
+def _resolve_group(group: Any, where: str) -> LieGroup:
+    try:
+        return get_group(group)
+    except GroupError as exc:
+        raise TrajectoryError(f"{where}: group: {exc}") from None
 
-    ``g`` rows are ``(x, y, theta)``; ``theta`` may be wrapped. See the module
-    docstring for the methods; arguments as in :func:`differentiate`.
+
+def _pose_array(g: Any, group: LieGroup, where: str) -> np.ndarray:
+    """``g`` as float poses of shape (T, *group.pose_shape) (values not checked).
+
+    R^1 poses may also be given as (n,). SE(2) keeps its historical
+    messages (``one (x, y, theta) pose per sample``).
+    """
+    g = _float_array("g", g, where)
+    if group.pose_shape == (1,) and g.ndim == 1:
+        g = g[:, None]
+    if g.shape[1:] != group.pose_shape or g.ndim != 1 + group.pose_ndim:
+        if group == SE2:
+            desc = "one (x, y, theta) pose per sample"
+        elif group.pose_names is not None:
+            desc = f"one ({', '.join(group.pose_names)}) pose per sample"
+        else:
+            desc = f"one {' x '.join(map(str, group.pose_shape))} {group.name} pose per sample"
+        shown = ", ".join(["T", *map(str, group.pose_shape)])
+        extra = " (or (T,))" if group.pose_shape == (1,) else ""
+        raise TrajectoryError(
+            f"{where}: g must have shape ({shown}){extra}, {desc} of group {group.name}, "
+            f"got shape {g.shape}"
+            + ("" if group != SE2 or g.ndim != 1 else
+               "; for poses on the line pass group='R1'")
+        )
+    return g
+
+
+def _check_pose_values(g: np.ndarray, group: LieGroup, where: str) -> None:
+    """Poses finite (naming sample and column) and valid for ``group`` (SE(3): rigid)."""
+    _check_finite("g", g, where, group.pose_names)
+    if group != SE2 and not isinstance(group, Translations):
+        try:
+            group.check_poses(g, f"{where}: g")
+        except GroupError as exc:
+            raise TrajectoryError(str(exc)) from None
+
+
+def _call_body_velocity(strategy: Differentiation, t: np.ndarray, g: np.ndarray,
+                        group: LieGroup) -> np.ndarray:
+    if group == SE2:  # strategies predating groups take (t, g)
+        return strategy.body_velocity(t, g)
+    return strategy.body_velocity(t, g, group=group)
+
+
+def body_velocity_from_poses(t, g, method: str | Differentiation = "central", *,
+                             group: LieGroup | str | dict = SE2,
+                             **options: Any) -> np.ndarray:
+    """Body velocities ``xi = g^-1 g-dot`` (T, group.dim) of world poses ``g``.
+
+    ``g`` has shape (T, *group.pose_shape): for SE(2) (default) rows
+    ``(x, y, theta)`` (``theta`` may be wrapped), for R^k ``(T, k)`` (R^1 also
+    ``(T,)``), for SE(3) ``(T, 4, 4)`` homogeneous matrices. ``group`` is a
+    :class:`~geogait.groups.LieGroup` or anything
+    :func:`~geogait.groups.get_group` accepts. See the module docstring for
+    the methods; other arguments as in :func:`differentiate`.
     """
     where = "body_velocity_from_poses"
+    grp = _resolve_group(group, where)
     strategy = get_differentiation(method, **options)
     t = _float_array("t", t, where)
     _check_time(t, where)
-    g = _float_array("g", g, where)
-    if g.ndim != 2 or g.shape != (t.shape[0], 3):
+    g = _pose_array(g, grp, where)
+    if g.shape[0] != t.shape[0]:
         raise TrajectoryError(
-            f"{where}: g must have shape ({t.shape[0]}, 3) as (x, y, theta) per "
-            f"sample, got shape {g.shape}"
+            f"{where}: g must have one pose per time stamp ({t.shape[0]}), got "
+            f"{g.shape[0]} poses"
         )
-    _check_finite("g", g, where, _POSE_COLUMNS)
+    _check_pose_values(g, grp, where)
     _check_min_samples(t.shape[0], strategy.min_samples, where,
                        f"for the {type(strategy).__name__} method",
                        "use more samples or a method that needs fewer (e.g. a smaller window)")
-    return strategy.body_velocity(t, g)
+    return _call_body_velocity(strategy, t, g, grp)
 
 
 # --------------------------------------------------------------------------
@@ -483,6 +653,45 @@ def body_velocity_from_poses(t, g, method: str | Differentiation = "central",
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
+
+
+def _actuated_mask(actuated: Any, n: int, where: str) -> np.ndarray | None:
+    """``actuated`` as a read-only bool (n,) copy, or None."""
+    if actuated is None:
+        return None
+    mask = np.array(actuated)
+    if mask.dtype != bool:
+        raise TrajectoryError(
+            f"{where}: actuated must be a boolean mask with one entry per shape variable, "
+            f"got dtype {mask.dtype} ({actuated!r}); pass e.g. np.array([True, False, ...]) "
+            f"with {n} entries, or None if every joint is actuated"
+        )
+    if mask.shape != (n,):
+        raise TrajectoryError(
+            f"{where}: actuated must have shape (n,) = ({n},), one flag per column of r, "
+            f"got shape {mask.shape}"
+        )
+    return _readonly(mask)
+
+
+def _commanded_array(commanded: Any, actuated: np.ndarray | None, n: int,
+                     where: str) -> np.ndarray | None:
+    """``commanded`` as float (T, n_u), one column per actuated joint (values not checked)."""
+    if commanded is None:
+        return None
+    n_u = n if actuated is None else int(actuated.sum())
+    c = _float_array("commanded", commanded, where)
+    if c.ndim == 1 and n_u == 1:
+        c = c[:, None]
+    if c.ndim != 2 or c.shape[1] != n_u:
+        joints = ("every joint is actuated (actuated=None)" if actuated is None else
+                  f"actuated joints {np.flatnonzero(actuated).tolist()}")
+        raise TrajectoryError(
+            f"{where}: commanded must have shape (T, n_u) = (T, {n_u}), one column per "
+            f"actuated joint ({joints}), got shape {c.shape}; fix commanded or the actuated "
+            f"mask"
+        )
+    return c
 
 
 @dataclass(frozen=True, eq=False)
@@ -495,21 +704,39 @@ class Trajectory:
         Sample times in seconds, strictly increasing (need not be uniform).
     r : array_like, shape (T, n) or (T,)
         Shape variables; a 1-D array is one shape variable and becomes (T, 1).
-    g : array_like, shape (T, 3)
-        World-frame poses ``(x, y, theta)``; ``theta`` may be wrapped.
+    g : array_like, shape (T, *group.pose_shape)
+        World-frame poses. SE(2) (default): ``(T, 3)`` as ``(x, y, theta)``,
+        ``theta`` may be wrapped; R^k: ``(T, k)`` (R^1 also ``(T,)``); SE(3):
+        ``(T, 4, 4)`` homogeneous matrices.
     cost_rate : array_like, shape (T,), optional
         Instantaneous cost (e.g. dissipated or electrical power).
     differentiation : str or Differentiation
-        How ``rdot`` and ``body_velocity`` are computed: ``"central"``
-        (default), ``"savgol"`` or a strategy object such as
+        How ``rdot``, ``rddot`` and ``body_velocity`` are computed:
+        ``"central"`` (default), ``"savgol"`` or a strategy object such as
         ``SavitzkyGolay(window=21)``. Stored as the resolved object.
+    group : LieGroup, str or dict, keyword-only
+        The group the body moves on (default :data:`geogait.groups.SE2`);
+        anything :func:`geogait.groups.get_group` accepts. Stored as the
+        resolved object.
+    commanded : array_like, shape (T, n_u), optional, keyword-only
+        Commanded set-points of the actuated joints, in the order of their
+        columns in ``r`` (``n_u`` = number of actuated joints; ``(T,)`` when
+        ``n_u = 1``), recorded by the trial source next to the measured shape.
+    actuated : array_like of bool, shape (n,), optional, keyword-only
+        Which shape variables are actuated joints (the others are passive);
+        None means every joint is actuated.
 
     Attributes
     ----------
     rdot : ndarray, shape (T, n)
         Shape velocities.
-    body_velocity : ndarray, shape (T, 3)
-        ``xi = g^-1 g-dot`` as ``(v_x, v_y, omega)`` in the body frame.
+    rddot : ndarray, shape (T, n)
+        Shape accelerations, from the strategy's
+        :meth:`Differentiation.second_derivative`; computed on first access
+        and cached (read-only).
+    body_velocity : ndarray, shape (T, group.dim)
+        ``xi = g^-1 g-dot`` in the body frame, components
+        ``group.velocity_names`` (SE(2): ``(v_x, v_y, omega)``).
 
     All arrays are private, read-only float copies, and the object is frozen.
     At least :data:`MIN_SAMPLES` samples are required. Equality is identity
@@ -523,12 +750,17 @@ class Trajectory:
     g: np.ndarray
     cost_rate: np.ndarray | None = None
     differentiation: Differentiation | str = "central"
+    _: dataclasses.KW_ONLY
+    group: LieGroup | str | dict = SE2
+    commanded: np.ndarray | None = None
+    actuated: np.ndarray | None = None
     rdot: np.ndarray = field(init=False, repr=False)
     body_velocity: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         where = "Trajectory"
         strategy = get_differentiation(self.differentiation)
+        group = _resolve_group(self.group, where)
 
         t = _float_array("t", self.t, where)
         if t.ndim != 1:
@@ -543,12 +775,7 @@ class Trajectory:
                 f"{where}: r must have shape (T, n) with n >= 1 shape variables "
                 f"(or (T,) for one), got shape {r.shape}"
             )
-        g = _float_array("g", self.g, where)
-        if g.ndim != 2 or g.shape[1] != 3:
-            raise TrajectoryError(
-                f"{where}: g must have shape (T, 3), one (x, y, theta) pose per sample, "
-                f"got shape {g.shape}"
-            )
+        g = _pose_array(self.g, group, where)
         cost = None
         if self.cost_rate is not None:
             cost = _float_array("cost_rate", self.cost_rate, where)
@@ -558,10 +785,14 @@ class Trajectory:
                 raise TrajectoryError(
                     f"{where}: cost_rate must have shape (T,), got shape {cost.shape}"
                 )
+        actuated = _actuated_mask(self.actuated, r.shape[1], where)
+        commanded = _commanded_array(self.commanded, actuated, r.shape[1], where)
 
         lengths = {"t": t.shape[0], "r": r.shape[0], "g": g.shape[0]}
         if cost is not None:
             lengths["cost_rate"] = cost.shape[0]
+        if commanded is not None:
+            lengths["commanded"] = commanded.shape[0]
         if len(set(lengths.values())) > 1:
             listed = ", ".join(f"{k} has {v}" for k, v in lengths.items())
             raise TrajectoryError(
@@ -577,20 +808,50 @@ class Trajectory:
                               if strategy.min_samples > MIN_SAMPLES else ""))
         _check_finite("t", t, where)
         _check_finite("r", r, where)
-        _check_finite("g", g, where, _POSE_COLUMNS)
+        _check_pose_values(g, group, where)
         if cost is not None:
             _check_finite("cost_rate", cost, where)
+        if commanded is not None:
+            _check_finite("commanded", commanded, where)
         _check_time(t, where)
 
         set_ = object.__setattr__
         set_(self, "differentiation", strategy)
+        set_(self, "group", group)
         set_(self, "t", _readonly(t))
         set_(self, "r", _readonly(r))
         set_(self, "g", _readonly(g))
         set_(self, "cost_rate", None if cost is None else _readonly(cost))
+        set_(self, "commanded", None if commanded is None else _readonly(commanded))
+        set_(self, "actuated", actuated)
         set_(self, "rdot", _readonly(np.asarray(strategy.derivative(t, r), dtype=float)))
         set_(self, "body_velocity",
-             _readonly(np.asarray(strategy.body_velocity(t, g), dtype=float)))
+             _readonly(np.asarray(_call_body_velocity(strategy, t, g, group), dtype=float)))
+
+    # ---- derived quantities ----------------------------------------------
+
+    @functools.cached_property
+    def rddot(self) -> np.ndarray:
+        """Shape accelerations (T, n): the strategy's second derivative of ``r`` (cached)."""
+        return _readonly(np.asarray(self.differentiation.second_derivative(self.t, self.r),
+                                    dtype=float))
+
+    @property
+    def actuated_mask(self) -> np.ndarray:
+        """Read-only bool (n,): which shape variables are actuated (all if ``actuated`` is None)."""
+        if self.actuated is None:
+            return _readonly(np.ones(self.shape_dim, dtype=bool))
+        return self.actuated
+
+    @property
+    def passive_mask(self) -> np.ndarray:
+        """Read-only bool (n,): the passive (unactuated) shape variables."""
+        return _readonly(~self.actuated_mask)
+
+    @property
+    def n_actuated(self) -> int:
+        """Number of actuated joints ``n_u`` (columns of ``commanded``)."""
+        return int(self.actuated_mask.sum())
 
     # ---- basic properties ------------------------------------------------
 
@@ -616,7 +877,11 @@ class Trajectory:
         return (f"Trajectory(n_samples={self.n_samples}, shape_dim={self.shape_dim}, "
                 f"t=[{self.t[0]:g}, {self.t[-1]:g}], "
                 f"cost_rate={'yes' if self.cost_rate is not None else 'None'}, "
-                f"differentiation={self.differentiation!r})")
+                f"differentiation={self.differentiation!r}"
+                + ("" if self.group == SE2 else f", group={self.group.name}")
+                + ("" if self.actuated is None else f", n_actuated={self.n_actuated}")
+                + ("" if self.commanded is None else ", commanded=yes")
+                + ")")
 
     # ---- sample ranges ---------------------------------------------------
 
@@ -630,7 +895,9 @@ class Trajectory:
         return Trajectory(
             t=self.t[key], r=self.r[key], g=self.g[key],
             cost_rate=None if self.cost_rate is None else self.cost_rate[key],
-            differentiation=self.differentiation,
+            differentiation=self.differentiation, group=self.group,
+            commanded=None if self.commanded is None else self.commanded[key],
+            actuated=self.actuated,
         )
 
     def slice(self, start: int | None = None, stop: int | None = None) -> Trajectory:
@@ -646,12 +913,16 @@ class Trajectory:
     def save_npz(self, path: str | os.PathLike) -> None:
         """Write to ``path`` exactly (no ``.npz`` suffix is added).
 
-        Stores ``t``, ``r``, ``g``, ``cost_rate`` (if set) and the
-        differentiation method's name and options; :meth:`load_npz` restores
-        the same values bit for bit.
+        Stores ``t``, ``r``, ``g``, ``cost_rate``, ``commanded`` and
+        ``actuated`` (each if set), the group (JSON of
+        :meth:`~geogait.groups.LieGroup.to_dict`) and the differentiation
+        method's name and options (format version 2); :meth:`load_npz`
+        restores the same values bit for bit. Only plain arrays and strings
+        are written, so the file loads with ``allow_pickle=False``.
         """
         arrays = {
             "t": self.t, "r": self.r, "g": self.g,
+            "group": np.array(json.dumps(self.group.to_dict(), sort_keys=True)),
             "differentiation": np.array(self.differentiation.name),
             "differentiation_options": np.array(
                 json.dumps(self.differentiation.options(), sort_keys=True)),
@@ -659,16 +930,22 @@ class Trajectory:
         }
         if self.cost_rate is not None:
             arrays["cost_rate"] = self.cost_rate
+        if self.commanded is not None:
+            arrays["commanded"] = self.commanded
+        if self.actuated is not None:
+            arrays["actuated"] = self.actuated
         with open(path, "wb") as fh:
             np.savez(fh, **arrays)
 
     @classmethod
     def load_npz(cls, path: str | os.PathLike, *,
                  differentiation: str | Differentiation | None = None) -> Trajectory:
-        """Read a file written by :meth:`save_npz`.
+        """Read a file written by :meth:`save_npz` (never unpickles anything).
 
         ``differentiation`` overrides the stored method (needed for custom
         strategies, which are not in :data:`DIFFERENTIATION_METHODS`).
+        Version-1 files (written before groups existed) are read as SE(2)
+        trials without ``commanded`` / ``actuated``.
         """
         where = f"Trajectory.load_npz({os.fspath(path)!r})"
         try:
@@ -677,33 +954,60 @@ class Trajectory:
             raise TrajectoryError(
                 f"{where}: not an .npz archive written by Trajectory.save_npz ({exc})"
             ) from None
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise TrajectoryError(
+                f"{where}: holds a single array, not an .npz archive written by "
+                f"Trajectory.save_npz"
+            )
         with data:
-            if not isinstance(data, np.lib.npyio.NpzFile):
-                raise TrajectoryError(
-                    f"{where}: holds a single array, not an .npz archive written by "
-                    f"Trajectory.save_npz"
-                )
             missing = [k for k in ("t", "r", "g") if k not in data.files]
             if missing:
                 raise TrajectoryError(
                     f"{where}: missing array(s) {missing}; the file holds {data.files}, "
                     f"expected t, r, g (and optionally cost_rate)"
                 )
-            t, r, g = data["t"], data["r"], data["g"]
-            cost = data["cost_rate"] if "cost_rate" in data.files else None
-            if differentiation is None:
-                name = str(data["differentiation"]) if "differentiation" in data.files \
-                    else "central"
-                opts = json.loads(str(data["differentiation_options"])) \
-                    if "differentiation_options" in data.files else {}
-                if name not in DIFFERENTIATION_METHODS:
+            try:  # an object array (pickled) is refused by numpy with a ValueError
+                stored = {k: data[k] for k in data.files}
+            except ValueError as exc:
+                raise TrajectoryError(
+                    f"{where}: the file holds an array that needs pickle to load ({exc}); "
+                    f"geogait never unpickles data; write the file with Trajectory.save_npz"
+                ) from None
+        version = int(stored["format_version"]) if "format_version" in stored else 1
+        if version > _NPZ_FORMAT_VERSION:
+            raise TrajectoryError(
+                f"{where}: file format version {version} is newer than this geogait "
+                f"reads (up to {_NPZ_FORMAT_VERSION}); upgrade geogait"
+            )
+        t, r, g = stored["t"], stored["r"], stored["g"]
+        cost = stored.get("cost_rate")
+        group: Any = SE2
+        commanded = actuated = None
+        if version >= 2:
+            if "group" in stored:
+                try:
+                    group = json.loads(str(stored["group"]))
+                except json.JSONDecodeError as exc:
                     raise TrajectoryError(
-                        f"{where}: stored differentiation method {name!r} is not one of "
-                        f"{list(DIFFERENTIATION_METHODS)}; pass differentiation=<strategy>"
-                    )
-                differentiation = get_differentiation(name, **opts)
+                        f"{where}: the stored group is not valid JSON ({exc}); "
+                        f"rewrite the file with Trajectory.save_npz"
+                    ) from None
+            commanded = stored.get("commanded")
+            actuated = stored.get("actuated")
+        if differentiation is None:
+            name = str(stored["differentiation"]) if "differentiation" in stored \
+                else "central"
+            opts = json.loads(str(stored["differentiation_options"])) \
+                if "differentiation_options" in stored else {}
+            if name not in DIFFERENTIATION_METHODS:
+                raise TrajectoryError(
+                    f"{where}: stored differentiation method {name!r} is not one of "
+                    f"{list(DIFFERENTIATION_METHODS)}; pass differentiation=<strategy>"
+                )
+            differentiation = get_differentiation(name, **opts)
         try:
-            return cls(t=t, r=r, g=g, cost_rate=cost, differentiation=differentiation)
+            return cls(t=t, r=r, g=g, cost_rate=cost, differentiation=differentiation,
+                       group=group, commanded=commanded, actuated=actuated)
         except TrajectoryError as exc:
             raise TrajectoryError(f"{where}: {exc}") from None
 
@@ -714,21 +1018,40 @@ class Trajectory:
                  y: str = "y", theta: str = "theta",
                  shape: str | Sequence[str] | None = None, cost: str | None = None,
                  delimiter: str = ",",
-                 differentiation: str | Differentiation = "central") -> Trajectory:
+                 differentiation: str | Differentiation = "central",
+                 group: LieGroup | str | dict = SE2,
+                 pose: Sequence[str] | None = None,
+                 commanded_prefix: str | None = COMMANDED_PREFIX) -> Trajectory:
         """Read a CSV file with a header line of column names.
 
-        ``time``, ``x``, ``y``, ``theta`` and ``cost`` name the columns of
-        the time stamps, pose and (optional) cost rate. ``shape`` lists the
-        shape columns in the order wanted; ``None`` takes every column not
-        named otherwise, in file order (so pass ``cost=`` if the file has a
-        cost column). Empty lines are skipped; a UTF-8 byte-order mark is
-        ignored; names are stripped of surrounding spaces.
+        ``time`` and ``cost`` name the columns of the time stamps and the
+        (optional) cost rate. The pose columns depend on ``group``: SE(2)
+        (default) reads ``x``, ``y``, ``theta``; R^k reads the group's
+        :attr:`~geogait.groups.LieGroup.pose_names` (R^1: ``x`` only, R^2:
+        ``x``, ``y``, R^k: ``x0, ..., x{k-1}``; ``x=`` and ``y=`` rename the
+        first two); ``pose`` lists the pose columns explicitly in the group's
+        component order. SE(3) poses have no column form: use
+        :meth:`load_npz`. ``shape`` lists the shape columns in the order
+        wanted; ``None`` takes every column not named otherwise, in file
+        order (so pass ``cost=`` if the file has a cost column).
+
+        Commanded set-points: a column ``<commanded_prefix><shape column>``
+        (default ``cmd_<name>``) holds the commanded set-point of that joint.
+        If any are present, the joints with one are the actuated joints
+        (``actuated``) and their columns form ``commanded``; without them the
+        trial has neither. ``commanded_prefix=None`` turns this off (then
+        ``cmd_`` columns are ordinary columns).
+
+        Empty lines are skipped; a UTF-8 byte-order mark is ignored; names
+        are stripped of surrounding spaces.
 
         Raises :class:`TrajectoryError` for a missing column, a line with the
         wrong number of fields, a non-numeric or non-finite value (naming its
         line and column) and every :class:`Trajectory` validation error.
         """
         where = f"Trajectory.from_csv({os.fspath(path)!r})"
+        grp = _resolve_group(group, where)
+        pose_roles = _csv_pose_columns(grp, x, y, theta, pose, where)
         with open(path, newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh, delimiter=delimiter)
             header = None
@@ -739,7 +1062,7 @@ class Trajectory:
             if header is None:
                 raise TrajectoryError(
                     f"{where}: the file is empty; expected a header line naming the "
-                    f"columns, such as t,x,y,theta,r0"
+                    f"columns, such as t,{','.join(grp.pose_names)},r0"
                 )
             rows, lines = [], []
             for row in reader:
@@ -755,7 +1078,7 @@ class Trajectory:
                 lines.append(reader.line_num)
 
         index = _header_index(header, where)
-        roles = {"time": time, "x": x, "y": y, "theta": theta}
+        roles = {"time": time, **pose_roles}
         if cost is not None:
             roles["cost"] = cost
         for role, name in roles.items():
@@ -765,14 +1088,28 @@ class Trajectory:
         if clash:
             raise TrajectoryError(
                 f"{where}: column(s) {clash} are used for more than one of "
-                f"time/x/y/theta/cost; give each its own column"
+                f"time/{'/'.join(pose_roles)}/cost; give each its own column"
             )
+
+        def is_cmd(name: str) -> bool:
+            return bool(commanded_prefix) and name.startswith(commanded_prefix) \
+                and name not in named
+
         if shape is None:
-            shape_cols = [n for n in header if n not in named]
+            shape_cols = [n for n in header if n not in named and not is_cmd(n)]
             if not shape_cols:
                 raise TrajectoryError(
                     f"{where}: no shape columns: every column of {header} is used for "
-                    f"time, pose or cost; add shape columns to the file"
+                    f"time, pose, cost or commanded set-points; add shape columns to the file"
+                )
+            stray = [n for n in header if is_cmd(n)
+                     and n[len(commanded_prefix):] not in shape_cols]
+            if stray:
+                raise TrajectoryError(
+                    f"{where}: commanded column(s) {stray} name no shape column (expected "
+                    f"{commanded_prefix}<shape column>, shape columns are {shape_cols}); "
+                    f"rename them, pass shape=[...], or commanded_prefix=None to read them "
+                    f"as shape columns"
                 )
         else:
             shape_cols = [shape] if isinstance(shape, str) else list(shape)
@@ -785,10 +1122,15 @@ class Trajectory:
             if bad:
                 raise TrajectoryError(
                     f"{where}: shape column(s) {bad} are listed twice or also used for "
-                    f"time/x/y/theta/cost; list each shape column once"
+                    f"time/{'/'.join(pose_roles)}/cost; list each shape column once"
                 )
+        cmd_cols = [commanded_prefix + n for n in shape_cols
+                    if commanded_prefix and commanded_prefix + n in index
+                    and commanded_prefix + n not in named + shape_cols]
 
-        used = [time, x, y, theta, *shape_cols] + ([cost] if cost is not None else [])
+        pose_cols = list(pose_roles.values())
+        used = ([time, *pose_cols, *shape_cols] + ([cost] if cost is not None else [])
+                + cmd_cols)
         cols = [index[name] for name in used]
         values = _parse_numbers(rows, lines, cols, header, where)
         bad = ~np.isfinite(values)
@@ -809,25 +1151,44 @@ class Trajectory:
                     f"on line {lines[k - 1]}); sort the rows by time and drop duplicated "
                     f"time stamps"
                 )
-        n = len(shape_cols)
+        p, n, c = len(pose_cols), len(shape_cols), int(cost is not None)
+        actuated = commanded = None
+        if cmd_cols:
+            actuated = np.array([commanded_prefix + name in cmd_cols for name in shape_cols])
+            commanded = values[:, 1 + p + n + c:]
         try:
-            return cls(t=values[:, 0], r=values[:, 4:4 + n], g=values[:, 1:4],
-                       cost_rate=values[:, 4 + n] if cost is not None else None,
-                       differentiation=differentiation)
+            return cls(t=values[:, 0], r=values[:, 1 + p:1 + p + n], g=values[:, 1:1 + p],
+                       cost_rate=values[:, 1 + p + n] if cost is not None else None,
+                       differentiation=differentiation, group=grp,
+                       commanded=commanded, actuated=actuated)
         except TrajectoryError as exc:
             raise TrajectoryError(f"{where}: {exc}") from None
 
     def to_csv(self, path: str | os.PathLike, *,
                shape_names: Sequence[str] | None = None, delimiter: str = ",") -> None:
-        """Write a CSV with header ``t,x,y,theta,<shape names>[,cost]``.
+        """Write a CSV with header ``t,<pose names>,<shape names>[,cost][,cmd_<name>...]``.
 
-        Shape columns are named ``r0, r1, ...`` unless ``shape_names`` is
-        given. Values are written with ``repr`` (shortest exact form), so
-        ``Trajectory.from_csv(path, cost="cost")`` (drop ``cost=`` without a
-        cost rate) reads back identical arrays. The differentiation method is
-        not stored in CSV.
+        Pose columns are the group's
+        :attr:`~geogait.groups.LieGroup.pose_names` (SE(2): ``x,y,theta``,
+        exactly today's format; R^1: ``x``); SE(3) trials are refused (use
+        :meth:`save_npz`). Shape columns are named ``r0, r1, ...`` unless
+        ``shape_names`` is given. If ``commanded`` is set, one column
+        ``cmd_<shape name>`` per actuated joint follows; the actuated mask is
+        stored only through these columns (a mask without commanded
+        set-points is not written to CSV; npz keeps it). Values are written
+        with ``repr`` (shortest exact form), so
+        ``Trajectory.from_csv(path, cost="cost", group=traj.group)`` (drop
+        ``cost=`` without a cost rate) reads back identical arrays. The
+        differentiation method is not stored in CSV.
         """
-        reserved = ["t", *_POSE_COLUMNS, "cost"]
+        if self.group.pose_names is None:
+            raise TrajectoryError(
+                f"Trajectory.to_csv: {self.group.name} poses of shape "
+                f"{self.group.pose_shape} have no CSV column form; use "
+                f"Trajectory.save_npz (and Trajectory.load_npz) instead"
+            )
+        pose_names = list(self.group.pose_names)
+        reserved = ["t", *pose_names, "cost"]
         if shape_names is None:
             names = [f"r{i}" for i in range(self.shape_dim)]
         else:
@@ -839,17 +1200,22 @@ class Trajectory:
                 )
             bad = sorted({str(n) for n in names
                           if not isinstance(n, str) or not n.strip() or n in reserved
-                          or names.count(n) > 1})
+                          or names.count(n) > 1 or n.startswith(COMMANDED_PREFIX)})
             if bad:
                 raise TrajectoryError(
                     f"Trajectory.to_csv: invalid shape_names {bad}: names must be "
-                    f"non-empty, unique strings other than {reserved}"
+                    f"non-empty, unique strings other than {reserved} and not starting "
+                    f"with {COMMANDED_PREFIX!r}"
                 )
-        header = ["t", *_POSE_COLUMNS, *names]
+        header = ["t", *pose_names, *names]
         blocks = [self.t[:, None], self.g, self.r]
         if self.cost_rate is not None:
             header.append("cost")
             blocks.append(self.cost_rate[:, None])
+        if self.commanded is not None:
+            header.extend(COMMANDED_PREFIX + names[j]
+                          for j in np.flatnonzero(self.actuated_mask))
+            blocks.append(self.commanded)
         data = np.hstack(blocks).tolist()
         with open(path, "w", newline="", encoding="utf-8") as fh:
             writer = csv.writer(fh, delimiter=delimiter, lineterminator="\n")
@@ -860,6 +1226,32 @@ class Trajectory:
 # --------------------------------------------------------------------------
 # CSV helpers
 # --------------------------------------------------------------------------
+
+def _csv_pose_columns(group: LieGroup, x: str, y: str, theta: str,
+                      pose: Sequence[str] | None, where: str) -> dict[str, str]:
+    """Role -> column name of the pose columns for ``group`` (see :meth:`Trajectory.from_csv`)."""
+    if group.pose_names is None:
+        raise TrajectoryError(
+            f"{where}: {group.name} poses of shape {group.pose_shape} have no CSV column "
+            f"form; store the trial with Trajectory.save_npz and read it with "
+            f"Trajectory.load_npz"
+        )
+    if pose is not None:
+        cols = [pose] if isinstance(pose, str) else list(pose)
+        if len(cols) != len(group.pose_names):
+            raise TrajectoryError(
+                f"{where}: pose lists {len(cols)} column(s) {cols} for the "
+                f"{len(group.pose_names)} {group.name} pose components "
+                f"{list(group.pose_names)}; name one column per component"
+            )
+        return {f"pose {name}": col for name, col in zip(group.pose_names, cols)}
+    rename = {"x": x, "y": y, "theta": theta}
+    roles = {}
+    for name in group.pose_names:
+        # the historical roles x/y/theta keep their keyword; others are set by pose=
+        roles[name if name in rename else f"pose {name}"] = rename.get(name, name)
+    return roles
+
 
 def _blank(row: list[str]) -> bool:
     return not row or (len(row) == 1 and not row[0].strip())
@@ -887,7 +1279,9 @@ def _require_column(name: str, role: str, index: dict[str, int], header: list[st
                 f"{delimiter!r}; pass delimiter=...)")
     raise TrajectoryError(
         f"{where}: missing column {name!r} (for {role}); the columns present are "
-        f"{header}{hint}; pass {role}=<column name> to use another column"
+        f"{header}{hint}; "
+        + ("pass pose=[<column names>] to use other pose columns" if role.startswith("pose ")
+           else f"pass {role}=<column name> to use another column")
     )
 
 

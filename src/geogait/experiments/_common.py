@@ -1,13 +1,19 @@
-"""Shared plumbing of the experiment modules: sizes, output files, JSON encoding."""
+"""Shared plumbing of the experiment modules: sizes, output files, JSON encoding.
+
+Output files are written atomically through :mod:`geogait.fileio`, so an
+interrupted reproduction never leaves a truncated PNG or JSON behind.
+"""
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
 
 import numpy as np
+
+from ..fileio import atomic_path, to_jsonable, write_json
+from ..plotting import new_figure  # noqa: F401  (re-exported for the experiment modules)
 
 SIZES = ("quick", "full")
 DEFAULT_OUT = Path("geogait-out") / "experiments"
@@ -20,19 +26,12 @@ def check_size(size: str) -> str:
 
 
 def _to_jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _to_jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        return None if not np.isfinite(obj) else float(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.bool_,)):
-        return bool(obj)
-    return obj
+    """Plain JSON types: arrays to lists, NumPy scalars to numbers, non-finite floats to ``None``.
+
+    :func:`geogait.fileio.to_jsonable` with ``nonfinite="null"``, the
+    convention of the experiments' figure files.
+    """
+    return to_jsonable(obj, nonfinite="null")
 
 
 def write_outputs(name: str, figures: dict, fig, out_dir=DEFAULT_OUT, *, started: float | None = None) -> dict:
@@ -43,24 +42,14 @@ def write_outputs(name: str, figures: dict, fig, out_dir=DEFAULT_OUT, *, started
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     png, js = out_dir / f"{name}.png", out_dir / f"{name}.json"
-    fig.savefig(png, dpi=110)
+    with atomic_path(png) as tmp:  # savefig picks the format from the (kept) suffix
+        fig.savefig(tmp, dpi=110)
     figures = dict(figures)
     figures["png"], figures["json"] = str(png), str(js)
     if started is not None:
         figures["wall_time_s"] = time.perf_counter() - started
-    js.write_text(json.dumps(_to_jsonable(figures), indent=2))
+    write_json(js, figures, indent=2, nonfinite="null")  # NaN/inf become null, as before
     return figures
-
-
-def new_figure(nrows=1, ncols=1, *, figsize=None, **subplot_kw):
-    """``(figure, axes)`` drawn without pyplot, so no GUI backend is touched or switched.
-
-    Keyword arguments other than ``figsize`` go to ``Figure.subplots``.
-    """
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize)
-    return fig, fig.subplots(nrows, ncols, **subplot_kw)
 
 
 #: joblib backends parallel_map accepts; "dask" and "ray" need their optional packages

@@ -17,7 +17,6 @@ the parametrization, :mod:`geogait.oracle`) is cached the same way.
 from __future__ import annotations
 
 import inspect
-import json
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +28,7 @@ from ..parametrize import EllipseBumps
 from ..predict import model_phases
 from ..runners import SimulatedTrialSource
 from ..systems import PurcellSwimmer, cycle_motion
+from ..fileio import read_json, write_json
 from ._common import _to_jsonable
 
 ETA, ALPHA = 0.025, 0.05
@@ -60,7 +60,7 @@ def run_once(task: dict) -> dict:
     """One optimisation run; ``task`` has n_links, joints, seed, eta_mult, iterations, cycles, cache."""
     cache = Path(task["cache"]) if task.get("cache") else None
     if cache is not None and cache.exists():
-        saved = json.loads(cache.read_text())
+        saved = read_json(cache, what="study cache")
         wanted = _to_jsonable(_cache_key(task))
         if saved["task"] != wanted:
             raise ValueError(f"run_once: {cache} holds a run of {saved['task']}, not {wanted} (the task or "
@@ -84,7 +84,7 @@ def run_once(task: dict) -> dict:
     out = _to_jsonable(out)
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
-        cache.write_text(json.dumps(out))
+        write_json(cache, out, indent=None, nonfinite="null")
         ck = cache.with_suffix(".checkpoint.json")
         if ck.exists():
             ck.unlink()
@@ -95,7 +95,7 @@ def oracle(n_links: int, starts, *, out_dir, n_bumps: int = 30, maxiter: int = 3
     """Best straight efficiency of the parametrization on the true swimmer (cached in out_dir)."""
     path = Path(out_dir) / f"oracle_straight_{n_links}link_{n_bumps}bumps.json"
     if path.exists():
-        return json.loads(path.read_text())
+        return read_json(path, what="oracle cache")
     system = PurcellSwimmer(n_links)
     par = parametrization_for(n_links, n_bumps)
     res = optimize_oracle(system, par, np.asarray(starts), maxiter=maxiter, straight=True)
@@ -103,7 +103,7 @@ def oracle(n_links: int, starts, *, out_dir, n_bumps: int = 30, maxiter: int = 3
                         "iterations": res.nit, "message": str(res.message),
                         "starts_efficiency": [float(r.fun) for r in res.all]})
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out))
+    write_json(path, out, indent=None, nonfinite="null")
     return out
 
 

@@ -9,9 +9,9 @@ then fitted as a Fourier series over phase so it can be evaluated anywhere.
 
 Neighbourhood rule (documented default): ``delta_max_m = radius_scale *
 sqrt(trace C(phi_m))`` with ``radius_scale = 2`` — two standard deviations
-of the observed offsets from the gait at that phase (3 gave 10–30 % larger
-held-out errors on the 3- and 9-link swimmers: the secant over a wider
-neighbourhood departs further from the local connection). When fewer than
+of the observed offsets from the gait at that phase (a wider neighbourhood
+fits a secant that departs further from the local connection;
+``benchmarks/model_design.py`` compares 2 with 3). When fewer than
 ``min_samples_factor * P`` samples (P unknowns) fall inside, the
 neighbourhood grows to the nearest that many samples inside the phase
 window; the per-phase radius actually used is reported. A phase whose
@@ -27,18 +27,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import GeogaitError
 from ..fourier import FourierSeries
+from ..lie import wrap_angle
 
-__all__ = ["ModelFitError", "LocalFitInfo", "neighbourhoods", "solve_local", "smooth_over_phase", "wrap"]
+__all__ = ["ModelFitError", "LocalFitInfo", "neighbourhoods", "solve_local", "smooth_over_phase",
+           "RANK_RTOL"]
+
+#: Relative eigenvalue threshold of the Gram matrix below which a direction counts as
+#: unexcited (singular values below 1e-5 of the largest).
+RANK_RTOL = 1e-10
 
 
-class ModelFitError(ValueError):
+class ModelFitError(GeogaitError, ValueError):
     """A phase-local regression could not be solved; the message names the phases and why."""
-
-
-def wrap(x):
-    """Wrap angles into [-pi, pi)."""
-    return (np.asarray(x) + np.pi) % (2 * np.pi) - np.pi
 
 
 @dataclass(frozen=True)
@@ -66,7 +68,7 @@ def neighbourhoods(phase, r, gait, phases_m, *, n_unknowns, radius_scale=2.0,
     else:
         radius = np.broadcast_to(np.asarray(delta_max, dtype=float), phases_m.shape).copy()
     dist = np.linalg.norm(r[None, :, :] - theta_m[:, None, :], axis=-1)  # (M, T)
-    in_window = np.abs(wrap(phase[None, :] - phases_m[:, None])) < phase_window
+    in_window = np.abs(wrap_angle(phase[None, :] - phases_m[:, None])) < phase_window
     dist = np.where(in_window, dist, np.inf)
     need = int(np.ceil(min_samples_factor * n_unknowns))
     available = in_window.sum(axis=1)
@@ -102,7 +104,7 @@ def solve_local(X, Y, *, ridge=0.0, what="regression", phase=None):
     scale[scale == 0] = 1.0
     Xs = X / scale
     w, V = np.linalg.eigh(Xs.T @ Xs)  # w = singular values squared, ascending
-    rank = int(np.sum(w > w[-1] * 1e-10)) if P else 0
+    rank = int(np.sum(w > w[-1] * RANK_RTOL)) if P else 0
     rhs = V.T @ (Xs.T @ Y)
     if ridge > 0:
         lam = ridge * np.sum(w) / P  # ridge * trace(Xs^T Xs) / P

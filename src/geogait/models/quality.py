@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import NotFittedError
 from ..fourier import FourierSeries
 
 __all__ = ["gamma_abs", "gamma_rms", "gamma_delta", "PhaseAverageModel"]
@@ -46,18 +47,51 @@ def gamma_delta(gamma_p, gamma_s) -> np.ndarray:
     return np.asarray(gamma_p, dtype=float) - np.asarray(gamma_s, dtype=float)
 
 
-class PhaseAverageModel:
-    """The zeroth-order phase model: a Fourier series of a quantity over phase."""
+#: Fourier order of the phase-average baseline: enough for the gaits' harmonics, far fewer
+#: coefficients than the samples of a 30-cycle trial.
+PHASE_AVERAGE_ORDER = 10
 
-    def __init__(self, order: int = 10):
+
+class PhaseAverageModel:
+    """The zeroth-order phase model: a Fourier series of a quantity over phase (the Gamma baseline)."""
+
+    kind = "PhaseAverageModel"
+
+    def __init__(self, order: int = PHASE_AVERAGE_ORDER):
+        if int(order) != order or order < 0:
+            raise ValueError(f"PhaseAverageModel: order must be a non-negative integer, got {order!r}")
         self.order = int(order)
 
     def fit(self, phase, values) -> "PhaseAverageModel":
+        """Fit the series to ``values`` (T,) or (T, k) at phases (T,)."""
         values = np.asarray(values, dtype=float)
         self.scalar_ = values.ndim == 1
         self.series_ = FourierSeries.fit(phase, values, self.order)
         return self
 
-    def predict(self, phase, r=None, rdot=None) -> np.ndarray:
+    def predict(self, phase, r=None, rdot=None, rddot=None) -> np.ndarray:
+        """The phase average at phases (...): (...) or (..., k)."""
+        if not hasattr(self, "series_"):
+            raise NotFittedError.of(self, "call fit(phase, values) first")
         out = self.series_(np.asarray(phase, dtype=float))
         return out[..., 0] if self.scalar_ else out
+
+    def to_state(self) -> dict:
+        """Configuration and fitted coefficients (no pickle); :meth:`from_state` rebuilds it."""
+        fitted = None
+        if hasattr(self, "series_"):
+            fitted = {"scalar": bool(self.scalar_), "coef": self.series_.coef}
+        return {"kind": self.kind, "config": {"order": self.order}, "fitted": fitted}
+
+    @classmethod
+    def from_state(cls, state) -> "PhaseAverageModel":
+        if not isinstance(state, dict) or state.get("kind") != cls.kind:
+            raise ValueError(f"{cls.__name__}.from_state: not a {cls.kind} state")
+        model = cls(**state["config"])
+        if state.get("fitted") is not None:
+            model.series_ = FourierSeries(np.asarray(state["fitted"]["coef"], dtype=float))
+            model.scalar_ = bool(state["fitted"]["scalar"])
+            if model.series_.order != model.order:
+                raise ValueError(f"{cls.__name__}.from_state: series of order {model.series_.order}, "
+                                 f"configured order {model.order}")
+        return model

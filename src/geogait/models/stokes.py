@@ -1,6 +1,7 @@
 """Phase-local models of the connection and the metric in the Stokes regime (thesis §2.4).
 
-Both models are fitted from one or more noisy cycles of a gait: a
+Both are :class:`~geogait.models.PhaseLocalModel` block lists
+(:mod:`geogait.models.blocks`), fitted from one or more noisy cycles of a gait: a
 :class:`~geogait.trajectory.Trajectory` (shapes, their velocities, body
 velocities and, for the metric, a cost-rate channel), a phase for every
 sample, and the gait estimate ``theta(phi)`` with its time derivative and
@@ -23,11 +24,11 @@ more unknowns). Reason: the neighbourhood of ``theta_m`` extends *along*
 the gait as far as across it, and along the gait ``deltadot`` carries the
 gait's own acceleration, so ``deltadot (x) delta`` correlates with the
 unmodelled ``1/2 d^2A[delta, delta] thetadot``; eq. 2.13 then estimates
-``dA/dr`` with a bias that does not shrink with the noise (measured on the
-3-link swimmer with the simulator's velocities, ``tests/test_models.py``:
-RMS error of ``dA/dr`` 0.0245, 0.0221, 0.0235 at eta = 0.04, 0.02, 0.01
-with 30, 60, 120 cycles; 0.0044, 0.0014, 0.0007 with the quadratic term,
-rate eta^1.3). ``quadratic=False`` is eq. 2.13 exactly.
+``dA/dr`` with a bias that does not shrink with the noise. With the term the
+error of ``dA/dr`` falls with the noise (``benchmarks/model_design.py``
+measures both; ``tests/test_models.py`` checks the rates). For many shape
+variables its unknowns cost more variance than they remove bias at 30
+cycles, hence the default's cut-off. ``quadratic=False`` is eq. 2.13 exactly.
 
 Prediction at any sample uses the phase-matched gait point (footnote 3 of
 §2.5.1): ``delta = r - theta(phi)``, ``deltadot = rdot - thetadot(phi)``
@@ -55,20 +56,42 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._local import LocalFitInfo, ModelFitError, neighbourhoods, smooth_over_phase, solve_local
+from .blocks import (Constant, Delta, DeltaDot, DeltaDotDelta, RecentredVelocityQuadratic,
+                     RecentredVelocityQuadraticDelta, SymDeltaDelta, sym_pairs)
+from .local import PhaseLocalModel, register_model
 
-__all__ = ["StokesConnectionModel", "StokesMetricModel", "ConnectionCoefficients", "MetricCoefficients"]
+__all__ = ["StokesConnectionModel", "StokesMetricModel", "ConnectionCoefficients", "MetricCoefficients",
+           "stokes_connection_blocks", "stokes_metric_blocks", "QUADRATIC_MAX_SHAPE_DIM", "METRIC_DERIVATIVE_MAX_SHAPE_DIM"]
+
+#: Largest shape dimension for which the connection model adds sym(delta (x) delta) by default
+#: (``benchmarks/model_design.py``: on the 9-link swimmer at 30 cycles the term's 36 extra unknowns
+#: per phase make the held-out error larger, on the 3-link swimmer they remove the dA/dr bias).
+QUADRATIC_MAX_SHAPE_DIM = 4
+#: Largest shape dimension for which the metric model keeps its dM/dr block by default.
+METRIC_DERIVATIVE_MAX_SHAPE_DIM = 4
+
+
+def stokes_connection_blocks(quadratic: bool = False):
+    """Eq. 2.13's design ``[1, delta, deltadot, deltadot (x) delta]``, plus ``sym(delta (x) delta)`` if ``quadratic``."""
+    blocks = (Constant(), Delta(), DeltaDot(), DeltaDotDelta())
+    return blocks + (SymDeltaDelta(),) if quadratic else blocks
+
+
+def stokes_metric_blocks(derivative: bool = True):
+    """Eq. 2.14's recentred design ``[1, delta, q]``, plus ``q (x) delta`` (the dM/dr block) if ``derivative``."""
+    blocks = (Constant(), Delta(), RecentredVelocityQuadratic())
+    return blocks + (RecentredVelocityQuadraticDelta(),) if derivative else blocks
 
 
 @dataclass(frozen=True)
 class ConnectionCoefficients:
-    """The regression coefficients of eq. 2.12 at some phases (leading axes ``...``)."""
+    """The regression coefficients of eq. 2.12 at some phases (leading axes ``...``); k body-velocity components."""
 
-    C: np.ndarray  # (..., 3)        A(theta) thetadot
-    B: np.ndarray  # (..., 3, n)     dA/dr_j thetadot
-    A: np.ndarray  # (..., 3, n)     A(theta)
-    dA: np.ndarray  # (..., 3, n, n) dA[k, i, j] = d A^k_i / d r_j
-    E: np.ndarray | None = None  # (..., 3, n, n) symmetric, 1/2 d^2A/dr^2 thetadot (quadratic=True)
+    C: np.ndarray  # (..., k)        A(theta) thetadot
+    B: np.ndarray  # (..., k, n)     dA/dr_j thetadot
+    A: np.ndarray  # (..., k, n)     A(theta)
+    dA: np.ndarray  # (..., k, n, n) dA[k, i, j] = d A^k_i / d r_j
+    E: np.ndarray | None = None  # (..., k, n, n) symmetric, 1/2 d^2A/dr^2 thetadot (quadratic=True)
 
 
 @dataclass(frozen=True)
@@ -81,144 +104,64 @@ class MetricCoefficients:
     dM: np.ndarray | None  # (..., n, n, n) dM[a, b, j] = d M_ab / d r_j (derivative=True)
 
 
-def _check_inputs(who, phase, r, rdot, other=None, other_name=None):
-    phase = np.asarray(phase, dtype=float)
-    r = np.asarray(r, dtype=float)
-    rdot = np.asarray(rdot, dtype=float)
-    if r.ndim != 2 or rdot.shape != r.shape or phase.shape != r.shape[:1]:
-        raise ValueError(
-            f"{who}: need phase (T,), r (T, n) and rdot (T, n); got {phase.shape}, {r.shape}, {rdot.shape}"
-        )
-    arrays = [("phase", phase), ("r", r), ("rdot", rdot)]
-    if other is not None:
-        other = np.asarray(other, dtype=float)
-        if other.shape[0] != r.shape[0]:
-            raise ValueError(f"{who}: {other_name} has {other.shape[0]} samples, r has {r.shape[0]}")
-        arrays.append((other_name, other))
-    for name, a in arrays:
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{who}: {name} contains NaN or inf")
-    return phase, r, rdot, other
-
-
-class _PhaseLocalModel:
-    """Common configuration and fitting loop of the phase-local models."""
-
-    def __init__(self, *, n_phases: int = 48, order: int | None = None, radius_scale: float = 2.0,
-                 delta_max=None, phase_window: float = np.pi / 2, min_samples_factor: float = 3.0,
-                 ridge: float = 0.0):
-        if int(n_phases) != n_phases or n_phases < 3:
-            raise ValueError(f"n_phases must be an integer >= 3, got {n_phases!r}")
-        if order is not None and (int(order) != order or order < 0):
-            raise ValueError(f"order must be a non-negative integer or None, got {order!r}")
-        for name, v in (("radius_scale", radius_scale), ("phase_window", phase_window),
-                        ("min_samples_factor", min_samples_factor)):
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive, got {v!r}")
-        if not (np.isfinite(ridge) and ridge >= 0):
-            raise ValueError(f"ridge must be >= 0, got {ridge!r}")
-        self.n_phases = int(n_phases)
-        self.order = self.n_phases // 4 if order is None else int(order)
-        self.radius_scale, self.delta_max = float(radius_scale), delta_max
-        self.phase_window, self.min_samples_factor = float(phase_window), float(min_samples_factor)
-        self.ridge = float(ridge)
-
-    def _fit_local(self, phase, r, rdot, Y, gait, design, n_unknowns, what):
-        phases_m = 2 * np.pi * np.arange(self.n_phases) / self.n_phases
-        idx, radius = neighbourhoods(
-            phase, r, gait, phases_m, n_unknowns=n_unknowns, radius_scale=self.radius_scale,
-            delta_max=self.delta_max, phase_window=self.phase_window,
-            min_samples_factor=self.min_samples_factor)
-        theta_m, thetadot_m = gait.theta(phases_m), gait.theta_dot(phases_m)
-        betas, ranks, resid, failed = [], [], [], []
-        for m, sel in enumerate(idx):
-            X = design(r[sel] - theta_m[m], rdot[sel] - thetadot_m[m], thetadot_m[m])
-            try:
-                beta, rank, res = solve_local(X, Y[sel], ridge=self.ridge, what=what, phase=phases_m[m])
-            except ModelFitError:
-                failed.append(m)
-                continue
-            betas.append(beta)
-            ranks.append(rank)
-            resid.append(res)
-        if failed:
-            raise ModelFitError(
-                f"{what}: rank-deficient design at phases {np.round(phases_m[failed], 3).tolist()} "
-                f"({n_unknowns} unknowns); pass ridge > 0 (e.g. ridge=1e-6) to regularise, or "
-                "record more cycles or noisier excitation around the gait"
-            )
-        info = LocalFitInfo(phases=phases_m, n_samples=np.array([len(i) for i in idx]), radius=radius,
-                            rank=np.array(ranks), n_unknowns=n_unknowns, residual_rms=np.array(resid))
-        return phases_m, np.stack(betas), info
-
-    def _require_fitted(self):
-        if not hasattr(self, "series_"):
-            raise RuntimeError(f"{type(self).__name__} is not fitted yet; call fit(trajectory, phase, gait) first")
-
-
-class StokesConnectionModel(_PhaseLocalModel):
-    """Phase-local first-order model of the local connection (eqs. 2.12–2.13).
+@register_model
+class StokesConnectionModel(PhaseLocalModel):
+    """Phase-local first-order model of the local connection (eqs. 2.12–2.13); body velocity output.
 
     Parameters (keyword-only)
     -------------------------
-    n_phases : int
-        Number M of evenly spaced phases at which the regression is solved (default 48).
-    order : int
-        Fourier order of every coefficient over phase (default ``n_phases // 4``;
-        the 3-link x-extremal gait, with harmonics up to 5, needs at least
-        12: at order 8 the held-out RMS error of omega is 2.7x larger).
     quadratic : bool or None
         Add the second-order term ``E[delta, delta]`` (see the module
         docstring for why). False gives eq. 2.13 exactly. None (default)
-        adds it for shape_dim <= 4: with 8 shape variables its 36 extra
-        unknowns per phase cost more variance than they remove bias at 30
-        cycles (9-link, held-out RMS x-velocity error 1.19e-3 with it,
-        0.68e-3 without; with 120 cycles it wins, 0.37e-3 against 0.47e-3).
-    radius_scale, delta_max, phase_window, min_samples_factor, ridge
-        Neighbourhood and regularisation rules; see :mod:`geogait.models._local`.
+        adds it for shape_dim <= :data:`QUADRATIC_MAX_SHAPE_DIM`.
+    order : int
+        Fourier order of every coefficient over phase (default ``n_phases // 4``,
+        12: the 3-link x-extremal gait has harmonics up to 5, and its products
+        with the connection need more; ``benchmarks/model_design.py`` compares order 8).
+    n_phases, radius_scale, delta_max, phase_window, min_samples_factor, ridge
+        As :class:`~geogait.models.PhaseLocalModel`.
     """
 
+    kind = "StokesConnectionModel"
+    default_outputs = "body_velocity"
+
     def __init__(self, *, quadratic: bool | None = None, **options):
+        if "blocks" in options:
+            raise TypeError("StokesConnectionModel: the design is eq. 2.13 (quadratic=...); "
+                            "for another block list use PhaseLocalModel(blocks=...)")
         super().__init__(**options)
         self.quadratic = quadratic
 
-    def fit(self, trajectory, phase, gait) -> "StokesConnectionModel":
-        """Fit to ``trajectory`` (its r, rdot, body_velocity) with per-sample ``phase``."""
-        return self.fit_arrays(phase, trajectory.r, trajectory.rdot, trajectory.body_velocity, gait)
+    def config(self) -> dict:
+        cfg = super().config()
+        del cfg["blocks"]
+        return dict(cfg, quadratic=self.quadratic)
 
-    def fit_arrays(self, phase, r, rdot, xi, gait) -> "StokesConnectionModel":
-        """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), body velocity xi (T, 3)."""
-        phase, r, rdot, xi = _check_inputs("StokesConnectionModel.fit", phase, r, rdot, xi, "xi")
-        if xi.shape != (r.shape[0], 3):
-            raise ValueError(f"StokesConnectionModel.fit: xi must have shape (T, 3), got {xi.shape}")
-        n = r.shape[1]
-        a, b, _ = _sym_pairs(n)
-        quadratic = (n <= 4) if self.quadratic is None else bool(self.quadratic)
-        self.uses_quadratic_ = quadratic
+    def default_blocks(self, n):
+        return stokes_connection_blocks(self._quadratic(n))
 
-        def design(d, dd, _thetadot):
-            N = d.shape[0]
-            cols = [np.ones((N, 1)), d, dd, (dd[:, :, None] * d[:, None, :]).reshape(N, -1)]
-            if quadratic:
-                cols.append(d[:, a] * d[:, b])
-            return np.concatenate(cols, 1)
+    def _quadratic(self, n) -> bool:
+        return (n <= QUADRATIC_MAX_SHAPE_DIM) if self.quadratic is None else bool(self.quadratic)
 
-        n_unknowns = 1 + 2 * n + n * n + (len(a) if quadratic else 0)
-        phases_m, beta, info = self._fit_local(phase, r, rdot, xi, gait, design, n_unknowns,
-                                               "StokesConnectionModel")
-        beta = np.swapaxes(beta, 1, 2)  # (M, 3, P)
-        self.shape_dim, self.gait_, self.info_ = n, gait, info
-        self.local_ = self._unpack(beta)
-        self.series_ = smooth_over_phase(phases_m, beta, self.order)
-        return self
+    def fit_arrays(self, phase, r, rdot, xi, gait, **kwargs) -> "StokesConnectionModel":
+        """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), body velocity xi (T, k)."""
+        xi = np.asarray(xi, dtype=float)
+        if xi.ndim != 2:
+            raise ValueError(f"StokesConnectionModel.fit: xi must have shape (T, k), got {xi.shape}")
+        return super().fit_arrays(phase, r, rdot, xi, gait, **kwargs)
+
+    @property
+    def uses_quadratic_(self) -> bool:
+        self._require_fitted()
+        return any(isinstance(b, SymDeltaDelta) for b in self.blocks_)
 
     def _unpack(self, beta) -> ConnectionCoefficients:
-        """Split stacked unknowns (..., 3, P) into named coefficients."""
+        """Split stacked unknowns (..., k, P) into named coefficients."""
         n = self.shape_dim
         lead = beta.shape[:-1]
         E = None
         if self.uses_quadratic_:
-            a, b, _ = _sym_pairs(n)
+            a, b, _ = sym_pairs(n)
             e = beta[..., 1 + 2 * n + n * n:]
             E = np.zeros(lead + (n, n))
             E[..., a, b] = np.where(a == b, 1.0, 0.5) * e  # symmetric: E_ab = E_ba = e_ab / 2 off-diagonal
@@ -227,15 +170,26 @@ class StokesConnectionModel(_PhaseLocalModel):
             C=beta[..., 0], B=beta[..., 1:1 + n], A=beta[..., 1 + n:1 + 2 * n],
             dA=beta[..., 1 + 2 * n:1 + 2 * n + n * n].reshape(lead + (n, n)), E=E)
 
+    @property
+    def local_(self) -> ConnectionCoefficients:
+        """The per-phase (unsmoothed) coefficients, leading axis the M fitted phases."""
+        return self._unpack(self.beta_)
+
     def coefficients(self, phase) -> ConnectionCoefficients:
         """Fourier-interpolated coefficients at phases (...)."""
-        self._require_fitted()
-        phase = np.asarray(phase, dtype=float)
-        return self._unpack(self.series_(phase).reshape(phase.shape + (3, -1)))
+        return self._unpack(self._coef(phase))
 
-    def predict(self, phase, r, rdot) -> np.ndarray:
-        """Body velocity (..., 3) at shapes r (..., n), velocities rdot (..., n) and phases (...)."""
-        self._require_fitted()
+    def template(self, phase) -> np.ndarray:
+        """The model's prediction on the gait itself (delta = deltadot = 0): C(phi), (..., k)."""
+        return self._coef(phase)[..., 0]
+
+    def predict(self, phase, r, rdot, rddot=None) -> np.ndarray:
+        """Body velocity (..., k) at shapes r (..., n), velocities rdot (..., n) and phases (...).
+
+        Eq. 2.12 contracted with the coefficient tensors: the same numbers as
+        the generic design-matrix product, without building the design for
+        every candidate (several times faster: ``benchmarks/model_design.py``).
+        """
         phase = np.asarray(phase, dtype=float)
         c = self.coefficients(phase)
         d = np.asarray(r, dtype=float) - self.gait_.theta(phase)
@@ -246,63 +200,53 @@ class StokesConnectionModel(_PhaseLocalModel):
             xi = xi + np.einsum("...kab,...a,...b->...k", c.E, d, d)
         return xi
 
-    def template(self, phase) -> np.ndarray:
-        """The model's prediction on the gait itself (delta = deltadot = 0): C(phi), (..., 3)."""
-        return self.coefficients(phase).C
 
-
-def _sym_pairs(n):
-    a, b = np.triu_indices(n)
-    return a, b, np.where(a == b, 1.0, 2.0)
-
-
-class StokesMetricModel(_PhaseLocalModel):
+@register_model
+class StokesMetricModel(PhaseLocalModel):
     """Phase-local model of the cost metric (eq. 2.14, recentred); see the module docstring.
 
     Extra parameter ``derivative`` (bool or None): include the ``dM/dr``
-    block; None keeps it for shape_dim <= 4.
+    block; None keeps it for shape_dim <= :data:`METRIC_DERIVATIVE_MAX_SHAPE_DIM`.
+    The output is the cost rate; :meth:`predict` returns (...).
     """
 
+    kind = "StokesMetricModel"
+    default_outputs = "cost_rate"
+
     def __init__(self, *, derivative: bool | None = None, **options):
+        if "blocks" in options:
+            raise TypeError("StokesMetricModel: the design is eq. 2.14 (derivative=...); "
+                            "for another block list use PhaseLocalModel(blocks=...)")
         super().__init__(**options)
         self.derivative = derivative
 
-    def fit(self, trajectory, phase, gait) -> "StokesMetricModel":
-        """Fit to ``trajectory`` (its r, rdot and cost_rate) with per-sample ``phase``."""
-        if trajectory.cost_rate is None:
-            raise ValueError(
-                "StokesMetricModel.fit: the trajectory has no cost_rate channel; record power "
-                "(simulators record dissipated power, hardware can record electrical power)"
-            )
-        return self.fit_arrays(phase, trajectory.r, trajectory.rdot, trajectory.cost_rate, gait)
+    def config(self) -> dict:
+        cfg = super().config()
+        del cfg["blocks"]
+        return dict(cfg, derivative=self.derivative)
 
-    def fit_arrays(self, phase, r, rdot, cost_rate, gait) -> "StokesMetricModel":
+    def default_blocks(self, n):
+        use = (n <= METRIC_DERIVATIVE_MAX_SHAPE_DIM) if self.derivative is None else bool(self.derivative)
+        return stokes_metric_blocks(use)
+
+    def fit_arrays(self, phase, r, rdot, cost_rate, gait, **kwargs) -> "StokesMetricModel":
         """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), cost rate (T,)."""
-        phase, r, rdot, P = _check_inputs("StokesMetricModel.fit", phase, r, rdot, cost_rate, "cost_rate")
-        n = r.shape[1]
-        use_dM = (n <= 4) if self.derivative is None else bool(self.derivative)
-        a, b, w = _sym_pairs(n)
-        n_sym = len(a)
+        cost_rate = np.asarray(cost_rate, dtype=float)
+        if cost_rate.ndim == 2 and cost_rate.shape[1:] == (1,):
+            cost_rate = cost_rate[:, 0]
+        if cost_rate.ndim != 1:
+            raise ValueError(f"StokesMetricModel.fit: cost_rate must have shape (T,), got {cost_rate.shape}")
+        kwargs.setdefault("output_names", ["cost_rate"])
+        return super().fit_arrays(phase, r, rdot, cost_rate, gait, **kwargs)
 
-        def design(d, dd, thetadot):
-            rd = dd + thetadot
-            q = w * (rd[:, a] * rd[:, b] - thetadot[a] * thetadot[b])
-            cols = [np.ones((d.shape[0], 1)), d, q]
-            if use_dM:
-                cols.append((q[:, :, None] * d[:, None, :]).reshape(d.shape[0], -1))
-            return np.concatenate(cols, 1)
-
-        n_unknowns = 1 + n + n_sym * (1 + (n if use_dM else 0))
-        phases_m, beta, info = self._fit_local(phase, r, rdot, P[:, None], gait, design, n_unknowns,
-                                               "StokesMetricModel")
-        self.shape_dim, self.gait_, self.info_, self.uses_derivative_ = n, gait, info, use_dM
-        self.series_ = smooth_over_phase(phases_m, beta[:, :, 0], self.order)
-        self.local_ = self._unpack(beta[:, :, 0])
-        return self
+    @property
+    def uses_derivative_(self) -> bool:
+        self._require_fitted()
+        return any(isinstance(b, RecentredVelocityQuadraticDelta) for b in self.blocks_)
 
     def _unpack(self, beta) -> MetricCoefficients:
         n = self.shape_dim
-        a, b, _ = _sym_pairs(n)
+        a, b, _ = sym_pairs(n)
         lead = beta.shape[:-1]
         M = np.zeros(lead + (n, n))
         M[..., a, b] = beta[..., 1 + n:1 + n + len(a)]
@@ -315,13 +259,21 @@ class StokesMetricModel(_PhaseLocalModel):
             dM[..., b, a, :] = dm
         return MetricCoefficients(c=beta[..., 0], b=beta[..., 1:1 + n], M=M, dM=dM)
 
+    @property
+    def local_(self) -> MetricCoefficients:
+        """The per-phase (unsmoothed) coefficients, leading axis the M fitted phases."""
+        return self._unpack(self.beta_[:, 0])
+
     def coefficients(self, phase) -> MetricCoefficients:
         """Fourier-interpolated coefficients at phases (...)."""
-        self._require_fitted()
-        return self._unpack(self.series_(np.asarray(phase, dtype=float)))
+        return self._unpack(self._coef(phase)[..., 0, :])
 
-    def predict(self, phase, r, rdot) -> np.ndarray:
-        """Cost rate (...) at shapes r (..., n), velocities rdot (..., n) and phases (...)."""
+    def predict(self, phase, r, rdot, rddot=None) -> np.ndarray:
+        """Cost rate (...) at shapes r (..., n), velocities rdot (..., n) and phases (...).
+
+        ``c + b.delta + rdot^T M(r) rdot - thetadot^T M(r) thetadot`` with
+        ``M(r) = M + dM delta``: eq. 2.14 contracted with the coefficient tensors.
+        """
         phase = np.asarray(phase, dtype=float)
         c = self.coefficients(phase)
         td = self.gait_.theta_dot(phase)
@@ -337,4 +289,4 @@ class StokesMetricModel(_PhaseLocalModel):
 
     def on_gait_cost(self, phase) -> np.ndarray:
         """The fitted on-gait cost rate c(phi) = thetadot^T M thetadot, (...)."""
-        return self.coefficients(phase).c
+        return self._coef(phase)[..., 0, 0]

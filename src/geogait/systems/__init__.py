@@ -1,4 +1,7 @@
-"""Ground-truth sources: Stokesian swimmers, pose reconstruction and noisy shape drivers.
+"""Ground-truth sources: Stokesian swimmers, plants, pose reconstruction and noisy shape drivers.
+
+A simulated trial is driver (eq. 2.18) -> plant (:mod:`.plants`: kinematic,
+passive joints, inertia, servo) -> body.
 
 These exist to *produce* trajectories (and, in comparison code, ground truth);
 the estimation side of geogait never imports them.
@@ -7,15 +10,19 @@ the estimation side of geogait never imports them.
 from .base import LinkedDragSwimmer, StokesianSystem
 from .driver import DriverRecord, NoisyGaitDriver
 from .novel import ThreeBranchSwimmer, TwoSliderSwimmer
+from .plants import (InertialPlant, KinematicPlant, PassiveJointPlant, Plant, PlantError, PlantRecord,
+                     ServoPlant)
 from .purcell import PurcellSwimmer
 from .reference_gaits import purcell_x_extremal_gait, reciprocal_gait, serpenoid_gait
-from .simulate import CycleMotion, Simulation, cycle_motion, gait_motion, simulate
+from .simulate import CycleMotion, Simulation, chord_steps, cycle_motion, gait_motion, poses_from_steps, simulate
 
 __all__ = [
     "StokesianSystem", "LinkedDragSwimmer", "PurcellSwimmer", "TwoSliderSwimmer",
     "ThreeBranchSwimmer", "NoisyGaitDriver", "DriverRecord", "Simulation", "simulate",
     "CycleMotion", "cycle_motion", "gait_motion", "purcell_x_extremal_gait",
-    "serpenoid_gait", "reciprocal_gait", "simulate_gait",
+    "serpenoid_gait", "reciprocal_gait", "simulate_gait", "chord_steps", "poses_from_steps",
+    "Plant", "PlantRecord", "PlantError", "KinematicPlant", "PassiveJointPlant", "InertialPlant",
+    "ServoPlant",
 ]
 
 

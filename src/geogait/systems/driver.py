@@ -13,9 +13,11 @@ error. The stationary variance of each component of ``delta`` is
 ``eta^2 / (2 alpha)``; by default ``delta`` starts from that distribution so
 the record is stationary from its first sample.
 
-The driver is fully actuated: the shape *is* the commanded ``r``. Later
-extensions (passive joints, inertia) take this commanded path as the input
-of a plant instead of using it directly.
+The driver produces set-points: ``r`` has one column per *actuated* joint,
+and a plant (:mod:`geogait.systems.plants`) turns it into the executed shape
+and the body's motion (for a :class:`~geogait.systems.KinematicPlant` the
+executed shape is ``r`` itself). The driver draws all its randomness from the
+one generator it is given, in a fixed order, so a seeded trial is reproducible.
 """
 
 from __future__ import annotations

@@ -22,7 +22,8 @@ from ..lie import se2_cumprod, se2_exp, se2_product
 from ..trajectory import Trajectory, differentiate
 from .base import StokesianSystem, check_shapes
 
-__all__ = ["Simulation", "simulate", "CycleMotion", "cycle_motion", "gait_motion"]
+__all__ = ["Simulation", "simulate", "CycleMotion", "cycle_motion", "gait_motion", "chord_steps",
+           "poses_from_steps"]
 
 
 @dataclass(frozen=True)
@@ -49,8 +50,12 @@ class Simulation:
         return Trajectory(t=self.t, r=self.r, g=self.g, cost_rate=self.power)
 
 
-def _chord_steps(system: StokesianSystem, r: np.ndarray):
-    """Body displacement and metric length of every chord of r (..., T, n)."""
+def chord_steps(system: StokesianSystem, r: np.ndarray):
+    """Body displacement ``A(r_mid) dr`` (..., T-1, 3) and metric length (..., T-1) of every chord of r (..., T, n).
+
+    The midpoint rule of the module docstring; every plant of
+    :mod:`geogait.systems.plants` reconstructs poses from these steps.
+    """
     dr = np.diff(r, axis=-2)
     mid = 0.5 * (r[..., 1:, :] + r[..., :-1, :])
     A, M = system.connection_and_metric(mid)
@@ -59,11 +64,31 @@ def _chord_steps(system: StokesianSystem, r: np.ndarray):
     return step, np.sqrt(np.maximum(ds2, 0.0))
 
 
-def simulate(system: StokesianSystem, t, r, *, g0=(0.0, 0.0, 0.0), phase=None) -> Simulation:
+def poses_from_steps(steps, g0=None, *, group=None) -> np.ndarray:
+    """Poses ``g_0, g_0 exp(s_0), g_0 exp(s_0) exp(s_1), ...`` from algebra steps ``s`` (T-1, dim).
+
+    Exact group reconstruction of a path whose body displacement over step
+    ``k`` is ``s_k`` (DESIGN.md §2: the product of exponentials, never the sum
+    of velocities). ``group`` is a :mod:`geogait.groups` Lie group; None or
+    SE(2) uses :func:`geogait.lie.se2_cumprod` (closed form, no loop), so the
+    SE(2) result is bit-identical to what :func:`simulate` always gave.
+    ``g0`` defaults to the identity. Returns (T, *pose_shape).
+    """
+    steps = np.asarray(steps, dtype=float)
+    if group is None or getattr(group, "name", None) == "SE2":
+        start = np.zeros(3) if g0 is None else np.asarray(g0, dtype=float)
+        return se2_cumprod(np.concatenate([start[None], se2_exp(steps)], axis=0), axis=0)
+    start = group.identity() if g0 is None else np.asarray(g0, dtype=float)
+    return group.cumprod(np.concatenate([start[None], group.exp(steps)], axis=0), axis=0)
+
+
+def simulate(system: StokesianSystem, t, r, *, g0=None, phase=None, group=None) -> Simulation:
     """Drive ``system`` through the sampled shapes ``r`` (T, n) at times ``t`` (T,).
 
     Returns a :class:`Simulation` with poses, body and shape velocities and
-    dissipated power at every sample.
+    dissipated power at every sample. ``g0`` is the first pose (default the
+    identity, ``(0, 0, 0)`` on SE(2)); ``group`` the Lie group the body moves
+    on (default SE(2); see :func:`poses_from_steps`).
     """
     t = np.asarray(t, dtype=float)
     r = check_shapes(r, system.shape_dim, "simulate")
@@ -71,9 +96,8 @@ def simulate(system: StokesianSystem, t, r, *, g0=(0.0, 0.0, 0.0), phase=None) -
         raise ValueError(f"simulate: t must have shape (T,) and r (T, n); got {t.shape} and {r.shape}")
     if t.size < 3 or np.any(np.diff(t) <= 0):
         raise ValueError("simulate: need at least 3 samples at strictly increasing times")
-    step, _ = _chord_steps(system, r)
-    steps = np.concatenate([np.asarray(g0, dtype=float)[None], se2_exp(step)], axis=0)
-    g = se2_cumprod(steps, axis=0)
+    step, _ = chord_steps(system, r)
+    g = poses_from_steps(step, g0, group=group)
     rdot = differentiate(t, r)
     A, M = system.connection_and_metric(r)
     xi = np.einsum("tij,tj->ti", A, rdot)
@@ -106,7 +130,7 @@ def cycle_motion(system: StokesianSystem, r_cycle) -> CycleMotion:
     if r.ndim < 2 or r.shape[-2] < 3:
         raise ValueError(f"cycle_motion: need (..., N>=3, n) samples of a cycle, got {r.shape}")
     closed = np.concatenate([r, r[..., :1, :]], axis=-2)
-    step, ds = _chord_steps(system, closed)
+    step, ds = chord_steps(system, closed)
     return CycleMotion(net=se2_product(se2_exp(step), axis=-2), length=ds.sum(axis=-1))
 
 

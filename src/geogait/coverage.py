@@ -1,0 +1,149 @@
+"""Coverage of goal motions by the words of a gait library (thesis Chapter III, eq. 3.2).
+
+A library of K gaits with net motions ``g_1..g_K`` per cycle (sharing a base
+point, so that cycles compose by group multiplication, §3.5) offers the
+letters ``g_1..g_K`` and their inverses (each gait run backwards in phase).
+A word of ``l`` letters ``a_1 ... a_l`` moves the body by the product
+``g_{a_1} g_{a_2} ... g_{a_l}`` (body frame: the first letter runs first).
+Given goal motions ``G_i`` with weights ``w_i`` (a discrete measure on the
+group), the coverage cost of the words of at most ``k`` letters is
+
+    h_k = sum_i w_i min_word d(G_i, word) / sum_i w_i,
+
+with the left-invariant distance ``d(g, h) = |W log(g^-1 h)|`` of §3.3
+(rotations weighted by ``rotation_weight``: half a turn, pi, weighs like one
+body length by default). It is the same on any group (SE(2), SE(3), R^k).
+:class:`CoverageObjective` is ``-h_k`` as a :class:`~geogait.objectives.LibraryObjective`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .groups import DEFAULT_ROTATION_WEIGHT, SE2, get_group
+from .objectives import LibraryObjective
+
+__all__ = ["library_letters", "library_words", "coverage_cost", "CoverageObjective"]
+
+#: Goal-word distances evaluated per chunk of candidate libraries, to bound memory.
+_CHUNK_PAIRS = 2_000_000
+
+
+def _pose_slices(group):
+    return (slice(None),) * group.pose_ndim
+
+
+def library_letters(nets, group=SE2) -> np.ndarray:
+    """The 2K letters (..., 2K, *pose): the K net motions, then their inverses."""
+    group = get_group(group)
+    nets = np.asarray(nets, dtype=float)
+    return np.concatenate([nets, group.inverse(nets)], axis=-1 - group.pose_ndim)
+
+def library_words(nets, k: int, group=SE2) -> np.ndarray:
+    """Net motions (..., W, *pose) of every word of 1..k letters, ``W = sum_l (2K)^l``.
+
+    Words of length l come after those of length l - 1; within a length, in
+    lexicographic order of the letter indices of :func:`library_letters`.
+    """
+    group = get_group(group)
+    if int(k) != k or k < 1:
+        raise ValueError(f"library_words: k must be a positive integer, got {k!r}")
+    letters = library_letters(nets, group)
+    ps = _pose_slices(group)
+    ax = -1 - group.pose_ndim
+    out, cur = [letters], letters
+    for _ in range(int(k) - 1):
+        prod = group.compose(cur[(..., slice(None), None) + ps], letters[(..., None, slice(None)) + ps])
+        cur = prod.reshape(prod.shape[:ax - 1] + (-1,) + group.pose_shape)
+        out.append(cur)
+    return np.concatenate(out, axis=ax)
+
+
+def coverage_cost(words, goals, weights=None, group=SE2, *, rotation_weight=DEFAULT_ROTATION_WEIGHT,
+                  temperature: float | None = None) -> np.ndarray:
+    """Weighted mean distance of the goals (G, *pose) to their nearest word (..., W, *pose): (...).
+
+    ``temperature`` replaces the minimum by the soft minimum
+    ``-t log sum exp(-d / t)`` (smooth in the words; tends to the minimum as t -> 0).
+    """
+    group = get_group(group)
+    ps = _pose_slices(group)
+    words = np.asarray(words, dtype=float)
+    goals = group.check_poses(goals, "coverage_cost goals")
+    w = np.ones(goals.shape[0]) if weights is None else np.asarray(weights, dtype=float)
+    if w.shape != goals.shape[:1] or np.any(w < 0) or not np.all(np.isfinite(w)) or w.sum() <= 0:
+        raise ValueError(f"coverage_cost: weights must be {goals.shape[0]} finite non-negative numbers "
+                         f"with a positive sum, got {weights!r}")
+    d = group.distance(goals[(slice(None), None) + ps], words[(..., None, slice(None)) + ps],
+                       rotation_weight=rotation_weight)  # (..., G, W)
+    if temperature is None:
+        nearest = d.min(axis=-1)
+    else:
+        if not (np.isfinite(temperature) and temperature > 0):
+            raise ValueError(f"coverage_cost: temperature must be positive, got {temperature!r}")
+        m = d.min(axis=-1, keepdims=True)
+        nearest = m[..., 0] - temperature * np.log(np.exp(-(d - m) / temperature).sum(axis=-1))
+    return nearest @ w / w.sum()
+
+
+class CoverageObjective(LibraryObjective):
+    """``-h_k`` of a library of ``n_gaits`` gaits over weighted goal motions (eq. 3.2); maximised.
+
+    Parameters
+    ----------
+    goals : array (G, *pose)
+        Goal motions, poses of ``group``.
+    weights : array (G,), optional
+        Their weights (default equal).
+    n_gaits : int
+        K, the library's size.
+    k : int
+        Longest word (default 4, as §3.6).
+    group, rotation_weight, temperature
+        The group of the motions, the distance's rotation weight, and an
+        optional soft-minimum temperature (:func:`coverage_cost`).
+    """
+
+    name = "coverage"
+    kind = "coverage"
+
+    def __init__(self, goals, weights=None, *, n_gaits: int, k: int = 4, group=SE2,
+                 rotation_weight: float = DEFAULT_ROTATION_WEIGHT, temperature: float | None = None):
+        super().__init__(n_gaits, group)
+        self.goals = self.group.check_poses(goals, "CoverageObjective goals")
+        self.weights = np.ones(len(self.goals)) if weights is None else np.asarray(weights, dtype=float)
+        if int(k) != k or k < 1:
+            raise ValueError(f"CoverageObjective: k must be a positive integer, got {k!r}")
+        self.k, self.rotation_weight = int(k), float(rotation_weight)
+        self.temperature = None if temperature is None else float(temperature)
+        coverage_cost(self.goals[:1], self.goals, self.weights, self.group)  # validates the weights
+
+    def params(self):
+        return {"goals": self.goals.tolist(), "weights": self.weights.tolist(), "k": self.k,
+                "rotation_weight": self.rotation_weight, "temperature": self.temperature}
+
+    @classmethod
+    def from_dict(cls, spec: dict) -> "CoverageObjective":
+        spec = dict(spec)
+        spec.pop("kind", None)
+        return cls(np.asarray(spec.pop("goals"), dtype=float), spec.pop("weights"), **spec)
+
+    def __repr__(self):
+        return (f"CoverageObjective({len(self.goals)} goals, n_gaits={self.n_gaits}, k={self.k}, "
+                f"group={self.group!r})")
+
+    def cost(self, nets) -> np.ndarray:
+        """h_k of libraries with net motions (..., K, *pose)."""
+        nets = np.asarray(nets, dtype=float)
+        lead = nets.shape[:nets.ndim - 1 - self.group.pose_ndim]
+        flat = nets.reshape((-1, self.n_gaits) + self.group.pose_shape)
+        n_words = sum((2 * self.n_gaits) ** l for l in range(1, self.k + 1))
+        step = max(1, _CHUNK_PAIRS // (n_words * len(self.goals)))
+        out = np.concatenate([
+            coverage_cost(library_words(flat[i:i + step], self.k, self.group), self.goals, self.weights,
+                          self.group, rotation_weight=self.rotation_weight, temperature=self.temperature)
+            for i in range(0, flat.shape[0], step)])
+        return out.reshape(lead)
+
+    def __call__(self, nets, costs=None):
+        return -self.cost(nets)

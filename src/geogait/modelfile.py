@@ -1,0 +1,238 @@
+"""Model files without pickle: save and load :class:`geogait.pipeline.FittedModels`.
+
+``geogait fit`` used to write ``model.pkl``, a pickle: loading a model file
+from someone else could run arbitrary code. A model file is now one ``.npz``
+written by :func:`geogait.fileio.save_state` (arrays as ``.npy`` members, the
+rest as one JSON text member) and read with ``np.load(allow_pickle=False)``
+only (issue 10, item 6).
+
+Layout of the state (format tag :data:`MODEL_FILE_FORMAT`, version
+:data:`MODEL_FILE_VERSION`)::
+
+    {"kind": "FittedModels", "format": "geogait-models", "version": 1,
+     "fields": {<field name>: <entry>, ...}}
+
+with one entry per field of the ``FittedModels`` dataclass (iterated with
+``dataclasses.fields``, so a new field needs no edit here), each one of
+
+* ``{"type": "none"}``                         — ``None``;
+* ``{"type": "array", "value": ndarray}``      — a bool or numeric array;
+* ``{"type": "group", "value": {...}}``        — a Lie group, from ``LieGroup.to_dict()``;
+* ``{"type": "object", "value": {...}}``       — an object's ``to_state()`` (with its ``"kind"``);
+* ``{"type": "list" | "tuple", "items": [entry, ...]}`` — a list or tuple of entries (a gait library);
+* ``{"type": "dict", "items": {str: entry, ...}}``     — a dict of entries (``FittedModels.extra``);
+* ``{"type": "value", "value": ...}``          — a JSON scalar (bool, int, float, str).
+
+Objects are rebuilt by their ``"kind"`` through an explicit whitelist
+(:func:`readers`): the package's own kinds (``FourierSeries``, ``Phaser``,
+``GaitEstimate``) and the model kinds registered in
+``geogait.models.MODEL_KINDS`` (rebuilt by ``geogait.models.model_from_state``).
+Nothing is imported or called by a name read from the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+
+from .fileio import PICKLE_MAGIC, ZIP_MAGIC, FileFormatError, StateTypeError, load_state, save_state
+
+__all__ = ["save_models", "load_models", "readers", "MODEL_FILE_FORMAT", "MODEL_FILE_VERSION",
+           "MODEL_FILE_NAME"]
+
+#: format tag of a model file (inside the state; the container is a geogait state file)
+MODEL_FILE_FORMAT = "geogait-models"
+#: version of the model-file layout; :func:`load_models` refuses newer versions
+MODEL_FILE_VERSION = 1
+#: the name ``geogait fit`` gives its model file
+MODEL_FILE_NAME = "model.npz"
+
+_ENTRY_TYPES = ("none", "array", "group", "object", "list", "tuple", "dict", "value")
+
+
+def readers() -> dict:
+    """The whitelist ``kind -> from_state`` of objects a model file may contain.
+
+    The package's own serialisable kinds, plus every model kind registered in
+    ``geogait.models.MODEL_KINDS`` (``register_model`` adds to it; each is
+    rebuilt by ``geogait.models.model_from_state``).
+    """
+    from .fourier import FourierSeries
+    from .gait import GaitEstimate
+    from .phase import Phaser
+
+    table = {"FourierSeries": FourierSeries.from_state, "Phaser": Phaser.from_state,
+             "GaitEstimate": GaitEstimate.from_state}
+    from . import models
+
+    for kind in getattr(models, "MODEL_KINDS", {}):
+        table.setdefault(kind, models.model_from_state)
+    return table
+
+
+# ---------------------------------------------------------------------------------------------
+# saving
+
+
+def save_models(fitted, path) -> None:
+    """Write fitted models (a ``FittedModels``) to ``path`` as a pickle-free ``.npz``, atomically.
+
+    Every field is stored by :func:`_encode` (arrays, ``None``, groups,
+    objects with ``to_state()``, lists of those, JSON values); a field of any
+    other type raises :class:`geogait.fileio.StateTypeError` naming it. The
+    file is written at ``path`` exactly (by convention ``model.npz``); read
+    it with :func:`load_models`.
+    """
+    from . import __version__
+    from .pipeline import FittedModels
+
+    if not isinstance(fitted, FittedModels):
+        raise StateTypeError(f"save_models: expected FittedModels, got {type(fitted).__name__}")
+    fields = {f.name: _encode(getattr(fitted, f.name), f"FittedModels.{f.name}")
+              for f in dataclasses.fields(FittedModels)}
+    save_state(path, {"kind": "FittedModels", "format": MODEL_FILE_FORMAT, "version": MODEL_FILE_VERSION,
+                      "geogait_version": __version__, "fields": fields})
+
+
+def _encode(value, where: str) -> dict:
+    from .groups import LieGroup
+
+    if value is None:
+        return {"type": "none"}
+    if isinstance(value, np.ndarray):
+        return {"type": "array", "value": value}
+    if isinstance(value, LieGroup):
+        return {"type": "group", "value": value.to_dict()}
+    if hasattr(value, "to_state"):
+        state = value.to_state()
+        if not isinstance(state, dict) or not isinstance(state.get("kind"), str):
+            raise StateTypeError(f"save_models: {where}.to_state() must return a dict with a 'kind' string")
+        if state["kind"] not in readers():
+            raise StateTypeError(f"save_models: {where} is of kind {state['kind']!r}, which load_models cannot "
+                                 "rebuild; register it with geogait.models.register_model")
+        return {"type": "object", "value": state}
+    if isinstance(value, (list, tuple)):
+        return {"type": "tuple" if isinstance(value, tuple) else "list",
+                "items": [_encode(v, f"{where}[{i}]") for i, v in enumerate(value)]}
+    if isinstance(value, dict):
+        bad_keys = [k for k in value if not isinstance(k, str)]
+        if bad_keys:
+            raise StateTypeError(f"save_models: {where} has a key {bad_keys[0]!r}; keys must be str")
+        return {"type": "dict", "items": {k: _encode(v, f"{where}[{k!r}]") for k, v in value.items()}}
+    if isinstance(value, (bool, int, float, str, np.bool_, np.integer, np.floating)):
+        return {"type": "value", "value": value}
+    raise StateTypeError(f"save_models: {where} is a {type(value).__name__}, which a model file cannot hold "
+                         "(it needs to_state() and from_state(), or to be an array, a group or a plain value)")
+
+
+# ---------------------------------------------------------------------------------------------
+# loading
+
+
+def load_models(path):
+    """Read a model file written by :func:`save_models`; returns a ``FittedModels``.
+
+    Never unpickles and never runs code from the file: a pickle (an old
+    ``model.pkl``) is recognised by its first byte and refused with a message
+    to re-run ``geogait fit``; the container is checked by
+    :func:`geogait.fileio.load_state`; objects are rebuilt only through
+    :func:`readers`, and each one validates its arrays. Every problem raises
+    :class:`geogait.fileio.FileFormatError` naming the file.
+    """
+    from .pipeline import FittedModels
+
+    name = os.fspath(path)
+    with open(name, "rb") as fh:
+        head = fh.read(4)
+    if head.startswith(PICKLE_MAGIC):
+        raise FileFormatError(
+            f"model file {name!r} is a pickle (an old model.pkl): the model-file format changed to a "
+            "pickle-free .npz, and the file was not loaded, since loading a pickle can run arbitrary code; "
+            "re-run `geogait fit` to write model.npz")
+    if not head.startswith(ZIP_MAGIC):
+        raise FileFormatError(f"model file {name!r} is not a geogait model file (not an .npz archive); "
+                              "write one with `geogait fit`")
+    state = load_state(name, what="model file")
+
+    def bad(reason):
+        return FileFormatError(f"model file {name!r} {reason}")
+
+    if state.get("kind") != "FittedModels" or state.get("format") != MODEL_FILE_FORMAT:
+        raise bad(f"is a geogait state file but not a model file (format {MODEL_FILE_FORMAT!r} missing)")
+    version = state.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or not 1 <= version <= MODEL_FILE_VERSION:
+        raise bad(f"has model-file version {version!r}; this geogait reads versions 1 to {MODEL_FILE_VERSION} "
+                  "(upgrade geogait, or re-run `geogait fit`)")
+    stored = state.get("fields")
+    if not isinstance(stored, dict):
+        raise bad("has no fields")
+    known = {f.name: f for f in dataclasses.fields(FittedModels)}
+    unknown = sorted(set(stored) - set(known))
+    if unknown:
+        raise bad(f"has fields {unknown} this geogait does not know (written by a newer geogait?)")
+    table = readers()
+    kwargs = {}
+    for field_name, f in known.items():
+        if field_name not in stored:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise bad(f"lacks the field {field_name!r}; re-run `geogait fit`")
+            continue
+        kwargs[field_name] = _decode(stored[field_name], table, bad, field_name)
+    try:
+        return FittedModels(**kwargs)
+    except (ValueError, TypeError) as exc:
+        raise bad(f"holds inconsistent models ({exc})") from None
+
+
+def _decode(entry, table, bad, where):
+    if not isinstance(entry, dict) or entry.get("type") not in _ENTRY_TYPES:
+        raise bad(f"has a malformed entry at {where}")
+    kind = entry["type"]
+    if kind == "none":
+        return None
+    if kind in ("list", "tuple"):
+        items = entry.get("items")
+        if not isinstance(items, list):
+            raise bad(f"has a malformed {kind} at {where}")
+        out = [_decode(v, table, bad, f"{where}[{i}]") for i, v in enumerate(items)]
+        return tuple(out) if kind == "tuple" else out
+    if kind == "dict":
+        items = entry.get("items")
+        if not isinstance(items, dict):
+            raise bad(f"has a malformed dict at {where}")
+        return {k: _decode(v, table, bad, f"{where}[{k!r}]") for k, v in items.items()}
+    if "value" not in entry:
+        raise bad(f"has a malformed entry at {where} (no value)")
+    value = entry["value"]
+    if kind == "array":
+        if not isinstance(value, np.ndarray):
+            raise bad(f"has {type(value).__name__} where an array was expected at {where}")
+        return value
+    if kind == "value":
+        if not isinstance(value, (bool, int, float, str)):
+            raise bad(f"has a {type(value).__name__} where a plain value was expected at {where}")
+        return value
+    if kind == "group":
+        from .groups import get_group
+
+        if not isinstance(value, dict):
+            raise bad(f"has a malformed group at {where}")
+        try:
+            return get_group(value)
+        except (ValueError, TypeError) as exc:
+            raise bad(f"has an unknown group at {where} ({exc})") from None
+    # an object, rebuilt only through the whitelist
+    obj_kind = value.get("kind") if isinstance(value, dict) else None
+    reader = table.get(obj_kind) if isinstance(obj_kind, str) else None
+    if reader is None:
+        raise bad(f"has an object of unknown kind {obj_kind!r} at {where}; known kinds: {sorted(table)}")
+    try:
+        return reader(value)
+    except FileFormatError as exc:
+        raise bad(f"has an invalid {obj_kind} at {where}: {exc}") from None
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError) as exc:
+        # from_state of a model checks its arrays and raises ValueError; a crafted state may also lack
+        # keys or carry wrong types, which surface here as KeyError or TypeError
+        raise bad(f"has an invalid {obj_kind} at {where} ({type(exc).__name__}: {exc})") from None

@@ -1,0 +1,442 @@
+"""The phase-local model: a block-list regression at each phase, smoothed over phase (thesis §2.4.2).
+
+:class:`PhaseLocalModel` is the public base of every data-driven model of
+geogait. At each of ``n_phases`` evenly spaced phases ``phi_m`` it gathers
+the samples near the gait point ``theta(phi_m)``
+(:func:`geogait.models._local.neighbourhoods`), builds the design matrix from
+its :mod:`regressor blocks <geogait.models.blocks>` of the offsets
+``delta = r - theta_m``, ``deltadot = rdot - thetadot_m`` (and
+``deltaddot = rddot - thetaddot_m`` when a block needs accelerations), solves
+one least-squares problem for every output channel at once
+(:func:`~geogait.models._local.solve_local`), and fits every coefficient as
+a Fourier series over phase so the model can be evaluated at any phase.
+
+Outputs are any set of channels of a trajectory (:data:`OUTPUT_CHANNELS`):
+the body velocity in the group's algebra, the passive joints' shape
+velocities, the cost rate. Prediction at a sample uses the phase-matched gait
+point (footnote 3 of §2.5.1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..errors import NotFittedError
+from ..fourier import FourierSeries
+from ..gait import phase_grid
+from .blocks import LocalOffsets, RegressorBlock, block_from_dict
+from ._local import LocalFitInfo, ModelFitError, neighbourhoods, smooth_over_phase, solve_local
+
+__all__ = ["PhaseLocalModel", "OUTPUT_CHANNELS", "register_output", "MODEL_KINDS", "register_model",
+           "model_from_state", "gait_acceleration"]
+
+#: Default number of phases at which the local regressions are solved (§2.4.2).
+DEFAULT_N_PHASES = 48
+#: Neighbourhood radius in standard deviations of the gait offsets (:mod:`geogait.models._local`;
+#: ``benchmarks/model_design.py`` compares 2 with 3).
+DEFAULT_RADIUS_SCALE = 2.0
+#: Samples per unknown required in a neighbourhood before it is widened.
+DEFAULT_MIN_SAMPLES_FACTOR = 3.0
+
+
+# --------------------------------------------------------------------------
+# output channels
+# --------------------------------------------------------------------------
+
+def _body_velocity(trajectory):
+    group = getattr(trajectory, "group", None)
+    names = list(getattr(group, "velocity_names", None) or
+                 [f"xi{k}" for k in range(trajectory.body_velocity.shape[1])])
+    return trajectory.body_velocity, names
+
+
+def _cost_rate(trajectory):
+    if trajectory.cost_rate is None:
+        raise ValueError("the trajectory has no cost_rate channel; record power "
+                         "(simulators record dissipated power, hardware can record electrical power)")
+    return trajectory.cost_rate[:, None], ["cost_rate"]
+
+
+def _passive_rdot(trajectory):
+    mask = getattr(trajectory, "passive_mask", None)
+    if mask is None or not np.any(mask):
+        raise ValueError("the trajectory has no passive joints (Trajectory(actuated=...) marks them)")
+    idx = np.flatnonzero(mask)
+    return trajectory.rdot[:, idx], [f"rdot[r{i}]" for i in idx]
+
+
+#: Output channels a model can be fitted to, by name: ``trajectory -> (values (T, k), names)``.
+OUTPUT_CHANNELS: dict[str, Callable] = {
+    "body_velocity": _body_velocity, "cost_rate": _cost_rate, "passive_rdot": _passive_rdot}
+
+
+def register_output(name: str, func: Callable) -> None:
+    """Add an output channel ``func(trajectory) -> (values (T, k), names)`` under ``name``."""
+    if not callable(func) or not isinstance(name, str) or name in OUTPUT_CHANNELS:
+        raise ValueError(f"register_output: need a new name and a callable, got {name!r}, {func!r}")
+    OUTPUT_CHANNELS[name] = func
+
+
+def gait_acceleration(gait, phi) -> np.ndarray:
+    """``d^2 theta / dt^2`` at phases ``phi`` (..., n): the gait's own ``theta_ddot`` or its Fourier series'."""
+    if hasattr(gait, "theta_ddot"):
+        v = gait.theta_ddot
+        return v(phi) if callable(v) else v
+    return gait.theta.derivative(2)(phi) * (2 * np.pi / gait.period) ** 2
+
+
+# --------------------------------------------------------------------------
+# the model
+# --------------------------------------------------------------------------
+
+def _check_arrays(who, phase, r, rdot, y, rddot):
+    phase, r, rdot = (np.asarray(a, dtype=float) for a in (phase, r, rdot))
+    if r.ndim != 2 or rdot.shape != r.shape or phase.shape != r.shape[:1]:
+        raise ValueError(f"{who}: need phase (T,), r (T, n) and rdot (T, n); "
+                         f"got {phase.shape}, {r.shape}, {rdot.shape}")
+    y = np.asarray(y, dtype=float)
+    if y.ndim not in (1, 2) or y.shape[0] != r.shape[0]:
+        raise ValueError(f"{who}: the outputs must have shape (T,) or (T, k) with T = {r.shape[0]}, got {y.shape}")
+    arrays = [("phase", phase), ("r", r), ("rdot", rdot), ("outputs", y)]
+    if rddot is not None:
+        rddot = np.asarray(rddot, dtype=float)
+        if rddot.shape != r.shape:
+            raise ValueError(f"{who}: rddot must have the shape of r {r.shape}, got {rddot.shape}")
+        arrays.append(("rddot", rddot))
+    for name, a in arrays:
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{who}: {name} contains NaN or inf")
+    return phase, r, rdot, y, rddot
+
+
+class PhaseLocalModel:
+    """A phase-local regression of output channels on regressor blocks; see the module docstring.
+
+    Parameters
+    ----------
+    blocks : sequence of RegressorBlock, optional
+        The design, in column order (e.g. ``[Constant(), Delta(), DeltaDot(),
+        DeltaDotDelta()]`` is eq. 2.13). Subclasses supply a default that may
+        depend on the number of shape variables (:meth:`default_blocks`).
+    outputs : str or sequence of str
+        Channels of the trajectory that :meth:`fit` regresses (names in
+        :data:`OUTPUT_CHANNELS`; several are stacked in order).
+
+    Keyword-only: ``n_phases`` M (48), ``order`` of the Fourier series of the
+    coefficients over phase (``n_phases // 4``), and the neighbourhood and
+    regularisation rules ``radius_scale``, ``delta_max``, ``phase_window``,
+    ``min_samples_factor``, ``ridge`` (:mod:`geogait.models._local`).
+
+    Fitted attributes: ``blocks_`` (resolved), ``feature_names_``,
+    ``output_names_``, ``shape_dim``, ``gait_``, ``info_``
+    (:class:`~geogait.models.LocalFitInfo`), ``beta_`` (M, k, P) per-phase
+    coefficients and ``series_`` their Fourier series.
+    """
+
+    kind = "PhaseLocalModel"
+    default_outputs: str | tuple[str, ...] = "body_velocity"
+
+    def __init__(self, blocks: Sequence[RegressorBlock] | None = None, *, outputs=None,
+                 n_phases: int = DEFAULT_N_PHASES, order: int | None = None,
+                 radius_scale: float = DEFAULT_RADIUS_SCALE, delta_max=None, phase_window: float = np.pi / 2,
+                 min_samples_factor: float = DEFAULT_MIN_SAMPLES_FACTOR, ridge: float = 0.0):
+        who = type(self).__name__
+        if blocks is not None:
+            blocks = tuple(blocks)
+            if not blocks or not all(isinstance(b, RegressorBlock) for b in blocks):
+                raise TypeError(f"{who}: blocks must be a non-empty sequence of RegressorBlock objects, got {blocks!r}")
+        outputs = self.default_outputs if outputs is None else outputs
+        outputs = (outputs,) if isinstance(outputs, str) else tuple(outputs)
+        unknown = [o for o in outputs if o not in OUTPUT_CHANNELS]
+        if unknown or not outputs:
+            raise ValueError(f"{who}: unknown output channel(s) {unknown or outputs}; "
+                             f"choose from {sorted(OUTPUT_CHANNELS)}")
+        if int(n_phases) != n_phases or n_phases < 3:
+            raise ValueError(f"{who}: n_phases must be an integer >= 3, got {n_phases!r}")
+        if order is not None and (int(order) != order or order < 0):
+            raise ValueError(f"{who}: order must be a non-negative integer or None, got {order!r}")
+        for name, v in (("radius_scale", radius_scale), ("phase_window", phase_window),
+                        ("min_samples_factor", min_samples_factor)):
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{who}: {name} must be positive, got {v!r}")
+        if not (np.isfinite(ridge) and ridge >= 0):
+            raise ValueError(f"{who}: ridge must be >= 0, got {ridge!r}")
+        self.blocks, self.outputs = blocks, outputs
+        self.n_phases = int(n_phases)
+        self.order = self.n_phases // 4 if order is None else int(order)
+        self.radius_scale, self.delta_max = float(radius_scale), delta_max
+        self.phase_window, self.min_samples_factor = float(phase_window), float(min_samples_factor)
+        self.ridge = float(ridge)
+
+    # -- configuration -------------------------------------------------------
+    def default_blocks(self, n: int) -> tuple[RegressorBlock, ...]:
+        """The design used when ``blocks`` is None, for ``n`` shape variables."""
+        raise ValueError(f"{type(self).__name__}: give blocks=[...] (PhaseLocalModel has no default design)")
+
+    def config(self) -> dict:
+        """The constructor's arguments as JSON-able values (``type(self)(**from_config(...))`` rebuilds it)."""
+        return {"blocks": None if self.blocks is None else [b.to_dict() for b in self.blocks],
+                "outputs": list(self.outputs), "n_phases": self.n_phases, "order": self.order,
+                "radius_scale": self.radius_scale,
+                "delta_max": None if self.delta_max is None else np.asarray(self.delta_max, dtype=float).tolist(),
+                "phase_window": self.phase_window, "min_samples_factor": self.min_samples_factor,
+                "ridge": self.ridge}
+
+    @classmethod
+    def _init_args(cls, config: dict) -> dict:
+        args = dict(config)
+        if args.get("blocks") is not None:
+            args["blocks"] = [block_from_dict(b) for b in args["blocks"]]
+        return args
+
+    def with_options(self, **changes) -> "PhaseLocalModel":
+        """An unfitted copy with some constructor arguments changed (e.g. ``ridge=1e-6``)."""
+        args = self._init_args(self.config())
+        args.update(changes)
+        return type(self)(**args)
+
+    def __repr__(self):
+        blocks = "default" if self.blocks is None else ", ".join(map(repr, self.blocks))
+        return f"{type(self).__name__}(blocks=[{blocks}], outputs={list(self.outputs)}, n_phases={self.n_phases})"
+
+    # -- fitting -------------------------------------------------------------
+    @property
+    def is_fitted(self) -> bool:
+        return hasattr(self, "series_")
+
+    def _require_fitted(self):
+        if not self.is_fitted:
+            raise NotFittedError.of(self, "call fit(trajectory, phase, gait) first")
+
+    def output_data(self, trajectory):
+        """The output channels of ``trajectory``: values (T, k) and their names."""
+        values, names = [], []
+        for o in self.outputs:
+            try:
+                v, nm = OUTPUT_CHANNELS[o](trajectory)
+            except ValueError as exc:
+                raise ValueError(f"{type(self).__name__}.fit: output {o!r}: {exc}") from None
+            values.append(np.asarray(v, dtype=float).reshape(len(trajectory.t), -1))
+            names += list(nm)
+        return np.concatenate(values, axis=1), names
+
+    def fit(self, trajectory, phase, gait) -> "PhaseLocalModel":
+        """Fit to ``trajectory``'s channels :attr:`outputs` with per-sample ``phase`` and gait estimate ``gait``."""
+        y, names = self.output_data(trajectory)
+        rddot = trajectory.rddot if self._needs_acceleration(trajectory.shape_dim) else None
+        return self.fit_arrays(phase, trajectory.r, trajectory.rdot, y, gait, rddot=rddot, output_names=names)
+
+    def _needs_acceleration(self, n: int) -> bool:
+        blocks = self.default_blocks(n) if self.blocks is None else self.blocks
+        return any(b.needs_acceleration for b in blocks)
+
+    def fit_arrays(self, phase, r, rdot, y, gait, *, rddot=None, output_names=None) -> "PhaseLocalModel":
+        """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), outputs y (T, k) or (T,).
+
+        ``rddot`` (T, n) is needed when a block uses accelerations. ``gait``
+        has ``theta(phi)``, ``theta_dot(phi)``, ``covariance_at(phi)`` and
+        ``period`` (:class:`geogait.gait.GaitEstimate`).
+        """
+        who = f"{type(self).__name__}.fit"
+        phase, r, rdot, y, rddot = _check_arrays(who, phase, r, rdot, y, rddot)
+        scalar = y.ndim == 1
+        Y = y[:, None] if scalar else y
+        n = r.shape[1]
+        blocks = tuple(self.default_blocks(n) if self.blocks is None else self.blocks)
+        for b in blocks:
+            b.check(n)
+        if any(b.needs_acceleration for b in blocks) and rddot is None:
+            raise ValueError(f"{who}: blocks {[b for b in blocks if b.needs_acceleration]} need shape "
+                             "accelerations; pass rddot (Trajectory.rddot)")
+        names = [f"r{i}" for i in range(n)]
+        n_unknowns = sum(b.n_columns(n) for b in blocks)
+        phases_m = phase_grid(self.n_phases)
+        idx, radius = neighbourhoods(
+            phase, r, gait, phases_m, n_unknowns=n_unknowns, radius_scale=self.radius_scale,
+            delta_max=self.delta_max, phase_window=self.phase_window,
+            min_samples_factor=self.min_samples_factor)
+        theta_m, thetadot_m = gait.theta(phases_m), gait.theta_dot(phases_m)
+        thetaddot_m = gait_acceleration(gait, phases_m) if rddot is not None else None
+        betas, ranks, resid, failed = [], [], [], []
+        for m, sel in enumerate(idx):
+            x = LocalOffsets(delta=r[sel] - theta_m[m], deltadot=rdot[sel] - thetadot_m[m], thetadot=thetadot_m[m],
+                             deltaddot=None if rddot is None else rddot[sel] - thetaddot_m[m])
+            X = self._design(blocks, x)
+            try:
+                beta, rank, res = solve_local(X, Y[sel], ridge=self.ridge, what=type(self).__name__, phase=phases_m[m])
+            except ModelFitError:
+                failed.append(m)
+                continue
+            betas.append(beta)
+            ranks.append(rank)
+            resid.append(res)
+        if failed:
+            raise ModelFitError(
+                f"{type(self).__name__}: rank-deficient design at phases {np.round(phases_m[failed], 3).tolist()} "
+                f"({n_unknowns} unknowns); pass ridge > 0 (e.g. ridge=1e-6) to regularise, or "
+                "record more cycles or noisier excitation around the gait")
+        info = LocalFitInfo(phases=phases_m, n_samples=np.array([len(i) for i in idx]), radius=radius,
+                            rank=np.array(ranks), n_unknowns=n_unknowns, residual_rms=np.array(resid))
+        beta = np.swapaxes(np.stack(betas), 1, 2)  # (M, k, P)
+        self.blocks_, self.shape_dim, self.gait_, self.info_ = blocks, n, gait, info
+        self.scalar_output_ = scalar
+        self.feature_names_ = [lab for b in blocks for lab in b.labels(names)]
+        self.output_names_ = list(output_names) if output_names is not None else [f"y{k}" for k in range(Y.shape[1])]
+        if len(self.output_names_) != Y.shape[1]:
+            raise ValueError(f"{who}: {len(self.output_names_)} output names for {Y.shape[1]} outputs")
+        self._set_coefficients(phases_m, beta)
+        return self
+
+    def _set_coefficients(self, phases_m, beta):
+        self.beta_ = beta
+        self.series_ = smooth_over_phase(phases_m, beta, self.order)
+
+    @staticmethod
+    def _design(blocks, x: LocalOffsets) -> np.ndarray:
+        return np.concatenate([b.features(x) for b in blocks], axis=-1)
+
+    # -- evaluation ----------------------------------------------------------
+    @property
+    def n_outputs(self) -> int:
+        self._require_fitted()
+        return self.beta_.shape[1]
+
+    def _coef(self, phase) -> np.ndarray:
+        """Fourier-interpolated coefficients (..., k, P) at phases (...)."""
+        self._require_fitted()
+        phase = np.asarray(phase, dtype=float)
+        return self.series_(phase).reshape(phase.shape + self.beta_.shape[1:])
+
+    def block_coefficients(self, phase) -> dict[str, np.ndarray]:
+        """Coefficients of each block at phases (...): ``{repr(block): (..., k, n_columns)}``."""
+        coef = self._coef(phase)
+        out, start = {}, 0
+        for b in self.blocks_:
+            stop = start + b.n_columns(self.shape_dim)
+            out[repr(b)] = coef[..., start:stop]
+            start = stop
+        return out
+
+    def offsets(self, phase, r, rdot, rddot=None) -> LocalOffsets:
+        """Offsets of samples from the phase-matched gait point, for the design."""
+        self._require_fitted()
+        phase = np.asarray(phase, dtype=float)
+        td = self.gait_.theta_dot(phase)
+        dd = None
+        if rddot is not None:
+            dd = np.asarray(rddot, dtype=float) - gait_acceleration(self.gait_, phase)
+        return LocalOffsets(delta=np.asarray(r, dtype=float) - self.gait_.theta(phase),
+                            deltadot=np.asarray(rdot, dtype=float) - td, thetadot=td, deltaddot=dd)
+
+    def predict(self, phase, r, rdot, rddot=None) -> np.ndarray:
+        """Outputs (..., k) — or (...) for a model fitted to one scalar channel — at shapes
+        ``r`` (..., n), velocities ``rdot`` (..., n), accelerations ``rddot`` (if a block
+        needs them) and phases (...)."""
+        self._require_fitted()
+        if rddot is None and any(b.needs_acceleration for b in self.blocks_):
+            raise ValueError(f"{type(self).__name__}.predict: this model needs shape accelerations rddot")
+        X = self._design(self.blocks_, self.offsets(phase, r, rdot, rddot))
+        y = np.einsum("...p,...kp->...k", X, self._coef(phase))
+        return y[..., 0] if self.scalar_output_ else y
+
+    def template(self, phase) -> np.ndarray:
+        """The prediction on the gait itself (every offset zero): the constant block, (..., k)."""
+        X = self._design(self.blocks_, self.offsets(phase, self.gait_.theta(phase), self.gait_.theta_dot(phase),
+                                                    gait_acceleration(self.gait_, phase)
+                                                    if any(b.needs_acceleration for b in self.blocks_) else None))
+        y = np.einsum("...p,...kp->...k", X, self._coef(phase))
+        return y[..., 0] if self.scalar_output_ else y
+
+    # -- state (model files) -------------------------------------------------
+    def to_state(self) -> dict:
+        """Configuration and fitted arrays as a nested dict of JSON values and arrays (no pickle)."""
+        state = {"kind": self.kind, "config": self.config(), "fitted": None}
+        if self.is_fitted:
+            i = self.info_
+            state["fitted"] = {
+                "blocks": [b.to_dict() for b in self.blocks_], "shape_dim": self.shape_dim,
+                "scalar_output": bool(self.scalar_output_), "output_names": list(self.output_names_),
+                "local": self.beta_, "series_coef": self.series_.coef,
+                "gait": self.gait_.to_state(),
+                "info": {"phases": i.phases, "n_samples": i.n_samples, "radius": i.radius, "rank": i.rank,
+                         "n_unknowns": int(i.n_unknowns), "residual_rms": i.residual_rms},
+                "extra": self._extra_state()}
+        return state
+
+    def _extra_state(self) -> dict:
+        return {}
+
+    def _restore_extra(self, extra: dict) -> None:
+        pass
+
+    @classmethod
+    def from_state(cls, state: dict) -> "PhaseLocalModel":
+        """Rebuild a model written by :meth:`to_state`; the arrays are checked, never executed."""
+        from ..gait import GaitEstimate  # the gait estimate is part of a fitted model's state
+
+        if not isinstance(state, dict) or state.get("kind") != cls.kind:
+            raise ValueError(f"{cls.__name__}.from_state: not a {cls.kind} state")
+        model = cls(**cls._init_args(state["config"]))
+        fitted = state.get("fitted")
+        if fitted is None:
+            return model
+        blocks = tuple(block_from_dict(b) for b in fitted["blocks"])
+        n = int(fitted["shape_dim"])
+        P = sum(b.n_columns(n) for b in blocks)
+        local = np.asarray(fitted["local"], dtype=float)
+        names = [str(s) for s in fitted["output_names"]]
+        if local.ndim != 3 or local.shape[0] != model.n_phases or local.shape[2] != P or local.shape[1] != len(names):
+            raise ValueError(f"{cls.__name__}.from_state: coefficients of shape {local.shape} do not fit "
+                             f"{model.n_phases} phases, {len(names)} outputs and {P} unknowns")
+        series = FourierSeries(np.asarray(fitted["series_coef"], dtype=float))
+        if series.dim != local.shape[1] * P:
+            raise ValueError(f"{cls.__name__}.from_state: the coefficient series has {series.dim} values, "
+                             f"expected {local.shape[1] * P}")
+        i = fitted["info"]
+        model.blocks_, model.shape_dim = blocks, n
+        model.gait_ = GaitEstimate.from_state(fitted["gait"])
+        model.info_ = LocalFitInfo(phases=np.asarray(i["phases"], dtype=float), n_samples=np.asarray(i["n_samples"]),
+                                   radius=np.asarray(i["radius"], dtype=float), rank=np.asarray(i["rank"]),
+                                   n_unknowns=int(i["n_unknowns"]),
+                                   residual_rms=np.asarray(i["residual_rms"], dtype=float))
+        model.scalar_output_ = bool(fitted["scalar_output"])
+        model.output_names_ = names
+        model.feature_names_ = [lab for b in blocks for lab in b.labels([f"r{j}" for j in range(n)])]
+        model.beta_, model.series_ = local, series
+        model._restore_extra(fitted.get("extra") or {})
+        return model
+
+
+#: Model kinds a model file may name, by :attr:`PhaseLocalModel.kind` (a whitelist; see :func:`model_from_state`).
+MODEL_KINDS: dict[str, type] = {PhaseLocalModel.kind: PhaseLocalModel}
+
+
+def register_model(cls):
+    """Let model files name ``cls`` (a class with ``kind``, ``to_state`` and ``from_state``); a decorator."""
+    kind = getattr(cls, "kind", None)
+    if not isinstance(kind, str) or not hasattr(cls, "from_state"):
+        raise TypeError(f"register_model: {cls!r} needs a kind and from_state")
+    if MODEL_KINDS.get(kind, cls) is not cls:
+        raise ValueError(f"register_model: the kind {kind!r} is taken by {MODEL_KINDS[kind].__name__}")
+    MODEL_KINDS[kind] = cls
+    return cls
+
+
+def model_from_state(state: dict):
+    """Rebuild any registered model from its :meth:`~PhaseLocalModel.to_state` dict."""
+    kind = state.get("kind") if isinstance(state, dict) else None
+    if kind not in MODEL_KINDS:
+        raise ValueError(f"model_from_state: unknown model kind {kind!r}; known: {sorted(MODEL_KINDS)}")
+    return MODEL_KINDS[kind].from_state(state)
+
+
+def _register_baseline():
+    from .quality import PhaseAverageModel
+
+    register_model(PhaseAverageModel)
+
+
+_register_baseline()
