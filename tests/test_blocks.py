@@ -5,6 +5,7 @@ import pytest
 
 from geogait.errors import NotFittedError
 from geogait.fourier import FourierSeries
+from geogait.gait import KnownGait
 from geogait.models import (PhaseLocalModel, StokesConnectionModel, StokesMetricModel, model_from_state,
                             stokes_connection_blocks)
 from geogait.models.blocks import (Constant, Delta, DeltaDDot, DeltaDot, DeltaDotDelta, RegressorBlock,
@@ -15,28 +16,21 @@ from geogait.systems import PurcellSwimmer, purcell_x_extremal_gait, simulate_ga
 from geogait.trajectory import Trajectory
 
 
-class KnownGait:
-    """A gait estimate with an exact theta(phi) and a constant offset covariance (what the model reads)."""
-
-    def __init__(self, n=2, period=2 * np.pi, sd=0.1):
-        rng = np.random.default_rng(0)
-        self.theta = FourierSeries.from_cos_sin(rng.normal(size=n), rng.normal(size=(2, n)), rng.normal(size=(2, n)))
-        self.period, self.sd, self.n = period, sd, n
-
-    def theta_dot(self, phi):
-        return self.theta.derivative()(phi) * (2 * np.pi / self.period)
-
-    def covariance_at(self, phi):
-        return np.broadcast_to(self.sd**2 * np.eye(self.n), np.shape(phi) + (self.n, self.n))
+def _known_gait(n=2, sd=0.1):
+    """An exact gait (two harmonics) with an isotropic offset covariance sd^2 I."""
+    rng = np.random.default_rng(0)
+    series = FourierSeries.from_cos_sin(rng.normal(size=n), rng.normal(size=(2, n)), rng.normal(size=(2, n)))
+    return KnownGait(series, sd**2)
 
 
 def _samples(gait, T=6000, seed=1):
     """Phases uniformly around the cycle and shapes scattered about the gait (no dynamics needed)."""
     rng = np.random.default_rng(seed)
+    n = gait.shape_dim
     phase = np.sort(rng.uniform(0, 2 * np.pi * 30, T)) % (2 * np.pi)
-    r = gait.theta(phase) + gait.sd * rng.standard_normal((T, gait.n))
-    rdot = gait.theta_dot(phase) + rng.standard_normal((T, gait.n))
-    rddot = rng.standard_normal((T, gait.n))
+    r = gait.theta(phase) + np.sqrt(gait.variance) * rng.standard_normal((T, n))
+    rdot = gait.theta_dot(phase) + rng.standard_normal((T, n))
+    rddot = rng.standard_normal((T, n))
     return phase, r, rdot, rddot
 
 
@@ -58,7 +52,7 @@ class CubeDelta(RegressorBlock):
 def test_a_new_block_needs_no_edit_of_the_model():
     """y = r0^3 + 2 r1 rdot1 is exactly [1, delta, deltadot, deltadot (x) delta, sym(delta delta), delta^3]
     around any gait point, so the per-phase fit recovers the cube's coefficient 1 exactly."""
-    gait = KnownGait()
+    gait = _known_gait()
     phase, r, rdot, _ = _samples(gait)
     y = r[:, 0] ** 3 + 2 * r[:, 1] * rdot[:, 1]
     blocks = stokes_connection_blocks(quadratic=True) + (CubeDelta(index=[0]),)
@@ -73,7 +67,7 @@ def test_a_new_block_needs_no_edit_of_the_model():
 
 def test_acceleration_and_velocity_product_blocks_recover_a_perturbed_stokes_like_law():
     """y = A rdot + eps (P rddot + rdot^T Q rdot): the perturbed-Stokes block list recovers P and Q."""
-    gait = KnownGait()
+    gait = _known_gait()
     phase, r, rdot, rddot = _samples(gait)
     P, Q = np.array([0.3, -0.2]), np.array([[0.5, 0.1], [0.1, -0.4]])
     y = rdot @ np.array([1.0, 2.0]) + rddot @ P + np.einsum("ti,ij,tj->t", rdot, Q, rdot)

@@ -5,7 +5,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import KnownGait
+from geogait.gait import KnownGait
 
 from geogait.models import (
     ModelFitError,

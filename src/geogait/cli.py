@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import GeogaitError
+
 from .fileio import read_json, write_json
 
 __all__ = ["main", "load_trial", "OBJECTIVES"]
@@ -154,7 +156,7 @@ def _gait_for(args, system):
     return par.gait(p)
 
 
-class CommandFailed(Exception):
+class CommandFailed(GeogaitError):
     """The computation failed on input that was read correctly (exit code 1)."""
 
 

@@ -117,6 +117,7 @@ from .trajectory import differentiate
 
 __all__ = [
     "GaitEstimate",
+    "KnownGait",
     "GaitError",
     "GaitTypeError",
     "extract_gait",
@@ -475,6 +476,39 @@ class GaitEstimate:
 # --------------------------------------------------------------------------
 # extraction
 # --------------------------------------------------------------------------
+
+class KnownGait:
+    """A gait known exactly (e.g. a commanded reference), with an isotropic offset covariance.
+
+    Has what the phase-local models read from a :class:`GaitEstimate`:
+    ``theta(phi)``, ``theta_dot(phi)``, ``covariance_at(phi)`` (``variance``
+    times the identity) and ``period``. It isolates a later stage (the
+    regression, the step search) from phase and gait estimation errors, in
+    tests, benchmarks and comparisons with a simulator's own driver.
+    """
+
+    def __init__(self, series: FourierSeries, variance: float, period: float = 2 * np.pi):
+        if not isinstance(series, FourierSeries):
+            raise GaitTypeError(f"KnownGait: series must be a FourierSeries, got {type(series).__name__}")
+        if not (np.isfinite(variance) and variance >= 0 and np.isfinite(period) and period > 0):
+            raise GaitError(f"KnownGait: variance must be >= 0 and period positive, got {variance!r}, {period!r}")
+        self.theta, self.variance, self.period = series, float(variance), float(period)
+        self._theta_dot = series.derivative() * (2 * np.pi / self.period)
+
+    @property
+    def shape_dim(self) -> int:
+        return self.theta.dim
+
+    def theta_dot(self, phi) -> np.ndarray:
+        """``d theta / dt`` at phases (...): (..., n)."""
+        return self._theta_dot(phi)
+
+    def covariance_at(self, phi) -> np.ndarray:
+        """``variance * I`` at phases (...): (..., n, n)."""
+        phi = np.asarray(phi, dtype=float)
+        n = self.shape_dim
+        return np.broadcast_to(self.variance * np.eye(n), phi.shape + (n, n))
+
 
 def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
                  n_bins: int = DEFAULT_N_BINS, cov_order: int = DEFAULT_COV_ORDER,

@@ -27,7 +27,14 @@ from .trajectory import Trajectory
 
 __all__ = ["FittedModels", "fit_models", "score_models", "oscillating_channels", "save_models", "load_models"]
 
-def oscillating_channels(r, *, relative: float = 0.25) -> np.ndarray:
+#: A shape channel carries the rhythm when its standard deviation is at least this fraction of the
+#: largest channel's (the reciprocal starts of §2.7 drive two joints and hold the others still).
+OSCILLATING_RELATIVE = 0.25
+#: Stricter thresholds tried in turn when Phaser rejects a weak channel (1.0: the largest alone).
+OSCILLATING_RETRY = (0.25, 0.5, 0.75, 1.0)
+
+
+def oscillating_channels(r, *, relative: float = OSCILLATING_RELATIVE) -> np.ndarray:
     """Indices of the shape channels that carry the rhythm, for phase estimation.
 
     A gait may hold some joints still (the reciprocal initial gaits of §2.7
@@ -82,7 +89,7 @@ def _fit_phaser(r, phaser):
     """
     sd = np.std(r, axis=0)
     last_error = None
-    for relative in (0.25, 0.5, 0.75, 1.0):
+    for relative in OSCILLATING_RETRY:
         channels = oscillating_channels(r, relative=relative)
         if phaser is None:  # the Poincare section on the channel with the largest swing
             candidate = Phaser(section_channel=int(np.argmax(sd[channels])))

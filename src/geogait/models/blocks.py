@@ -166,34 +166,34 @@ class Constant(RegressorBlock):
         return {"kind": self.kind}
 
 
-class Delta(RegressorBlock):
+class _Linear(RegressorBlock):
+    """One offset vector itself (``delta``, ``deltadot`` or ``deltaddot``), optionally some components."""
+
+    symbol: ClassVar[str] = ""
+
+    def _vector(self, x: LocalOffsets) -> np.ndarray:
+        return getattr(x, self.symbol)
+
+    def n_columns(self, n):
+        return self._m(n)
+
+    def features(self, x):
+        return self._pick(self._vector(x))
+
+    def labels(self, names):
+        return [f"{self.symbol}[{a}]" for a in self._names(names)]
+
+
+class Delta(_Linear):
     """``delta_j``: first-order shape dependence of the on-gait output (``B`` of eq. 2.12)."""
 
-    kind = "delta"
-
-    def n_columns(self, n):
-        return self._m(n)
-
-    def features(self, x):
-        return self._pick(x.delta)
-
-    def labels(self, names):
-        return [f"delta[{a}]" for a in self._names(names)]
+    kind = symbol = "delta"
 
 
-class DeltaDot(RegressorBlock):
+class DeltaDot(_Linear):
     """``deltadot_i``: the connection at the gait point (``A`` of eq. 2.12)."""
 
-    kind = "deltadot"
-
-    def n_columns(self, n):
-        return self._m(n)
-
-    def features(self, x):
-        return self._pick(x.deltadot)
-
-    def labels(self, names):
-        return [f"deltadot[{a}]" for a in self._names(names)]
+    kind = symbol = "deltadot"
 
 
 class DeltaDotDelta(RegressorBlock):
@@ -259,22 +259,16 @@ class SymDeltaDotDeltaDot(_Symmetric):
         return x.deltadot
 
 
-class DeltaDDot(RegressorBlock):
+class DeltaDDot(_Linear):
     """``deltaddot_i``: shape-acceleration terms of the perturbed-Stokes correction (DESIGN.md §3)."""
 
-    kind = "deltaddot"
+    kind = symbol = "deltaddot"
     needs_acceleration = True
 
-    def n_columns(self, n):
-        return self._m(n)
-
-    def features(self, x):
+    def _vector(self, x):
         if x.deltaddot is None:
             raise ValueError(f"{self!r} needs shape accelerations (rddot); pass them to fit / predict")
-        return self._pick(x.deltaddot)
-
-    def labels(self, names):
-        return [f"deltaddot[{a}]" for a in self._names(names)]
+        return x.deltaddot
 
 
 class RecentredVelocityQuadratic(RegressorBlock):

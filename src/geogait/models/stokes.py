@@ -188,7 +188,7 @@ class StokesConnectionModel(PhaseLocalModel):
 
         Eq. 2.12 contracted with the coefficient tensors: the same numbers as
         the generic design-matrix product, without building the design for
-        every candidate (several times faster: ``benchmarks/model_design.py``).
+        every candidate (faster for the candidate batches of the optimizer: ``benchmarks/model_design.py``).
         """
         phase = np.asarray(phase, dtype=float)
         c = self.coefficients(phase)
