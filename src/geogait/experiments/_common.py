@@ -15,6 +15,17 @@ import numpy as np
 from ..fileio import atomic_path, to_jsonable, write_json
 from ..plotting import new_figure  # noqa: F401  (re-exported for the experiment modules)
 
+
+def task_rng(seed: int, stream: int) -> np.random.Generator:
+    """The random generator of task ``stream`` of a study seeded with ``seed``.
+
+    It is child ``stream`` of ``numpy.random.SeedSequence(seed).spawn(...)``
+    (the same state, built directly so a task needs only two integers):
+    independent streams for the tasks, whatever their number, and the same
+    streams in a worker process as in the parent.
+    """
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(stream),)))
+
 SIZES = ("quick", "full")
 DEFAULT_OUT = Path("geogait-out") / "experiments"
 

@@ -29,7 +29,7 @@ from ..predict import model_phases
 from ..runners import SimulatedTrialSource
 from ..systems import PurcellSwimmer, cycle_motion
 from ..fileio import read_json, write_json
-from ._common import _to_jsonable
+from ._common import _to_jsonable, task_rng
 
 ETA, ALPHA = 0.025, 0.05
 
@@ -57,7 +57,8 @@ def _cache_key(task: dict) -> dict:
 
 
 def run_once(task: dict) -> dict:
-    """One optimisation run; ``task`` has n_links, joints, seed, eta_mult, iterations, cycles, cache."""
+    """One optimisation run; ``task`` has n_links, joints, seed, eta_mult, iterations, cycles, cache, and
+    optionally ``stream`` (default 0): the run's random generator is :func:`task_rng(seed, stream) <task_rng>`."""
     cache = Path(task["cache"]) if task.get("cache") else None
     if cache is not None and cache.exists():
         saved = read_json(cache, what="study cache")
@@ -74,7 +75,7 @@ def run_once(task: dict) -> dict:
     opt = GaitOptimizer(source, par, StraightEfficiency(), iterations=task["iterations"], cycles=task["cycles"],
                         progress=False,
                         checkpoint=None if cache is None else cache.with_suffix(".checkpoint.json"))
-    res = opt.run(par.reciprocal(task["joints"], 1.0), seed=task["seed"], resume=True)
+    res = opt.run(par.reciprocal(task["joints"], 1.0), rng=task_rng(task["seed"], task.get("stream", 0)), resume=True)
     true = score_true(system, par, res.params)
     out = {"task": _cache_key(task), "params": res.params,
            "measured_objective": res.measured_objective, "predicted_objective": res.predicted_objective,

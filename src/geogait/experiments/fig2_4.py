@@ -32,7 +32,7 @@ import numpy as np
 from ..models.reference import AnalyticTaylorModel, GroundTruthModel, TemplateModel
 from ..pipeline import fit_models, score_models
 from ..systems import PurcellSwimmer, purcell_x_extremal_gait, serpenoid_gait, simulate_gait
-from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, write_outputs
+from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
 
 NAME = "fig2_4"
 SIZES = {"quick": {"pairs": 1}, "full": {"pairs": 10}}
@@ -43,7 +43,7 @@ CASES = {
 COMPONENTS = ("x", "y", "theta")
 
 
-def compare_models(n_links, gait, seed, *, eta=0.025, cycles=30):
+def compare_models(n_links, gait, rng, *, eta=0.025, cycles=30):
     """One trial pair: model predictions against ground truth on both trials.
 
     Returns ``{"in_sample": ..., "held_out": ...}``; each holds the phase,
@@ -51,7 +51,6 @@ def compare_models(n_links, gait, seed, *, eta=0.025, cycles=30):
     and template models on that trial, plus the held-out Gamma scores.
     """
     system = PurcellSwimmer(n_links)
-    rng = np.random.default_rng(seed)
     sims = [simulate_gait(system, gait, cycles, rng, eta=eta) for _ in range(2)]
     train, test = (s.trajectory() for s in sims)
     # as in the thesis, the models learn the simulator's own velocities (xi = A(r) rdot)
@@ -96,8 +95,8 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     started = time.perf_counter()
     pairs = SIZES[size]["pairs"]
     tasks = [(name, n, k) for name, (n, _) in CASES.items() for k in range(pairs)]
-    results = parallel_map(lambda task: compare_models(task[1], CASES[task[0]][1](), seed + 1000 * task[2] + task[1]),
-                           tasks, jobs=jobs, backend=backend)
+    results = parallel_map(lambda task: compare_models(task[1], CASES[task[0]][1](), task_rng(seed, task[3])),
+                           [task + (i,) for i, task in enumerate(tasks)], jobs=jobs, backend=backend)
     figures = {"seed": seed, "size": size, "trial_pairs": pairs, "eta": 0.025, "alpha": 0.05, "cycles": 30,
                "samples_per_cycle": 100, "units": "velocities in body lengths (rad) per unit time",
                "gaits": {"3-link": "x-extremal (issue 4 Fourier form)", "9-link": "serpenoid, amplitude 0.6 rad, 1 wave"},

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, write_outputs
+from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
 from .fig2_4 import CASES, compare_models
 
 NAME = "fig2_5"
@@ -25,9 +25,9 @@ SIZES = {"quick": {"trials": 3, "systems": ("3-link",)}, "full": {"trials": 20, 
 
 
 def _one(task):
-    name, mult, seed = task
+    name, mult, seed, stream = task
     n_links, make_gait = CASES[name]
-    res = compare_models(n_links, make_gait(), seed, eta=0.025 * mult)["held_out"]
+    res = compare_models(n_links, make_gait(), task_rng(seed, stream), eta=0.025 * mult)["held_out"]
     rms = lambda key: np.sqrt(np.mean((res[key] - res["truth"]) ** 2, axis=0))
     return {"data_driven": rms("dd"), "analytic": rms("an"), "template": rms("tp")}
 
@@ -37,8 +37,8 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     check_size(size)
     started = time.perf_counter()
     cfg = SIZES[size]
-    tasks = [(name, mult, seed + 7919 * k + int(100 * mult) + 13 * CASES[name][0])
-             for name in cfg["systems"] for mult in NOISE for k in range(cfg["trials"])]
+    cases = [(name, mult) for name in cfg["systems"] for mult in NOISE for _ in range(cfg["trials"])]
+    tasks = [(name, mult, seed, stream) for stream, (name, mult) in enumerate(cases)]
     out = parallel_map(_one, tasks, jobs=jobs, backend=backend)
     figures = {"seed": seed, "size": size, "trials_per_level": cfg["trials"], "eta": 0.025, "alpha": 0.05,
                "noise_multipliers": list(NOISE), "cycles": 30,
@@ -47,7 +47,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     for ax, name in zip(axes[0], cfg["systems"]):
         per_level = {}
         for j, mult in enumerate(NOISE):
-            rows = [o for (nm, m, _), o in zip(tasks, out) if nm == name and m == mult]
+            rows = [o for (nm, m), o in zip(cases, out) if nm == name and m == mult]
             dd = np.array([o["data_driven"] for o in rows])
             an = np.array([o["analytic"] for o in rows])
             per_level[str(mult)] = {

@@ -42,10 +42,11 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     started = time.perf_counter()
     cfg = SIZES[size]
     cache_dir = Path(out_dir) / f"{NAME}_{size}_runs"
-    tasks = [{"n_links": 9, "joints": list(pair), "seed": seed + 1000 * rep + 10 * pair[0] + pair[1],
+    starts = [(pair, rep) for pair in cfg["pairs"] for rep in range(cfg["repeats"])]
+    tasks = [{"n_links": 9, "joints": list(pair), "seed": seed, "stream": stream,
               "eta_mult": 1.0, "iterations": cfg["iterations"], "cycles": cfg["cycles"],
               "cache": str(cache_dir / f"j{pair[0]}{pair[1]}_r{rep}_s{seed}.json")}
-             for pair in cfg["pairs"] for rep in range(cfg["repeats"])]
+             for stream, (pair, rep) in enumerate(starts)]
     runs = parallel_map(run_once, tasks, jobs=jobs, backend=backend)
     par = parametrization_for(9)
     finals = np.array([r["params"][-1] for r in runs])

@@ -29,7 +29,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     check_size(size)
     started = time.perf_counter()
     cfg = SIZES[size]
-    task = {"n_links": 9, "joints": [1, 6], "seed": seed, "eta_mult": 1.0, **cfg,
+    task = {"n_links": 9, "joints": [1, 6], "seed": seed, "stream": 0, "eta_mult": 1.0, **cfg,
             "cache": str(Path(out_dir) / f"{NAME}_{size}_runs" / f"run_s{seed}.json")}
     res = run_once(task)
     par = parametrization_for(9)

@@ -28,10 +28,11 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     started = time.perf_counter()
     cfg = SIZES[size]
     cache_dir = Path(out_dir) / f"{NAME}_{size}_runs"
-    tasks = [{"n_links": 9, "joints": [1, 6], "seed": seed + 100 * k + int(10 * m), "eta_mult": m,
+    levels = [(m, k) for m in NOISE for k in range(cfg["runs"])]
+    tasks = [{"n_links": 9, "joints": [1, 6], "seed": seed, "stream": stream, "eta_mult": m,
               "iterations": cfg["iterations"], "cycles": cfg["cycles"],
               "cache": str(cache_dir / f"eta{m}_r{k}_s{seed}.json")}
-             for m in NOISE for k in range(cfg["runs"])]
+             for stream, (m, k) in enumerate(levels)]
     runs = parallel_map(run_once, tasks, jobs=jobs, backend=backend)
     figures = {"seed": seed, "size": size, **cfg, "noise_multipliers": list(NOISE), "eta": 0.025, "levels": {}}
     fig, (ax0, ax1) = new_figure(1, 2, figsize=(13, 5))

@@ -29,8 +29,9 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     started = time.perf_counter()
     cfg = SIZES[size]
     cache_dir = Path(out_dir) / f"{NAME}_{size}_runs"
-    tasks = [{"n_links": 3, "joints": [0, 1], "seed": seed + k, "eta_mult": 1.0, "iterations": cfg["iterations"],
-              "cycles": cfg["cycles"], "cache": str(cache_dir / f"run_s{seed + k}.json")} for k in range(cfg["seeds"])]
+    tasks = [{"n_links": 3, "joints": [0, 1], "seed": seed, "stream": k, "eta_mult": 1.0,
+              "iterations": cfg["iterations"], "cycles": cfg["cycles"], "cache": str(cache_dir / f"run_s{seed}_{k}.json")}
+             for k in range(cfg["seeds"])]
     runs = parallel_map(run_once, tasks, jobs=jobs, backend=backend)
     par = parametrization_for(3)
     sym = par.pack(a=[1.0, 1.0], phase=[np.pi / 2 + 0.9, np.pi / 2 - 0.9])  # a symmetric, straight ellipse
