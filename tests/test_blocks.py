@@ -165,3 +165,28 @@ def test_a_model_is_fitted_and_scored_on_a_1d_swimmer():
                          phases=phi - offset, group=fitted.group)
     assert pred.net.shape == (1,)
     assert pred.net[0] == pytest.approx(-C_AREA * np.pi * 0.5, rel=0.05)
+
+
+def test_the_optimizer_steps_a_1d_swimmer_and_refuses_a_mismatched_objective():
+    from geogait.objectives import Efficiency
+    from geogait.optimize import GaitOptimizer
+    from geogait.parametrize import EllipseBumps
+
+    class Replay:
+        def __init__(self, trajectory):
+            self.trajectory = trajectory
+
+        def run(self, gait, cycles, rng):
+            return self.trajectory
+
+    par = EllipseBumps(2, 6)
+    p0 = par.pack(a=[1.0, 0.5], phase=[np.pi / 2, 0.0])  # r = (cos, 0.5 sin): the recorded ellipse
+    trial = _linear_swimmer_trial(30, 2)
+    trial = Trajectory(trial.t, trial.r, trial.g, cost_rate=np.sum(trial.rdot**2, axis=1), group="R1")
+    opt = GaitOptimizer(Replay(trial), par, Efficiency(group="R1"), iterations=1, progress=False)
+    p1, rec = opt.step(p0, np.random.default_rng(0))
+    assert len(rec.measured_net) == 1 and rec.measured_net[0] < 0  # the ellipse runs clockwise in (r0, r1)
+    assert np.all(np.isfinite(p1)) and rec.predicted_objective == pytest.approx(rec.measured_objective, rel=0.1)
+    wrong = GaitOptimizer(Replay(trial), par, Efficiency(), iterations=1, progress=False)
+    with pytest.raises(ValueError, match="group='R1'"):
+        wrong.step(p0, np.random.default_rng(0))

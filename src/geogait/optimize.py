@@ -443,6 +443,10 @@ class GaitOptimizer:
             gait = self.parametrization.gait(P[k])
             trajectory = self.source.run(gait, self.cycles, rng)
             fitted, regularised = self._fit(trajectory)
+            if fitted.group != self.library.group:
+                raise ValueError(f"GaitOptimizer: the trial's poses are on {fitted.group!r} but the objective "
+                                 f"scores motions on {self.library.group!r}; construct the objective with "
+                                 f"group={fitted.group.name!r}")
             _, offset = fitted.gait.aligned_to(gait)  # commanded phase = estimated phase + offset
             measured = measure_cycles(trajectory, fitted.phase + offset)  # cycles start at commanded phase 0
             models.append(GaitModel(fitted, self.parametrization, offset=offset, n_phases=self.n_phases))
