@@ -65,7 +65,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import GeogaitError
-from .fileio import atomic_path, atomic_writer
+from .fileio import atomic_writer
 from .trajectory import MIN_SAMPLES, Trajectory, TrajectoryError
 
 __all__ = [
@@ -511,13 +511,6 @@ class _Samples:
         return Trajectory(t, r, g, cost, commanded=self.commanded(), actuated=self.actuated)
 
 
-def _write_atomic(path: Path, write) -> None:
-    """``write(tmp)`` to a temporary file that replaces ``path`` on success (:func:`geogait.fileio.atomic_path`)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        write(tmp)
-
-
 class HardwareTrialSource:
     """Run gaits on a robot through two user callables; see the module docstring.
 
@@ -796,7 +789,8 @@ class HardwareTrialSource:
                                 samples, counts, K, aborted_path, wall0, stop=False)
         saved = None
         if path is not None:
-            _write_atomic(path, trajectory.save_npz)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            trajectory.save_npz(path)  # atomic
             saved = path
         self.last_report = self._report(saved, None, samples, counts, K, wall0)
         return trajectory
@@ -860,8 +854,9 @@ class HardwareTrialSource:
         saved = None
         if path is not None:
             try:
+                path.parent.mkdir(parents=True, exist_ok=True)
                 if trajectory is not None:
-                    _write_atomic(path, trajectory.save_npz)
+                    trajectory.save_npz(path)  # atomic
                 else:
                     t, r, g, cost = samples.arrays()
                     arrays = {"t": t, "r": r, "g": g, "commanded": samples.commanded()}
@@ -870,11 +865,8 @@ class HardwareTrialSource:
                     if cost is not None:
                         arrays["cost_rate"] = cost
 
-                    def write(p):
-                        with open(p, "wb") as fh:
-                            np.savez(fh, **arrays)
-
-                    _write_atomic(path, write)
+                    with atomic_writer(path, "wb") as fh:
+                        np.savez(fh, **arrays)
                 saved = path
             except OSError as exc:
                 notes.append(f"saving to {path} failed: {exc}")

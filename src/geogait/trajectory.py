@@ -123,6 +123,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from .errors import GeogaitError
+from .fileio import atomic_writer
 from .groups import SE2, GroupError, LieGroup, Translations, get_group
 
 __all__ = [
@@ -934,7 +935,7 @@ class Trajectory:
             arrays["commanded"] = self.commanded
         if self.actuated is not None:
             arrays["actuated"] = self.actuated
-        with open(path, "wb") as fh:
+        with atomic_writer(path, "wb") as fh:  # an interrupted save leaves any old file intact
             np.savez(fh, **arrays)
 
     @classmethod
@@ -1217,7 +1218,7 @@ class Trajectory:
                           for j in np.flatnonzero(self.actuated_mask))
             blocks.append(self.commanded)
         data = np.hstack(blocks).tolist()
-        with open(path, "w", newline="", encoding="utf-8") as fh:
+        with atomic_writer(path, "w", newline="") as fh:
             writer = csv.writer(fh, delimiter=delimiter, lineterminator="\n")
             writer.writerow(header)
             writer.writerows([repr(v) for v in row] for row in data)
