@@ -293,12 +293,17 @@ def neighbourhood_radius(seeds) -> dict:
                "ratio_of_means_3_over_2": (np.nanmean(e["3"], axis=0) / np.nanmean(e["2"], axis=0)).tolist()}
         out["cases"][f"{n_links}-link"] = res
         print(f"   {n_links}-link, {gait_name}:")
-        for k, comp in enumerate(COMPONENTS):
-            print(f"     {comp:<5} r=2 {_fmt(_column(res['rms_2'], k), 1e3)}, "
-                  f"r=3 {_fmt(_column(res['rms_3'], k), 1e3)}; "
-                  f"3/2 {_fmt(_column(res['ratio_3_over_2'], k), digits=2)}")
+        _print_comparison(res, ("rms_2", "r=2"), ("rms_3", "r=3"), ("ratio_3_over_2", "3/2"))
     print(f"   previously documented: {PREVIOUS['radius']}")
     return out
+
+
+def _print_comparison(res, first, second, ratio):
+    """One line per velocity component: two errors (x 1e-3) and their ratio; each argument is (key, label)."""
+    for k, comp in enumerate(COMPONENTS):
+        print(f"     {comp:<5} {first[1]} {_fmt(_column(res[first[0]], k), 1e3)}, "
+              f"{second[1]} {_fmt(_column(res[second[0]], k), 1e3)}; "
+              f"{ratio[1]} {_fmt(_column(res[ratio[0]], k), digits=2)}")
 
 
 # --------------------------------------------------------------------------
@@ -317,10 +322,7 @@ def fourier_order(seeds) -> dict:
            "ratio_of_means_8_over_default": (np.nanmean(e["8"], axis=0) / np.nanmean(e["default"], axis=0)).tolist()}
     print(f"\n4. Fourier order: 3-link x-extremal gait, order 8 vs default {default_order}, held-out RMS error, "
           f"train {TRAIN_CYCLES} cycles, {len(seeds)} seeds (x 1e-3)")
-    for k, comp in enumerate(COMPONENTS):
-        print(f"     {comp:<5} default {_fmt(_column(res['rms_default'], k), 1e3)}, "
-              f"order 8 {_fmt(_column(res['rms_8'], k), 1e3)}; 8/default "
-              f"{_fmt(_column(res['ratio_8_over_default'], k), digits=2)}")
+    _print_comparison(res, ("rms_default", "default"), ("rms_8", "order 8"), ("ratio_8_over_default", "8/default"))
     print(f"   previously documented: {PREVIOUS['order']}")
     return res
 

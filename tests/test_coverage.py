@@ -4,7 +4,7 @@ import itertools
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
+from scipy.linalg import expm, logm
 
 from geogait.coverage import CoverageObjective, coverage_cost, library_words
 from geogait.groups import SE2, SE3, Translations
@@ -31,17 +31,53 @@ def _random(group, rng, n):
     return rng.normal(size=(n, group.dim))
 
 
+def _as_matrix(group, g):
+    """A pose as a homogeneous matrix (SE(2): (x, y, theta) -> 3 x 3; SE(3) poses already are 4 x 4)."""
+    if group is SE2:
+        x, y, th = g
+        return np.array([[np.cos(th), -np.sin(th), x], [np.sin(th), np.cos(th), y], [0.0, 0.0, 1.0]])
+    return np.asarray(g, dtype=float)
+
+
+def _matrix_distance(G, W):
+    """sqrt(|v|^2 + (|omega| / pi)^2) of the matrix logarithm (scipy.linalg.logm) of G^-1 W.
+
+    Written from the definition (eq. 3.2 with half a turn weighted like one body
+    length), sharing nothing with geogait's closed-form logs.
+    """
+    X = logm(np.linalg.inv(G) @ W)
+    assert np.max(np.abs(np.imag(X))) < 1e-10  # the principal logarithm of a rigid motion is real
+    X = np.real(X)
+    m = X.shape[0] - 1  # 2 (SE(2)) or 3 (SE(3))
+    v = X[:m, m]
+    omega = X[1, 0] if m == 2 else np.array([X[2, 1], X[0, 2], X[1, 0]])
+    return float(np.sqrt(v @ v + np.sum(np.square(omega)) / np.pi**2))
+
+
 def _brute_force(group, nets, goals, weights, k):
-    """Explicit list of words, plain loops, the matrix/pose product written out one word at a time."""
-    letters = list(nets) + [group.inverse(g) for g in nets]
+    """Explicit list of words, plain loops, one word at a time, independent of geogait's group maps.
+
+    SE(2) and SE(3): products of homogeneous matrices (``@``, inverses by
+    :func:`numpy.linalg.inv`) and the distance through :func:`scipy.linalg.logm`;
+    R^k: sums of vectors and the Euclidean distance.
+    """
+    if isinstance(group, Translations):
+        letters = [np.asarray(g, dtype=float) for g in nets] + [-np.asarray(g, dtype=float) for g in nets]
+        compose, distance = np.add, lambda G, W: float(np.linalg.norm(W - G))
+        goals = [np.asarray(G, dtype=float) for G in goals]
+    else:
+        mats = [_as_matrix(group, g) for g in nets]
+        letters = mats + [np.linalg.inv(m) for m in mats]
+        compose, distance = np.matmul, _matrix_distance
+        goals = [_as_matrix(group, G) for G in goals]
     best = np.full(len(goals), np.inf)
     for length in range(1, k + 1):
         for word in itertools.product(range(len(letters)), repeat=length):
             g = letters[word[0]]
             for a in word[1:]:
-                g = group.compose(g, letters[a])
+                g = compose(g, letters[a])
             for i, goal in enumerate(goals):
-                best[i] = min(best[i], float(group.distance(goal, g)))
+                best[i] = min(best[i], distance(goal, g))
     return float(np.sum(weights * best) / np.sum(weights))
 
 

@@ -596,9 +596,9 @@ def test_gait_estimate_from_state_refuses_malformed_states(serp_estimate):
 
 def test_gait_errors_are_geogait_errors_and_the_cycle_rule_is_named(small_record):
     from geogait.errors import GeogaitError
-    from geogait.gait import GAIT_MIN_CYCLES, MIN_CYCLES, GaitError, GaitTypeError
+    from geogait.gait import GAIT_MIN_CYCLES, GaitError, GaitTypeError
 
-    assert MIN_CYCLES == GAIT_MIN_CYCLES == 3.0
+    assert GAIT_MIN_CYCLES == 3.0
     rec = small_record
     cut = int(rec.t.size * (GAIT_MIN_CYCLES - 0.5) / 6)  # 2.5 of the record's 6 cycles
     with pytest.raises(GaitError, match="at least 3 cycles") as exc:

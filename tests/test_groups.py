@@ -419,3 +419,38 @@ def test_translations_shape_errors():
         Translations(2).compose(np.zeros(2), np.zeros(3))
     with pytest.raises(GroupError, match=r"R1 poses must have shape \(\.\.\., 1\) as \('x',\)"):
         R1.check_poses(np.zeros((4, 2)), "traj")
+
+
+# --------------------------------------------------------------------------
+# means of poses (the mean net motion of a trial's cycles)
+# --------------------------------------------------------------------------
+
+def test_se3_mean_is_the_karcher_mean_and_a_rigid_motion():
+    from scipy.linalg import expm, logm
+
+    rng = np.random.default_rng(7)
+
+    def hat(v):
+        X = np.zeros((4, 4))
+        X[:3, 3] = v[:3]
+        X[:3, :3] = [[0, -v[5], v[4]], [v[5], 0, -v[3]], [-v[4], v[3], 0]]
+        return X
+
+    G = np.stack([expm(hat(rng.normal(scale=0.4, size=6))) for _ in range(15)])
+    m = SE3.mean(G)
+    SE3.check_poses(m)  # a rigid motion, unlike the entrywise mean of the matrices
+    # the defining property, with an independent logarithm: sum_i log(m^-1 g_i) = 0
+    tangent = sum(np.real(logm(np.linalg.solve(m, g))) for g in G)
+    np.testing.assert_allclose(tangent, 0.0, atol=1e-10)
+    with pytest.raises(GroupError):  # why the entrywise mean will not do
+        SE3.check_poses(G.mean(axis=0))
+
+
+def test_se2_mean_unwraps_angles_about_the_first_and_keeps_small_spreads_bit_for_bit():
+    rng = np.random.default_rng(8)
+    g = np.column_stack([rng.normal(size=(9, 2)), rng.normal(scale=0.3, size=9)])
+    np.testing.assert_array_equal(SE2.mean(g), g.mean(axis=0))
+    turning = np.array([[0.1, 0.0, np.pi - 0.05], [0.1, 0.0, -np.pi + 0.05]])  # 0.1 rad apart across the cut
+    m = SE2.mean(turning)
+    assert abs(abs(m[2]) - np.pi) < 1e-12  # half a turn, not the 0 of the plain average
+    np.testing.assert_allclose(Translations(2).mean(g[:, :2]), g[:, :2].mean(axis=0), rtol=0, atol=0)

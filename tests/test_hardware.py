@@ -39,9 +39,6 @@ from geogait.trajectory import Trajectory, TrajectoryError
 
 PERIOD, RATE, CYCLES = 0.5, 100.0, 4
 LIMIT, MAX_RATE = 1.5, 20.0  # rad, rad/s; the test gait peaks at 0.8 rad and 10 rad/s
-HAS_COMMANDED = "commanded" in getattr(Trajectory, "__dataclass_fields__", {})
-needs_commanded = pytest.mark.skipif(not HAS_COMMANDED, reason="Trajectory has no commanded field yet "
-                                     "(issue 10: being added in trajectory.py)")
 
 
 def circle_gait():
@@ -243,7 +240,6 @@ def test_abort_mid_trial_saves_samples_and_stops_sending(tmp_path):
     assert source._paths()[0] == tmp_path / "trial_0001.npz"
 
 
-@needs_commanded
 def test_passive_joint_robot_records_setpoints_beside_the_measured_shape(tmp_path):
     """A robot with 2 joints, only joint 0 driven: limits and clamp act on it, commanded is recorded."""
     clk, robot = _standin(r0=(0.0, 0.0), seed=3, passive_gain=-0.5)
@@ -457,6 +453,9 @@ def test_nothing_is_sent_when_the_gait_or_limits_are_invalid(tmp_path):
     (dict(period=1.0, save_dir=".", save_path="x.npz"), ValueError, "save_dir or save_path"),
     (dict(period=1.0, timeout=0), ValueError, "timeout"),
     (dict(period=1.0, drain=-1), ValueError, "drain"),
+    (dict(period=1.0, actuated=[0, 1]), ValueError, "actuated must be a 1-D bool mask"),
+    (dict(period=1.0, actuated=np.array([[True]])), ValueError, r"actuated must have shape \(n,\)"),
+    (dict(period=1.0, actuated=[False, False]), ValueError, "at least one joint"),
 ])
 def test_constructor_validates_arguments(kwargs, exc, match):
     with pytest.raises(exc, match=match):

@@ -123,3 +123,25 @@ def test_library_parameters_are_checked():
                         progress=False)
     with pytest.raises(ValueError, match=r"library of 3 gaits needs parameters of shape \(3, 26\)"):
         opt.run(np.zeros((2, par.n_params)), seed=0)
+
+
+def test_callbacks_of_every_form_and_stop_iteration_stops_cleanly(tmp_path):
+    """A one-argument callback gets the result positionally; the legacy (iteration, record) form too may stop
+    the run with StopIteration, which ends it cleanly with the checkpoint of the iterations done."""
+    par = EllipseBumps(2, 10)
+    p0 = par.reciprocal([0, 1], 1.0)
+    seen = []
+    plain = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), par, StraightEfficiency(), iterations=2,
+                          cycles=10, progress=False, callback=lambda res: seen.append(res.nit))
+    plain.run(p0, seed=4)
+    assert seen == [1, 2]
+
+    def legacy(k, record):
+        if k == 0:
+            raise StopIteration
+
+    stopper = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), par, StraightEfficiency(), iterations=3,
+                            cycles=10, progress=False, callback=legacy, checkpoint=tmp_path / "ck.json")
+    res = stopper.run(p0, seed=4)
+    assert res.nit == 1 and not res.success
+    assert len(json.loads((tmp_path / "ck.json").read_text())["history"]["records"]) == 1

@@ -20,12 +20,12 @@ from geogait.trajectory import Trajectory
 
 
 class LinearConnection:
-    """Test double: xi = A(r) rdot with A(r) = A0 + sum_i r_i A_i, and an optional group."""
+    """Test double: xi = A(r) rdot with A(r) = A0 + sum_i r_i A_i, and optionally the group it was fitted on."""
 
     def __init__(self, A0, A1, group=None):
         self.A0, self.A1 = np.asarray(A0, float), np.asarray(A1, float)  # (m, n), (n, m, n)
         if group is not None:
-            self.group = group
+            self.group_ = group  # as a fitted PhaseLocalModel records it
 
     def predict(self, phase, r, rdot):
         A = self.A0 + np.einsum("...i,imn->...mn", r, self.A1)

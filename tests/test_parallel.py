@@ -18,26 +18,37 @@ def square_and_pid(x):
     return x * x, os.getpid()
 
 
-def square_after_meeting(x, where, parties=2, timeout=30.0):
-    """``square_and_pid(x)``, once ``parties`` distinct processes have called this with the same ``where``.
+#: Seconds a worker waits at the rendezvous before giving up: a guard against a hang (a second
+#: worker that never starts), not part of what the tests check.
+RENDEZVOUS_TIMEOUT = 300.0
 
-    Each call leaves a file named after its process id in the directory
-    ``where`` and waits until there are ``parties`` of them. With two workers
-    this makes both take items (trivial items could otherwise all go to the
-    worker that started first). If only one process ever runs items, the
-    calls stop waiting ``timeout`` seconds after the first one arrived and the
-    test sees one pid: it fails, not hangs.
+_MET = set()  # per process: the rendezvous this process has already been to
+
+
+def square_after_meeting(x, barrier, name):
+    """``square_and_pid(x)``; the first item a process runs waits at ``barrier`` (two parties).
+
+    With two workers this makes both take items (trivial items could otherwise
+    all go to the worker that started first): the first worker is held on its
+    first item until the second one has one too, whatever the load. Only a
+    second worker that never comes breaks the barrier (after
+    :data:`RENDEZVOUS_TIMEOUT`), and the test then fails with that error.
+    ``name`` tells the tests' rendezvous apart in a worker that serves several.
     """
-    import time
-
-    mine = Path(where, str(os.getpid()))
-    if not mine.exists():  # created once per process: its time is when that process arrived
-        mine.touch()
-    while len(files := list(Path(where).iterdir())) < parties:
-        if time.time() > min(f.stat().st_mtime for f in files) + timeout:
-            break
-        time.sleep(0.01)
+    if name not in _MET:
+        _MET.add(name)
+        barrier.wait()
     return square_and_pid(x)
+
+
+@pytest.fixture
+def meeting(request):
+    """A partial of :func:`square_after_meeting` with a two-party barrier shared across processes."""
+    import multiprocessing
+
+    with multiprocessing.Manager() as manager:
+        barrier = manager.Barrier(2, timeout=RENDEZVOUS_TIMEOUT)
+        yield partial(square_after_meeting, barrier=barrier, name=request.node.nodeid)
 
 
 ITEMS = list(range(8))
@@ -50,8 +61,8 @@ def test_serial_map_runs_here_in_order():
     assert {pid for _, pid in out} == {os.getpid()}
 
 
-def test_loky_uses_two_worker_processes_and_keeps_order(tmp_path):
-    out = parallel_map(partial(square_after_meeting, where=tmp_path), ITEMS, jobs=2)
+def test_loky_uses_two_worker_processes_and_keeps_order(meeting):
+    out = parallel_map(meeting, ITEMS, jobs=2)
     assert [v for v, _ in out] == SQUARES
     pids = {pid for _, pid in out}
     assert os.getpid() not in pids
@@ -164,29 +175,21 @@ def _no_current_client():
 
 
 @pytest.mark.slow
-def test_dask_starts_and_closes_its_own_local_cluster(tmp_path):
+def test_dask_starts_and_closes_its_own_local_cluster(meeting):
     pytest.importorskip("distributed")
     import dask
 
     with dask.config.set({"scheduler-address": None}):  # not a cluster from the environment
-        out = parallel_map(partial(square_after_meeting, where=tmp_path), ITEMS, jobs=2, backend="dask")
+        out = parallel_map(meeting, ITEMS, jobs=2, backend="dask")
     assert [v for v, _ in out] == SQUARES  # same as the serial map, in order
     pids = {pid for _, pid in out}
     assert os.getpid() not in pids and len(pids) == 2  # jobs=2 worker processes
     assert _no_current_client()  # nothing left behind as the default client
-    for pid in pids:  # the worker processes are gone (closed, not leaked)
+    # the worker processes are gone (closed, not leaked): closing the LocalCluster joins (and so
+    # reaps) its worker processes before parallel_map returns, so there is nothing to wait for
+    for pid in pids:
         with pytest.raises(ProcessLookupError):
-            _wait_gone(pid)
-
-
-def _wait_gone(pid, timeout=10.0):
-    """Raise ProcessLookupError once ``pid`` has exited; return normally if it is still alive after ``timeout``."""
-    import time
-
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        os.kill(pid, 0)  # raises ProcessLookupError when the process is gone
-        time.sleep(0.05)
+            os.kill(pid, 0)  # signal 0: only asks whether the process exists
 
 
 def test_dask_uses_the_scheduler_address_setting_and_leaves_the_cluster_running(dask_cluster):

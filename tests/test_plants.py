@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from geogait.groups import R1
 from geogait.runners import SimulatedTrialSource
 from geogait.systems import (
     InertialPlant,
@@ -27,9 +28,6 @@ from geogait.systems import (
 )
 from geogait.trajectory import Trajectory
 
-HAS_ROLES = "commanded" in getattr(Trajectory, "__dataclass_fields__", {})
-needs_roles = pytest.mark.skipif(not HAS_ROLES, reason="Trajectory has no commanded/actuated fields yet "
-                                 "(issue 10: being added in trajectory.py)")
 
 
 class LinearSwimmer(StokesianSystem):
@@ -71,7 +69,6 @@ def test_kinematic_plant_and_source_are_bit_identical_to_the_simulator():
     assert repr(SimulatedTrialSource(sw, eta=0.01)) == f"SimulatedTrialSource({sw!r}, {{'eta': 0.01}})"
 
 
-@needs_roles
 def test_trajectory_records_setpoints_and_joint_roles():
     sw = PurcellSwimmer(3)
     traj = SimulatedTrialSource(sw).run(purcell_x_extremal_gait(), 2, np.random.default_rng(0))
@@ -105,8 +102,7 @@ def test_a_new_plant_needs_no_edit_of_existing_code():
     np.testing.assert_allclose(traj.r, 0.5 * gait(phi), atol=1e-12)
     expected = simulate(sw, traj.t, 0.5 * gait(phi)).g
     np.testing.assert_allclose(traj.g, expected, atol=1e-12)
-    if HAS_ROLES:
-        np.testing.assert_allclose(traj.commanded, gait(phi), atol=1e-12)
+    np.testing.assert_allclose(traj.commanded, gait(phi), atol=1e-12)
 
 
 def test_source_and_plant_input_errors_name_the_problem():
@@ -138,6 +134,29 @@ def test_source_and_plant_input_errors_name_the_problem():
     with pytest.raises(PlantError, match="time_constant"):
         ServoPlant(KinematicPlant(sw), time_constant=0.0)
     assert isinstance(PlantError("x"), ValueError)
+    np.testing.assert_array_equal(PassiveJointPlant(sw, [-2], stiffness=1.0).actuated, [True, False])
+
+
+class LineSwimmer(LinearSwimmer):
+    """LinearSwimmer on the line R^1: joint 0 pushes the body along x."""
+
+    group = R1
+
+    def connection(self, r):
+        return super().connection(r)[..., :1, :]
+
+
+def test_plants_move_the_body_on_the_systems_group():
+    t = np.linspace(0.0, 2.0, 41)
+    u = np.sin(t)
+    for plant in (KinematicPlant(LineSwimmer()), InertialPlant(LineSwimmer(), 0.0),
+                  PassiveJointPlant(LineSwimmer(), [True, False], stiffness=1.0)):
+        assert plant.group is R1
+        rec = plant.run(t, u if plant.n_actuated == 1 else np.column_stack([u, np.zeros_like(u)]))
+        assert rec.group is R1 and rec.g.shape == (41, 1)
+        np.testing.assert_allclose(rec.g[:, 0], u - u[0], atol=1e-14)  # x = r_0 on every chord
+        traj = rec.trajectory()
+        assert isinstance(traj, Trajectory) and traj.group is R1
 
 
 # ------------------------------------------------------------------ passive joints (thesis §4.1)
@@ -156,7 +175,7 @@ def _sine_run(plant, period=2 * np.pi, cycles=3, per_cycle=100):
     return plant.run(t, np.sin(2 * np.pi * t / period))
 
 
-def test_passive_dynamics_satisfy_the_force_balance_and_the_energy_balance():
+def test_passive_dynamics_follow_their_rate_and_balance_energy_over_a_cycle():
     sw = PurcellSwimmer(3)
     K, D = 0.02, 0.005
     plant = PassiveJointPlant(sw, [True, False], stiffness=K, damping=D, substeps=4)
@@ -164,19 +183,75 @@ def test_passive_dynamics_satisfy_the_force_balance_and_the_energy_balance():
     u, p = rec.r[:, 0], rec.r[:, 1]
     ud, pd = rec.rdot[:, 0], rec.rdot[:, 1]
     M = sw.metric(rec.r)
-    # the passive row of the balance (eq. 4.12 with a spring and a damper), at every sample
-    np.testing.assert_allclose(M[:, 1, 0] * ud + (M[:, 1, 1] + D) * pd, -K * p, atol=1e-14)
-    # the integrated passive angle is the integral of that rate (not just any curve)
+    # the force balance itself is the plant's own formula for rdot_p at the samples, so restating it
+    # here would prove nothing: test_passive_plant_converges_at_second_order_to_an_independent_integration
+    # checks the motion against the ODE written out independently.
+    # The integrated passive angle is the integral of the recorded rate (not just any curve)
     np.testing.assert_allclose(np.gradient(p, rec.t, edge_order=2)[5:-5], pd[5:-5], atol=2e-3 * np.abs(pd).max())
-    # power balance: actuator power = body + damper dissipation + rate of spring energy
+    # actuator power (joint torque times rate) = body + damper dissipation + rate of spring energy
     actuator_power = ud * (M[:, 0, 0] * ud + M[:, 0, 1] * pd)
-    np.testing.assert_allclose(actuator_power, rec.cost_rate + K * p * pd, atol=1e-14)
     assert np.all(rec.cost_rate >= 0) and rec.cost_rate.sum() > 0
     # over the last (periodic) cycle the spring gives back what it stored: work in = dissipation
     last = rec.t >= rec.t[-1] - 2 * np.pi
     work = np.trapezoid(actuator_power[last], rec.t[last])
     dissipated = np.trapezoid(rec.cost_rate[last], rec.t[last])
     assert work > 0 and abs(work - dissipated) < 1e-3 * dissipated
+
+
+def _reference_passive_motion(system, K, D, period, t):
+    """Passive angle, poses and cost rate by scipy's Radau on the ODE written out here from M(r), A(r).
+
+    The actuated joint is ``u = sin(2 pi t / period)`` exactly (not the plant's spline); the
+    passive row of the balance, ``M_10 udot + (M_11 + D) pdot = -K p``, gives ``pdot``; the pose
+    (x, y, theta) follows ``xi = A(r) rdot`` rotated into the world frame. Nothing here calls
+    the plant.
+    """
+    from scipy.integrate import solve_ivp
+
+    w = 2 * np.pi / period
+
+    def rates(time, p):
+        r = np.array([np.sin(w * time), p])
+        ud = w * np.cos(w * time)
+        M = system.metric(r)
+        pd = -(M[1, 0] * ud + K * p) / (M[1, 1] + D)
+        return r, np.array([ud, pd]), M
+
+    def rhs(time, y):
+        _, rdot, _ = rates(time, y[0])
+        xi = system.connection(np.array([np.sin(w * time), y[0]])) @ rdot
+        c, s = np.cos(y[3]), np.sin(y[3])
+        return [rdot[1], c * xi[0] - s * xi[1], s * xi[0] + c * xi[1], xi[2]]
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(4), method="Radau", t_eval=t, rtol=1e-10, atol=1e-12)
+    assert sol.success, sol.message
+    p, g = sol.y[0], sol.y[1:].T
+    cost = np.empty_like(t)
+    for k, time in enumerate(t):
+        _, rdot, M = rates(time, p[k])
+        cost[k] = rdot @ M @ rdot + D * rdot[1] ** 2
+    return p, g, cost
+
+
+def test_passive_plant_converges_at_second_order_to_an_independent_integration():
+    """The default (midpoint, one step per sample) plant against Radau on the ODE written out in the test."""
+    sw = PurcellSwimmer(3)
+    K, D, period, cycles = 0.02, 0.005, 2 * np.pi, 2
+    finest = np.linspace(0, cycles * period, cycles * 100 + 1)
+    p_ref, g_ref, cost_ref = _reference_passive_motion(sw, K, D, period, finest)  # once, on the finest grid
+    errors = []
+    for every in (4, 2, 1):  # 25, 50 and 100 samples per cycle
+        rec = _sine_run(PassiveJointPlant(sw, [True, False], stiffness=K, damping=D), period, cycles,
+                        100 // every)
+        np.testing.assert_allclose(rec.t, finest[::every], rtol=0, atol=1e-14)
+        p, g, cost = p_ref[::every], g_ref[::every], cost_ref[::every]
+        np.testing.assert_allclose(rec.r[:, 0], np.sin(2 * np.pi * rec.t / period), atol=1e-15)
+        errors.append([np.abs(rec.r[:, 1] - p).max(), np.abs(rec.g - g).max(), np.abs(rec.cost_rate - cost).max()])
+    errors = np.array(errors)
+    ratios = errors[:-1] / errors[1:]  # halving the step: 4 times smaller errors at second order
+    assert np.all((3.2 < ratios) & (ratios < 4.8)), (errors, ratios)
+    assert np.ptp(p) > 0.1 and np.abs(g).max() > 0.01  # the passive joint and the body really move
+    assert np.all(errors[-1] < 1e-3 * np.array([np.ptp(p), np.abs(g).max(), cost.max()])), errors
 
 
 def test_infinitely_stiff_passive_joint_is_a_locked_joint():

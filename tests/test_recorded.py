@@ -133,8 +133,6 @@ def test_one_offline_step_from_a_recorded_trial(tmp_path):
         offline.step(p0, np.random.default_rng(0))
 
 
-@pytest.mark.skipif("commanded" not in getattr(Trajectory, "__dataclass_fields__", {}),
-                    reason="Trajectory has no commanded/actuated fields yet (issue 10, trajectory.py)")
 def test_recorded_trials_pass_through_setpoints_and_joint_roles(tmp_path):
     from geogait.systems import PassiveJointPlant
 

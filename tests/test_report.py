@@ -34,3 +34,16 @@ def test_shape_projection_of_a_planar_gait_keeps_its_geometry():
     assert np.ptp(xy[0][:, 0]) == pytest.approx(3.0, rel=1e-6)  # the long axis comes first
     two, labels2, e2 = shape_projection(plane[None])
     assert labels2 == ("r1 (rad)", "r2 (rad)") and e2 == 1.0 and np.array_equal(two[0], plane)
+
+
+def test_body_path_on_other_groups():
+    """On R^1 the path is the running sum of the cycles' displacements; on SE(3) a screw's repeated steps
+    climb its axis: k steps of a twist are exp(k xi)."""
+    from geogait.groups import SE3, Translations
+
+    g = body_path(np.array([[0.1], [-0.3]]), [2, 1], Translations(1))
+    np.testing.assert_allclose(g[:, 0], [0.0, 0.1, 0.2, -0.1], atol=1e-15)
+    xi = np.array([0.1, 0.0, 0.05, 0.0, 0.0, 0.3])  # a screw about z
+    path = body_path(SE3.exp(xi)[None], [4], SE3)
+    np.testing.assert_allclose(path[-1], SE3.exp(4 * xi), atol=1e-12)
+    assert path.shape == (5, 4, 4)

@@ -270,12 +270,44 @@ def test_poses_from_steps_on_se2_and_on_a_translation_group():
     for s in steps:  # an independent, step-by-step composition
         ref.append(se2_compose(ref[-1], se2_exp(s)))
     np.testing.assert_allclose(g, np.array(ref), atol=1e-12)
-    try:
-        from geogait.groups import SE2, Translations
-    except ImportError:
-        pytest.skip("geogait.groups is not present yet")
+    from geogait.groups import SE2, Translations
+
     np.testing.assert_array_equal(poses_from_steps(steps, group=SE2), poses_from_steps(steps))
     R2 = Translations(2)
     flat = rng.normal(size=(10, 2))
     np.testing.assert_allclose(poses_from_steps(flat, group=R2),
                                np.vstack([np.zeros(2), np.cumsum(flat, axis=0)]), atol=1e-14)
+
+
+def test_simulation_keeps_the_group_of_the_system_or_of_the_call():
+    """simulate() reconstructs poses on the system's group (or the one given) and records trials on it."""
+    from geogait.groups import R1, SE2
+    from geogait.systems import StokesianSystem
+
+    class Slider(StokesianSystem):
+        """A body on a line: joint 0 pushes it, joint 1 does nothing; metric I."""
+
+        shape_dim = 2
+        group = R1
+
+        def connection(self, r):
+            r = np.asarray(r, dtype=float)
+            A = np.zeros(r.shape[:-1] + (1, 2))
+            A[..., 0, 0] = 1.0
+            return A
+
+        def metric(self, r):
+            r = np.asarray(r, dtype=float)
+            return np.broadcast_to(np.eye(2), r.shape[:-1] + (2, 2)).copy()
+
+    t = np.linspace(0.0, 1.0, 21)
+    r = np.column_stack([np.sin(t), t])
+    sim = simulate(Slider(), t, r)
+    assert sim.group is R1 and sim.g.shape == (21, 1)
+    np.testing.assert_allclose(sim.g[:, 0], np.sin(t), atol=1e-15)  # x = r_0 exactly (chords of a line)
+    traj = sim.trajectory()
+    assert traj.group is R1
+    np.testing.assert_array_equal(traj.g, sim.g)
+    sw = PurcellSwimmer(3)
+    assert simulate(sw, t, r).group is SE2 and simulate(sw, t, r).trajectory().group is SE2
+    assert simulate(sw, t, r, group="SE2").trajectory().group is SE2

@@ -490,25 +490,46 @@ def test_rddot_lazy_cached_read_only():
         tr.r = r
 
 
-class _TwoArgumentStrategy(Differentiation):
-    """A strategy written before groups and second derivatives existed."""
+class _ZeroStrategy(Differentiation):
+    """A user strategy: first derivative only (the generic second derivative), zero body velocity."""
 
-    name = "legacy"
+    name = "zero"
+
+    def __init__(self):
+        self.groups = []
 
     def derivative(self, t, y):
         return np.gradient(y, t, axis=0)
+
+    def body_velocity(self, t, g, group=SE2):
+        self.groups.append(group)
+        return np.zeros((t.shape[0], group.dim))
+
+
+class _TwoArgumentStrategy(_ZeroStrategy):
+    """A strategy written before groups existed: body_velocity(t, g) without the group."""
 
     def body_velocity(self, t, g):  # no group argument
         return np.zeros((t.shape[0], 3))
 
 
-def test_old_style_strategies_keep_working_on_se2():
+def test_user_strategies_get_the_group_and_a_generic_second_derivative():
     t = np.linspace(0.0, 1.0, 41)
     r = np.column_stack([t**3])
-    tr = Trajectory(t, r, np.zeros((41, 3)), differentiation=_TwoArgumentStrategy())
+    strategy = _ZeroStrategy()
+    tr = Trajectory(t, r, np.zeros((41, 3)), differentiation=strategy)
     np.testing.assert_array_equal(tr.body_velocity, 0.0)
+    assert strategy.groups == [SE2]  # SE(2) is passed too, like every other group
     # generic second derivative: the derivative applied twice
     np.testing.assert_array_equal(tr.rddot, np.gradient(np.gradient(r, t, axis=0), t, axis=0))
+    Trajectory(t, r, t, differentiation=strategy, group="R1")
+    assert strategy.groups[-1].name == "R1"
+
+
+def test_a_strategy_without_the_group_parameter_is_refused():
+    t = np.linspace(0.0, 1.0, 41)
+    with pytest.raises(TypeError, match="group"):
+        Trajectory(t, t**3, np.zeros((41, 3)), differentiation=_TwoArgumentStrategy())
 
 
 def test_se2_body_velocity_is_the_one_step_logs_interpolated_to_the_samples():
@@ -605,8 +626,10 @@ def test_commanded_and_actuated_validation():
         Trajectory(t, r, g, commanded=r, actuated=np.array([True, False, True]))
     with pytest.raises(TrajectoryError, match=r"\(T, 3\).*every joint is actuated"):
         Trajectory(t, r, g, commanded=r[:, :2])
-    with pytest.raises(TrajectoryError, match="actuated must be a boolean mask"):
+    with pytest.raises(TrajectoryError, match="distinct.*for 0/1 flags pass a bool array"):
         Trajectory(t, r, g, actuated=[1, 0, 1])
+    with pytest.raises(TrajectoryError, match="actuated must be a boolean mask"):
+        Trajectory(t, r, g, actuated=[0.5, 1.0])
     with pytest.raises(TrajectoryError, match=r"actuated must have shape \(n,\) = \(3,\)"):
         Trajectory(t, r, g, actuated=np.array([True, False]))
     with pytest.raises(TrajectoryError, match="commanded has 29"):
@@ -735,3 +758,40 @@ def test_construction_time_not_much_slower_with_lazy_rddot():
     tr = Trajectory(t, rng.normal(size=(3000, 8)), np.cumsum(rng.normal(size=(3000, 3)) * 0.01, 0))
     assert "rddot" not in vars(tr)
     assert tr.rddot.shape == (3000, 8)
+
+
+def test_joint_mask_parses_masks_and_indices_with_clear_errors():
+    from geogait.trajectory import joint_mask
+
+    np.testing.assert_array_equal(joint_mask(None, 3), [True, True, True])
+    np.testing.assert_array_equal(joint_mask([True, False, True], 3), [True, False, True])
+    np.testing.assert_array_equal(joint_mask([2, 0], 3), [True, False, True])
+    np.testing.assert_array_equal(joint_mask(np.array([-1]), 3), [False, False, True])
+    np.testing.assert_array_equal(joint_mask([], 3), [False, False, False])
+    np.testing.assert_array_equal(joint_mask(np.array([False, True]), None), [False, True])
+    given_mask = np.array([True, False])
+    out = joint_mask(given_mask, 2)
+    out[1] = True  # a copy: the caller's array is not shared
+    assert not given_mask[1]
+    with pytest.raises(TrajectoryError, match=r"W: free must have shape \(n,\) = \(3,\)"):
+        joint_mask([True, False], 3, what="free", where="W")
+    with pytest.raises(TrajectoryError, match=r"indices \[0, 0\] must be distinct"):
+        joint_mask([0, 0], 3)
+    with pytest.raises(TrajectoryError, match=r"indices \[3\].*in \[0, 3\)"):
+        joint_mask([3], 3)
+    with pytest.raises(TrajectoryError, match="boolean mask of shape"):
+        joint_mask([0.5], 3)
+    with pytest.raises(TrajectoryError, match="1-D bool mask"):  # indices cannot fix the number of joints
+        joint_mask([0, 1], None)
+
+
+def test_check_uniform_step_returns_the_step_or_names_the_first_bad_one():
+    from geogait.trajectory import check_uniform_step
+
+    t = 0.1 * np.arange(50)
+    assert check_uniform_step(t, 1e-9, "here") == pytest.approx(0.1, rel=1e-14)
+    t[7] += 1e-4
+    with pytest.raises(TrajectoryError, match=r"here requires uniform sampling, but the step from sample 6 "
+                                              r"to 7.*rtol=1e-09\); resample"):
+        check_uniform_step(t, 1e-9, "here")
+    assert check_uniform_step(t, 1e-2, "here") == pytest.approx(0.1, rel=1e-14)

@@ -236,13 +236,13 @@ def cmd_fit(args):
     summary = {"data": str(args.data), "samples": len(traj.t), "cycles": cycles, "period_s": final.gait.period,
                "shape_dim": traj.r.shape[1], "phase_channels": final.channels.tolist(),
                "has_cost": traj.cost_rate is not None, "held_out": held,
-               "gamma_abs": dict(zip(("v_x", "v_y", "omega"), map(float, scores["gamma_abs"]))),
-               "gamma_rms": dict(zip(("v_x", "v_y", "omega"), map(float, scores["gamma_rms"]))),
+               "gamma_abs": dict(zip(final.group.velocity_names, map(float, scores["gamma_abs"]), strict=True)),
+               "gamma_rms": dict(zip(final.group.velocity_names, map(float, scores["gamma_rms"]), strict=True)),
                "cost_gamma_abs": scores["cost_gamma_abs"], "model": str(model_file), "plot": png}
     write_json(out / "fit.json", summary, nonfinite="null")
     g = summary["gamma_abs"]
     _print(f"fitted {summary['shape_dim']} joints, {cycles:.1f} cycles, period {final.gait.period:.4g} s\n"
-           f"  held-out Gamma ({held}): v_x {g['v_x']:.3f}, v_y {g['v_y']:.3f}, omega {g['omega']:.3f}"
+           f"  held-out Gamma ({held}): " + ", ".join(f"{k} {v:.3f}" for k, v in g.items())
            + ("" if scores["cost_gamma_abs"] is None else f", cost {scores['cost_gamma_abs']:.3f}")
            + f"\n  wrote {model_file}, {out / 'fit.json'}, {png}", args.quiet)
 

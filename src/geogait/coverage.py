@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import GeogaitError
 from .groups import DEFAULT_ROTATION_WEIGHT, SE2, get_group
 from .objectives import LibraryObjective
 
-__all__ = ["library_letters", "library_words", "coverage_cost", "CoverageObjective"]
+__all__ = ["CoverageError", "library_letters", "library_words", "coverage_cost", "CoverageObjective"]
 
 #: Goal-word distances evaluated per chunk of candidate libraries, to bound memory.
 _CHUNK_PAIRS = 2_000_000
@@ -31,6 +32,16 @@ _CHUNK_PAIRS = 2_000_000
 
 def _pose_slices(group):
     return (slice(None),) * group.pose_ndim
+
+
+class CoverageError(GeogaitError, ValueError):
+    """Bad goals, weights or options of a coverage cost."""
+
+
+def _check_weights(w, n_goals, given):
+    if w.shape != (n_goals,) or np.any(w < 0) or not np.all(np.isfinite(w)) or w.sum() <= 0:
+        raise CoverageError(f"coverage: weights must be {n_goals} finite non-negative numbers "
+                            f"with a positive sum, got {given!r}")
 
 
 def library_letters(nets, group=SE2) -> np.ndarray:
@@ -47,7 +58,7 @@ def library_words(nets, k: int, group=SE2) -> np.ndarray:
     """
     group = get_group(group)
     if int(k) != k or k < 1:
-        raise ValueError(f"library_words: k must be a positive integer, got {k!r}")
+        raise CoverageError(f"library_words: k must be a positive integer, got {k!r}")
     letters = library_letters(nets, group)
     ps = _pose_slices(group)
     ax = -1 - group.pose_ndim
@@ -71,16 +82,14 @@ def coverage_cost(words, goals, weights=None, group=SE2, *, rotation_weight=DEFA
     words = np.asarray(words, dtype=float)
     goals = group.check_poses(goals, "coverage_cost goals")
     w = np.ones(goals.shape[0]) if weights is None else np.asarray(weights, dtype=float)
-    if w.shape != goals.shape[:1] or np.any(w < 0) or not np.all(np.isfinite(w)) or w.sum() <= 0:
-        raise ValueError(f"coverage_cost: weights must be {goals.shape[0]} finite non-negative numbers "
-                         f"with a positive sum, got {weights!r}")
+    _check_weights(w, goals.shape[0], weights)
     d = group.distance(goals[(slice(None), None) + ps], words[(..., None, slice(None)) + ps],
                        rotation_weight=rotation_weight)  # (..., G, W)
     if temperature is None:
         nearest = d.min(axis=-1)
     else:
         if not (np.isfinite(temperature) and temperature > 0):
-            raise ValueError(f"coverage_cost: temperature must be positive, got {temperature!r}")
+            raise CoverageError(f"coverage_cost: temperature must be positive, got {temperature!r}")
         m = d.min(axis=-1, keepdims=True)
         nearest = m[..., 0] - temperature * np.log(np.exp(-(d - m) / temperature).sum(axis=-1))
     return nearest @ w / w.sum()
@@ -113,10 +122,14 @@ class CoverageObjective(LibraryObjective):
         self.goals = self.group.check_poses(goals, "CoverageObjective goals")
         self.weights = np.ones(len(self.goals)) if weights is None else np.asarray(weights, dtype=float)
         if int(k) != k or k < 1:
-            raise ValueError(f"CoverageObjective: k must be a positive integer, got {k!r}")
+            raise CoverageError(f"CoverageObjective: k must be a positive integer, got {k!r}")
+        if not (np.isfinite(rotation_weight) and rotation_weight >= 0):
+            raise CoverageError(f"CoverageObjective: rotation_weight must be finite and >= 0, got {rotation_weight!r}")
+        if temperature is not None and not (np.isfinite(temperature) and temperature > 0):
+            raise CoverageError(f"CoverageObjective: temperature must be positive or None, got {temperature!r}")
         self.k, self.rotation_weight = int(k), float(rotation_weight)
         self.temperature = None if temperature is None else float(temperature)
-        coverage_cost(self.goals[:1], self.goals, self.weights, self.group)  # validates the weights
+        _check_weights(self.weights, len(self.goals), weights)
 
     def params(self):
         return {"goals": self.goals.tolist(), "weights": self.weights.tolist(), "k": self.k,

@@ -9,7 +9,7 @@ DESIGN.md §4).
 
 from __future__ import annotations
 
-__all__ = ["GeogaitError", "NotFittedError"]
+__all__ = ["GeogaitError", "NotFittedError", "InputError", "InputTypeError"]
 
 
 class GeogaitError(Exception):
@@ -22,3 +22,11 @@ class NotFittedError(GeogaitError, RuntimeError):
     @classmethod
     def of(cls, estimator, hint: str = "call fit(...) first") -> "NotFittedError":
         return cls(f"{type(estimator).__name__} is not fitted yet; {hint}")
+
+
+class InputError(GeogaitError, ValueError):
+    """A bad argument, configuration or data value given to geogait; the message names it and the fix."""
+
+
+class InputTypeError(GeogaitError, TypeError):
+    """An argument of the wrong type given to geogait."""

@@ -125,7 +125,6 @@ __all__ = [
     "phase_grid",
     "mahalanobis_distance",
     "GAIT_MIN_CYCLES",
-    "MIN_CYCLES",
     "DEFAULT_ORDER",
 ]
 
@@ -142,8 +141,6 @@ class GaitTypeError(GeogaitError, TypeError):
 #: extraction rule (three cycles give the two Fourier fits and the phase bins of C(phi) samples
 #: from more than one pass), not the Phaser's :data:`geogait.phase.PHASER_MIN_CYCLES`.
 GAIT_MIN_CYCLES = 3.0
-#: former name of :data:`GAIT_MIN_CYCLES`, kept for existing callers
-MIN_CYCLES = GAIT_MIN_CYCLES
 #: Default Fourier order of the gait fits: enough for the 5th harmonic of the
 #: 3-link x-extremal gait with margin; raise it for gaits with sharp corners.
 DEFAULT_ORDER = 8
@@ -564,7 +561,7 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
     Raises
     ------
     ValueError
-        On mismatched lengths, NaN/inf, fewer than ``MIN_CYCLES`` cycles, a
+        On mismatched lengths, NaN/inf, fewer than :data:`GAIT_MIN_CYCLES` cycles, a
         phase that does not advance, an order or bin count the data cannot
         support, or missing ``t``.
     """
@@ -606,9 +603,9 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
                          f"phase[-1] - phase[0] = {advance!r} rad; pass an increasing "
                          f"(unwrapped) phase, e.g. -phase if it runs backwards")
     n_cycles = advance / (2 * np.pi)
-    if n_cycles < MIN_CYCLES:
+    if n_cycles < GAIT_MIN_CYCLES:
         raise GaitError(f"{where}: the record holds only {n_cycles:.3g} cycles "
-                         f"(phase advances {advance:.3g} rad); at least {MIN_CYCLES:g} "
+                         f"(phase advances {advance:.3g} rad); at least {GAIT_MIN_CYCLES:g} "
                          f"cycles are needed; record more cycles")
     samples_per_cycle = T / n_cycles
     if 2 * order + 1 > samples_per_cycle:

@@ -68,8 +68,13 @@ __all__ = [
     "R1",
     "get_group",
     "DEFAULT_ROTATION_WEIGHT",
+    "MEAN_TOL",
+    "MEAN_ITERATIONS",
     "SE3_ROTATION_ATOL",
 ]
+
+#: Convergence tolerance (on the mean tangent step) and iteration cap of :meth:`LieGroup.mean`.
+MEAN_TOL, MEAN_ITERATIONS = 1e-13, 50
 
 #: Default weight of rotation components in :meth:`LieGroup.distance`: half a
 #: turn (pi rad) counts like one body length (thesis §3.3, eq. 3.2).
@@ -239,6 +244,31 @@ class LieGroup(ABC):
         """Relative motion ``g^-1 · h`` (``h`` in the body frame of ``g``)."""
         return self.compose(self.inverse(g), h)
 
+    def translation(self, g) -> np.ndarray:
+        """The translation part of poses (..., *pose): (..., d) in the world (or parent) frame."""
+        g = self.check_poses(g, f"{self.name}.translation")
+        return g[..., :2] if self.name == "SE2" else g
+
+    def mean(self, g, axis: int = 0) -> np.ndarray:
+        """The Karcher (intrinsic) mean of poses along ``axis``: ``m`` with ``sum_i log(m^-1 g_i) = 0``.
+
+        Found by the fixed-point iteration ``m <- m exp(mean_i log(m^-1 g_i))``
+        from the first pose, to :data:`MEAN_TOL` or :data:`MEAN_ITERATIONS`
+        steps; well defined while the poses lie within the injectivity radius
+        of their mean (rotations less than pi apart).
+        """
+        where = f"{self.name}.mean"
+        g = np.moveaxis(self.check_poses(g, where), time_axis(np.asarray(g), axis, where, n_tail=self.pose_ndim), 0)
+        if g.shape[0] == 0:
+            raise GroupError(f"{where}: no poses to average")
+        m = g[0]
+        for _ in range(MEAN_ITERATIONS):
+            step = self.log(self.between(m[None], g)).mean(axis=0)
+            m = self.compose(m, self.exp(step))
+            if np.max(np.abs(step), initial=0.0) < MEAN_TOL:
+                break
+        return m
+
     def distance(self, g, h, *, rotation_weight=DEFAULT_ROTATION_WEIGHT) -> np.ndarray:
         """Left-invariant distance ``|| W log(g^-1 h) ||`` (thesis §3.3, eq. 3.2).
 
@@ -308,6 +338,28 @@ class SE2Group(_TabulatedGroup):
                          velocity_names=("v_x", "v_y", "omega"),
                          rotation_mask=(False, False, True))
 
+    def mean(self, g, axis: int = 0) -> np.ndarray:
+        """The coordinate mean of poses ``(x, y, theta)`` along ``axis``, angles unwrapped about the first.
+
+        Each ``theta_i`` is moved by a multiple of 2 pi to within pi of the
+        first pose's angle before averaging (angles already within pi of it
+        are used as they are, bit for bit), and the mean angle is wrapped to
+        ``[-pi, pi)``. This is the mean net motion of cycles as their
+        coordinates are measured; it differs from :meth:`LieGroup.mean` (the
+        intrinsic mean) at second order in the poses' spread.
+        """
+        where = f"{self.name}.mean"
+        g = np.moveaxis(self.check_poses(g, where), time_axis(np.asarray(g), axis, where, n_tail=1), 0)
+        if g.shape[0] == 0:
+            raise GroupError(f"{where}: no poses to average")
+        turns = np.round((g[..., 2] - g[:1, ..., 2]) / (2 * math.pi))
+        if np.any(turns):
+            g = g.copy()
+            g[..., 2] -= 2 * math.pi * turns
+        out = g.mean(axis=0)
+        out[..., 2] = lie.wrap_angle(out[..., 2])
+        return out
+
     _maps = types.MappingProxyType(dict(
         exp=lie.se2_exp, log=lie.se2_log, compose=lie.se2_compose, inverse=lie.se2_inverse,
         adjoint=lie.se2_adjoint, product=lie.se2_product, cumprod=lie.se2_cumprod))
@@ -373,6 +425,9 @@ class SE3Group(_TabulatedGroup):
 
     def identity(self, batch_shape=()):
         return np.broadcast_to(np.eye(4), tuple(batch_shape) + (4, 4)).copy()
+
+    def translation(self, g):
+        return self.check_poses(g, f"{self.name}.translation")[..., :3, 3]
 
     _maps = types.MappingProxyType(dict(
         exp=lie.se3_exp, log=lie.se3_log, compose=lie.se3_compose, inverse=lie.se3_inverse,
@@ -454,6 +509,12 @@ class Translations(LieGroup):
         steps = self._poses(steps, "steps", where)
         ax = time_axis(steps, axis, where, n_tail=1)
         return np.cumsum(steps, axis=ax)
+
+    def mean(self, g, axis=0):
+        """The arithmetic mean along ``axis`` (the intrinsic mean of a vector group)."""
+        where = f"{self.name}.mean"
+        g = self._poses(g, "g", where)
+        return np.mean(g, axis=time_axis(g, axis, where, n_tail=1))
 
     def distance(self, g, h, *, rotation_weight=DEFAULT_ROTATION_WEIGHT):
         """Euclidean distance ``|h - g|`` (R^k has no rotations; the weight is only checked)."""

@@ -14,8 +14,8 @@ and no other code:
     angles of *all* joints and ``cost_rate`` an optional instantaneous cost
     (e.g. electrical power).
 
-A robot may have passive joints: ``actuated`` (an (n,) bool mask or the
-indices of the driven joints) says which of the ``n`` measured joints the
+A robot may have passive joints: ``actuated`` (an (n,) bool mask, one flag
+per joint ``read_state`` reports) says which of the ``n`` measured joints the
 ``n_u`` set-points drive; the gait, the set-point table, the joint and rate
 limits and the safety clamp are about the actuated joints only. The recorded
 Trajectory holds the measured shape of every joint and, as ``commanded``, the
@@ -66,7 +66,7 @@ import numpy as np
 
 from .errors import GeogaitError
 from .fileio import atomic_writer
-from .trajectory import MIN_SAMPLES, Trajectory, TrajectoryError
+from .trajectory import MIN_SAMPLES, Trajectory, TrajectoryError, joint_mask
 
 __all__ = [
     "HardwareTrialSource",
@@ -625,12 +625,10 @@ class HardwareTrialSource:
         self.max_rate = max_rate
         if actuated is None:
             self.actuated = None
-        else:
-            mask = np.asarray(actuated)
-            if mask.dtype != bool or mask.ndim != 1 or not mask.any():
-                raise ValueError(f"{who}: actuated must be None or a bool array with one flag per joint "
-                                 f"the robot reports and at least one True, got {actuated!r}")
-            self.actuated = mask.copy()
+        else:  # the robot's number of joints n is the mask's length
+            self.actuated = joint_mask(actuated, None, what="actuated", where=who)
+            if not self.actuated.any():
+                raise ValueError(f"{who}: actuated must mark at least one joint True, got {actuated!r}")
         self.clock, self.sleep = clock, sleep
         self.save_dir = None if save_dir is None else Path(save_dir)
         self.save_path = None if save_path is None else str(os.fspath(save_path))

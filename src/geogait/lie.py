@@ -120,9 +120,6 @@ def checked_array(x, name: str, where: str, tail: tuple[int, ...]) -> np.ndarray
     return arr
 
 
-_checked = checked_array
-
-
 def _batch_shape(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
     try:
         return np.broadcast_shapes(*shapes.values())
@@ -237,7 +234,7 @@ def se2_exp(xi):
     ``V = [[a, -b], [b, a]]``, ``a = sin(ω)/ω``, ``b = (1 - cos ω)/ω``
     (``a -> 1``, ``b -> 0`` as ``ω -> 0``). Returns poses ``(..., 3)``.
     """
-    xi = _checked(xi, "xi", "se2_exp", (3,))
+    xi = checked_array(xi, "xi", "se2_exp", (3,))
     vx, vy, w = xi[..., 0], xi[..., 1], xi[..., 2]
     a = _sinc(w)
     b = w * _cosc(w)
@@ -251,7 +248,7 @@ def se2_log(g):
     ``v = V(ω)⁻¹ p`` with ``V⁻¹ = [[c, ω/2], [-ω/2, c]]``,
     ``c = (ω/2) cot(ω/2)``. Returns twists ``(..., 3)``.
     """
-    g = _checked(g, "g", "se2_log", (3,))
+    g = checked_array(g, "g", "se2_log", (3,))
     x, y = g[..., 0], g[..., 1]
     w = wrap_angle(g[..., 2])
     c = 1.0 - w * w * _cotc(w)  # (w/2) cot(w/2), accurate near 0
@@ -278,15 +275,15 @@ def se2_compose(g, h):
     ``p = p_g + R(θ_g) p_h``, ``θ = wrap(θ_g + θ_h)``: ``h`` is expressed in the
     frame of ``g``.
     """
-    g = _checked(g, "g", "se2_compose", (3,))
-    h = _checked(h, "h", "se2_compose", (3,))
+    g = checked_array(g, "g", "se2_compose", (3,))
+    h = checked_array(h, "h", "se2_compose", (3,))
     _batch_shape("se2_compose", g=g.shape[:-1], h=h.shape[:-1])
     return _compose(g, h)
 
 
 def se2_inverse(g):
     """Group inverse of poses ``(..., 3)``: ``(-R(θ)ᵀ p, wrap(-θ))``."""
-    g = _checked(g, "g", "se2_inverse", (3,))
+    g = checked_array(g, "g", "se2_inverse", (3,))
     return _inverse(g)
 
 
@@ -296,7 +293,7 @@ def se2_adjoint(g):
     ``Ad_g ξ`` is the twist of ``g exp(ξ) g⁻¹``;
     ``Ad_g = [[R(θ), (p_y, -p_x)ᵀ], [0, 0, 1]]``.
     """
-    g = _checked(g, "g", "se2_adjoint", (3,))
+    g = checked_array(g, "g", "se2_adjoint", (3,))
     c, s = np.cos(g[..., 2]), np.sin(g[..., 2])
     out = np.zeros(g.shape[:-1] + (3, 3))
     out[..., 0, 0] = c
@@ -311,7 +308,7 @@ def se2_adjoint(g):
 
 def se2_matrix(g):
     """Homogeneous matrices ``[[R(θ), p], [0, 0, 1]]``, ``(..., 3, 3)``, of poses."""
-    g = _checked(g, "g", "se2_matrix", (3,))
+    g = checked_array(g, "g", "se2_matrix", (3,))
     c, s = np.cos(g[..., 2]), np.sin(g[..., 2])
     out = np.zeros(g.shape[:-1] + (3, 3))
     out[..., 0, 0] = c
@@ -330,7 +327,7 @@ def se2_from_matrix(m):
     ``x = m[0, 2]``, ``y = m[1, 2]``, ``θ = wrap(atan2(m[1, 0], m[0, 0]))``; the
     bottom row is not checked.
     """
-    m = _checked(m, "m", "se2_from_matrix", (3, 3))
+    m = checked_array(m, "m", "se2_from_matrix", (3, 3))
     th = wrap_angle(np.arctan2(m[..., 1, 0], m[..., 0, 0]))
     return _stack3(m[..., 0, 2], m[..., 1, 2], th)
 
@@ -371,9 +368,6 @@ def time_axis(steps: np.ndarray, axis, where: str, n_tail: int = 1) -> int:
     return ax
 
 
-_time_axis = time_axis
-
-
 def _cumprod_axis0(s):
     """Running product along axis 0 of poses ``s`` with shape ``(T, ..., 3)``."""
     th = np.cumsum(s[..., 2], axis=0)
@@ -393,8 +387,8 @@ def se2_cumprod(steps, axis=0):
     loop: ``θ_k = Σ_{j≤k} θ_j`` and ``p_k = Σ_{j≤k} R(θ_{j-1}) p_j`` (with
     ``θ_{-1} = 0``), both by cumulative sums. Returns the same shape.
     """
-    steps = _checked(steps, "steps", "se2_cumprod", (3,))
-    ax = _time_axis(steps, axis, "se2_cumprod")
+    steps = checked_array(steps, "steps", "se2_cumprod", (3,))
+    ax = time_axis(steps, axis, "se2_cumprod")
     out = _cumprod_axis0(np.moveaxis(steps, ax, 0))
     return np.moveaxis(out, 0, ax)
 
@@ -405,8 +399,8 @@ def se2_product(steps, axis=0):
     Equal to the last element of :func:`se2_cumprod`; the identity for
     ``T = 0``. Returns ``steps``'s shape with ``axis`` removed.
     """
-    steps = _checked(steps, "steps", "se2_product", (3,))
-    ax = _time_axis(steps, axis, "se2_product")
+    steps = checked_array(steps, "steps", "se2_product", (3,))
+    ax = time_axis(steps, axis, "se2_product")
     moved = np.moveaxis(steps, ax, 0)
     if moved.shape[0] == 0:
         return np.zeros(moved.shape[1:])
@@ -433,8 +427,8 @@ def se2_distance(g, h, *, angle_weight=1.0 / math.pi):
     Returns shape ``broadcast(g.shape[:-1], h.shape[:-1])``.
     """
     func = "se2_distance"
-    g = _checked(g, "g", func, (3,))
-    h = _checked(h, "h", func, (3,))
+    g = checked_array(g, "g", func, (3,))
+    h = checked_array(h, "h", func, (3,))
     _batch_shape(func, g=g.shape[:-1], h=h.shape[:-1])
     aw = checked_weight(angle_weight, "angle_weight", func)
     xi = se2_log(_compose(_inverse(g), h))
@@ -470,7 +464,7 @@ def se3_exp(xi):
     ``p = (I + B K + C K²) v`` (left Jacobian), where ``A = sin t / t``,
     ``B = (1 - cos t)/t²``, ``C = (t - sin t)/t³``. Returns ``(..., 4, 4)``.
     """
-    xi = _checked(xi, "xi", "se3_exp", (6,))
+    xi = checked_array(xi, "xi", "se3_exp", (6,))
     v, w = xi[..., :3], xi[..., 3:]
     t = _norm3(w)
     K = so3_hat(w)
@@ -543,7 +537,7 @@ def se3_log(T):
     ``D = (1 - (t/2) cot(t/2))/t²``, ``t = |w|`` (inverse left Jacobian). The
     bottom row is not checked; ``T[..., :3, :3]`` should be a rotation.
     """
-    T = _checked(T, "T", "se3_log", (4, 4))
+    T = checked_array(T, "T", "se3_log", (4, 4))
     w, t = _so3_log(T[..., :3, :3])
     p = T[..., :3, 3]
     K = so3_hat(w)
@@ -559,15 +553,15 @@ def se3_compose(g, h):
     The bottom row of the result is exactly ``(0, 0, 0, 1)`` when the inputs'
     are; leading axes broadcast.
     """
-    g = _checked(g, "g", "se3_compose", (4, 4))
-    h = _checked(h, "h", "se3_compose", (4, 4))
+    g = checked_array(g, "g", "se3_compose", (4, 4))
+    h = checked_array(h, "h", "se3_compose", (4, 4))
     _batch_shape("se3_compose", g=g.shape[:-2], h=h.shape[:-2])
     return g @ h
 
 
 def se3_inverse(g):
     """Group inverse ``[[Rᵀ, -Rᵀ p], [0, 1]]`` of homogeneous SE(3) matrices ``(..., 4, 4)``."""
-    g = _checked(g, "g", "se3_inverse", (4, 4))
+    g = checked_array(g, "g", "se3_inverse", (4, 4))
     Rt = np.swapaxes(g[..., :3, :3], -1, -2)
     out = np.zeros(g.shape)
     out[..., :3, :3] = Rt
@@ -582,7 +576,7 @@ def se3_adjoint(g):
     ``Ad_g = [[R, hat(p) R], [0, R]]``: ``Ad_g ξ`` is the twist of
     ``g exp(ξ) g⁻¹``.
     """
-    g = _checked(g, "g", "se3_adjoint", (4, 4))
+    g = checked_array(g, "g", "se3_adjoint", (4, 4))
     R = g[..., :3, :3]
     out = np.zeros(g.shape[:-2] + (6, 6))
     out[..., :3, :3] = R
@@ -624,7 +618,7 @@ def se3_cumprod(steps, axis=0):
     ``steps`` has shape ``(..., T, ..., 4, 4)``; ``axis`` may not be one of
     the two matrix axes. Log-depth vectorised scan. Returns the same shape.
     """
-    steps = _checked(steps, "steps", "se3_cumprod", (4, 4))
+    steps = checked_array(steps, "steps", "se3_cumprod", (4, 4))
     ax = time_axis(steps, axis, "se3_cumprod", n_tail=2)
     out = _matcumprod_axis0(np.moveaxis(steps, ax, 0))
     return np.moveaxis(out, 0, ax)
@@ -636,7 +630,7 @@ def se3_product(steps, axis=0):
     Equal (to rounding) to the last element of :func:`se3_cumprod`; the
     identity for ``T = 0``. Returns ``steps``'s shape with ``axis`` removed.
     """
-    steps = _checked(steps, "steps", "se3_product", (4, 4))
+    steps = checked_array(steps, "steps", "se3_product", (4, 4))
     ax = time_axis(steps, axis, "se3_product", n_tail=2)
     moved = np.moveaxis(steps, ax, 0)
     if moved.shape[0] == 0:

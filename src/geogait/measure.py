@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InputError
 from .groups import SE2, LieGroup, get_group
 
 __all__ = ["CycleRecord", "per_cycle_motion", "measure_cycles"]
@@ -41,8 +42,9 @@ class CycleRecord:
 
     @property
     def mean_net(self) -> np.ndarray:
-        """Component-wise mean of the net motions (for SE(2): of x, y and theta)."""
-        return self.net.mean(axis=0)
+        """The mean net motion per cycle, :meth:`LieGroup.mean <geogait.groups.LieGroup.mean>` of the cycles
+        (SE(2): the mean of x, y and the angles unwrapped about the first cycle's; SE(3): the intrinsic mean)."""
+        return self.group.mean(self.net, axis=0)
 
     @property
     def mean_length(self) -> float:
@@ -55,9 +57,7 @@ class CycleRecord:
         Forward is the first translation component of the net pose: ``x`` for
         SE(2) and R^k, the ``(0, 3)`` entry of the matrix for SE(3).
         """
-        if self.net.ndim == 3:  # SE(3) matrices: the x translation is entry (0, 3)
-            return float(self.net[:, 0, 3].mean() / self.mean_length)
-        return float(self.mean_net[0] / self.mean_length)
+        return float(self.group.translation(self.net)[:, 0].mean() / self.mean_length)
 
 
 def per_cycle_motion(t, g, cost_rate, phase, *, group=SE2):
@@ -76,7 +76,7 @@ def per_cycle_motion(t, g, cost_rate, phase, *, group=SE2):
     k = np.maximum.accumulate(np.floor(phase / (2 * np.pi)).astype(int))
     cuts = np.flatnonzero(np.diff(k) > 0) + 1
     if cuts.size < 2:
-        raise ValueError(f"per_cycle_motion: the record holds no whole cycle (phase spans "
+        raise InputError(f"per_cycle_motion: the record holds no whole cycle (phase spans "
                          f"{phase[-1] - phase[0]:.3g} rad)")
     if cost_rate is None:
         cost_rate = np.full(t.shape, np.nan)

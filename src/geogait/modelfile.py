@@ -67,7 +67,7 @@ def readers() -> dict:
              "GaitEstimate": GaitEstimate.from_state}
     from . import models
 
-    for kind in getattr(models, "MODEL_KINDS", {}):
+    for kind in models.MODEL_KINDS:
         table.setdefault(kind, models.model_from_state)
     return table
 

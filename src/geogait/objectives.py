@@ -31,6 +31,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from .errors import InputError, InputTypeError
+
 from .groups import SE2, get_group
 
 __all__ = ["Objective", "LibraryObjective", "Efficiency", "StraightEfficiency", "PenalizedDisplacement",
@@ -46,11 +48,7 @@ STRAIGHT_WEIGHT = 10.0
 
 def forward_displacement(net, group=SE2) -> np.ndarray:
     """The x translation of net motions (...) in the body frame at the cycle's start."""
-    net = np.asarray(net, dtype=float)
-    group = get_group(group)
-    if group.name == "SE3":
-        return net[..., 0, 3]
-    return net[..., 0]
+    return get_group(group).translation(np.asarray(net, dtype=float))[..., 0]
 
 
 def sidling_turning_penalty(net, weight: float = STRAIGHT_WEIGHT) -> np.ndarray:
@@ -61,7 +59,7 @@ def sidling_turning_penalty(net, weight: float = STRAIGHT_WEIGHT) -> np.ndarray:
 
 def _nonneg(who, name, v):
     if not (np.isfinite(v) and v >= 0):
-        raise ValueError(f"{who}: {name} must be finite and >= 0, got {v!r}")
+        raise InputError(f"{who}: {name} must be finite and >= 0, got {v!r}")
     return float(v)
 
 
@@ -96,7 +94,7 @@ class Objective(ABC):
 
     def _require_se2(self):
         if self.group.name != "SE2":
-            raise ValueError(f"{type(self).__name__} penalises sidling and turning, which needs SE(2) motions; "
+            raise InputError(f"{type(self).__name__} penalises sidling and turning, which needs SE(2) motions; "
                              f"got {self.group!r}")
 
 
@@ -172,7 +170,7 @@ class CustomObjective(Objective):
     def __init__(self, func, name: str = "custom", group=SE2):
         super().__init__(group)
         if not callable(func):
-            raise TypeError(f"CustomObjective: func must be callable, got {type(func).__name__}")
+            raise InputTypeError(f"CustomObjective: func must be callable, got {type(func).__name__}")
         self.func, self.name = func, str(name)
 
     def params(self):
@@ -199,7 +197,7 @@ class LibraryObjective(ABC):
 
     def __init__(self, n_gaits: int, group=SE2):
         if int(n_gaits) != n_gaits or n_gaits < 1:
-            raise ValueError(f"{type(self).__name__}: n_gaits must be a positive integer, got {n_gaits!r}")
+            raise InputError(f"{type(self).__name__}: n_gaits must be a positive integer, got {n_gaits!r}")
         self.n_gaits, self.group = int(n_gaits), get_group(group)
 
     @abstractmethod
@@ -225,7 +223,7 @@ class SingleGait(LibraryObjective):
 
     def __init__(self, objective: Objective):
         if not isinstance(objective, Objective):
-            raise TypeError(f"SingleGait: expected an Objective, got {type(objective).__name__}")
+            raise InputTypeError(f"SingleGait: expected an Objective, got {type(objective).__name__}")
         super().__init__(1, objective.group)
         self.objective, self.name = objective, objective.name
 
@@ -244,7 +242,7 @@ class SumOverGaits(LibraryObjective):
 
     def __init__(self, objective: Objective, n_gaits: int):
         if not isinstance(objective, Objective):
-            raise TypeError(f"SumOverGaits: expected an Objective, got {type(objective).__name__}")
+            raise InputTypeError(f"SumOverGaits: expected an Objective, got {type(objective).__name__}")
         super().__init__(n_gaits, objective.group)
         self.objective, self.name = objective, f"sum of {objective.name}"
 
@@ -261,7 +259,7 @@ def as_library(objective) -> LibraryObjective:
         return objective
     if isinstance(objective, Objective):
         return SingleGait(objective)
-    raise TypeError(f"expected an Objective or a LibraryObjective, got {type(objective).__name__}")
+    raise InputTypeError(f"expected an Objective or a LibraryObjective, got {type(objective).__name__}")
 
 
 #: Built-in objectives by kind, for :func:`objective_from_dict`.
@@ -272,7 +270,7 @@ OBJECTIVE_KINDS = {"efficiency": Efficiency, "straight_efficiency": StraightEffi
 def objective_from_dict(spec: dict):
     """Rebuild a built-in objective from :meth:`Objective.to_dict` (custom ones cannot be rebuilt)."""
     if not isinstance(spec, dict) or not isinstance(spec.get("kind"), str):
-        raise ValueError(f"objective_from_dict: expected a dict with a 'kind', got {spec!r}")
+        raise InputError(f"objective_from_dict: expected a dict with a 'kind', got {spec!r}")
     spec = dict(spec)
     kind = spec.pop("kind")
     group = spec.pop("group", SE2.to_dict())
@@ -283,9 +281,9 @@ def objective_from_dict(spec: dict):
 
         return CoverageObjective.from_dict(dict(spec, group=group))
     if kind not in OBJECTIVE_KINDS:
-        raise ValueError(f"objective_from_dict: cannot rebuild an objective of kind {kind!r}; "
+        raise InputError(f"objective_from_dict: cannot rebuild an objective of kind {kind!r}; "
                          f"built-in kinds: {sorted(OBJECTIVE_KINDS) + ['sum_over_gaits', 'coverage']}")
     try:
         return OBJECTIVE_KINDS[kind](**spec, group=group)
     except TypeError as exc:
-        raise ValueError(f"objective_from_dict: bad parameters for {kind!r}: {exc}") from None
+        raise InputError(f"objective_from_dict: bad parameters for {kind!r}: {exc}") from None

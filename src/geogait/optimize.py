@@ -25,8 +25,9 @@ optimised as a library of one; a :class:`~geogait.objectives.LibraryObjective`
 gradient is that of the library objective with respect to its own parameters.
 
 Beyond the thesis's rule, three options are on by default (each switchable
-to the thesis's behaviour; their measured effect is in the closing notes and
-``benchmarks/sample_efficiency.py``): an adaptive trust-region radius on the
+to the thesis's behaviour; their measured effect is recorded in the project's
+closing notes of the optimisation work, and ``benchmarks/sample_efficiency.py``
+measures the defaults against CMA-ES and random search): an adaptive trust-region radius on the
 threshold (``adaptive``; :meth:`GaitOptimizer._radius`), judged against the
 trials' noise (``noise_aware``); and a heavy-ball direction (``momentum``):
 the unit gradient plus ``momentum`` times the unit previous step.
@@ -50,7 +51,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from .errors import GeogaitError
+from .errors import GeogaitError, InputError, InputTypeError
 from .fileio import read_json, write_json
 from .gait import mahalanobis_distance
 from .measure import measure_cycles
@@ -63,7 +64,7 @@ from .predict import model_phases, predict_cycle
 from .progress import get_reporter
 
 __all__ = ["ModelObjective", "GaitModel", "finite_difference_gradient", "mahalanobis_step", "GaitOptimizer",
-           "IterationRecord", "OptimizationResult", "CheckpointError", "RIDGE_FALLBACK", "DEFAULT_THRESHOLD"]
+           "IterationRecord", "OptimizationResult", "CheckpointError", "NonFiniteStepError", "StepSearchError", "RIDGE_FALLBACK", "DEFAULT_THRESHOLD"]
 
 #: Relative ridge of the refit when a trial leaves a phase's design rank-deficient.
 RIDGE_FALLBACK = 1e-6
@@ -81,11 +82,28 @@ NOISE_SIGMAS = 2.0
 SE_BATCHES = 6
 #: Halvings tried by ``backtrack=True``.
 BACKTRACK_HALVINGS = 6
+#: Phases at which candidate gaits are sampled for prediction and for Z (rectangle rule; 128 resolves
+#: the 30-bump gaits' harmonics).
+DEFAULT_N_PHASES = 128
+#: Step of the central finite-difference gradient in parameter units (radians for amplitudes and bumps).
+DEFAULT_FD_STEP = 1e-4
+#: Floor of the adaptive trust radius, as a fraction of the threshold (keeps a run from freezing).
+DEFAULT_MIN_RADIUS = 1e-3
+#: Weight of the previous step's unit vector in the heavy-ball direction (0: the thesis's gradient).
+DEFAULT_MOMENTUM = 0.5
 _CHECKPOINT_VERSION = 2
 
 
 class CheckpointError(GeogaitError, ValueError):
     """A checkpoint belongs to another run, or is not a geogait checkpoint."""
+
+
+class NonFiniteStepError(GeogaitError, FloatingPointError):
+    """A trial's model gave a non-finite prediction, gradient or step; nothing was saved for it."""
+
+
+class StepSearchError(GeogaitError, RuntimeError):
+    """The Mahalanobis step search found no step reaching the threshold along the direction."""
 
 
 class GaitModel:
@@ -97,7 +115,8 @@ class GaitModel:
     commanded gait's phase 0 as it does on the robot and in the oracle.
     """
 
-    def __init__(self, fitted, parametrization: GaitParametrization, *, offset: float = 0.0, n_phases: int = 128):
+    def __init__(self, fitted, parametrization: GaitParametrization, *, offset: float = 0.0,
+                 n_phases: int = DEFAULT_N_PHASES):
         self.fitted, self.parametrization = fitted, parametrization
         self.offset, self.phases = float(offset), model_phases(n_phases)
 
@@ -107,14 +126,14 @@ class GaitModel:
         return predict_cycle(self.fitted.connection, self.fitted.metric,
                              self.parametrization.shapes(p, psi), self.parametrization.phase_derivative(p, psi),
                              period=self.fitted.gait.period, phases=psi - self.offset,
-                             group=getattr(self.fitted, "group", None))
+                             group=self.fitted.group)
 
 
 class ModelObjective(GaitModel):
     """The objective of one parametrised gait as the fitted models predict it (see :class:`GaitModel`)."""
 
     def __init__(self, fitted, parametrization: GaitParametrization, objective: Objective, *,
-                 offset: float = 0.0, n_phases: int = 128):
+                 offset: float = 0.0, n_phases: int = DEFAULT_N_PHASES):
         super().__init__(fitted, parametrization, offset=offset, n_phases=n_phases)
         self.objective = objective
 
@@ -123,7 +142,7 @@ class ModelObjective(GaitModel):
         return self.objective(pred.net, pred.cost)
 
 
-def finite_difference_gradient(f, p, step: float = 1e-4) -> np.ndarray:
+def finite_difference_gradient(f, p, step: float = DEFAULT_FD_STEP) -> np.ndarray:
     """Central-difference gradient of a batched scalar function ``f`` (..., P) -> (...) at ``p`` (P,)."""
     p = np.asarray(p, dtype=float)
     E = step * np.eye(p.size)
@@ -132,7 +151,8 @@ def finite_difference_gradient(f, p, step: float = 1e-4) -> np.ndarray:
 
 
 def mahalanobis_step(parametrization, p0, direction, gait_estimate, *, offset: float = 0.0,
-                     threshold: float = DEFAULT_THRESHOLD, rtol: float = DEFAULT_RTOL, n_phases: int = 128,
+                     threshold: float = DEFAULT_THRESHOLD, rtol: float = DEFAULT_RTOL,
+                     n_phases: int = DEFAULT_N_PHASES,
                      max_halvings: int = 60):
     """The step ``alpha`` along ``direction`` with Z(alpha) = threshold (eq. 2.22), by bisection.
 
@@ -157,7 +177,7 @@ def mahalanobis_step(parametrization, p0, direction, gait_estimate, *, offset: f
     while Z(hi) < threshold:
         lo, hi = hi, 2 * hi
         if hi > 1e12:
-            raise RuntimeError("mahalanobis_step: Z(alpha) does not reach the threshold along this direction")
+            raise StepSearchError("mahalanobis_step: Z(alpha) does not reach the threshold along this direction")
     for _ in range(max_halvings):
         z = Z(hi)
         if abs(z / threshold - 1) <= rtol:
@@ -181,9 +201,10 @@ def _library_standard_error(objective: LibraryObjective, nets, lengths, batches:
     b = min(batches, min(len(length) for length in lengths) // 2)
     if b < 2:
         return 0.0
-    groups = [np.array_split(np.arange(len(length)), b) for length in lengths]
-    values = np.array([objective(np.stack([net[g[j]].mean(0) for net, g in zip(nets, groups)]),
-                                 np.array([length[g[j]].mean() for length, g in zip(lengths, groups)]))
+    group = objective.group
+    batches_of = [np.array_split(np.arange(len(length)), b) for length in lengths]
+    values = np.array([objective(np.stack([group.mean(net[g[j]], axis=0) for net, g in zip(nets, batches_of)]),
+                                 np.array([length[g[j]].mean() for length, g in zip(lengths, batches_of)]))
                        for j in range(b)], dtype=float)
     return float(np.std(values, ddof=1) / np.sqrt(b))
 
@@ -291,7 +312,7 @@ class OptimizationResult(OptimizeResult):
     """
 
 
-def _make_result(history, *, stopped: bool = False, iterations: int | None = None) -> OptimizationResult:
+def _make_result(history, *, stopped: bool = False) -> OptimizationResult:
     recs = history["records"]
     params = np.asarray(history["params"], dtype=float)
     arr = lambda key: np.array([r[key] for r in recs], dtype=float)
@@ -320,16 +341,23 @@ def _restore_state(saved, template):
 
 
 def _callback_style(callback) -> str:
-    """``"result"`` for scipy's ``callback(intermediate_result)``, ``"legacy"`` for ``callback(iteration, record)``."""
+    """How to call a user callback, as scipy decides it.
+
+    ``"keyword"``: it has a parameter named ``intermediate_result`` (scipy's
+    rule), called as ``callback(intermediate_result=result)``; ``"legacy"``:
+    it takes two positional arguments, called as ``callback(iteration,
+    record)`` (the form of earlier versions); otherwise ``"positional"``:
+    ``callback(result)``.
+    """
     try:
         params = inspect.signature(callback).parameters
     except (TypeError, ValueError):
-        return "legacy"
+        return "positional"
     if "intermediate_result" in params:
-        return "result"
-    positional = [p for p in params.values() if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
-    has_varargs = any(p.kind == p.VAR_POSITIONAL for p in params.values())
-    return "legacy" if len(positional) >= 2 or has_varargs else "result"
+        return "keyword"
+    required = [p for p in params.values()
+                if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is p.empty]
+    return "legacy" if len(required) >= 2 else "positional"
 
 
 # --------------------------------------------------------------------------
@@ -366,28 +394,29 @@ class GaitOptimizer:
 
     def __init__(self, source, parametrization: GaitParametrization, objective=None, *,
                  iterations: int = 30, cycles: float = 30, threshold: float = DEFAULT_THRESHOLD,
-                 rtol: float = DEFAULT_RTOL, n_phases: int = 128, fd_step: float = 1e-4, backtrack: bool = False,
-                 adaptive: bool = True, noise_aware: bool = True, min_radius: float = 1e-3, momentum: float = 0.5,
+                 rtol: float = DEFAULT_RTOL, n_phases: int = DEFAULT_N_PHASES, fd_step: float = DEFAULT_FD_STEP,
+                 backtrack: bool = False, adaptive: bool = True, noise_aware: bool = True,
+                 min_radius: float = DEFAULT_MIN_RADIUS, momentum: float = DEFAULT_MOMENTUM,
                  fit_options: dict | None = None, checkpoint=None, progress=True, callback=None):
         if not hasattr(source, "run"):
-            raise TypeError("GaitOptimizer: source must have a run(gait, cycles, rng) -> Trajectory method")
+            raise InputTypeError("GaitOptimizer: source must have a run(gait, cycles, rng) -> Trajectory method")
         if not isinstance(parametrization, GaitParametrization):
-            raise TypeError(f"GaitOptimizer: parametrization must be a GaitParametrization, "
+            raise InputTypeError(f"GaitOptimizer: parametrization must be a GaitParametrization, "
                             f"got {type(parametrization).__name__}")
         if int(iterations) != iterations or iterations < 1:
-            raise ValueError(f"GaitOptimizer: iterations must be a positive integer, got {iterations!r}")
+            raise InputError(f"GaitOptimizer: iterations must be a positive integer, got {iterations!r}")
         for nm, v in (("cycles", cycles), ("threshold", threshold), ("rtol", rtol), ("fd_step", fd_step)):
             if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"GaitOptimizer: {nm} must be positive, got {v!r}")
+                raise InputError(f"GaitOptimizer: {nm} must be positive, got {v!r}")
         if cycles < PHASER_MIN_CYCLES and "phaser" not in (fit_options or {}):
-            raise ValueError(f"GaitOptimizer: cycles={cycles!r} per trial is too few to estimate phase "
+            raise InputError(f"GaitOptimizer: cycles={cycles!r} per trial is too few to estimate phase "
                              f"(Phaser needs at least {PHASER_MIN_CYCLES} cycles; the thesis uses 30)")
         if callback is not None and not callable(callback):
-            raise TypeError("GaitOptimizer: callback must be callable(intermediate_result)")
+            raise InputTypeError("GaitOptimizer: callback must be callable(intermediate_result)")
         if not (0 < min_radius <= 1):
-            raise ValueError(f"GaitOptimizer: min_radius must be in (0, 1], got {min_radius!r}")
+            raise InputError(f"GaitOptimizer: min_radius must be in (0, 1], got {min_radius!r}")
         if not (np.isfinite(momentum) and momentum >= 0):
-            raise ValueError(f"GaitOptimizer: momentum must be >= 0, got {momentum!r}")
+            raise InputError(f"GaitOptimizer: momentum must be >= 0, got {momentum!r}")
         self.source, self.parametrization = source, parametrization
         self.objective = Efficiency() if objective is None else objective
         self.library = as_library(self.objective)
@@ -414,10 +443,10 @@ class GaitOptimizer:
         if not self.is_library:
             p = self.parametrization.check(p)
             if p.ndim != 1:
-                raise ValueError(f"GaitOptimizer: one parameter vector ({want[1]},) expected, got {p.shape}")
+                raise InputError(f"GaitOptimizer: one parameter vector ({want[1]},) expected, got {p.shape}")
             return p[None]
         if p.shape != want:
-            raise ValueError(f"GaitOptimizer: a library of {want[0]} gaits needs parameters of shape {want}, "
+            raise InputError(f"GaitOptimizer: a library of {want[0]} gaits needs parameters of shape {want}, "
                              f"got {p.shape}")
         return self.parametrization.check(p)
 
@@ -444,7 +473,7 @@ class GaitOptimizer:
             trajectory = self.source.run(gait, self.cycles, rng)
             fitted, regularised = self._fit(trajectory)
             if fitted.group != self.library.group:
-                raise ValueError(f"GaitOptimizer: the trial's poses are on {fitted.group!r} but the objective "
+                raise InputError(f"GaitOptimizer: the trial's poses are on {fitted.group!r} but the objective "
                                  f"scores motions on {self.library.group!r}; construct the objective with "
                                  f"group={fitted.group.name!r}")
             _, offset = fitted.gait.aligned_to(gait)  # commanded phase = estimated phase + offset
@@ -455,7 +484,8 @@ class GaitOptimizer:
             nets.append(measured.net)
             lengths.append(measured.length)
             cycles += float(trajectory.duration / fitted.gait.period)
-        mean_nets = np.stack([n.mean(axis=0) for n in nets])
+        group = self.library.group
+        mean_nets = np.stack([group.mean(n, axis=0) for n in nets])
         mean_lengths = np.array([length.mean() for length in lengths])
         measured = float(self.library(mean_nets, mean_lengths))
         measured_se = _library_standard_error(self.library, nets, lengths)
@@ -497,7 +527,7 @@ class GaitOptimizer:
             if not np.isfinite(predicted):
                 bad.insert(0, "predicted objective")
             if bad:
-                raise FloatingPointError(
+                raise NonFiniteStepError(
                     f"GaitOptimizer.step: the model gave a non-finite {', '.join(bad)} for this trial; "
                     "nothing was saved for it. Check the trial (enough cycles? a power channel?) "
                     "or the objective")
@@ -545,7 +575,7 @@ class GaitOptimizer:
         the run continues from it (``p0`` and the random state come from the file).
         """
         if rng is not None and seed is not None:
-            raise ValueError("GaitOptimizer.run: give rng or seed, not both")
+            raise InputError("GaitOptimizer.run: give rng or seed, not both")
         if rng is None:
             rng = np.random.default_rng(seed)
         state = self._load() if (resume and self.checkpoint is not None and self.checkpoint.exists()) else None
@@ -577,11 +607,14 @@ class GaitOptimizer:
                 self.progress.update(k + 1, f"{cycles_used:.0f} cycles, {self.library.name} measured "
                                             f"{record.measured_objective:.4g}, predicted "
                                             f"{record.predicted_objective:.4g} -> next {record.predicted_next:.4g}")
-                if style == "legacy":
-                    self.callback(k, record)
-                elif style == "result":
+                if style is not None:
                     try:
-                        self.callback(intermediate_result=_make_result(history))
+                        if style == "legacy":
+                            self.callback(k, record)
+                        elif style == "keyword":
+                            self.callback(intermediate_result=_make_result(history))
+                        else:
+                            self.callback(_make_result(history))
                     except StopIteration:
                         stopped = k + 1 < self.iterations
                         break
@@ -618,9 +651,6 @@ class GaitOptimizer:
         elif gain_meas > RHO_SUCCEED * gain_pred or gain_pred < sigma:
             r = min(1.0, RADIUS_GROW * r)
         return float(max(r, self.min_radius))
-
-    def _result(self, history) -> OptimizationResult:
-        return _make_result(history)
 
     # -- checkpoints ----------------------------------------------------------
     def config(self) -> dict:

@@ -33,6 +33,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from .errors import GeogaitError
+from .trajectory import TrajectoryError, joint_mask
 
 
 class ParametrizationError(GeogaitError, ValueError):
@@ -272,22 +273,10 @@ class MaskedParametrization(GaitParametrization):
         if not isinstance(base, GaitParametrization):
             raise ParametrizationError(f"{who}: base must be a GaitParametrization, got {type(base).__name__}")
         P = base.n_params
-        f = np.asarray(free)
-        if f.dtype == bool:
-            if f.shape != (P,):
-                raise ParametrizationError(f"{who}: free as a mask must have shape ({P},), one flag per "
-                                           f"parameter of {base!r}, got shape {f.shape}")
-            mask = f.copy()
-        else:
-            if f.ndim != 1 or (f.size and not np.issubdtype(f.dtype, np.integer)):
-                raise ParametrizationError(f"{who}: free must be a bool mask of shape ({P},) or integer "
-                                           f"indices, got {free!r}")
-            idx = f.astype(int)
-            if np.any((idx < 0) | (idx >= P)) or np.unique(idx).size != idx.size:
-                raise ParametrizationError(f"{who}: free indices must be distinct and in [0, {P}), "
-                                           f"got {idx.tolist()}")
-            mask = np.zeros(P, dtype=bool)
-            mask[idx] = True
+        try:
+            mask = joint_mask(free, P, what="free", where=who, item="parameter")
+        except TrajectoryError as exc:
+            raise ParametrizationError(str(exc)) from None
         if not mask.any():
             raise ParametrizationError(f"{who}: no parameter is free; free at least one")
         try:

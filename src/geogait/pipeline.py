@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import InputError, InputTypeError
 from .gait import GaitEstimate, extract_gait
 from .groups import SE2, LieGroup
 from .models import (PhaseAverageModel, PhaseLocalModel, StokesConnectionModel, StokesMetricModel, gamma_abs,
@@ -129,11 +130,15 @@ def fit_models(trajectory: Trajectory, *, phaser: Phaser | None = None,
     thesis's model-accuracy study).
     """
     if not isinstance(trajectory, Trajectory):
-        raise TypeError(f"fit_models: expected a Trajectory, got {type(trajectory).__name__}")
+        raise InputTypeError(f"fit_models: expected a Trajectory, got {type(trajectory).__name__}")
     for name, m in (("connection", connection), ("metric", metric), *(models or {}).items()):
         if m is not None and not isinstance(m, PhaseLocalModel):
-            raise TypeError(f"fit_models: {name} must be an unfitted PhaseLocalModel, got {type(m).__name__}")
-    group = getattr(trajectory, "group", SE2)
+            raise InputTypeError(f"fit_models: {name} must be an unfitted PhaseLocalModel, got {type(m).__name__}")
+    for name, m, want in (("connection", connection, "body_velocity"), ("metric", metric, "cost_rate")):
+        if m is not None and tuple(m.outputs) != (want,):
+            raise InputError(f"fit_models: the {name} model must have outputs={want!r}, got {list(m.outputs)}; "
+                             "pass models with other outputs in models={...}")
+    group = trajectory.group
     phaser, channels = _fit_phaser(trajectory.r, phaser)
     phase = np.asarray(phaser.phase(trajectory.r[:, channels]))
     rdot = trajectory.rdot if rdot is None else np.asarray(rdot, dtype=float)
@@ -143,10 +148,9 @@ def fit_models(trajectory: Trajectory, *, phaser: Phaser | None = None,
     def fit_copy(model, y, names):
         model = copy.deepcopy(model)
         rddot = trajectory.rddot if model._needs_acceleration(trajectory.shape_dim) else None
-        return model.fit_arrays(phase, trajectory.r, rdot, y, gait, rddot=rddot, output_names=names)
+        return model.fit_arrays(phase, trajectory.r, rdot, y, gait, rddot=rddot, output_names=names, group=group)
 
-    conn = fit_copy(StokesConnectionModel() if connection is None else connection, xi,
-                    list(getattr(group, "velocity_names", None) or [f"xi{k}" for k in range(xi.shape[1])]))
+    conn = fit_copy(StokesConnectionModel() if connection is None else connection, xi, list(group.velocity_names))
     met, cost_base = None, None
     if trajectory.cost_rate is not None:
         met = fit_copy(StokesMetricModel() if metric is None else metric, trajectory.cost_rate, ["cost_rate"])

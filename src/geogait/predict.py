@@ -16,7 +16,7 @@ averaging neighbours makes the ordered product second-order accurate, where
 the sampling error. Everything is vectorised over candidates: shapes of
 ``(..., N, n)`` give net motions ``(..., *group.pose_shape)``.
 
-The group is the connection model's (``connection.group``, SE(2) for models
+The group is the connection model's (``connection.group_``, set when it was fitted; SE(2) for models
 without one) unless given: the body velocity has ``group.dim`` components
 and the exponentials and their ordered product are the group's (for SE(2)
 exactly :func:`geogait.lie.se2_exp` and :func:`geogait.lie.se2_product`).
@@ -66,7 +66,7 @@ def predict_cycle(connection, metric, shapes, dshapes, *, period: float, phases=
     (dr/dphi) have shape (..., N, n) and are sampled at the model phases
     ``phases`` (N,) (default :func:`model_phases`), evenly spaced over one cycle.
     ``group`` (a LieGroup or anything :func:`geogait.groups.get_group`
-    accepts) defaults to ``getattr(connection, "group", SE2)``; the
+    accepts) defaults to ``getattr(connection, "group_", SE2)``; the
     connection's prediction must have ``group.dim`` components.
     """
     shapes = np.asarray(shapes, dtype=float)
@@ -74,7 +74,7 @@ def predict_cycle(connection, metric, shapes, dshapes, *, period: float, phases=
     phi = model_phases(N) if phases is None else np.asarray(phases, dtype=float)
     rdot = np.asarray(dshapes, dtype=float) * (2 * np.pi / period)
     dt = period / N
-    group = get_group(getattr(connection, "group", SE2) if group is None else group)
+    group = get_group(getattr(connection, "group_", SE2) if group is None else group)
     xi = np.asarray(connection.predict(phi, shapes, rdot), dtype=float)
     if xi.ndim < 2 or xi.shape[-1] != group.dim:
         raise PredictionError(

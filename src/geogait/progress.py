@@ -19,6 +19,8 @@ import os
 import sys
 from typing import Protocol, runtime_checkable
 
+from .errors import InputTypeError
+
 __all__ = ["ProgressReporter", "NoProgress", "LineProgress", "BarProgress", "get_reporter"]
 
 
@@ -104,5 +106,5 @@ def get_reporter(progress, stream=None) -> ProgressReporter:
         return LineProgress(stream)
     if all(callable(getattr(progress, m, None)) for m in ("start", "update", "close")):
         return progress
-    raise TypeError(f"progress must be True, False, 'auto', 'bar', 'lines' or an object with "
+    raise InputTypeError(f"progress must be True, False, 'auto', 'bar', 'lines' or an object with "
                     f"start/update/close methods, got {progress!r}")

@@ -65,12 +65,10 @@ def body_path(net_per_cycle: np.ndarray, cycles_per_trial, group=SE2) -> np.ndar
 
 def _plane(g, group) -> np.ndarray:
     """The x, y translation of poses (..., *pose) for plotting (y = 0 on R^1)."""
-    g = np.asarray(g, dtype=float)
-    if group.name == "SE3":
-        return g[..., :2, 3]
-    if g.shape[-1] == 1:
-        return np.stack([g[..., 0], np.zeros_like(g[..., 0])], -1)
-    return g[..., :2]
+    xy = group.translation(np.asarray(g, dtype=float))
+    if xy.shape[-1] == 1:
+        return np.stack([xy[..., 0], np.zeros_like(xy[..., 0])], -1)
+    return xy[..., :2]
 
 
 def run_summary(system, parametrization, objective, result) -> dict:
@@ -200,7 +198,7 @@ def model_report(fitted, trajectory, scores, path, *, title: str = "fitted model
     base = fitted.velocity_baseline.predict(scores["phase"])
     t = trajectory.t
     show = t <= t[0] + cycles_shown * fitted.gait.period
-    group = getattr(fitted, "group", SE2)
+    group = fitted.group
     comps = list(group.velocity_names)
     names = [f"{c} ({'rad/s' if group.rotation_mask[i] else 'body lengths/s'})" for i, c in enumerate(comps)]
     rows = len(comps) + (1 if cost_pred is not None and trajectory.cost_rate is not None else 0)

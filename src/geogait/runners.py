@@ -248,7 +248,7 @@ class RecordedTrialSource:
             probe = np.asarray(gait(np.zeros(2)), dtype=float)
             n = probe.shape[-1] if probe.ndim == 2 else 1
             # a gait commands the actuated joints; a file without joint roles has every joint actuated
-            n_actuated = int(getattr(trajectory, "n_actuated", trajectory.shape_dim))
+            n_actuated = trajectory.n_actuated
             if n_actuated != n:
                 hint = ""
                 if path.suffix.lower() == ".csv" and "cost" not in self.csv_options:

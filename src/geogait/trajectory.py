@@ -138,6 +138,8 @@ __all__ = [
     "get_differentiation",
     "differentiate",
     "body_velocity_from_poses",
+    "joint_mask",
+    "check_uniform_step",
 ]
 
 #: Fewest samples a :class:`Trajectory` accepts. The second-order one-sided
@@ -232,6 +234,78 @@ def _check_min_samples(n: int, needed: int, where: str, why: str,
         )
 
 
+
+def joint_mask(value: Any, n: int | None, *, what: str = "actuated", where: str = "joint_mask",
+               item: str = "joint") -> np.ndarray:
+    """``value`` as a new (n,) bool mask: None (all True), a bool mask, or indices of the True entries.
+
+    The one parser of joint roles (which joints are actuated) and parameter
+    masks in geogait. Indices are integers in ``[-n, n)`` (negative ones count
+    from the end), each at most once; an empty sequence selects nothing.
+    ``n=None`` means the mask itself fixes the number of entries: only a 1-D
+    bool mask is accepted then (indices cannot say how many entries there
+    are). Callers that need at least one True check that themselves.
+    ``what``, ``where`` and ``item`` name the argument, the caller and one
+    entry in the :class:`TrajectoryError` messages.
+    """
+    if value is None:
+        if n is None:
+            raise TrajectoryError(f"{where}: {what} must be a bool mask with one flag per {item}, got None")
+        return np.ones(n, dtype=bool)
+    a = np.asarray(value)
+    if a.dtype == bool:
+        if a.ndim != 1 or (n is not None and a.shape != (n,)):
+            shown = "(n,)" if n is None else f"(n,) = ({n},)"
+            raise TrajectoryError(
+                f"{where}: {what} must have shape {shown}, one flag per {item}, got a bool array "
+                f"of shape {a.shape}"
+            )
+        return a.copy()
+    if n is None:
+        raise TrajectoryError(
+            f"{where}: {what} must be a 1-D bool mask with one flag per {item}, got {value!r}; "
+            f"pass e.g. np.array([True, False, ...])"
+        )
+    if a.ndim != 1 or (a.size and not np.issubdtype(a.dtype, np.integer)):
+        raise TrajectoryError(
+            f"{where}: {what} must be a boolean mask of shape ({n},), one flag per {item}, or "
+            f"integer indices of the selected {item}s, got {value!r}; pass e.g. "
+            f"np.array([True, False, ...]) with {n} entries"
+        )
+    idx = a.astype(int)
+    if np.any((idx < -n) | (idx >= n)) or np.unique(idx % n if n else idx).size != idx.size:
+        hint = ("; for 0/1 flags pass a bool array (np.array(..., dtype=bool))"
+                if idx.size == n and np.isin(idx, (0, 1)).all() else "")
+        raise TrajectoryError(
+            f"{where}: {what} indices {idx.tolist()} must be distinct {item}s of the {n}, "
+            f"in [0, {n}) (or [-{n}, 0) counting from the end){hint}"
+        )
+    mask = np.zeros(n, dtype=bool)
+    mask[idx] = True
+    return mask
+
+
+def check_uniform_step(t: np.ndarray, rtol: float, where: str, *,
+                       fix: str = "resample onto a uniform grid (numpy.interp)",
+                       rtol_name: str = "rtol") -> float:
+    """Mean step of the increasing times ``t`` (T >= 2) when every step is within ``rtol`` of it.
+
+    Otherwise raises :class:`TrajectoryError` naming the first step that
+    deviates by more than ``rtol`` times the mean step. ``where`` (what needs
+    the uniform grid) starts the message and ``fix`` ends it.
+    """
+    dt = (t[-1] - t[0]) / (t.shape[0] - 1)
+    off = np.abs(np.diff(t) - dt)
+    bad = np.flatnonzero(off > rtol * dt)
+    if bad.size:
+        k = int(bad[0])
+        raise TrajectoryError(
+            f"{where} requires uniform sampling, but the step from sample {k} to {k + 1} is "
+            f"{float(t[k + 1] - t[k])!r} while the mean step is {float(dt)!r} (relative deviation "
+            f"{float(off[k] / dt):.3g} > {rtol_name}={rtol:g}); {fix}"
+        )
+    return float(dt)
+
 # --------------------------------------------------------------------------
 # differentiation strategies
 # --------------------------------------------------------------------------
@@ -286,9 +360,8 @@ class Differentiation(ABC):
     def body_velocity(self, t: np.ndarray, g: np.ndarray, group: LieGroup = SE2) -> np.ndarray:
         """Body velocity ``g^-1 g-dot`` (T, group.dim) of world poses ``g`` (T, *group.pose_shape).
 
-        :class:`Trajectory` passes ``group`` only for groups other than SE(2),
-        so strategies written before groups existed (``body_velocity(t, g)``)
-        keep working on SE(2) data.
+        ``group`` is always passed (as a keyword); a strategy that supports
+        only some groups raises :class:`TrajectoryError` for the others.
         """
 
     def options(self) -> dict[str, Any]:
@@ -420,20 +493,10 @@ class SavitzkyGolay(Differentiation):
                 f"the data ({t.shape[0]} samples); pass a smaller window or use "
                 f"method='central'"
             )
-        dt = (t[-1] - t[0]) / (t.shape[0] - 1)
-        off = np.abs(np.diff(t) - dt)
-        bad = np.flatnonzero(off > self.uniform_rtol * dt)
-        if bad.size:
-            k = int(bad[0])
-            raise TrajectoryError(
-                f"SavitzkyGolay: savgol differentiation requires uniform sampling, "
-                f"but the step from sample {k} to {k + 1} is {float(t[k + 1] - t[k])!r} "
-                f"while the mean step is {float(dt)!r} (relative deviation "
-                f"{float(off[k] / dt):.3g} > uniform_rtol={self.uniform_rtol:g}); resample "
-                f"onto a uniform grid (numpy.interp), raise uniform_rtol, or use "
-                f"method='central'"
-            )
-        return float(dt)
+        return check_uniform_step(
+            t, self.uniform_rtol, "SavitzkyGolay: savgol differentiation",
+            fix="resample onto a uniform grid (numpy.interp), raise uniform_rtol, or use "
+                "method='central'", rtol_name="uniform_rtol")
 
     def _filter(self, y: np.ndarray, deriv: int, dt: float) -> np.ndarray:
         return savgol_filter(y, self.window, self.polyorder, deriv=deriv, delta=dt,
@@ -610,13 +673,6 @@ def _check_pose_values(g: np.ndarray, group: LieGroup, where: str) -> None:
             raise TrajectoryError(str(exc)) from None
 
 
-def _call_body_velocity(strategy: Differentiation, t: np.ndarray, g: np.ndarray,
-                        group: LieGroup) -> np.ndarray:
-    if group == SE2:  # strategies predating groups take (t, g)
-        return strategy.body_velocity(t, g)
-    return strategy.body_velocity(t, g, group=group)
-
-
 def body_velocity_from_poses(t, g, method: str | Differentiation = "central", *,
                              group: LieGroup | str | dict = SE2,
                              **options: Any) -> np.ndarray:
@@ -644,7 +700,7 @@ def body_velocity_from_poses(t, g, method: str | Differentiation = "central", *,
     _check_min_samples(t.shape[0], strategy.min_samples, where,
                        f"for the {type(strategy).__name__} method",
                        "use more samples or a method that needs fewer (e.g. a smaller window)")
-    return _call_body_velocity(strategy, t, g, grp)
+    return strategy.body_velocity(t, g, group=grp)
 
 
 # --------------------------------------------------------------------------
@@ -654,25 +710,6 @@ def body_velocity_from_poses(t, g, method: str | Differentiation = "central", *,
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
-
-
-def _actuated_mask(actuated: Any, n: int, where: str) -> np.ndarray | None:
-    """``actuated`` as a read-only bool (n,) copy, or None."""
-    if actuated is None:
-        return None
-    mask = np.array(actuated)
-    if mask.dtype != bool:
-        raise TrajectoryError(
-            f"{where}: actuated must be a boolean mask with one entry per shape variable, "
-            f"got dtype {mask.dtype} ({actuated!r}); pass e.g. np.array([True, False, ...]) "
-            f"with {n} entries, or None if every joint is actuated"
-        )
-    if mask.shape != (n,):
-        raise TrajectoryError(
-            f"{where}: actuated must have shape (n,) = ({n},), one flag per column of r, "
-            f"got shape {mask.shape}"
-        )
-    return _readonly(mask)
 
 
 def _commanded_array(commanded: Any, actuated: np.ndarray | None, n: int,
@@ -723,9 +760,10 @@ class Trajectory:
         Commanded set-points of the actuated joints, in the order of their
         columns in ``r`` (``n_u`` = number of actuated joints; ``(T,)`` when
         ``n_u = 1``), recorded by the trial source next to the measured shape.
-    actuated : array_like of bool, shape (n,), optional, keyword-only
-        Which shape variables are actuated joints (the others are passive);
-        None means every joint is actuated.
+    actuated : array_like of bool, shape (n,), or indices, optional, keyword-only
+        Which shape variables are actuated joints (the others are passive),
+        as a bool mask or the indices of the actuated ones (:func:`joint_mask`);
+        stored as a read-only bool mask. None means every joint is actuated.
 
     Attributes
     ----------
@@ -786,7 +824,8 @@ class Trajectory:
                 raise TrajectoryError(
                     f"{where}: cost_rate must have shape (T,), got shape {cost.shape}"
                 )
-        actuated = _actuated_mask(self.actuated, r.shape[1], where)
+        actuated = (None if self.actuated is None else
+                    _readonly(joint_mask(self.actuated, r.shape[1], what="actuated", where=where)))
         commanded = _commanded_array(self.commanded, actuated, r.shape[1], where)
 
         lengths = {"t": t.shape[0], "r": r.shape[0], "g": g.shape[0]}
@@ -827,7 +866,7 @@ class Trajectory:
         set_(self, "actuated", actuated)
         set_(self, "rdot", _readonly(np.asarray(strategy.derivative(t, r), dtype=float)))
         set_(self, "body_velocity",
-             _readonly(np.asarray(_call_body_velocity(strategy, t, g, group), dtype=float)))
+             _readonly(np.asarray(strategy.body_velocity(t, g, group=group), dtype=float)))
 
     # ---- derived quantities ----------------------------------------------
 

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fileio import atomic_path, to_jsonable, write_json
-from ..plotting import new_figure  # noqa: F401  (re-exported for the experiment modules)
+from ..fileio import to_jsonable, write_json
+from ..plotting import new_figure, save_figure  # noqa: F401  (new_figure: re-exported for the experiments)
 
 
 def task_rng(seed: int, stream: int) -> np.random.Generator:
@@ -53,8 +53,7 @@ def write_outputs(name: str, figures: dict, fig, out_dir=DEFAULT_OUT, *, started
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     png, js = out_dir / f"{name}.png", out_dir / f"{name}.json"
-    with atomic_path(png) as tmp:  # savefig picks the format from the (kept) suffix
-        fig.savefig(tmp, dpi=110)
+    save_figure(fig, png, dpi=110)
     figures = dict(figures)
     figures["png"], figures["json"] = str(png), str(js)
     if started is not None:

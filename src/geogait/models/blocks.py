@@ -44,6 +44,8 @@ from typing import ClassVar, Sequence
 
 import numpy as np
 
+from ..errors import InputError, InputTypeError
+
 __all__ = [
     "LocalOffsets", "RegressorBlock", "Constant", "Delta", "DeltaDot", "DeltaDotDelta",
     "SymDeltaDelta", "DeltaDDot", "SymDeltaDotDeltaDot", "RecentredVelocityQuadratic",
@@ -87,10 +89,10 @@ class RegressorBlock(ABC):
         if index is not None:
             idx = np.asarray(index)
             if idx.ndim != 1 or idx.size == 0 or not np.issubdtype(idx.dtype, np.integer) or np.any(idx < 0):
-                raise ValueError(f"{type(self).__name__}: index must be a non-empty sequence of shape-variable "
+                raise InputError(f"{type(self).__name__}: index must be a non-empty sequence of shape-variable "
                                  f"indices >= 0, got {index!r}")
             if len(set(idx.tolist())) != idx.size:
-                raise ValueError(f"{type(self).__name__}: index has repeated entries: {index!r}")
+                raise InputError(f"{type(self).__name__}: index has repeated entries: {index!r}")
             index = tuple(int(i) for i in idx)
         self.index = index
 
@@ -111,7 +113,7 @@ class RegressorBlock(ABC):
     def check(self, n: int) -> None:
         """Refuse an index that does not fit ``n`` shape variables."""
         if self.index is not None and max(self.index) >= n:
-            raise ValueError(f"{self!r}: index {list(self.index)} does not fit {n} shape variables")
+            raise InputError(f"{self!r}: index {list(self.index)} does not fit {n} shape variables")
 
     def _pick(self, v: np.ndarray) -> np.ndarray:
         return v if self.index is None else v[..., list(self.index)]
@@ -267,7 +269,7 @@ class DeltaDDot(_Linear):
 
     def _vector(self, x):
         if x.deltaddot is None:
-            raise ValueError(f"{self!r} needs shape accelerations (rddot); pass them to fit / predict")
+            raise InputError(f"{self!r} needs shape accelerations (rddot); pass them to fit / predict")
         return x.deltaddot
 
 
@@ -323,9 +325,9 @@ BLOCKS: dict[str, type[RegressorBlock]] = {}
 def register_block(cls: type[RegressorBlock]) -> type[RegressorBlock]:
     """Add a block class to :data:`BLOCKS` so model files can name it (usable as a decorator)."""
     if not (isinstance(cls, type) and issubclass(cls, RegressorBlock)) or not cls.kind:
-        raise TypeError(f"register_block: expected a RegressorBlock subclass with a kind, got {cls!r}")
+        raise InputTypeError(f"register_block: expected a RegressorBlock subclass with a kind, got {cls!r}")
     if BLOCKS.get(cls.kind, cls) is not cls:
-        raise ValueError(f"register_block: the kind {cls.kind!r} is taken by {BLOCKS[cls.kind].__name__}")
+        raise InputError(f"register_block: the kind {cls.kind!r} is taken by {BLOCKS[cls.kind].__name__}")
     BLOCKS[cls.kind] = cls
     return cls
 
@@ -338,11 +340,11 @@ for _cls in (Constant, Delta, DeltaDot, DeltaDotDelta, SymDeltaDelta, DeltaDDot,
 def block_from_dict(spec) -> RegressorBlock:
     """Rebuild a block from :meth:`RegressorBlock.to_dict` (only registered kinds)."""
     if not isinstance(spec, dict) or spec.get("kind") not in BLOCKS:
-        raise ValueError(f"block_from_dict: unknown regressor block {spec!r}; known kinds: {sorted(BLOCKS)}")
+        raise InputError(f"block_from_dict: unknown regressor block {spec!r}; known kinds: {sorted(BLOCKS)}")
     cls = BLOCKS[spec["kind"]]
     extra = sorted(set(spec) - {"kind", "index"})
     if extra:
-        raise ValueError(f"block_from_dict: unexpected fields {extra} for block {spec['kind']!r}")
+        raise InputError(f"block_from_dict: unexpected fields {extra} for block {spec['kind']!r}")
     if "index" in spec and spec["index"] is not None:
         return cls(index=spec["index"])
     return cls()

@@ -24,9 +24,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import NotFittedError
+from ..errors import InputError, InputTypeError, NotFittedError
 from ..fourier import FourierSeries
 from ..gait import phase_grid
+from ..groups import SE2, get_group
 from .blocks import LocalOffsets, RegressorBlock, block_from_dict
 from ._local import LocalFitInfo, ModelFitError, neighbourhoods, smooth_over_phase, solve_local
 
@@ -40,6 +41,9 @@ DEFAULT_N_PHASES = 48
 DEFAULT_RADIUS_SCALE = 2.0
 #: Samples per unknown required in a neighbourhood before it is widened.
 DEFAULT_MIN_SAMPLES_FACTOR = 3.0
+#: Half-width of the phase window of a neighbourhood: a quarter cycle either side keeps a gait that
+#: passes near itself from mixing distant parts of the cycle.
+DEFAULT_PHASE_WINDOW = np.pi / 2
 
 
 # --------------------------------------------------------------------------
@@ -47,23 +51,20 @@ DEFAULT_MIN_SAMPLES_FACTOR = 3.0
 # --------------------------------------------------------------------------
 
 def _body_velocity(trajectory):
-    group = getattr(trajectory, "group", None)
-    names = list(getattr(group, "velocity_names", None) or
-                 [f"xi{k}" for k in range(trajectory.body_velocity.shape[1])])
-    return trajectory.body_velocity, names
+    return trajectory.body_velocity, list(trajectory.group.velocity_names)
 
 
 def _cost_rate(trajectory):
     if trajectory.cost_rate is None:
-        raise ValueError("the trajectory has no cost_rate channel; record power "
+        raise InputError("the trajectory has no cost_rate channel; record power "
                          "(simulators record dissipated power, hardware can record electrical power)")
     return trajectory.cost_rate[:, None], ["cost_rate"]
 
 
 def _passive_rdot(trajectory):
-    mask = getattr(trajectory, "passive_mask", None)
-    if mask is None or not np.any(mask):
-        raise ValueError("the trajectory has no passive joints (Trajectory(actuated=...) marks them)")
+    mask = trajectory.passive_mask
+    if not np.any(mask):
+        raise InputError("the trajectory has no passive joints (Trajectory(actuated=...) marks them)")
     idx = np.flatnonzero(mask)
     return trajectory.rdot[:, idx], [f"rdot[r{i}]" for i in idx]
 
@@ -76,15 +77,12 @@ OUTPUT_CHANNELS: dict[str, Callable] = {
 def register_output(name: str, func: Callable) -> None:
     """Add an output channel ``func(trajectory) -> (values (T, k), names)`` under ``name``."""
     if not callable(func) or not isinstance(name, str) or name in OUTPUT_CHANNELS:
-        raise ValueError(f"register_output: need a new name and a callable, got {name!r}, {func!r}")
+        raise InputError(f"register_output: need a new name and a callable, got {name!r}, {func!r}")
     OUTPUT_CHANNELS[name] = func
 
 
 def gait_acceleration(gait, phi) -> np.ndarray:
-    """``d^2 theta / dt^2`` at phases ``phi`` (..., n): the gait's own ``theta_ddot`` or its Fourier series'."""
-    if hasattr(gait, "theta_ddot"):
-        v = gait.theta_ddot
-        return v(phi) if callable(v) else v
+    """``d^2 theta / dt^2 = theta''(phi) (2 pi / period)^2`` at phases ``phi`` (..., n), from the gait's Fourier series."""
     return gait.theta.derivative(2)(phi) * (2 * np.pi / gait.period) ** 2
 
 
@@ -95,20 +93,20 @@ def gait_acceleration(gait, phi) -> np.ndarray:
 def _check_arrays(who, phase, r, rdot, y, rddot):
     phase, r, rdot = (np.asarray(a, dtype=float) for a in (phase, r, rdot))
     if r.ndim != 2 or rdot.shape != r.shape or phase.shape != r.shape[:1]:
-        raise ValueError(f"{who}: need phase (T,), r (T, n) and rdot (T, n); "
+        raise InputError(f"{who}: need phase (T,), r (T, n) and rdot (T, n); "
                          f"got {phase.shape}, {r.shape}, {rdot.shape}")
     y = np.asarray(y, dtype=float)
     if y.ndim not in (1, 2) or y.shape[0] != r.shape[0]:
-        raise ValueError(f"{who}: the outputs must have shape (T,) or (T, k) with T = {r.shape[0]}, got {y.shape}")
+        raise InputError(f"{who}: the outputs must have shape (T,) or (T, k) with T = {r.shape[0]}, got {y.shape}")
     arrays = [("phase", phase), ("r", r), ("rdot", rdot), ("outputs", y)]
     if rddot is not None:
         rddot = np.asarray(rddot, dtype=float)
         if rddot.shape != r.shape:
-            raise ValueError(f"{who}: rddot must have the shape of r {r.shape}, got {rddot.shape}")
+            raise InputError(f"{who}: rddot must have the shape of r {r.shape}, got {rddot.shape}")
         arrays.append(("rddot", rddot))
     for name, a in arrays:
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"{who}: {name} contains NaN or inf")
+            raise InputError(f"{who}: {name} contains NaN or inf")
     return phase, r, rdot, y, rddot
 
 
@@ -141,29 +139,30 @@ class PhaseLocalModel:
 
     def __init__(self, blocks: Sequence[RegressorBlock] | None = None, *, outputs=None,
                  n_phases: int = DEFAULT_N_PHASES, order: int | None = None,
-                 radius_scale: float = DEFAULT_RADIUS_SCALE, delta_max=None, phase_window: float = np.pi / 2,
+                 radius_scale: float = DEFAULT_RADIUS_SCALE, delta_max=None,
+                 phase_window: float = DEFAULT_PHASE_WINDOW,
                  min_samples_factor: float = DEFAULT_MIN_SAMPLES_FACTOR, ridge: float = 0.0):
         who = type(self).__name__
         if blocks is not None:
             blocks = tuple(blocks)
             if not blocks or not all(isinstance(b, RegressorBlock) for b in blocks):
-                raise TypeError(f"{who}: blocks must be a non-empty sequence of RegressorBlock objects, got {blocks!r}")
+                raise InputTypeError(f"{who}: blocks must be a non-empty sequence of RegressorBlock objects, got {blocks!r}")
         outputs = self.default_outputs if outputs is None else outputs
         outputs = (outputs,) if isinstance(outputs, str) else tuple(outputs)
         unknown = [o for o in outputs if o not in OUTPUT_CHANNELS]
         if unknown or not outputs:
-            raise ValueError(f"{who}: unknown output channel(s) {unknown or outputs}; "
+            raise InputError(f"{who}: unknown output channel(s) {unknown or outputs}; "
                              f"choose from {sorted(OUTPUT_CHANNELS)}")
         if int(n_phases) != n_phases or n_phases < 3:
-            raise ValueError(f"{who}: n_phases must be an integer >= 3, got {n_phases!r}")
+            raise InputError(f"{who}: n_phases must be an integer >= 3, got {n_phases!r}")
         if order is not None and (int(order) != order or order < 0):
-            raise ValueError(f"{who}: order must be a non-negative integer or None, got {order!r}")
+            raise InputError(f"{who}: order must be a non-negative integer or None, got {order!r}")
         for name, v in (("radius_scale", radius_scale), ("phase_window", phase_window),
                         ("min_samples_factor", min_samples_factor)):
             if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{who}: {name} must be positive, got {v!r}")
+                raise InputError(f"{who}: {name} must be positive, got {v!r}")
         if not (np.isfinite(ridge) and ridge >= 0):
-            raise ValueError(f"{who}: ridge must be >= 0, got {ridge!r}")
+            raise InputError(f"{who}: ridge must be >= 0, got {ridge!r}")
         self.blocks, self.outputs = blocks, outputs
         self.n_phases = int(n_phases)
         self.order = self.n_phases // 4 if order is None else int(order)
@@ -174,7 +173,7 @@ class PhaseLocalModel:
     # -- configuration -------------------------------------------------------
     def default_blocks(self, n: int) -> tuple[RegressorBlock, ...]:
         """The design used when ``blocks`` is None, for ``n`` shape variables."""
-        raise ValueError(f"{type(self).__name__}: give blocks=[...] (PhaseLocalModel has no default design)")
+        raise InputError(f"{type(self).__name__}: give blocks=[...] (PhaseLocalModel has no default design)")
 
     def config(self) -> dict:
         """The constructor's arguments as JSON-able values (``type(self)(**from_config(...))`` rebuilds it)."""
@@ -218,7 +217,7 @@ class PhaseLocalModel:
             try:
                 v, nm = OUTPUT_CHANNELS[o](trajectory)
             except ValueError as exc:
-                raise ValueError(f"{type(self).__name__}.fit: output {o!r}: {exc}") from None
+                raise InputError(f"{type(self).__name__}.fit: output {o!r}: {exc}") from None
             values.append(np.asarray(v, dtype=float).reshape(len(trajectory.t), -1))
             names += list(nm)
         return np.concatenate(values, axis=1), names
@@ -227,18 +226,22 @@ class PhaseLocalModel:
         """Fit to ``trajectory``'s channels :attr:`outputs` with per-sample ``phase`` and gait estimate ``gait``."""
         y, names = self.output_data(trajectory)
         rddot = trajectory.rddot if self._needs_acceleration(trajectory.shape_dim) else None
-        return self.fit_arrays(phase, trajectory.r, trajectory.rdot, y, gait, rddot=rddot, output_names=names)
+        return self.fit_arrays(phase, trajectory.r, trajectory.rdot, y, gait, rddot=rddot, output_names=names,
+                               group=trajectory.group)
 
     def _needs_acceleration(self, n: int) -> bool:
         blocks = self.default_blocks(n) if self.blocks is None else self.blocks
         return any(b.needs_acceleration for b in blocks)
 
-    def fit_arrays(self, phase, r, rdot, y, gait, *, rddot=None, output_names=None) -> "PhaseLocalModel":
+    def fit_arrays(self, phase, r, rdot, y, gait, *, rddot=None, output_names=None,
+                   group=SE2) -> "PhaseLocalModel":
         """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), outputs y (T, k) or (T,).
 
         ``rddot`` (T, n) is needed when a block uses accelerations. ``gait``
         has ``theta(phi)``, ``theta_dot(phi)``, ``covariance_at(phi)`` and
-        ``period`` (:class:`geogait.gait.GaitEstimate`).
+        ``period`` (:class:`geogait.gait.GaitEstimate`). ``group`` is that of
+        the trial's poses (stored as ``group_``; prediction of net motions
+        composes on it).
         """
         who = f"{type(self).__name__}.fit"
         phase, r, rdot, y, rddot = _check_arrays(who, phase, r, rdot, y, rddot)
@@ -249,7 +252,7 @@ class PhaseLocalModel:
         for b in blocks:
             b.check(n)
         if any(b.needs_acceleration for b in blocks) and rddot is None:
-            raise ValueError(f"{who}: blocks {[b for b in blocks if b.needs_acceleration]} need shape "
+            raise InputError(f"{who}: blocks {[b for b in blocks if b.needs_acceleration]} need shape "
                              "accelerations; pass rddot (Trajectory.rddot)")
         names = [f"r{i}" for i in range(n)]
         n_unknowns = sum(b.n_columns(n) for b in blocks)
@@ -282,17 +285,15 @@ class PhaseLocalModel:
                             rank=np.array(ranks), n_unknowns=n_unknowns, residual_rms=np.array(resid))
         beta = np.swapaxes(np.stack(betas), 1, 2)  # (M, k, P)
         self.blocks_, self.shape_dim, self.gait_, self.info_ = blocks, n, gait, info
+        self.group_ = get_group(group)
         self.scalar_output_ = scalar
         self.feature_names_ = [lab for b in blocks for lab in b.labels(names)]
         self.output_names_ = list(output_names) if output_names is not None else [f"y{k}" for k in range(Y.shape[1])]
         if len(self.output_names_) != Y.shape[1]:
-            raise ValueError(f"{who}: {len(self.output_names_)} output names for {Y.shape[1]} outputs")
-        self._set_coefficients(phases_m, beta)
+            raise InputError(f"{who}: {len(self.output_names_)} output names for {Y.shape[1]} outputs")
+        self.beta_, self.series_ = beta, smooth_over_phase(phases_m, beta, self.order)
         return self
 
-    def _set_coefficients(self, phases_m, beta):
-        self.beta_ = beta
-        self.series_ = smooth_over_phase(phases_m, beta, self.order)
 
     @staticmethod
     def _design(blocks, x: LocalOffsets) -> np.ndarray:
@@ -337,7 +338,7 @@ class PhaseLocalModel:
         needs them) and phases (...)."""
         self._require_fitted()
         if rddot is None and any(b.needs_acceleration for b in self.blocks_):
-            raise ValueError(f"{type(self).__name__}.predict: this model needs shape accelerations rddot")
+            raise InputError(f"{type(self).__name__}.predict: this model needs shape accelerations rddot")
         X = self._design(self.blocks_, self.offsets(phase, r, rdot, rddot))
         y = np.einsum("...p,...kp->...k", X, self._coef(phase))
         return y[..., 0] if self.scalar_output_ else y
@@ -359,6 +360,7 @@ class PhaseLocalModel:
             state["fitted"] = {
                 "blocks": [b.to_dict() for b in self.blocks_], "shape_dim": self.shape_dim,
                 "scalar_output": bool(self.scalar_output_), "output_names": list(self.output_names_),
+                "group": self.group_.to_dict(),
                 "local": self.beta_, "series_coef": self.series_.coef,
                 "gait": self.gait_.to_state(),
                 "info": {"phases": i.phases, "n_samples": i.n_samples, "radius": i.radius, "rank": i.rank,
@@ -378,7 +380,7 @@ class PhaseLocalModel:
         from ..gait import GaitEstimate  # the gait estimate is part of a fitted model's state
 
         if not isinstance(state, dict) or state.get("kind") != cls.kind:
-            raise ValueError(f"{cls.__name__}.from_state: not a {cls.kind} state")
+            raise InputError(f"{cls.__name__}.from_state: not a {cls.kind} state")
         model = cls(**cls._init_args(state["config"]))
         fitted = state.get("fitted")
         if fitted is None:
@@ -389,11 +391,11 @@ class PhaseLocalModel:
         local = np.asarray(fitted["local"], dtype=float)
         names = [str(s) for s in fitted["output_names"]]
         if local.ndim != 3 or local.shape[0] != model.n_phases or local.shape[2] != P or local.shape[1] != len(names):
-            raise ValueError(f"{cls.__name__}.from_state: coefficients of shape {local.shape} do not fit "
+            raise InputError(f"{cls.__name__}.from_state: coefficients of shape {local.shape} do not fit "
                              f"{model.n_phases} phases, {len(names)} outputs and {P} unknowns")
         series = FourierSeries(np.asarray(fitted["series_coef"], dtype=float))
         if series.dim != local.shape[1] * P:
-            raise ValueError(f"{cls.__name__}.from_state: the coefficient series has {series.dim} values, "
+            raise InputError(f"{cls.__name__}.from_state: the coefficient series has {series.dim} values, "
                              f"expected {local.shape[1] * P}")
         i = fitted["info"]
         model.blocks_, model.shape_dim = blocks, n
@@ -403,6 +405,7 @@ class PhaseLocalModel:
                                    n_unknowns=int(i["n_unknowns"]),
                                    residual_rms=np.asarray(i["residual_rms"], dtype=float))
         model.scalar_output_ = bool(fitted["scalar_output"])
+        model.group_ = get_group(fitted.get("group", SE2))
         model.output_names_ = names
         model.feature_names_ = [lab for b in blocks for lab in b.labels([f"r{j}" for j in range(n)])]
         model.beta_, model.series_ = local, series
@@ -418,9 +421,9 @@ def register_model(cls):
     """Let model files name ``cls`` (a class with ``kind``, ``to_state`` and ``from_state``); a decorator."""
     kind = getattr(cls, "kind", None)
     if not isinstance(kind, str) or not hasattr(cls, "from_state"):
-        raise TypeError(f"register_model: {cls!r} needs a kind and from_state")
+        raise InputTypeError(f"register_model: {cls!r} needs a kind and from_state")
     if MODEL_KINDS.get(kind, cls) is not cls:
-        raise ValueError(f"register_model: the kind {kind!r} is taken by {MODEL_KINDS[kind].__name__}")
+        raise InputError(f"register_model: the kind {kind!r} is taken by {MODEL_KINDS[kind].__name__}")
     MODEL_KINDS[kind] = cls
     return cls
 
@@ -429,7 +432,7 @@ def model_from_state(state: dict):
     """Rebuild any registered model from its :meth:`~PhaseLocalModel.to_state` dict."""
     kind = state.get("kind") if isinstance(state, dict) else None
     if kind not in MODEL_KINDS:
-        raise ValueError(f"model_from_state: unknown model kind {kind!r}; known: {sorted(MODEL_KINDS)}")
+        raise InputError(f"model_from_state: unknown model kind {kind!r}; known: {sorted(MODEL_KINDS)}")
     return MODEL_KINDS[kind].from_state(state)
 
 

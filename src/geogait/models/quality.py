@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import NotFittedError
+from ..errors import InputError, NotFittedError
 from ..fourier import FourierSeries
 
 __all__ = ["gamma_abs", "gamma_rms", "gamma_delta", "PhaseAverageModel"]
@@ -25,7 +25,7 @@ __all__ = ["gamma_abs", "gamma_rms", "gamma_delta", "PhaseAverageModel"]
 def _arrays(pred, truth, base):
     pred, truth, base = (np.asarray(x, dtype=float) for x in (pred, truth, base))
     if not (pred.shape == truth.shape == base.shape):
-        raise ValueError(f"gamma: prediction {pred.shape}, truth {truth.shape} and baseline "
+        raise InputError(f"gamma: prediction {pred.shape}, truth {truth.shape} and baseline "
                          f"{base.shape} must have the same shape")
     return pred, truth, base
 
@@ -59,7 +59,7 @@ class PhaseAverageModel:
 
     def __init__(self, order: int = PHASE_AVERAGE_ORDER):
         if int(order) != order or order < 0:
-            raise ValueError(f"PhaseAverageModel: order must be a non-negative integer, got {order!r}")
+            raise InputError(f"PhaseAverageModel: order must be a non-negative integer, got {order!r}")
         self.order = int(order)
 
     def fit(self, phase, values) -> "PhaseAverageModel":
@@ -86,12 +86,12 @@ class PhaseAverageModel:
     @classmethod
     def from_state(cls, state) -> "PhaseAverageModel":
         if not isinstance(state, dict) or state.get("kind") != cls.kind:
-            raise ValueError(f"{cls.__name__}.from_state: not a {cls.kind} state")
+            raise InputError(f"{cls.__name__}.from_state: not a {cls.kind} state")
         model = cls(**state["config"])
         if state.get("fitted") is not None:
             model.series_ = FourierSeries(np.asarray(state["fitted"]["coef"], dtype=float))
             model.scalar_ = bool(state["fitted"]["scalar"])
             if model.series_.order != model.order:
-                raise ValueError(f"{cls.__name__}.from_state: series of order {model.series_.order}, "
+                raise InputError(f"{cls.__name__}.from_state: series of order {model.series_.order}, "
                                  f"configured order {model.order}")
         return model

@@ -56,6 +56,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError, InputTypeError
+
 from .blocks import (Constant, Delta, DeltaDot, DeltaDotDelta, RecentredVelocityQuadratic,
                      RecentredVelocityQuadraticDelta, SymDeltaDelta, sym_pairs)
 from .local import PhaseLocalModel, register_model
@@ -127,7 +129,7 @@ class StokesConnectionModel(PhaseLocalModel):
 
     def __init__(self, *, quadratic: bool | None = None, **options):
         if "blocks" in options:
-            raise TypeError("StokesConnectionModel: the design is eq. 2.13 (quadratic=...); "
+            raise InputTypeError("StokesConnectionModel: the design is eq. 2.13 (quadratic=...); "
                             "for another block list use PhaseLocalModel(blocks=...)")
         super().__init__(**options)
         self.quadratic = quadratic
@@ -147,7 +149,7 @@ class StokesConnectionModel(PhaseLocalModel):
         """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), body velocity xi (T, k)."""
         xi = np.asarray(xi, dtype=float)
         if xi.ndim != 2:
-            raise ValueError(f"StokesConnectionModel.fit: xi must have shape (T, k), got {xi.shape}")
+            raise InputError(f"StokesConnectionModel.fit: xi must have shape (T, k), got {xi.shape}")
         return super().fit_arrays(phase, r, rdot, xi, gait, **kwargs)
 
     @property
@@ -215,7 +217,7 @@ class StokesMetricModel(PhaseLocalModel):
 
     def __init__(self, *, derivative: bool | None = None, **options):
         if "blocks" in options:
-            raise TypeError("StokesMetricModel: the design is eq. 2.14 (derivative=...); "
+            raise InputTypeError("StokesMetricModel: the design is eq. 2.14 (derivative=...); "
                             "for another block list use PhaseLocalModel(blocks=...)")
         super().__init__(**options)
         self.derivative = derivative
@@ -235,7 +237,7 @@ class StokesMetricModel(PhaseLocalModel):
         if cost_rate.ndim == 2 and cost_rate.shape[1:] == (1,):
             cost_rate = cost_rate[:, 0]
         if cost_rate.ndim != 1:
-            raise ValueError(f"StokesMetricModel.fit: cost_rate must have shape (T,), got {cost_rate.shape}")
+            raise InputError(f"StokesMetricModel.fit: cost_rate must have shape (T,), got {cost_rate.shape}")
         kwargs.setdefault("output_names", ["cost_rate"])
         return super().fit_arrays(phase, r, rdot, cost_rate, gait, **kwargs)
 

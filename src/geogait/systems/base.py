@@ -3,8 +3,9 @@
 A Stokesian system is fully described by two shape-dependent fields
 (thesis §2.2, eqs. 2.1–2.2):
 
-* the local connection ``A(r)`` of shape ``(..., 3, n)``, with body velocity
-  ``xi = A(r) @ rdot`` (DESIGN.md §2: *no* minus sign), and
+* the local connection ``A(r)`` of shape ``(..., group.dim, n)`` (3 rows on
+  SE(2), the default ``group``), with body velocity ``xi = A(r) @ rdot``
+  (DESIGN.md §2: *no* minus sign), and
 * the metric ``M(r)`` of shape ``(..., n, n)``, symmetric positive definite,
   with cost rate (dissipated power) ``rdot^T M(r) rdot``.
 
@@ -16,6 +17,8 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import numpy as np
+
+from ..groups import SE2, LieGroup
 
 __all__ = ["StokesianSystem", "LinkedDragSwimmer", "check_shapes"]
 
@@ -35,6 +38,9 @@ class StokesianSystem(ABC):
 
     #: number of shape variables n
     shape_dim: int
+    #: the Lie group the body moves on; ``A(r)`` has ``group.dim`` rows. The
+    #: plants and :func:`~geogait.systems.simulate` reconstruct poses on it.
+    group: LieGroup = SE2
 
     @abstractmethod
     def connection(self, r) -> np.ndarray:

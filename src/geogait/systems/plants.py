@@ -46,7 +46,7 @@ from scipy.signal import lfilter
 
 from ..errors import GeogaitError
 from ..groups import SE2, LieGroup, get_group
-from ..trajectory import Trajectory, differentiate
+from ..trajectory import Trajectory, TrajectoryError, check_uniform_step, differentiate, joint_mask
 from .base import StokesianSystem
 from .simulate import chord_steps, poses_from_steps, simulate
 
@@ -94,8 +94,8 @@ class PlantRecord:
         The set-points of the actuated joints the plant was given.
     actuated : (n,) bool
         Which joints are actuated (``r[:, actuated]`` follows ``commanded``).
-    group : LieGroup or None
-        The group of the poses (None: SE(2), while :mod:`geogait.groups` is absent).
+    group : LieGroup
+        The group of the poses (default SE(2)).
     rdot, body_velocity : optional
         Ground-truth shape velocity (T, n) and body velocity (T, dim) where
         the plant knows them; for comparison code only (a sensor does not
@@ -122,35 +122,13 @@ class PlantRecord:
                           commanded=self.commanded, actuated=self.actuated)
 
 
-def _actuated_mask(who: str, actuated, n: int) -> np.ndarray:
-    """``actuated`` as an (n,) bool mask: None (all), a bool mask, or indices of the actuated joints."""
-    if actuated is None:
-        return np.ones(n, dtype=bool)
-    a = np.asarray(actuated)
-    if a.dtype == bool:
-        if a.shape != (n,):
-            raise PlantError(f"{who}: actuated as a mask must have shape ({n},), one flag per joint, "
-                             f"got shape {a.shape}")
-        return a.copy()
-    if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer) and a.size:
-        raise PlantError(f"{who}: actuated must be a bool mask of shape ({n},) or the indices of the "
-                         f"actuated joints, got {actuated!r}")
-    idx = a.astype(int)
-    if np.any((idx < -n) | (idx >= n)) or np.unique(idx % n).size != idx.size:
-        raise PlantError(f"{who}: actuated joint indices {idx.tolist()} must be distinct and in "
-                         f"[0, {n}) for a system with {n} joints")
-    mask = np.zeros(n, dtype=bool)
-    mask[idx] = True
-    return mask
-
-
 class Plant(ABC):
     """The stage between the set-point driver and the body; see the module docstring.
 
     Attributes
     ----------
-    group : LieGroup or None
-        The group the body moves on (None: SE(2) while :mod:`geogait.groups` is absent).
+    group : LieGroup
+        The group the body moves on (``group=None``: SE(2)).
     shape_dim : int
         Number of joints n.
     actuated : (n,) bool
@@ -167,7 +145,10 @@ class Plant(ABC):
         if isinstance(shape_dim, bool) or int(shape_dim) != shape_dim or shape_dim < 1:
             raise PlantError(f"{who}: shape_dim must be a positive integer, got {shape_dim!r}")
         self.shape_dim = int(shape_dim)
-        mask = _actuated_mask(who, actuated, self.shape_dim)
+        try:
+            mask = joint_mask(actuated, self.shape_dim, what="actuated", where=who)
+        except TrajectoryError as exc:
+            raise PlantError(str(exc)) from None
         if not mask.any():
             raise PlantError(f"{who}: at least one joint must be actuated (actuated={mask.tolist()})")
         mask.setflags(write=False)
@@ -219,18 +200,19 @@ class Plant(ABC):
 
 
 def _check_system(who: str, system) -> StokesianSystem:
-    if not (hasattr(system, "connection_and_metric") and hasattr(system, "shape_dim")):
-        raise PlantError(f"{who}: system must be a StokesianSystem (connection_and_metric, shape_dim), "
-                         f"got {type(system).__name__}")
+    if not all(hasattr(system, name) for name in ("connection_and_metric", "shape_dim", "group")):
+        raise PlantError(f"{who}: system must be a StokesianSystem (connection_and_metric, shape_dim, "
+                         f"group), got {type(system).__name__}")
     return system
 
 
-def _system_group(system):
-    return getattr(system, "group", None)
-
-
-def _uniform(h: np.ndarray) -> bool:
-    return bool(np.all(np.abs(h - h[0]) <= UNIFORM_STEP_RTOL * h[0]))
+def _uniform(t: np.ndarray) -> bool:
+    """Whether the sample times are uniform to :data:`UNIFORM_STEP_RTOL`."""
+    try:
+        check_uniform_step(t, UNIFORM_STEP_RTOL, "plant")
+    except TrajectoryError:
+        return False
+    return True
 
 
 def _linear_recursion(a: np.ndarray, b: np.ndarray, x0: np.ndarray) -> np.ndarray:
@@ -260,13 +242,13 @@ class KinematicPlant(Plant):
 
     def __init__(self, system: StokesianSystem):
         self.system = _check_system("KinematicPlant", system)
-        super().__init__(system.shape_dim, None, _system_group(system))
+        super().__init__(system.shape_dim, None, system.group)
 
     def __repr__(self):
         return f"KinematicPlant({self.system!r})"
 
     def _run(self, t, commanded):
-        sim = simulate(self.system, t, commanded, group=_system_group(self.system))
+        sim = simulate(self.system, t, commanded, group=self.group)
         return PlantRecord(t=sim.t, r=sim.r, g=sim.g, cost_rate=sim.power, commanded=commanded,
                            actuated=self.actuated, group=self.group, rdot=sim.rdot,
                            body_velocity=sim.body_velocity)
@@ -327,8 +309,9 @@ class PassiveJointPlant(Plant):
         (refined ``substeps`` times), see the notes; or the name of a
         :func:`scipy.integrate.solve_ivp` method (``"Radau"``, ``"LSODA"``,
         ...) with ``rtol`` / ``atol`` (default 1e-8 / 1e-10), evaluated at the
-        same grid. (On a noisy driver's set-points an adaptive solver is
-        about 50 times slower for no gain in the recorded samples.)
+        same grid. Midpoint is the default because the trial is recorded on
+        the sample grid anyway: one second-order step per sample, the same
+        chords as the poses, no step-size control.
     substeps : int
         Steps per sample interval (default 1). The poses use the chords of the
         same grid.
@@ -376,7 +359,7 @@ class PassiveJointPlant(Plant):
         if actuated is None:
             raise PlantError(f"{who}: actuated must name the actuated joints (a bool mask or indices); "
                              f"for a fully actuated robot use KinematicPlant")
-        super().__init__(system.shape_dim, actuated, _system_group(system))
+        super().__init__(system.shape_dim, actuated, system.group)
         m = int(np.count_nonzero(self.passive))
         if m == 0:
             raise PlantError(f"{who}: every joint is actuated (actuated={self.actuated.tolist()}); "
@@ -514,7 +497,7 @@ class InertialPlant(Plant):
             raise PlantError(f"{who}: epsilon must be a finite number >= 0 (time units), got {epsilon!r}")
         if initial not in ("stokes", "rest"):
             raise PlantError(f"{who}: initial must be 'stokes' or 'rest', got {initial!r}")
-        super().__init__(system.shape_dim, None, _system_group(system))
+        super().__init__(system.shape_dim, None, system.group)
         self.epsilon, self.initial = float(epsilon), initial
 
     def __repr__(self):
@@ -531,7 +514,7 @@ class InertialPlant(Plant):
             a = np.exp(-h / eps)
         one_minus_a = -np.expm1(-h / eps) if eps > 0 else np.ones_like(h)
         xi0 = f[0] if self.initial == "stokes" else np.zeros(f.shape[1])
-        if _uniform(h):
+        if _uniform(t):
             a, one_minus_a = np.full_like(a, a[0]), np.full_like(a, one_minus_a[0])
         xi = _linear_recursion(a, one_minus_a[:, None] * f, xi0)
         delta = s + (eps * one_minus_a)[:, None] * (xi[:-1] - f)
@@ -599,7 +582,7 @@ class ServoPlant(Plant):
         h = np.diff(t)
         if self.max_rate is None:
             a = np.exp(-h / tau)
-            if _uniform(h):
+            if _uniform(t):
                 a = np.full_like(a, a[0])
             return _linear_recursion(a, (1.0 - a)[:, None] * commanded[1:], commanded[0])
         R = self.max_rate

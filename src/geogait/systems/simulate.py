@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..groups import SE2, LieGroup, get_group
 from ..lie import se2_cumprod, se2_exp, se2_product
 from ..trajectory import Trajectory, differentiate
 from .base import StokesianSystem, check_shapes
@@ -35,6 +36,7 @@ class Simulation:
     evaluated with it at each sample; ``g`` comes from the exact chord
     reconstruction above, so it does not depend on ``rdot``. ``phase`` is the
     driver's (unwrapped, radians) phase when the shapes came from a driver.
+    ``group`` is the Lie group of the poses (the one :func:`simulate` was given).
     """
 
     t: np.ndarray
@@ -44,14 +46,15 @@ class Simulation:
     body_velocity: np.ndarray
     power: np.ndarray
     phase: np.ndarray | None = None
+    group: LieGroup = SE2
 
     def trajectory(self) -> Trajectory:
-        """What a sensor would record: time, shapes, poses and power."""
-        return Trajectory(t=self.t, r=self.r, g=self.g, cost_rate=self.power)
+        """What a sensor would record: time, shapes, poses (on :attr:`group`) and power."""
+        return Trajectory(t=self.t, r=self.r, g=self.g, cost_rate=self.power, group=self.group)
 
 
 def chord_steps(system: StokesianSystem, r: np.ndarray):
-    """Body displacement ``A(r_mid) dr`` (..., T-1, 3) and metric length (..., T-1) of every chord of r (..., T, n).
+    """Body displacement ``A(r_mid) dr`` (..., T-1, dim) and metric length (..., T-1) of every chord of r (..., T, n).
 
     The midpoint rule of the module docstring; every plant of
     :mod:`geogait.systems.plants` reconstructs poses from these steps.
@@ -64,31 +67,36 @@ def chord_steps(system: StokesianSystem, r: np.ndarray):
     return step, np.sqrt(np.maximum(ds2, 0.0))
 
 
-def poses_from_steps(steps, g0=None, *, group=None) -> np.ndarray:
+def poses_from_steps(steps, g0=None, *, group: LieGroup | str | dict = SE2) -> np.ndarray:
     """Poses ``g_0, g_0 exp(s_0), g_0 exp(s_0) exp(s_1), ...`` from algebra steps ``s`` (T-1, dim).
 
     Exact group reconstruction of a path whose body displacement over step
     ``k`` is ``s_k`` (DESIGN.md §2: the product of exponentials, never the sum
-    of velocities). ``group`` is a :mod:`geogait.groups` Lie group; None or
-    SE(2) uses :func:`geogait.lie.se2_cumprod` (closed form, no loop), so the
-    SE(2) result is bit-identical to what :func:`simulate` always gave.
+    of velocities). ``group`` is a :mod:`geogait.groups` Lie group (or
+    anything :func:`~geogait.groups.get_group` accepts); SE(2) uses
+    :func:`geogait.lie.se2_cumprod` (closed form, no loop).
     ``g0`` defaults to the identity. Returns (T, *pose_shape).
     """
     steps = np.asarray(steps, dtype=float)
-    if group is None or getattr(group, "name", None) == "SE2":
+    group = get_group(group)
+    if group == SE2:
         start = np.zeros(3) if g0 is None else np.asarray(g0, dtype=float)
         return se2_cumprod(np.concatenate([start[None], se2_exp(steps)], axis=0), axis=0)
     start = group.identity() if g0 is None else np.asarray(g0, dtype=float)
     return group.cumprod(np.concatenate([start[None], group.exp(steps)], axis=0), axis=0)
 
 
-def simulate(system: StokesianSystem, t, r, *, g0=None, phase=None, group=None) -> Simulation:
+def simulate(system: StokesianSystem, t, r, *, g0=None, phase=None,
+             group: LieGroup | str | dict | None = None) -> Simulation:
     """Drive ``system`` through the sampled shapes ``r`` (T, n) at times ``t`` (T,).
 
     Returns a :class:`Simulation` with poses, body and shape velocities and
     dissipated power at every sample. ``g0`` is the first pose (default the
     identity, ``(0, 0, 0)`` on SE(2)); ``group`` the Lie group the body moves
-    on (default SE(2); see :func:`poses_from_steps`).
+    on (default: the system's :attr:`~geogait.systems.StokesianSystem.group`,
+    SE(2) for the built-in swimmers; see :func:`poses_from_steps`). The
+    :class:`Simulation` keeps the group, and its :meth:`~Simulation.trajectory`
+    records the poses on it.
     """
     t = np.asarray(t, dtype=float)
     r = check_shapes(r, system.shape_dim, "simulate")
@@ -96,6 +104,7 @@ def simulate(system: StokesianSystem, t, r, *, g0=None, phase=None, group=None) 
         raise ValueError(f"simulate: t must have shape (T,) and r (T, n); got {t.shape} and {r.shape}")
     if t.size < 3 or np.any(np.diff(t) <= 0):
         raise ValueError("simulate: need at least 3 samples at strictly increasing times")
+    group = get_group(system.group if group is None else group)
     step, _ = chord_steps(system, r)
     g = poses_from_steps(step, g0, group=group)
     rdot = differentiate(t, r)
@@ -103,7 +112,7 @@ def simulate(system: StokesianSystem, t, r, *, g0=None, phase=None, group=None) 
     xi = np.einsum("tij,tj->ti", A, rdot)
     power = np.einsum("ti,tij,tj->t", rdot, M, rdot)
     return Simulation(t=t, r=r, g=g, rdot=rdot, body_velocity=xi, power=power,
-                      phase=None if phase is None else np.asarray(phase, dtype=float))
+                      phase=None if phase is None else np.asarray(phase, dtype=float), group=group)
 
 
 @dataclass(frozen=True)
