@@ -190,3 +190,17 @@ def test_the_optimizer_steps_a_1d_swimmer_and_refuses_a_mismatched_objective():
     wrong = GaitOptimizer(Replay(trial), par, Efficiency(), iterations=1, progress=False)
     with pytest.raises(ValueError, match="group='R1'"):
         wrong.step(p0, np.random.default_rng(0))
+
+
+def test_a_crafted_model_state_is_refused_with_a_file_format_error():
+    from geogait.fileio import FileFormatError
+
+    traj = simulate_gait(PurcellSwimmer(3), purcell_x_extremal_gait(), 15, np.random.default_rng(1)).trajectory()
+    state = fit_models(traj).connection.to_state()
+    del state["fitted"]["local"]
+    with pytest.raises(FileFormatError, match="does not fit"):
+        model_from_state(state)
+    state = fit_models(traj).connection.to_state()
+    state["fitted"]["blocks"] = [{"kind": "os.system", "index": None}]
+    with pytest.raises(FileFormatError):
+        model_from_state(state)

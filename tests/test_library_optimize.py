@@ -145,3 +145,15 @@ def test_callbacks_of_every_form_and_stop_iteration_stops_cleanly(tmp_path):
     res = stopper.run(p0, seed=4)
     assert res.nit == 1 and not res.success
     assert len(json.loads((tmp_path / "ck.json").read_text())["history"]["records"]) == 1
+
+
+def test_checkpoints_of_another_format_are_refused(tmp_path):
+    par = EllipseBumps(2, 10)
+    ck = tmp_path / "old.json"
+    ck.write_text(json.dumps({"version": 1, "parametrization": repr(par), "objective": "StraightEfficiency()",
+                              "history": {"params": [par.reciprocal([0, 1]).tolist()], "records": []},
+                              "rng_state": {}}))
+    opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), par, StraightEfficiency(), iterations=1,
+                        cycles=10, progress=False, checkpoint=ck)
+    with pytest.raises(CheckpointError, match="version 1"):
+        opt.run(par.reciprocal([0, 1]), seed=0, resume=True)

@@ -675,11 +675,12 @@ class GaitOptimizer:
         where = f"GaitOptimizer: checkpoint {self.checkpoint}"
         if not isinstance(payload, dict) or "history" not in payload:
             raise CheckpointError(f"{where} is not a geogait checkpoint")
-        if payload.get("version") == 1:  # written before configurations: compared by repr
-            saved = {k: payload.get(k) for k in ("parametrization", "objective")}
-            mine = {"parametrization": repr(self.parametrization), "objective": repr(self.objective)}
-        else:
-            saved, mine = payload.get("config"), self.config()
+        if payload.get("format") != "geogait-checkpoint" or payload.get("version") != _CHECKPOINT_VERSION:
+            raise CheckpointError(f"{where} has format {payload.get('format')!r} version {payload.get('version')!r}, "
+                                  f"not geogait-checkpoint version {_CHECKPOINT_VERSION} (checkpoints of earlier "
+                                  "versions identified runs by repr; finish that run with the version that wrote "
+                                  "it, or start again)")
+        saved, mine = payload.get("config"), self.config()
         if saved != mine:
             for key in ("objective", "parametrization", "n_gaits"):
                 if not isinstance(saved, dict) or saved.get(key) != mine.get(key):

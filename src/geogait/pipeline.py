@@ -118,7 +118,9 @@ def fit_models(trajectory: Trajectory, *, phaser: Phaser | None = None,
     copies are fitted, the caller's objects are left untouched). ``models``
     maps names to further unfitted models (any output channels, e.g.
     ``PhaseLocalModel(blocks, outputs="passive_rdot")``), fitted on the same
-    phase and gait into :attr:`FittedModels.extra`. The phaser sees only the
+    phase and gait into :attr:`FittedModels.extra` (from the trajectory's own
+    channels; ``rdot`` and ``body_velocity`` below apply to the connection
+    and metric only). The phaser sees only the
     :func:`oscillating_channels` (a given Phaser's ``section_channel``
     indexes those), and by default puts its Poincaré section on the one with
     the largest standard deviation, dropping weak channels that Phaser

@@ -429,11 +429,24 @@ def register_model(cls):
 
 
 def model_from_state(state: dict):
-    """Rebuild any registered model from its :meth:`~PhaseLocalModel.to_state` dict."""
+    """Rebuild any registered model from its :meth:`~PhaseLocalModel.to_state` dict.
+
+    Only registered kinds are built (:data:`MODEL_KINDS`); a state that does not
+    fit its kind (missing or mistyped entries) raises
+    :class:`~geogait.fileio.FileFormatError` naming what is wrong.
+    """
+    from ..fileio import FileFormatError
+
     kind = state.get("kind") if isinstance(state, dict) else None
     if kind not in MODEL_KINDS:
-        raise InputError(f"model_from_state: unknown model kind {kind!r}; known: {sorted(MODEL_KINDS)}")
-    return MODEL_KINDS[kind].from_state(state)
+        raise FileFormatError(f"model_from_state: unknown model kind {kind!r}; known: {sorted(MODEL_KINDS)}")
+    try:
+        return MODEL_KINDS[kind].from_state(state)
+    except FileFormatError:
+        raise
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+        raise FileFormatError(f"model_from_state: a {kind} state that does not fit its kind "
+                              f"({type(exc).__name__}: {exc})") from None
 
 
 def _register_baseline():

@@ -462,9 +462,16 @@ class PassiveJointPlant(Plant):
 
 
 class InertialPlant(Plant):
-    """A body with momentum: its velocity relaxes to the Stokes connection (perturbed Stokes, §4.2).
+    """A body whose velocity lags the Stokes connection: the simplest plant with momentum.
 
         epsilon d(xi)/dt = A(r) rdot - xi,
+
+    a first-order relaxation in the body frame: Newton's law for a body whose
+    inertia and damping are isotropic and proportional, without the shape-body
+    inertial coupling and the coadjoint (Coriolis) terms of a full Lagrangian
+    model, so its first-order correction to the Stokes velocity is
+    ``-epsilon d(A(r) rdot)/dt`` only. It is a test plant for lagging bodies;
+    the paddle boat of thesis §4.2.3 (eq. 4.37) is a separate, full inertial plant.
 
     ``epsilon`` in the time units of ``t`` (seconds on a robot; for the
     default driver, ``period = 2 pi`` time units per cycle), the ratio of the
