@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,7 +65,8 @@ from .predict import model_phases, predict_cycle
 from .progress import get_reporter
 
 __all__ = ["ModelObjective", "GaitModel", "finite_difference_gradient", "mahalanobis_step", "GaitOptimizer",
-           "IterationRecord", "OptimizationResult", "CheckpointError", "NonFiniteStepError", "StepSearchError", "RIDGE_FALLBACK", "DEFAULT_THRESHOLD"]
+           "IterationRecord", "OptimizationResult", "CheckpointError", "NonFiniteStepError", "StepSearchError",
+           "TrialTimeoutError", "RIDGE_FALLBACK", "DEFAULT_THRESHOLD"]
 
 #: Relative ridge of the refit when a trial leaves a phase's design rank-deficient.
 RIDGE_FALLBACK = 1e-6
@@ -100,6 +102,10 @@ class CheckpointError(GeogaitError, ValueError):
 
 class NonFiniteStepError(GeogaitError, FloatingPointError):
     """A trial's model gave a non-finite prediction, gradient or step; nothing was saved for it."""
+
+
+class TrialTimeoutError(GeogaitError, TimeoutError):
+    """A trial source did not return within the optimizer's ``trial_timeout``."""
 
 
 class StepSearchError(GeogaitError, RuntimeError):
@@ -389,7 +395,8 @@ class GaitOptimizer:
     ``progress`` (True: a bar in a terminal, lines otherwise; False; or a
     reporter, :mod:`geogait.progress`), ``callback`` (scipy's
     ``callback(intermediate_result)``; ``callback(iteration, record)`` is
-    still accepted).
+    still accepted), ``trial_timeout`` (seconds a trial may take before the
+    run stops with :class:`TrialTimeoutError`; None waits for ever).
     """
 
     def __init__(self, source, parametrization: GaitParametrization, objective=None, *,
@@ -397,7 +404,8 @@ class GaitOptimizer:
                  rtol: float = DEFAULT_RTOL, n_phases: int = DEFAULT_N_PHASES, fd_step: float = DEFAULT_FD_STEP,
                  backtrack: bool = False, adaptive: bool = True, noise_aware: bool = True,
                  min_radius: float = DEFAULT_MIN_RADIUS, momentum: float = DEFAULT_MOMENTUM,
-                 fit_options: dict | None = None, checkpoint=None, progress=True, callback=None):
+                 fit_options: dict | None = None, checkpoint=None, progress=True, callback=None,
+                 trial_timeout: float | None = None):
         if not hasattr(source, "run"):
             raise InputTypeError("GaitOptimizer: source must have a run(gait, cycles, rng) -> Trajectory method")
         if not isinstance(parametrization, GaitParametrization):
@@ -431,6 +439,9 @@ class GaitOptimizer:
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.progress = get_reporter(progress)
         self.callback = callback
+        if trial_timeout is not None and not (np.isfinite(trial_timeout) and trial_timeout > 0):
+            raise InputError(f"GaitOptimizer: trial_timeout must be positive seconds or None, got {trial_timeout!r}")
+        self.trial_timeout = None if trial_timeout is None else float(trial_timeout)
 
     @property
     def n_gaits(self) -> int:
@@ -470,7 +481,7 @@ class GaitOptimizer:
         models, offsets, regs, nets, lengths, cycles = [], [], [], [], [], 0.0
         for k in range(K):  # trials one after another, on one random stream
             gait = self.parametrization.gait(P[k])
-            trajectory = self.source.run(gait, self.cycles, rng)
+            trajectory = self._run_trial(gait, rng)
             fitted, regularised = self._fit(trajectory)
             if fitted.group != self.library.group:
                 raise InputError(f"GaitOptimizer: the trial's poses are on {fitted.group!r} but the objective "
@@ -506,6 +517,11 @@ class GaitOptimizer:
             return self.library(all_nets, all_costs)
 
         predicted = float(self.library(now_nets, now_costs))
+        if not np.isfinite(predicted) and np.all(np.isfinite(now_nets)) and np.all(np.isfinite(now_costs)):
+            raise NonFiniteStepError(
+                f"GaitOptimizer.step: the objective {self.library.name!r} returned {predicted} for the predicted "
+                f"motion of the current gait (net {np.round(now_nets, 4).tolist()}, cost "
+                f"{np.round(now_costs, 4).tolist()}); nothing was saved. Check the objective")
         P_next, alphas, zs, grad_norms = P.copy(), [], [], []
         for k in range(K):
             grad = finite_difference_gradient(lambda c: library_value(k, c), P[k], self.fd_step)
@@ -546,6 +562,38 @@ class GaitOptimizer:
             measured_cost=self._per_gait([float(c) for c in mean_lengths]))
         return (P_next[0] if not self.is_library else P_next), record
 
+    def _run_trial(self, gait, rng):
+        """``source.run(gait, cycles, rng)``, under the watchdog when ``trial_timeout`` is set.
+
+        The trial runs in a worker thread; if it has not returned after
+        ``trial_timeout`` seconds, :class:`TrialTimeoutError` is raised and
+        nothing of this iteration is saved (the checkpoint holds the
+        iterations before). A Python thread cannot be killed: the hung call is
+        abandoned (a daemon thread), and the source should not be used again.
+        """
+        if self.trial_timeout is None:
+            return self.source.run(gait, self.cycles, rng)
+        box: dict = {}
+        done = threading.Event()
+
+        def work():
+            try:
+                box["value"] = self.source.run(gait, self.cycles, rng)
+            except BaseException as exc:  # handed to the caller below
+                box["error"] = exc
+            finally:
+                done.set()
+
+        threading.Thread(target=work, name="geogait-trial", daemon=True).start()
+        if not done.wait(self.trial_timeout):
+            raise TrialTimeoutError(
+                f"GaitOptimizer: the trial source {self.source!r} did not return within trial_timeout="
+                f"{self.trial_timeout:g} s; the run stops here (the checkpoint holds the iterations before). "
+                "Check the robot or simulator, or raise trial_timeout")
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
+
     def _fit(self, trajectory):
         """``fit_models`` on the trial; on a rank-deficient phase, refit with a small ridge.
 
@@ -585,8 +633,19 @@ class GaitOptimizer:
             history = {"params": [p.tolist()], "records": []}
         else:
             history = state["history"]
-            p = np.asarray(history["params"][-1], dtype=float)
-            rng.bit_generator.state = _restore_state(state["rng_state"], rng.bit_generator.state)
+            where = f"GaitOptimizer: checkpoint {self.checkpoint}"
+            try:
+                p = self._as_library_params(history["params"][-1])
+                p = p[0] if not self.is_library else p
+                for q in history["params"]:
+                    self._as_library_params(q)
+                rng.bit_generator.state = _restore_state(state["rng_state"], rng.bit_generator.state)
+            except CheckpointError as exc:
+                raise CheckpointError(f"{where}: {exc}") from None
+            except (TypeError, ValueError, KeyError, IndexError) as exc:
+                raise CheckpointError(f"{where} holds parameters or a random state that do not fit this run "
+                                      f"({type(exc).__name__}: {exc}); it is damaged or from another run: "
+                                      "use another checkpoint path") from None
         start = len(history["records"])
         cycles_used = sum(r["cycles"] for r in history["records"])
         style = None if self.callback is None else _callback_style(self.callback)
@@ -691,7 +750,10 @@ class GaitOptimizer:
         if not (isinstance(history, dict) and isinstance(history.get("params"), list)
                 and isinstance(history.get("records"), list) and len(history["params"]) == len(history["records"]) + 1):
             raise CheckpointError(f"{where} has a malformed history (params and records do not match)")
-        records = [IterationRecord.from_dict(r) for r in history["records"]]
+        try:
+            records = [IterationRecord.from_dict(r) for r in history["records"]]
+        except (CheckpointError, TypeError) as exc:
+            raise CheckpointError(f"{where} has a malformed iteration record ({exc})") from None
         if "rng_state" not in payload:
             raise CheckpointError(f"{where} has no random state")
         return {"history": {"params": history["params"], "records": records}, "rng_state": payload["rng_state"]}

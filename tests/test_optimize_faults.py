@@ -1,0 +1,81 @@
+"""The optimizer under faults: hung trial sources, damaged checkpoints, objectives that return NaN (issue 11)."""
+
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from geogait.fileio import FileFormatError
+from geogait.objectives import CustomObjective, StraightEfficiency
+from geogait.optimize import CheckpointError, GaitOptimizer, NonFiniteStepError, TrialTimeoutError
+from geogait.parametrize import EllipseBumps
+from geogait.runners import SimulatedTrialSource
+from geogait.systems import PurcellSwimmer
+
+PAR = EllipseBumps(2, 10)
+P0 = PAR.reciprocal([0, 1], 1.0)
+
+
+class HangsOnSecondTrial:
+    """A simulated robot whose second trial never returns (until the test releases it)."""
+
+    def __init__(self):
+        self.inner, self.calls, self.release = SimulatedTrialSource(PurcellSwimmer(3)), 0, threading.Event()
+
+    def run(self, gait, cycles, rng):
+        self.calls += 1
+        if self.calls == 2:
+            self.release.wait()  # blocks for as long as the test wants: the outcome does not depend on timing
+        return self.inner.run(gait, cycles, rng)
+
+
+def test_a_hung_trial_source_stops_the_run_and_keeps_the_checkpoint(tmp_path):
+    source = HangsOnSecondTrial()
+    opt = GaitOptimizer(source, PAR, StraightEfficiency(), iterations=3, cycles=10, progress=False,
+                        checkpoint=tmp_path / "ck.json", trial_timeout=0.5)
+    try:
+        with pytest.raises(TrialTimeoutError, match="did not return within trial_timeout"):
+            opt.run(P0, seed=0)
+    finally:
+        source.release.set()
+    saved = json.loads((tmp_path / "ck.json").read_text())
+    assert len(saved["history"]["records"]) == 1  # the completed iteration survived; nothing of the hung one
+    with pytest.raises(ValueError, match="trial_timeout"):
+        GaitOptimizer(source, PAR, trial_timeout=0)
+
+
+def _checkpoint(tmp_path):
+    opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), PAR, StraightEfficiency(), iterations=1,
+                        cycles=10, progress=False, checkpoint=tmp_path / "ck.json")
+    opt.run(P0, seed=0)
+    return tmp_path / "ck.json", json.loads((tmp_path / "ck.json").read_text())
+
+
+@pytest.mark.parametrize("damage", ["params_strings", "params_short", "rng_garbage", "records_not_dicts",
+                                    "history_list", "truncated"])
+def test_damaged_checkpoints_are_refused_with_a_message_naming_the_file(tmp_path, damage):
+    path, payload = _checkpoint(tmp_path)
+    if damage == "params_strings":
+        payload["history"]["params"][-1] = ["a"] * PAR.n_params
+    elif damage == "params_short":
+        payload["history"]["params"][-1] = [0.0, 1.0]
+    elif damage == "rng_garbage":
+        payload["rng_state"] = {"bit_generator": "PCG64", "state": "nonsense"}
+    elif damage == "records_not_dicts":
+        payload["history"]["records"] = [3]
+    elif damage == "history_list":
+        payload["history"] = []
+    text = json.dumps(payload)
+    path.write_text(text[: len(text) // 2] if damage == "truncated" else text)
+    opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), PAR, StraightEfficiency(), iterations=2,
+                        cycles=10, progress=False, checkpoint=path)
+    with pytest.raises((CheckpointError, FileFormatError), match="ck.json"):
+        opt.run(P0, seed=0, resume=True)
+
+
+def test_an_objective_that_returns_nan_is_named_as_the_culprit():
+    nan = CustomObjective(lambda net, cost: np.full(np.shape(cost), np.nan), name="broken")
+    opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), PAR, nan, iterations=1, cycles=10, progress=False)
+    with pytest.raises(NonFiniteStepError, match="objective 'broken' returned nan"):
+        opt.step(P0, np.random.default_rng(0))
