@@ -82,7 +82,9 @@ def test_csv_column_mapping_is_passed_to_from_csv(tmp_path):
 
 
 def test_shape_mismatch_names_the_file_and_the_fix(tmp_path):
-    make_trial(4).to_csv(tmp_path / "t.csv")  # has a cost column: without cost= it reads as a 3rd joint
+    make_trial(4).to_csv(tmp_path / "t.csv")
+    text = (tmp_path / "t.csv").read_text()  # a power channel under another name reads as a 3rd joint
+    (tmp_path / "t.csv").write_text(text.replace(",cost", ",motor_power", 1))
     src = RecordedTrialSource(tmp_path)
     with pytest.raises(ValueError, match=r"t\.csv.* has 3 shape variables but the gait has 2.*cost="):
         src.run(two_joint_gait, 30, None)

@@ -795,3 +795,249 @@ def test_check_uniform_step_returns_the_step_or_names_the_first_bad_one():
                                               r"to 7.*rtol=1e-09\); resample"):
         check_uniform_step(t, 1e-9, "here")
     assert check_uniform_step(t, 1e-2, "here") == pytest.approx(0.1, rel=1e-14)
+
+
+# ================================================================ issue 11: reading recordings safely
+
+def csv_text(T=30, seed=21, header="t,x,y,theta,r0,r1,cost"):
+    """A valid CSV (header + T rows) written by to_csv, with the header replaced."""
+    rng = np.random.default_rng(seed)
+    t = 0.01 * np.arange(T)
+    tr = Trajectory(t, rng.normal(size=(T, 2)) * 0.3, rng.normal(size=(T, 3)) * 0.01,
+                    rng.uniform(0.5, 1.0, T))
+    import os
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "a.csv")
+        tr.to_csv(path)
+        with open(path) as fh:
+            lines = fh.read().splitlines()
+    return tr, "\n".join([header] + lines[1:]) + "\n"
+
+
+@pytest.mark.parametrize("cost_name", ["\ufeffcost", '"cost"', ' "cost" ', "Cost", " cost ", "COST\t"])
+def test_csv_cost_header_variants_map_to_the_cost_role(tmp_path, cost_name):
+    tr, text = csv_text(header=f"t,x,y,theta,r0,r1,{cost_name}")
+    p = write(tmp_path, text)
+    for kw in ({}, {"cost": "cost"}):  # found by default (cost=None) and by name
+        back = Trajectory.from_csv(p, **kw)
+        assert back.shape_dim == 2, "the cost column must never become a joint"
+        np.testing.assert_array_equal(back.cost_rate, tr.cost_rate)
+        np.testing.assert_array_equal(back.r, tr.r)
+
+
+def test_csv_role_and_shape_names_match_case_quotes_spaces_and_bom(tmp_path):
+    tr, text = csv_text(header='\ufeff\ufeff"T", X ,"y",Theta,Hip,"KNEE",Power')
+    p = write(tmp_path, text, encoding="utf-8-sig")  # a BOM at the start of the file too
+    back = Trajectory.from_csv(p, shape=["hip", "knee"], cost="power")
+    np.testing.assert_array_equal(back.t, tr.t)
+    np.testing.assert_array_equal(back.g, tr.g)
+    np.testing.assert_array_equal(back.r, tr.r)
+    np.testing.assert_array_equal(back.cost_rate, tr.cost_rate)
+    # commanded columns: the prefix and the joint name are matched the same way
+    _, text = csv_text(header="t,x,y,theta,r0,r1,CMD_R1")
+    cmd = Trajectory.from_csv(write(tmp_path, text, name="cmd.csv"))
+    assert cmd.shape_dim == 2 and cmd.actuated.tolist() == [False, True]
+    np.testing.assert_array_equal(cmd.commanded[:, 0], tr.cost_rate)
+
+
+def test_csv_ambiguous_headers_are_refused(tmp_path):
+    for header, pair in [("t,x,X,theta,r0,r1,cost", "'x' and 'X'"),
+                         ('t,x,y,theta,r0,cost," cost"', "'cost' and 'cost'"),
+                         ("t,x,y,theta,r0,r1,Cost,cost", "'Cost' and 'cost'")]:
+        _, text = csv_text(header=header)
+        if header.count(",") == 7:
+            text = "\n".join([header] + [ln + ",1.0" for ln in text.splitlines()[1:]]) + "\n"
+        with pytest.raises(TrajectoryError, match="names column .* twice"):
+            Trajectory.from_csv(write(tmp_path, text))
+    _, text = csv_text(header="t,x,X,theta,r0,r1,cost")
+    with pytest.raises(TrajectoryError, match=r"'x' and 'X' differ only in case, quotes or spaces"):
+        Trajectory.from_csv(write(tmp_path, text))
+
+
+def test_csv_cost_column_is_never_silently_a_joint(tmp_path):
+    tr, text = csv_text(header="t,x,y,theta,r0,cost,power")
+    p = write(tmp_path, text)
+    # cost= names another column: the column named cost would become a joint, so refuse
+    with pytest.raises(TrajectoryError, match=r"column 'cost' would be read as a joint angle; pass shape="):
+        Trajectory.from_csv(p, cost="power")
+    both = Trajectory.from_csv(p, cost="power", shape=["r0"])
+    np.testing.assert_array_equal(both.cost_rate, tr.cost_rate)
+    # cost=False: explicitly no cost column, and 'cost' is an ordinary column
+    assert Trajectory.from_csv(p, cost=False).shape_dim == 3
+    assert Trajectory.from_csv(p, cost=False).cost_rate is None
+
+
+def stray_quote_file(tmp_path, rows=3000):
+    """A ~190 KB file with one opening quote on line 8, column 2 (x); nothing closes it."""
+    _, text = csv_text(T=rows)
+    lines = text.splitlines()
+    lines[7] = lines[7].replace(",", ',"', 1)
+    return write(tmp_path, "\n".join(lines) + "\n", name="stray.csv")
+
+
+def test_csv_stray_quote_is_a_short_message_with_line_and_column(tmp_path):
+    for rows in (3000, 12):  # a big file (csv's field limit) and a small one (echoed the file)
+        p = stray_quote_file(tmp_path, rows)
+        with pytest.raises(TrajectoryError) as info:
+            Trajectory.from_csv(p)
+        msg = str(info.value)
+        assert "stray.csv" in msg and "line 8, column 2 ('x')" in msg and "unbalanced quote" in msg
+        assert len(msg) < 400  # at most ~80 characters of the line are quoted
+    # a quote in the header line
+    _, text = csv_text(header='t,"x,y,theta,r0,r1,cost')
+    with pytest.raises(TrajectoryError, match=r"line 1, column 2, character 3: unbalanced quote"):
+        Trajectory.from_csv(write(tmp_path, text))
+
+
+def test_csv_bounded_fields_and_lines(tmp_path):
+    _, text = csv_text()
+    lines = text.splitlines()
+    lines[4] = lines[4].replace(",", "," + "1" * 1000 + "e-1000,", 1)[: len(lines[4]) + 1000]
+    lines[4] = ",".join(f if len(f) < 300 else "2" * 300 for f in lines[4].split(",")[:7])
+    with pytest.raises(TrajectoryError, match=r"line 5, column 2 \('x'\): a field of 300 characters") as info:
+        Trajectory.from_csv(write(tmp_path, "\n".join(lines) + "\n"))
+    assert len(str(info.value)) < 400
+    from geogait.trajectory import MAX_CSV_LINE_CHARS
+    p = tmp_path / "long.csv"
+    p.write_text("t,x,y,theta,r0\n" + "9" * (MAX_CSV_LINE_CHARS + 10) + "\n")
+    with pytest.raises(TrajectoryError, match=r"line 2 is longer than") as info:
+        Trajectory.from_csv(p)
+    assert len(str(info.value)) < 400
+
+
+def test_csv_binary_and_encoding_faults_name_line_and_column(tmp_path):
+    tr, text = csv_text()
+    data = text.encode()
+    lines = data.split(b"\n")
+    bad = lines[:]
+    bad[3] = bad[3][:5] + b"\xff" + bad[3][6:]
+    p = tmp_path / "latin.csv"
+    p.write_bytes(b"\n".join(bad))
+    with pytest.raises(TrajectoryError, match=r"line 4, column 6: byte 0xff is not UTF-8"):
+        Trajectory.from_csv(p)
+    bad = lines[:]
+    bad[2] = bad[2][:3] + b"\x00" + bad[2][3:]
+    p.write_bytes(b"\n".join(bad))
+    with pytest.raises(TrajectoryError, match=r"line 3, column 4: NUL byte"):
+        Trajectory.from_csv(p)
+    p.write_bytes(text.encode("utf-16"))
+    with pytest.raises(TrajectoryError, match=r"line 1"):
+        Trajectory.from_csv(p)
+    # classic Mac (\r) and Windows (\r\n) line ends read the same
+    for sep in (b"\r", b"\r\n"):
+        p.write_bytes(sep.join(lines))
+        np.testing.assert_array_equal(Trajectory.from_csv(p).r, tr.r)
+    with pytest.raises(TrajectoryError, match="delimiter must be one character"):
+        Trajectory.from_csv(p, delimiter=";;")
+
+
+_VALID_CSV = csv_text(T=8)[1].encode()
+_NASTY = [b'"', b",", b"\n", b"\r", b"\xef\xbb\xbf", b"\x00", b"\xff", b"nan", b"1e309", b" ", b"''", b"e"]
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, len(_VALID_CSV)), st.integers(0, 3),
+                          st.one_of(st.sampled_from(_NASTY), st.binary(max_size=3))),
+                min_size=1, max_size=4))
+def test_csv_fuzzed_files_read_or_raise_trajectory_error(tmp_path_factory, edits):
+    """Any mutation of a valid file gives a Trajectory or a short TrajectoryError, nothing else."""
+    data = bytearray(_VALID_CSV)
+    for pos, cut, ins in edits:
+        pos = min(pos, len(data))
+        data[pos:pos + cut] = ins
+    p = tmp_path_factory.mktemp("fuzz") / "f.csv"
+    p.write_bytes(bytes(data))
+    try:
+        tr = Trajectory.from_csv(p)
+    except TrajectoryError as exc:
+        assert len(str(exc)) < 1500
+    else:
+        assert np.all(np.isfinite(tr.r)) and np.all(np.isfinite(tr.g))
+
+
+# ---------------------------------------------------------------- crafted npz files
+
+def _savez(path, *arrays, **named):
+    with open(path, "wb") as fh:
+        np.savez(fh, *arrays, **named)
+
+
+def _crafted_npz(tmp_path):
+    """(name, writer, expected message) for files that are not what save_npz writes."""
+    import os
+    import pickle
+    import zipfile
+
+    t, r, g, c = simple_traj(T=20, n=2)
+    good = dict(t=t, r=r, g=g)
+
+    def zip_of(path, members):
+        with zipfile.ZipFile(path, "w") as z:
+            for name, data in members.items():
+                z.writestr(name, data)
+
+    return [
+        ("npy.npz", lambda p: np.save(p, t) or os.replace(f"{p}.npy", p), r"holds a single array \(a .npy file\)"),
+        ("one.npz", lambda p: _savez(p, t), r"missing array\(s\) \['t', 'r', 'g'\]; the file holds \['arr_0'\]"),
+        ("zip.npz", lambda p: zip_of(p, {"readme.txt": "hi"}), r"missing array\(s\)"),
+        ("junk.npz", lambda p: zip_of(p, {"t.npy": "x", "r.npy": "x", "g.npy": "x"}),
+         r"member 't' is not a .npy array"),
+        ("text.npz", lambda p: p.write_text("t,x\n1,2\n"), r"starts with the bytes b't,x"),
+        ("empty.npz", lambda p: p.write_bytes(b""), r"the file is empty"),
+        ("pickle.npz", lambda p: p.write_bytes(pickle.dumps([1, 2])), r"is a Python pickle"),
+        ("trunc.npz", lambda p: (_savez(p, **good), p.write_bytes(p.read_bytes()[:200])), r"not an .npz archive"),
+        ("strings.npz", lambda p: _savez(p, t=t.astype(str), r=r, g=g), r"'t' has dtype <U32, expected numbers"),
+        ("shape.npz", lambda p: _savez(p, t=t, r=r[:, :, None], g=g), r"r must have shape \(T, n\)"),
+        ("version.npz", lambda p: _savez(p, **good, format_version=np.array("2")),
+         r"format_version must be a single integer"),
+        ("version0.npz", lambda p: _savez(p, **good, format_version=np.array(0)), r"format_version 0 is not"),
+        ("group.npz", lambda p: _savez(p, **good, format_version=np.array(2), group=np.array("[1, 2]")),
+         r"stored group \[1, 2\] is not a group"),
+        ("group_int.npz", lambda p: _savez(p, **good, format_version=np.array(2), group=np.array(3)),
+         r"group must be a single text value"),
+        ("diffopts.npz", lambda p: _savez(p, **good, differentiation_options=np.array("{bad")),
+         r"differentiation_options is not valid JSON"),
+        ("difflist.npz", lambda p: _savez(p, **good, differentiation_options=np.array("[1]")),
+         r"differentiation_options must be a JSON object"),
+        ("diffval.npz", lambda p: _savez(p, **good, differentiation=np.array("savgol"),
+                                         differentiation_options=np.array('{"window": "w"}')),
+         r"stored differentiation 'savgol' .* is invalid"),
+        ("diffkey.npz", lambda p: _savez(p, **good, differentiation_options=np.array('{"w": 1}')),
+         r"stored differentiation 'central' .* is invalid"),
+        ("actuated.npz", lambda p: _savez(p, **good, format_version=np.array(2), actuated=np.array(["a", "b"])),
+         r"'actuated' has dtype <U1, expected bool"),
+    ]
+
+
+def test_npz_crafted_files_give_clear_trajectory_errors(tmp_path):
+    for name, make, pattern in _crafted_npz(tmp_path):
+        path = tmp_path / name
+        make(path)
+        with pytest.raises(TrajectoryError, match=pattern) as info:
+            Trajectory.load_npz(path)
+        msg = str(info.value)
+        assert name in msg, name
+        assert "context manager" not in msg and "allow_pickle=" not in msg, name
+        assert len(msg) < 600, name
+
+
+def test_npz_missing_file_is_still_file_not_found(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        Trajectory.load_npz(tmp_path / "nope.npz")
+    with pytest.raises(FileNotFoundError):
+        Trajectory.from_csv(tmp_path / "nope.csv")
+
+
+def test_csv_absurd_finite_cells_are_accepted_for_sanity_to_judge(tmp_path):
+    tr, text = csv_text()
+    lines = text.splitlines()
+    cells = lines[5].split(",")
+    cells[2] = "9.2e299"   # y
+    cells[4] = "1e6"       # r0
+    lines[5] = ",".join(cells)
+    back = Trajectory.from_csv(write(tmp_path, "\n".join(lines) + "\n"))
+    assert back.g[4, 1] == 9.2e299 and back.r[4, 0] == 1e6
+    from geogait.sanity import MeasurementError, check_trajectory
+    with pytest.raises(MeasurementError, match="sample 4"):
+        check_trajectory(back)

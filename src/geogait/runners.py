@@ -88,6 +88,13 @@ class SimulatedTrialSource:
     def __repr__(self):
         return f"SimulatedTrialSource({self._shown!r}, {self.driver_options})"
 
+    @property
+    def period(self) -> float:
+        """The driver's nominal period of one cycle (time units of the trajectories)."""
+        from .systems.driver import DEFAULT_PERIOD
+
+        return float(self.driver_options.get("period", DEFAULT_PERIOD))
+
     def run(self, gait, cycles, rng) -> Trajectory:
         """Drive the plant along a noisy copy of ``gait`` for ``cycles`` cycles; the recorded trajectory."""
         from .systems import NoisyGaitDriver
@@ -143,9 +150,9 @@ class RecordedTrialSource:
     **csv_options
         Column mapping for CSV files, passed to
         :meth:`geogait.trajectory.Trajectory.from_csv`: ``time``, ``x``,
-        ``y``, ``theta``, ``shape``, ``cost``, ``delimiter``. (``to_csv``
-        writes a cost rate as a column named ``cost``: pass ``cost="cost"``,
-        or it is read as one more shape variable.)
+        ``y``, ``theta``, ``shape``, ``cost``, ``delimiter``. (A column named
+        ``cost``, as ``to_csv`` writes it, is the cost rate; name another with
+        ``cost=<name>``, or pass ``cost=False`` to read every column as a joint.)
 
     Attributes
     ----------

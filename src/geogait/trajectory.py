@@ -113,8 +113,10 @@ import dataclasses
 import functools
 import json
 import os
+import re
 import types
 import zipfile
+import zlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Sequence
@@ -124,11 +126,13 @@ from scipy.signal import savgol_filter
 
 from .errors import GeogaitError
 from .fileio import atomic_writer
-from .groups import SE2, GroupError, LieGroup, Translations, get_group
+from .groups import SE2, GroupError, GroupTypeError, LieGroup, Translations, get_group
 
 __all__ = [
     "MIN_SAMPLES",
     "COMMANDED_PREFIX",
+    "MAX_CSV_LINE_CHARS",
+    "MAX_CSV_FIELD_CHARS",
     "TrajectoryError",
     "Trajectory",
     "Differentiation",
@@ -988,32 +992,43 @@ class Trajectory:
         trials without ``commanded`` / ``actuated``.
         """
         where = f"Trajectory.load_npz({os.fspath(path)!r})"
+        _check_npz_signature(path, where)
         try:
             data = np.load(path, allow_pickle=False)
-        except (ValueError, zipfile.BadZipFile) as exc:
+        except (ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise TrajectoryError(
-                f"{where}: not an .npz archive written by Trajectory.save_npz ({exc})"
+                f"{where}: not an .npz archive written by Trajectory.save_npz "
+                f"({_short(exc)}); write the file with Trajectory.save_npz"
             ) from None
         if not isinstance(data, np.lib.npyio.NpzFile):
             raise TrajectoryError(
-                f"{where}: holds a single array, not an .npz archive written by "
-                f"Trajectory.save_npz"
+                f"{where}: holds a single array (a .npy file), not an .npz archive written "
+                f"by Trajectory.save_npz; save the trial with Trajectory.save_npz"
             )
         with data:
             missing = [k for k in ("t", "r", "g") if k not in data.files]
             if missing:
+                shown = data.files[:20] + (["..."] if len(data.files) > 20 else [])
                 raise TrajectoryError(
-                    f"{where}: missing array(s) {missing}; the file holds {data.files}, "
-                    f"expected t, r, g (and optionally cost_rate)"
+                    f"{where}: missing array(s) {missing}; the file holds {shown}, "
+                    f"expected t, r, g (and optionally cost_rate); write the file with "
+                    f"Trajectory.save_npz"
                 )
-            try:  # an object array (pickled) is refused by numpy with a ValueError
-                stored = {k: data[k] for k in data.files}
-            except ValueError as exc:
+            stored = {k: _npz_member(data, k, where) for k in _NPZ_KEYS if k in data.files}
+        for key in ("t", "r", "g", "cost_rate", "commanded", "actuated"):
+            kinds = "biu" if key == "actuated" else "iufc"
+            if key in stored and stored[key].dtype.kind not in kinds:
                 raise TrajectoryError(
-                    f"{where}: the file holds an array that needs pickle to load ({exc}); "
-                    f"geogait never unpickles data; write the file with Trajectory.save_npz"
-                ) from None
-        version = int(stored["format_version"]) if "format_version" in stored else 1
+                    f"{where}: the array {key!r} has dtype {stored[key].dtype}, expected "
+                    + ("bool (or integer indices)" if key == "actuated" else "numbers (integer or float)")
+                    + "; write the file with Trajectory.save_npz"
+                )
+        version = _npz_scalar(stored, "format_version", "integer", where, default=1)
+        if version < 1:
+            raise TrajectoryError(
+                f"{where}: format_version {version} is not a valid version (1 or "
+                f"{_NPZ_FORMAT_VERSION}); write the file with Trajectory.save_npz"
+            )
         if version > _NPZ_FORMAT_VERSION:
             raise TrajectoryError(
                 f"{where}: file format version {version} is newer than this geogait "
@@ -1024,31 +1039,45 @@ class Trajectory:
         group: Any = SE2
         commanded = actuated = None
         if version >= 2:
-            if "group" in stored:
+            text = _npz_scalar(stored, "group", "text", where)
+            if text is not None:
+                spec = _npz_json(text, "group", where)
                 try:
-                    group = json.loads(str(stored["group"]))
-                except json.JSONDecodeError as exc:
+                    group = get_group(spec)
+                except (GroupError, GroupTypeError) as exc:
                     raise TrajectoryError(
-                        f"{where}: the stored group is not valid JSON ({exc}); "
-                        f"rewrite the file with Trajectory.save_npz"
+                        f"{where}: the stored group {_short(spec, 60)} is not a group "
+                        f"({_short(exc)}); rewrite the file with Trajectory.save_npz"
                     ) from None
             commanded = stored.get("commanded")
             actuated = stored.get("actuated")
         if differentiation is None:
-            name = str(stored["differentiation"]) if "differentiation" in stored \
-                else "central"
-            opts = json.loads(str(stored["differentiation_options"])) \
-                if "differentiation_options" in stored else {}
+            name = _npz_scalar(stored, "differentiation", "text", where, default="central")
+            opts = _npz_json(_npz_scalar(stored, "differentiation_options", "text", where,
+                                         default="{}"), "differentiation_options", where)
+            if not isinstance(opts, dict):
+                raise TrajectoryError(
+                    f"{where}: the stored differentiation_options must be a JSON object, got "
+                    f"{type(opts).__name__}; pass differentiation=<strategy>, or rewrite the "
+                    f"file with Trajectory.save_npz"
+                )
             if name not in DIFFERENTIATION_METHODS:
                 raise TrajectoryError(
-                    f"{where}: stored differentiation method {name!r} is not one of "
+                    f"{where}: stored differentiation method {name[:40]!r} is not one of "
                     f"{list(DIFFERENTIATION_METHODS)}; pass differentiation=<strategy>"
                 )
-            differentiation = get_differentiation(name, **opts)
+            try:
+                differentiation = get_differentiation(name, **opts)
+            except (TypeError, GeogaitError) as exc:
+                raise TrajectoryError(
+                    f"{where}: the stored differentiation {name!r} with options "
+                    f"{_short(opts)} is invalid ({_short(exc)}); pass "
+                    f"differentiation=<strategy>, or rewrite the file with Trajectory.save_npz"
+                ) from None
         try:
             return cls(t=t, r=r, g=g, cost_rate=cost, differentiation=differentiation,
                        group=group, commanded=commanded, actuated=actuated)
-        except TrajectoryError as exc:
+        except (TrajectoryError, GroupError, GroupTypeError) as exc:
             raise TrajectoryError(f"{where}: {exc}") from None
 
     # ---- CSV -------------------------------------------------------------
@@ -1056,7 +1085,7 @@ class Trajectory:
     @classmethod
     def from_csv(cls, path: str | os.PathLike, *, time: str = "t", x: str = "x",
                  y: str = "y", theta: str = "theta",
-                 shape: str | Sequence[str] | None = None, cost: str | None = None,
+                 shape: str | Sequence[str] | None = None, cost: str | bool | None = None,
                  delimiter: str = ",",
                  differentiation: str | Differentiation = "central",
                  group: LieGroup | str | dict = SE2,
@@ -1065,7 +1094,12 @@ class Trajectory:
         """Read a CSV file with a header line of column names.
 
         ``time`` and ``cost`` name the columns of the time stamps and the
-        (optional) cost rate. The pose columns depend on ``group``: SE(2)
+        (optional) cost rate. ``cost=None`` (default) takes a column named
+        ``cost`` as the cost rate if there is one, so that a cost column never
+        silently becomes a joint; ``cost=False`` reads no cost column (a
+        ``cost`` column is then a shape column like any other); with
+        ``cost=<another column>`` and ``shape=None``, a column named ``cost``
+        is refused (pass ``shape=``). The pose columns depend on ``group``: SE(2)
         (default) reads ``x``, ``y``, ``theta``; R^k reads the group's
         :attr:`~geogait.groups.LieGroup.pose_names` (R^1: ``x`` only, R^2:
         ``x``, ``y``, R^k: ``x0, ..., x{k-1}``; ``x=`` and ``y=`` rename the
@@ -1082,47 +1116,49 @@ class Trajectory:
         trial has neither. ``commanded_prefix=None`` turns this off (then
         ``cmd_`` columns are ordinary columns).
 
-        Empty lines are skipped; a UTF-8 byte-order mark is ignored; names
-        are stripped of surrounding spaces.
+        Header names are matched to the names given here (``time``, ``x``,
+        ..., ``cost``, ``shape`` and the ``cmd_`` prefix) after removing
+        surrounding white space, quotes and byte-order marks, and ignoring
+        case (``"cost"``, `` Cost `` and ``\ufeffcost`` all match ``cost``);
+        the returned shape columns keep the file's spelling. Two header
+        names that match the same key (``x`` and ``X``) are refused as
+        ambiguous. Empty lines are skipped; line ends may be ``\n``,
+        ``\r\n`` or ``\r``.
 
-        Raises :class:`TrajectoryError` for a missing column, a line with the
-        wrong number of fields, a non-numeric or non-finite value (naming its
-        line and column) and every :class:`Trajectory` validation error.
+        The file is read one physical line at a time with bounded line and
+        field sizes (:data:`MAX_CSV_LINE_CHARS`,
+        :data:`MAX_CSV_FIELD_CHARS`): quoted fields cannot span lines, so a
+        stray quote is reported as ``line N, column C: unbalanced quote``.
+        Raises :class:`TrajectoryError` for every malformed file (an
+        unbalanced quote, bytes that are not UTF-8, a NUL byte, an overlong
+        line or field, a missing or ambiguous column, a line with the wrong
+        number of fields, a non-numeric or non-finite value), naming the
+        file, the line and the column and quoting at most 80 characters of
+        the line, and for every :class:`Trajectory` validation error.
+        Physically absurd but finite values are accepted (a Trajectory is a
+        container); :func:`geogait.sanity.check_trajectory` finds them.
         """
         where = f"Trajectory.from_csv({os.fspath(path)!r})"
         grp = _resolve_group(group, where)
         pose_roles = _csv_pose_columns(grp, x, y, theta, pose, where)
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh, delimiter=delimiter)
-            header = None
-            for row in reader:
-                if not _blank(row):
-                    header = [name.strip() for name in row]
-                    break
-            if header is None:
-                raise TrajectoryError(
-                    f"{where}: the file is empty; expected a header line naming the "
-                    f"columns, such as t,{','.join(grp.pose_names)},r0"
-                )
-            rows, lines = [], []
-            for row in reader:
-                if _blank(row):
-                    continue
-                if len(row) != len(header):
-                    raise TrajectoryError(
-                        f"{where}: line {reader.line_num} has {len(row)} fields, expected "
-                        f"{len(header)} (one per header column); fix or remove that line "
-                        f"(delimiter is {delimiter!r})"
-                    )
-                rows.append(row)
-                lines.append(reader.line_num)
-
+        header, rows, lines = _read_csv(path, delimiter, where)
+        if header is None:
+            raise TrajectoryError(
+                f"{where}: the file is empty; expected a header line naming the "
+                f"columns, such as t,{','.join(grp.pose_names)},r0"
+            )
         index = _header_index(header, where)
         roles = {"time": time, **pose_roles}
-        if cost is not None:
+        if cost is None:
+            # a column named cost (after normalisation) is the cost rate, never a joint
+            if _column_key("cost") in index:
+                roles["cost"] = header[index[_column_key("cost")]]
+        elif cost is not False:
             roles["cost"] = cost
         for role, name in roles.items():
             _require_column(name, role, index, header, delimiter, where)
+        # from here on every role names the column as it is spelled in the file
+        roles = {role: header[index[_column_key(name)]] for role, name in roles.items()}
         named = list(roles.values())
         clash = sorted({n for n in named if named.count(n) > 1})
         if clash:
@@ -1130,10 +1166,15 @@ class Trajectory:
                 f"{where}: column(s) {clash} are used for more than one of "
                 f"time/{'/'.join(pose_roles)}/cost; give each its own column"
             )
+        cost = roles.get("cost")
+        prefix_key = _column_key(commanded_prefix) if commanded_prefix else ""
 
         def is_cmd(name: str) -> bool:
-            return bool(commanded_prefix) and name.startswith(commanded_prefix) \
+            return bool(prefix_key) and _column_key(name).startswith(prefix_key) \
                 and name not in named
+
+        def cmd_target(name: str) -> str:
+            return _column_key(name)[len(prefix_key):]
 
         if shape is None:
             shape_cols = [n for n in header if n not in named and not is_cmd(n)]
@@ -1142,14 +1183,20 @@ class Trajectory:
                     f"{where}: no shape columns: every column of {header} is used for "
                     f"time, pose, cost or commanded set-points; add shape columns to the file"
                 )
-            stray = [n for n in header if is_cmd(n)
-                     and n[len(commanded_prefix):] not in shape_cols]
+            shape_keys = [_column_key(n) for n in shape_cols]
+            stray = [n for n in header if is_cmd(n) and cmd_target(n) not in shape_keys]
             if stray:
                 raise TrajectoryError(
                     f"{where}: commanded column(s) {stray} name no shape column (expected "
                     f"{commanded_prefix}<shape column>, shape columns are {shape_cols}); "
                     f"rename them, pass shape=[...], or commanded_prefix=None to read them "
                     f"as shape columns"
+                )
+            if cost is not None and _column_key("cost") in shape_keys:
+                raise TrajectoryError(
+                    f"{where}: cost={cost!r} is the cost rate, and the column "
+                    f"{shape_cols[shape_keys.index(_column_key('cost'))]!r} would be read as a "
+                    f"joint angle; pass shape=[<joint columns>] to say which columns are joints"
                 )
         else:
             shape_cols = [shape] if isinstance(shape, str) else list(shape)
@@ -1158,20 +1205,26 @@ class Trajectory:
                                       f"name at least one, or pass shape=None")
             for name in shape_cols:
                 _require_column(name, "shape", index, header, delimiter, where)
+            shape_cols = [header[index[_column_key(n)]] for n in shape_cols]
             bad = sorted({n for n in shape_cols if n in named or shape_cols.count(n) > 1})
             if bad:
                 raise TrajectoryError(
                     f"{where}: shape column(s) {bad} are listed twice or also used for "
                     f"time/{'/'.join(pose_roles)}/cost; list each shape column once"
                 )
-        cmd_cols = [commanded_prefix + n for n in shape_cols
-                    if commanded_prefix and commanded_prefix + n in index
-                    and commanded_prefix + n not in named + shape_cols]
+        cmd_of = {}
+        if prefix_key:
+            for n in header:
+                if is_cmd(n) and n not in shape_cols:
+                    cmd_of.setdefault(cmd_target(n), n)
+        cmd_cols = [cmd_of[_column_key(n)] for n in shape_cols if _column_key(n) in cmd_of]
+        time = roles["time"]
+        pose_roles = {role: roles[role] for role in pose_roles}
 
         pose_cols = list(pose_roles.values())
         used = ([time, *pose_cols, *shape_cols] + ([cost] if cost is not None else [])
                 + cmd_cols)
-        cols = [index[name] for name in used]
+        cols = [index[_column_key(name)] for name in used]
         values = _parse_numbers(rows, lines, cols, header, where)
         bad = ~np.isfinite(values)
         if bad.any():
@@ -1194,7 +1247,7 @@ class Trajectory:
         p, n, c = len(pose_cols), len(shape_cols), int(cost is not None)
         actuated = commanded = None
         if cmd_cols:
-            actuated = np.array([commanded_prefix + name in cmd_cols for name in shape_cols])
+            actuated = np.array([_column_key(name) in cmd_of for name in shape_cols])
             commanded = values[:, 1 + p + n + c:]
         try:
             return cls(t=values[:, 0], r=values[:, 1 + p:1 + p + n], g=values[:, 1:1 + p],
@@ -1264,6 +1317,102 @@ class Trajectory:
 
 
 # --------------------------------------------------------------------------
+# npz helpers
+# --------------------------------------------------------------------------
+
+#: The arrays :meth:`Trajectory.save_npz` writes; others in a file are ignored
+#: (and never read, so an archive with large foreign members costs nothing).
+_NPZ_KEYS = ("t", "r", "g", "cost_rate", "commanded", "actuated", "group",
+             "differentiation", "differentiation_options", "format_version")
+#: File signatures: a zip archive (local file header, or an empty archive's
+#: end record), a single .npy array, a pickle (protocol 2 and later).
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+_NPY_MAGIC = b"\x93NUMPY"
+_PICKLE_MAGIC = b"\x80"
+
+
+def _short(value: Any, limit: int = 120) -> str:
+    text = str(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _check_npz_signature(path: str | os.PathLike, where: str) -> None:
+    """Refuse, by its first bytes, a file that is neither a zip archive nor a .npy array.
+
+    Without this numpy reports any other file as "pickled data" and suggests
+    loading it with ``allow_pickle=True``, the one thing never to do with an
+    untrusted file. OSError (missing file, a directory) propagates.
+    """
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+    if head.startswith(_ZIP_MAGIC) or head.startswith(_NPY_MAGIC):
+        return
+    if not head:
+        what = "the file is empty"
+    elif head.startswith(_PICKLE_MAGIC):
+        what = "the file is a Python pickle (geogait never unpickles data)"
+    else:
+        what = f"the file starts with the bytes {head!r}, not an .npz (zip) signature"
+    raise TrajectoryError(
+        f"{where}: not an .npz archive written by Trajectory.save_npz: {what}; write the "
+        f"trial with Trajectory.save_npz (or as CSV and read it with Trajectory.from_csv)"
+    )
+
+
+def _npz_member(data: Any, key: str, where: str) -> np.ndarray:
+    """One array of an open npz archive, with a TrajectoryError for anything unreadable."""
+    try:
+        value = data[key]
+    except ValueError as exc:  # numpy refuses object arrays without allow_pickle
+        if "pickle" in str(exc).lower():
+            raise TrajectoryError(
+                f"{where}: the array {key!r} needs pickle to load ({_short(exc)}); geogait "
+                f"never unpickles data; write the file with Trajectory.save_npz"
+            ) from None
+        raise TrajectoryError(
+            f"{where}: the array {key!r} is not a readable .npy member ({_short(exc)}); the "
+            f"file is corrupt: write it again with Trajectory.save_npz"
+        ) from None
+    except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise TrajectoryError(
+            f"{where}: the array {key!r} cannot be read ({_short(exc)}); the file is corrupt "
+            f"or truncated: write it again with Trajectory.save_npz"
+        ) from None
+    if not isinstance(value, np.ndarray):
+        raise TrajectoryError(
+            f"{where}: the member {key!r} is not a .npy array (a zip that is not an npz?); "
+            f"write the file with Trajectory.save_npz"
+        )
+    return value
+
+
+def _npz_scalar(stored: dict[str, np.ndarray], key: str, kind: str, where: str,
+                default: Any = None) -> Any:
+    """The 0-d ``integer`` or ``text`` array ``stored[key]`` as a Python value (``default`` if absent)."""
+    if key not in stored:
+        return default
+    a = stored[key]
+    ok = a.ndim == 0 and (np.issubdtype(a.dtype, np.integer) if kind == "integer"
+                          else a.dtype.kind == "U")
+    if not ok:
+        raise TrajectoryError(
+            f"{where}: {key} must be a single {kind} value, got an array of dtype {a.dtype} "
+            f"and shape {a.shape}; write the file with Trajectory.save_npz"
+        )
+    return int(a) if kind == "integer" else str(a)
+
+
+def _npz_json(text: str, key: str, where: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise TrajectoryError(
+            f"{where}: the stored {key} is not valid JSON ({exc}); rewrite the file with "
+            f"Trajectory.save_npz"
+        ) from None
+
+
+# --------------------------------------------------------------------------
 # CSV helpers
 # --------------------------------------------------------------------------
 
@@ -1293,25 +1442,173 @@ def _csv_pose_columns(group: LieGroup, x: str, y: str, theta: str,
     return roles
 
 
+#: Longest CSV line read, in characters. A row of numbers needs about 25
+#: characters per column, so 1 Mi characters allows some 40 000 columns; a
+#: longer "line" is a binary file, or a stray quote that swallowed the file.
+#: Lines are read with this bound, so a broken file never fills the memory.
+MAX_CSV_LINE_CHARS = 1 << 20
+#: Longest CSV field (a header name or a number), in characters. ``repr`` of
+#: a float has at most 24 characters and column names are short; a longer
+#: field is a quoting or delimiter error. (The csv module's own limit, 128 Ki
+#: characters, would report a stray quote only after swallowing that much.)
+MAX_CSV_FIELD_CHARS = 256
+#: How much of an offending line an error message quotes, in characters.
+_CSV_QUOTE_CHARS = 80
+#: Characters stripped from both ends of a header name: white space, quotes
+#: (``"cost"`` written by tools that quote already-quoted names) and the
+#: byte-order mark U+FEFF (Excel, PowerShell; also when files are pasted
+#: together, so it may stand before any name).
+_HEADER_STRIP = " \t\ufeff\"'"
+
+
+#: Bytes that are not UTF-8, as the ``surrogateescape`` error handler decodes them.
+_UNDECODED = re.compile("[\udc80-\udcff]")
+
+
 def _blank(row: list[str]) -> bool:
     return not row or (len(row) == 1 and not row[0].strip())
 
 
+def _clean_name(name: str) -> str:
+    """A header name without surrounding white space, quotes and byte-order marks."""
+    return name.strip(_HEADER_STRIP)
+
+
+def _column_key(name: Any) -> str:
+    """The key under which header names and role names are matched: cleaned, case-folded."""
+    return _clean_name(str(name)).casefold()
+
+
+def _excerpt(text: str) -> str:
+    """At most :data:`_CSV_QUOTE_CHARS` characters of ``text``, as a repr."""
+    if len(text) <= _CSV_QUOTE_CHARS:
+        return repr(text)
+    return repr(text[:_CSV_QUOTE_CHARS]) + f" ... ({len(text)} characters)"
+
+
+def _unbalanced_quote(text: str) -> int | None:
+    """0-based character position of the quote left open at the end of ``text``, or None."""
+    open_at = None
+    for i, ch in enumerate(text):
+        if ch == '"':
+            open_at = i if open_at is None else None
+    return open_at
+
+
+def _read_csv(path: str | os.PathLike, delimiter: str, where: str
+              ) -> tuple[list[str] | None, list[list[str]], list[int]]:
+    """The cleaned header, the data rows and their line numbers, one physical line at a time.
+
+    Each physical line is parsed on its own (numeric CSV has no multi-line
+    fields), so a stray quote cannot swallow the rest of the file: it is
+    reported as ``line N, column C: unbalanced quote``. Lines and fields are
+    bounded (:data:`MAX_CSV_LINE_CHARS`, :data:`MAX_CSV_FIELD_CHARS`); bytes
+    that are not UTF-8 are reported with their line and column; messages
+    quote at most 80 characters of a line.
+    """
+    if not isinstance(delimiter, str) or len(delimiter) != 1 or delimiter in '"\r\n':
+        raise TrajectoryError(
+            f"{where}: delimiter must be one character other than a quote or a line break, "
+            f"got {delimiter!r}; pass e.g. delimiter=',' or ';'"
+        )
+    header: list[str] | None = None
+    rows: list[list[str]] = []
+    lines: list[int] = []
+    # OSError (a missing file, a directory) propagates as it is, like open()'s
+    with open(path, encoding="utf-8-sig", errors="surrogateescape", newline=None) as fh:
+        number = 0
+        while True:
+            text = fh.readline(MAX_CSV_LINE_CHARS + 1)
+            if not text:
+                break
+            number += 1
+            if len(text) > MAX_CSV_LINE_CHARS and not text.endswith("\n"):
+                raise TrajectoryError(
+                    f"{where}: line {number} is longer than {MAX_CSV_LINE_CHARS} characters "
+                    f"(it starts {_excerpt(text)}); is this a CSV text file, and is every "
+                    f"quote closed?"
+                )
+            text = text.rstrip("\n")
+            undecoded = _UNDECODED.search(text)
+            if undecoded is not None:
+                bad = undecoded.start()
+                raise TrajectoryError(
+                    f"{where}: line {number}, column {bad + 1}: byte "
+                    f"0x{ord(text[bad]) - 0xDC00:02x} is not UTF-8 text; save the file as "
+                    f"UTF-8 (or plain ASCII) CSV"
+                )
+            if "\x00" in text:
+                raise TrajectoryError(
+                    f"{where}: line {number}, column {text.index(chr(0)) + 1}: NUL byte; the "
+                    f"file is binary, or UTF-16 text: save it as UTF-8 CSV"
+                )
+            try:
+                # without quotes, csv's split is the plain split on the delimiter (fast path)
+                row = text.split(delimiter) if '"' not in text else \
+                    next(csv.reader([text], delimiter=delimiter, strict=True), [])
+            except csv.Error as exc:
+                pos = _unbalanced_quote(text)
+                if pos is not None:
+                    field = text[:pos].count(delimiter)
+                    col = f"column {field + 1}"
+                    if header is not None and field < len(header):
+                        col += f" ({header[field]!r})"
+                    raise TrajectoryError(
+                        f"{where}: line {number}, {col}, character {pos + 1}: "
+                        f"unbalanced quote in {_excerpt(text)}; close the quote or remove it"
+                    ) from None
+                raise TrajectoryError(
+                    f"{where}: line {number}: malformed CSV ({exc}) in {_excerpt(text)}; "
+                    f"fix the quoting of that line"
+                ) from None
+            if _blank(row):
+                continue
+            long = None if len(text) <= MAX_CSV_FIELD_CHARS else next(
+                (j for j, f in enumerate(row) if len(f) > MAX_CSV_FIELD_CHARS), None)
+            if long is not None:
+                col = f"column {long + 1}"
+                if header is not None and long < len(header):
+                    col += f" ({header[long]!r})"
+                raise TrajectoryError(
+                    f"{where}: line {number}, {col}: a field of {len(row[long])} characters "
+                    f"(more than {MAX_CSV_FIELD_CHARS}), starting {_excerpt(row[long])}; is "
+                    f"the delimiter right (it is {delimiter!r}) and every quote closed?"
+                )
+            if header is None:
+                header = [_clean_name(name) for name in row]
+                continue
+            if len(row) != len(header):
+                raise TrajectoryError(
+                    f"{where}: line {number} has {len(row)} fields, expected "
+                    f"{len(header)} (one per header column); fix or remove that line "
+                    f"(delimiter is {delimiter!r})"
+                )
+            rows.append(row)
+            lines.append(number)
+    return header, rows, lines
+
+
 def _header_index(header: list[str], where: str) -> dict[str, int]:
+    """Matching key (:func:`_column_key`) -> column index; refuses names that collide."""
     index: dict[str, int] = {}
     for i, name in enumerate(header):
-        if name in index:
+        key = _column_key(name)
+        if key in index:
+            j = index[key]
+            same = header[j] == name
             raise TrajectoryError(
-                f"{where}: the header names column {name!r} twice (columns "
-                f"{index[name]} and {i}); column names must be unique"
+                f"{where}: the header names column {name!r} twice (columns {j + 1} and "
+                f"{i + 1})" + ("" if same else f" ({header[j]!r} and {name!r} differ only in "
+                                               f"case, quotes or spaces)")
+                + "; column names must be unique: rename one of them"
             )
-        index[name] = i
+        index[key] = i
     return index
 
 
 def _require_column(name: str, role: str, index: dict[str, int], header: list[str],
                     delimiter: str, where: str) -> None:
-    if name in index:
+    if isinstance(name, str) and _column_key(name) in index:
         return
     hint = ""
     if len(header) == 1:
