@@ -26,6 +26,7 @@ from hypothesis import strategies as st
 from geogait.hardware import (
     ABORTED_SUFFIX,
     HardwareTrialSource,
+    PlausibilityError,
     SetpointClampWarning,
     TrialAborted,
     safety_clamp,
@@ -162,21 +163,25 @@ def test_standin_robot_follows_the_gait_and_swims_as_geometry_predicts(tmp_path)
     source = HardwareTrialSource(robot.send_setpoint, robot.read_state, period=PERIOD, rate=RATE,
                                  joint_limits=LIMIT, max_rate=MAX_RATE, save_dir=tmp_path,
                                  clock=clk.clock, sleep=clk.sleep)
-    # the robot stands at r = (0, 0) and the gait starts at (0, 0.8): the first steps are rate-limited
-    with pytest.warns(SetpointClampWarning, match="clamp changed"):
+    # the robot stands at r = (0, 0) and the gait starts at (0, 0.8): a pre-trial ramp brings it there
+    # at max_rate (issue 11: the gait itself, within the limits, is then sent unclamped)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SetpointClampWarning)
         traj = source.run(gait, CYCLES, np.random.default_rng(0))
     received = robot.received
     rep = source.last_report
 
-    # what the robot received is exactly the clamped table, from its measured start
+    # what the robot received: the ramp (negative t), then exactly the table
     t_tab, r_tab = setpoint_table(gait, PERIOD, RATE, CYCLES)
-    safe = safety_clamp(r_tab, 1 / RATE, -LIMIT, LIMIT, MAX_RATE, start=[0.0, 0.0])
-    assert len(received) == rep.n_sent and rep.n_sent + rep.n_skipped == rep.n_setpoints == t_tab.size
-    idx = np.rint(np.array([t for t, _ in received]) * RATE).astype(int)
+    ramp = [r for t, r in received if t < 0]
+    trial = received[len(ramp):]
+    assert rep.n_ramp == len(ramp) == 3  # 0.8 rad at 20 rad/s and 100 Hz: 0.2, 0.4, 0.6, then 0.8
+    np.testing.assert_allclose(np.array(ramp)[:, 1], [0.2, 0.4, 0.6])
+    assert len(trial) == rep.n_sent and rep.n_sent + rep.n_skipped == rep.n_setpoints == t_tab.size
+    idx = np.rint(np.array([t for t, _ in trial]) * RATE).astype(int)
     assert np.all(np.diff(idx) > 0)
-    np.testing.assert_array_equal(np.array([r for _, r in received]), safe[idx])
-    assert 1 <= rep.n_clamped <= 10  # the start transient only; the gait itself is within limits
-    np.testing.assert_array_equal(safe[10:], r_tab[10:])
+    np.testing.assert_array_equal(np.array([r for _, r in trial]), r_tab[idx])
+    assert rep.n_clamped == 0
 
     # the samples: robot clock, lossy link handled, saved to disk
     assert traj.shape_dim == 2 and traj.cost_rate is not None
@@ -334,22 +339,25 @@ def test_read_state_error_saves_what_was_recorded(tmp_path):
     held = []
     src, bot, _ = _loopback_source(tmp_path, fail_after=41, on_abort=lambda: held.append(True))
     with pytest.raises(TrialAborted, match="OSError: link to robot lost") as info:
-        with pytest.warns(SetpointClampWarning):
-            src.run(gait, CYCLES, None)
+        src.run(gait, CYCLES, None)
     exc = info.value
     assert exc.reason == "error" and isinstance(exc.__cause__, OSError) and held == [True]
     saved = Trajectory.load_npz(exc.path)
-    # 41 samples were read; the first predates the trial (flushed)
-    np.testing.assert_array_equal(saved.t, [s[0] for s in bot.samples[1:]])
-    np.testing.assert_array_equal(saved.r, np.array([s[2] for s in bot.samples[1:]]))
-    assert exc.n_samples == 40
+    # 41 samples were read; the first predates the trial (flushed), those during the pre-trial ramp
+    # (from (0, 0) to the gait's start (0, 0.8)) are not part of the trial
+    n_ramp = src.last_report.n_ramp
+    assert n_ramp == 3
+    trial = [s for s in bot.samples if s[0] >= n_ramp / RATE - 1e-9]
+    assert len(trial) == 41 - 3  # one before the trial, two during the ramp (at 0.01 s and 0.02 s)
+    np.testing.assert_array_equal(saved.t, [s[0] for s in trial])
+    np.testing.assert_array_equal(saved.r, np.array([s[2] for s in trial]))
+    assert exc.n_samples == len(trial)
 
 
 def test_keyboard_interrupt_saves_raw_file_when_too_few_samples(tmp_path):
     src, bot, _ = _loopback_source(tmp_path, interrupt_after=3)
     with pytest.raises(TrialAborted) as info:
-        with pytest.warns(SetpointClampWarning):
-            src.run(circle_gait(), CYCLES, None)
+        src.run(circle_gait(), CYCLES, None)
     exc = info.value
     assert exc.reason == "interrupted" and isinstance(exc.__cause__, KeyboardInterrupt)
     assert len(bot.received) == 3 and exc.trajectory is None and exc.n_samples < 5
@@ -363,19 +371,32 @@ def test_keyboard_interrupt_saves_raw_file_when_too_few_samples(tmp_path):
     assert (back.reason, back.path, back.n_samples, str(back)) == (exc.reason, exc.path, exc.n_samples, str(exc))
 
 
-def test_silent_robot_times_out(tmp_path):
+def test_silent_robot_is_refused_before_anything_is_sent(tmp_path):
+    """Issue 11: a robot that never reports its pose used to be sent set-points from nowhere (a first
+    set-point that was not rate-limited); now run waits `timeout` for a sample and sends nothing."""
     clk = FakeClock()
     sent = []
     src = HardwareTrialSource(lambda t, r: sent.append(t), lambda: None, period=PERIOD, rate=RATE,
                               timeout=0.3, clock=clk.clock, sleep=clk.sleep, save_path=tmp_path / "x.npz")
+    with pytest.raises(TrialAborted, match="no valid joint angles") as info:
+        src.run(circle_gait(), CYCLES, None)
+    assert info.value.reason == "no state" and info.value.path is None
+    assert 0.3 <= clk.now < 0.35 and sent == [] and list(tmp_path.iterdir()) == []
+    with pytest.raises(ValueError, match="save_path"):
+        HardwareTrialSource(lambda t, r: None, lambda: None, period=1.0, save_path="run_{n}.npz")
+
+
+def test_robot_that_falls_silent_mid_trial_times_out(tmp_path):
+    clk = FakeClock()
+    bot = LoopbackRobot(clk, circle_gait()(np.zeros(1))[0])
+    read = lambda: bot.read_state() if clk.now < 0.5 else None  # noqa: E731  the link dies at 0.5 s
+    src = HardwareTrialSource(bot.send_setpoint, read, period=PERIOD, rate=RATE, timeout=0.3,
+                              clock=clk.clock, sleep=clk.sleep, save_path=tmp_path / "x.npz")
     with pytest.raises(TrialAborted, match="no new sample") as info:
         src.run(circle_gait(), CYCLES, None)
     assert info.value.reason == "timeout" and info.value.path == tmp_path / "x.aborted.npz"
-    assert 0.3 <= clk.now < 0.35 and max(sent) < 0.35
-    with pytest.raises(ValueError, match="save_path"):
-        HardwareTrialSource(lambda t, r: None, lambda: None, period=1.0, save_path="run_{n}.npz")
-    with np.load(info.value.path) as raw:
-        assert raw["t"].shape == (0,)
+    assert 0.79 <= clk.now < 0.85 and max(t for t, _ in bot.received) < 0.85
+    assert Trajectory.load_npz(info.value.path).t.max() < 0.5
 
 
 def test_duplicates_out_of_order_and_invalid_samples_are_dropped(tmp_path):
@@ -406,22 +427,37 @@ def test_wrong_sample_size_aborts_with_a_clear_message(tmp_path):
 
 
 def test_clamp_in_run_never_sends_an_unsafe_setpoint(tmp_path):
-    def square(phi):  # out of range and discontinuous
+    def wide(phi):  # out of range (within GAIT_LIMIT_TOLERANCE) and faster than max_rate (< 2x)
+        return np.stack([1.3 * np.sin(phi), -0.9 * np.cos(phi)], axis=-1)
+
+    src, bot, _ = _loopback_source(tmp_path, period=2.0, rate=50.0, joint_limits=(-1.0, [1.0, 0.5]),
+                                   max_rate=3.0)
+    with pytest.warns(SetpointClampWarning, match="changed"):
+        src.run(wide, 3, None)
+    sent = np.array([r for _, r in bot.received])
+    assert np.all(sent >= -1.0) and np.all(sent <= [1.0, 0.5])
+    steps = np.abs(np.diff(np.vstack([[0.0, 0.0], sent]), axis=0))
+    assert steps.max() <= 3.0 / 50.0 + 1e-12
+    # still a gait: it reaches the limits it is pushed against
+    np.testing.assert_allclose(sent.max(axis=0), [1.0, 0.5])
+    np.testing.assert_allclose(sent.min(axis=0), [-1.0, -0.9])
+    assert src.last_report.n_clamped > 0.2 * len(sent)
+
+
+def test_gait_beyond_the_tolerances_is_refused_before_anything_is_sent(tmp_path):
+    """Issue 11: a square (discontinuous, 2-3 rad out of range) gait used to be bent by the clamp and
+    run; it is now refused by check_plausible_gait, with a message, before any callback is called."""
+    def square(phi):
         s = np.sign(np.sin(phi))
         return np.stack([2.0 * s, -3.0 * s], axis=-1)
 
     src, bot, _ = _loopback_source(tmp_path, period=2.0, rate=50.0, joint_limits=(-1.0, [1.0, 0.5]),
                                    max_rate=5.0)
-    with pytest.warns(SetpointClampWarning, match="changed"):
+    with pytest.raises(PlausibilityError, match="rad/s"):
         src.run(square, 3, None)
-    sent = np.array([r for _, r in bot.received])
-    assert np.all(sent >= -1.0) and np.all(sent <= [1.0, 0.5])
-    steps = np.abs(np.diff(np.vstack([[0.0, 0.0], sent]), axis=0))
-    assert steps.max() <= 5.0 / 50.0 + 1e-12
-    # still a gait: it reaches the limits it is pushed against
-    np.testing.assert_allclose(sent.max(axis=0), [1.0, 0.5])
-    np.testing.assert_allclose(sent.min(axis=0), [-1.0, -1.0])
-    assert src.last_report.n_clamped > 0.9 * len(sent)
+    with pytest.raises(PlausibilityError, match=r"leaves the joint limits .* by 1\.5"):
+        src.run(lambda phi: np.stack([2.5 * np.ones_like(phi), np.zeros_like(phi)], axis=-1), 3, None)
+    assert bot.received == [] and bot.samples == [] and list(tmp_path.iterdir()) == []
 
 
 def test_nothing_is_sent_when_the_gait_or_limits_are_invalid(tmp_path):
