@@ -79,3 +79,25 @@ def test_an_objective_that_returns_nan_is_named_as_the_culprit():
     opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), PAR, nan, iterations=1, cycles=10, progress=False)
     with pytest.raises(NonFiniteStepError, match="objective 'broken' returned nan"):
         opt.step(P0, np.random.default_rng(0))
+
+
+def test_an_implausible_or_out_of_limits_gait_is_refused_before_its_trial():
+    from geogait.hardware import JointLimits, PlausibilityError
+
+    class Recorder:
+        calls = 0
+
+        def run(self, gait, cycles, rng):
+            Recorder.calls += 1
+            raise AssertionError("the trial must not run")
+
+    wild = PAR.pack(a=[50.0, 1.0], phase=[0.0, 1.0])  # 50 rad amplitude
+    opt = GaitOptimizer(Recorder(), PAR, StraightEfficiency(), iterations=1, cycles=10, progress=False)
+    with pytest.raises(PlausibilityError, match="rad"):
+        opt.step(wild, np.random.default_rng(0))
+    tight = JointLimits(lower=[-0.2, -0.2], upper=[0.2, 0.2], max_rate=[10.0, 10.0])
+    fenced = GaitOptimizer(Recorder(), PAR, StraightEfficiency(), iterations=1, cycles=10, progress=False,
+                           limits=tight)
+    with pytest.raises(PlausibilityError):
+        fenced.step(P0, np.random.default_rng(0))  # a 1 rad stroke against +-0.2 rad limits
+    assert Recorder.calls == 0

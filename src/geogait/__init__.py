@@ -14,25 +14,76 @@ and the :class:`GaitOptimizer` that climbs it. Simulators live in
 :mod:`geogait.systems`, which the estimation side never imports.
 """
 
-from .coverage import CoverageObjective
-from .errors import GeogaitError, NotFittedError
-from .fourier import FourierSeries, fourier_basis
-from .gait import GaitEstimate, extract_gait, phase_offset
-from .groups import SE2, SE3, LieGroup, Translations, get_group
-from .hardware import HardwareTrialSource
-from .modelfile import load_models, save_models
-from .models import (ModelFitError, PhaseAverageModel, PhaseLocalModel, StokesConnectionModel, StokesMetricModel,
-                     gamma_abs, gamma_rms)
-from .objectives import (CustomObjective, Efficiency, LibraryObjective, Objective, PenalizedDisplacement,
-                         StraightEfficiency, SumOverGaits, forward_objective, snake_objective)
-from .optimize import GaitOptimizer, IterationRecord, OptimizationResult
-from .parametrize import BasePointBumps, EllipseBumps, GaitParametrization
-from .phase import Phaser, PhaserError
-from .pipeline import FittedModels, fit_models, score_models
-from .runners import RecordedTrialSource, SimulatedTrialSource, TrialSource
-from .trajectory import Trajectory, TrajectoryError, differentiate
+import importlib
 
 __version__ = "0.1.0"
+
+#: Where each name re-exported here lives. The package root imports nothing until a name is used,
+#: so ``geogait``'s command line starts (and answers Ctrl-C) before NumPy and SciPy are loaded.
+_EXPORTS = {
+    "CoverageObjective": "coverage",
+    "GeogaitError": "errors",
+    "NotFittedError": "errors",
+    "FourierSeries": "fourier",
+    "fourier_basis": "fourier",
+    "GaitEstimate": "gait",
+    "extract_gait": "gait",
+    "phase_offset": "gait",
+    "SE2": "groups",
+    "SE3": "groups",
+    "LieGroup": "groups",
+    "Translations": "groups",
+    "get_group": "groups",
+    "HardwareTrialSource": "hardware",
+    "load_models": "modelfile",
+    "save_models": "modelfile",
+    "ModelFitError": "models",
+    "PhaseAverageModel": "models",
+    "PhaseLocalModel": "models",
+    "StokesConnectionModel": "models",
+    "StokesMetricModel": "models",
+    "gamma_abs": "models",
+    "gamma_rms": "models",
+    "CustomObjective": "objectives",
+    "Efficiency": "objectives",
+    "LibraryObjective": "objectives",
+    "Objective": "objectives",
+    "PenalizedDisplacement": "objectives",
+    "StraightEfficiency": "objectives",
+    "SumOverGaits": "objectives",
+    "forward_objective": "objectives",
+    "snake_objective": "objectives",
+    "GaitOptimizer": "optimize",
+    "IterationRecord": "optimize",
+    "OptimizationResult": "optimize",
+    "BasePointBumps": "parametrize",
+    "EllipseBumps": "parametrize",
+    "GaitParametrization": "parametrize",
+    "Phaser": "phase",
+    "PhaserError": "phase",
+    "FittedModels": "pipeline",
+    "fit_models": "pipeline",
+    "score_models": "pipeline",
+    "RecordedTrialSource": "runners",
+    "SimulatedTrialSource": "runners",
+    "TrialSource": "runners",
+    "Trajectory": "trajectory",
+    "TrajectoryError": "trajectory",
+    "differentiate": "trajectory",
+}
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'geogait' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
 
 __all__ = [
     "GeogaitError", "NotFittedError",

@@ -1,7 +1,11 @@
-"""``python -m geogait`` is the ``geogait`` command."""
+"""``python -m geogait`` is the ``geogait`` command; Ctrl-C even during start-up exits 130."""
 
 import sys
 
-from .cli import main
+try:
+    from .cli import main
+except KeyboardInterrupt:
+    print("geogait: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 sys.exit(main())

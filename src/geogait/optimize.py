@@ -396,7 +396,9 @@ class GaitOptimizer:
     reporter, :mod:`geogait.progress`), ``callback`` (scipy's
     ``callback(intermediate_result)``; ``callback(iteration, record)`` is
     still accepted), ``trial_timeout`` (seconds a trial may take before the
-    run stops with :class:`TrialTimeoutError`; None waits for ever).
+    run stops with :class:`TrialTimeoutError`; None waits for ever), ``limits``
+    (a :class:`~geogait.hardware.JointLimits`: every gait is checked against
+    them, and always against plausibility, before its trial is run).
     """
 
     def __init__(self, source, parametrization: GaitParametrization, objective=None, *,
@@ -405,7 +407,7 @@ class GaitOptimizer:
                  backtrack: bool = False, adaptive: bool = True, noise_aware: bool = True,
                  min_radius: float = DEFAULT_MIN_RADIUS, momentum: float = DEFAULT_MOMENTUM,
                  fit_options: dict | None = None, checkpoint=None, progress=True, callback=None,
-                 trial_timeout: float | None = None):
+                 trial_timeout: float | None = None, limits=None):
         if not hasattr(source, "run"):
             raise InputTypeError("GaitOptimizer: source must have a run(gait, cycles, rng) -> Trajectory method")
         if not isinstance(parametrization, GaitParametrization):
@@ -442,6 +444,14 @@ class GaitOptimizer:
         if trial_timeout is not None and not (np.isfinite(trial_timeout) and trial_timeout > 0):
             raise InputError(f"GaitOptimizer: trial_timeout must be positive seconds or None, got {trial_timeout!r}")
         self.trial_timeout = None if trial_timeout is None else float(trial_timeout)
+        from .hardware import JointLimits, check_plausible_limits
+
+        if limits is not None:
+            if not isinstance(limits, JointLimits):
+                raise InputTypeError(f"GaitOptimizer: limits must be a hardware.JointLimits or None, "
+                                     f"got {type(limits).__name__}")
+            check_plausible_limits(limits, where="GaitOptimizer limits")
+        self.limits = limits
 
     @property
     def n_gaits(self) -> int:
@@ -481,6 +491,7 @@ class GaitOptimizer:
         models, offsets, regs, nets, lengths, cycles = [], [], [], [], [], 0.0
         for k in range(K):  # trials one after another, on one random stream
             gait = self.parametrization.gait(P[k])
+            self._check_gait(gait, k)
             trajectory = self._run_trial(gait, rng)
             fitted, regularised = self._fit(trajectory)
             if fitted.group != self.library.group:
@@ -562,6 +573,20 @@ class GaitOptimizer:
             measured_cost=self._per_gait([float(c) for c in mean_lengths]))
         return (P_next[0] if not self.is_library else P_next), record
 
+    def _check_gait(self, gait, k):
+        """Refuse, before the trial, a gait beyond plausibility or beyond ``limits`` (:func:`~geogait.hardware.check_plausible_gait`).
+
+        The joint speed is judged with the source's ``period`` (a robot's, or a
+        simulator's nominal one); a source without one is judged on its angles
+        only, at a nominal period of one time unit per radian of phase.
+        """
+        from .hardware import check_plausible_gait
+
+        period = getattr(self.source, "period", None)
+        check_plausible_gait(gait, self.limits, period=2 * np.pi if period is None else float(period),
+                             where=f"GaitOptimizer (gait {k + 1} of {self.n_gaits})" if self.is_library
+                             else "GaitOptimizer")
+
     def _run_trial(self, gait, rng):
         """``source.run(gait, cycles, rng)``, under the watchdog when ``trial_timeout`` is set.
 
@@ -626,26 +651,14 @@ class GaitOptimizer:
             raise InputError("GaitOptimizer.run: give rng or seed, not both")
         if rng is None:
             rng = np.random.default_rng(seed)
-        state = self._load() if (resume and self.checkpoint is not None and self.checkpoint.exists()) else None
-        if state is None:
+        if resume and self.checkpoint is not None and self.checkpoint.exists():
+            history, rng_state = self.load_checkpoint(rng)
+            rng.bit_generator.state = rng_state
+            p = np.asarray(history["params"][-1], dtype=float)
+        else:
             p = self._as_library_params(p0)
             p = p[0] if not self.is_library else p
             history = {"params": [p.tolist()], "records": []}
-        else:
-            history = state["history"]
-            where = f"GaitOptimizer: checkpoint {self.checkpoint}"
-            try:
-                p = self._as_library_params(history["params"][-1])
-                p = p[0] if not self.is_library else p
-                for q in history["params"]:
-                    self._as_library_params(q)
-                rng.bit_generator.state = _restore_state(state["rng_state"], rng.bit_generator.state)
-            except CheckpointError as exc:
-                raise CheckpointError(f"{where}: {exc}") from None
-            except (TypeError, ValueError, KeyError, IndexError) as exc:
-                raise CheckpointError(f"{where} holds parameters or a random state that do not fit this run "
-                                      f"({type(exc).__name__}: {exc}); it is damaged or from another run: "
-                                      "use another checkpoint path") from None
         start = len(history["records"])
         cycles_used = sum(r["cycles"] for r in history["records"])
         style = None if self.callback is None else _callback_style(self.callback)
@@ -728,6 +741,33 @@ class GaitOptimizer:
                    "rng_state": rng.bit_generator.state}
         self.checkpoint.parent.mkdir(parents=True, exist_ok=True)
         write_json(self.checkpoint, payload, indent=None, nonfinite="null")
+
+    def load_checkpoint(self, rng: np.random.Generator | None = None):
+        """Read and check :attr:`checkpoint` as ``run(resume=True)`` will; return ``(history, rng_state)``.
+
+        Everything is validated before the run touches it: the format, the
+        run's configuration (objective, parametrization, number of gaits), the
+        records, every iterate's shape and finiteness, and the random state
+        against ``rng``'s bit generator (default PCG64). A damaged, crafted or
+        foreign file raises :class:`CheckpointError` (or
+        :class:`~geogait.fileio.FileFormatError` for broken JSON) naming it.
+        """
+        where = f"GaitOptimizer: checkpoint {self.checkpoint}"
+        state = self._load()
+        rng = np.random.default_rng() if rng is None else rng
+        try:
+            for q in state["history"]["params"]:
+                self._as_library_params(q)
+            rng_state = _restore_state(state["rng_state"], rng.bit_generator.state)
+            np.random.Generator(type(rng.bit_generator)()).bit_generator.state = rng_state  # a dry run
+            float(sum(float(r["cycles"]) for r in state["history"]["records"]))
+        except CheckpointError as exc:
+            raise CheckpointError(f"{where}: {exc}") from None
+        except (TypeError, ValueError, KeyError, IndexError, AttributeError, OverflowError) as exc:
+            raise CheckpointError(f"{where} holds parameters, records or a random state that do not fit this run "
+                                  f"({type(exc).__name__}: {str(exc)[:200]}); it is damaged or from another run: "
+                                  "restore it, or use another checkpoint path") from None
+        return state["history"], rng_state
 
     def _load(self):
         payload = read_json(self.checkpoint, what="GaitOptimizer checkpoint")

@@ -41,6 +41,10 @@ class DriverRecord:
     reference: np.ndarray  # theta_ref(phase), so that r = reference + delta
 
 
+#: Nominal period of one cycle of the driver (time units): one radian of phase per time unit.
+DEFAULT_PERIOD = 2 * np.pi
+
+
 class NoisyGaitDriver:
     """Sample paths of eq. 2.18 around a reference gait.
 
@@ -60,7 +64,7 @@ class NoisyGaitDriver:
     """
 
     def __init__(self, reference, *, alpha: float = 0.05, eta: float = 0.025,
-                 period: float = 2 * np.pi, samples_per_cycle: int = 100):
+                 period: float = DEFAULT_PERIOD, samples_per_cycle: int = 100):
         if not callable(reference):
             raise TypeError(f"NoisyGaitDriver: reference must be callable of phase, got {type(reference).__name__}")
         probe = np.asarray(reference(np.zeros(2)), dtype=float)
