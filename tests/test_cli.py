@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from geogait.cli import build_parser, load_trial, main
+from geogait.hardware import safety_clamp
 from geogait.measure import per_cycle_motion
 from geogait.parametrize import parametrization_from_dict
 from geogait.modelfile import load_models
@@ -126,8 +127,11 @@ def test_simulate_fit_propose_loop(tmp_path, capsys):
     assert spec["predicted_next"] > spec["predicted_objective"]
     par = parametrization_from_dict(spec["parametrization"])
     # the table plays the proposed gait: its samples are the gait at phase 2 pi t / period
+    # (clamped, always, to the limits recorded in params.json: those taken from the trial by default)
     phi = 2 * np.pi * table[:, 0] / spec["period_s"]
-    np.testing.assert_allclose(table[:, 1:], par.gait(spec["params"])(phi), atol=1e-9)
+    lim = spec["limits"]
+    expected = safety_clamp(par.gait(spec["params"])(phi), 1 / 40, lim["lower"], lim["upper"], lim["max_rate"])
+    np.testing.assert_allclose(table[:, 1:], expected, atol=1e-9)
 
     # a second step from the proposed gait, now with its parameters known, after running it
     trial2 = tmp_path / "trial2.csv"
@@ -138,12 +142,16 @@ def test_simulate_fit_propose_loop(tmp_path, capsys):
     spec2 = json.loads((tmp_path / "next2" / "params.json").read_text())
     assert spec2["started_from"].startswith("the gait in")
 
-    # a table for a robot with joint limits and a speed limit respects both
+    # a table for a robot with joint limits and a speed limit respects both (limits the clamp only trims:
+    # a proposal far outside them is refused since issue 11, see tests/test_cli_safety.py)
+    peak = np.abs(table[:, 1:]).max()
+    speed = np.abs(np.diff(table[:, 1:], axis=0)).max() * 40
+    L, R = peak - 0.2, 0.7 * speed
     assert main(["propose", str(trial), "--out", str(tmp_path / "safe"), "--quiet", "--rate", "40",
-                 "--joint-limits", "0.8", "--max-rate", "3"]) == 0
+                 "--joint-limits", str(L), "--max-rate", str(R)]) == 0
     safe = np.loadtxt(tmp_path / "safe" / "setpoints.csv", delimiter=",", skiprows=1)[:, 1:]
-    assert np.abs(table[:, 1:]).max() > 1.0  # the same proposal, unclamped, goes past the limits
-    assert np.abs(safe).max() <= 0.8 + 1e-12 and np.abs(np.diff(safe, axis=0)).max() <= 3 / 40 + 1e-12
+    assert np.abs(safe).max() <= L + 1e-12 and np.abs(np.diff(safe, axis=0)).max() <= R / 40 + 1e-12
+    assert json.loads((tmp_path / "safe" / "params.json").read_text())["limits"]["clamped_setpoints"] > 0
 
 
 def test_proposed_gait_is_better_on_the_true_swimmer(tmp_path):
@@ -186,13 +194,15 @@ def test_exit_codes(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "missing.csv")]) == 2
     assert "no such file" in capsys.readouterr().err
     # a readable trial with no rhythm in it: valid input the computation cannot use -> 1
+    # (noise small enough to be physically possible: since issue 11 unit noise at 100 Hz, joints
+    # moving at over 100 rad/s, is refused when read, exit 2, by geogait.sanity)
     rng = np.random.default_rng(0)
     t = np.arange(2000) * 0.01
     noise = tmp_path / "noise.csv"
     with open(noise, "w") as fh:
         fh.write("t,x,y,theta,r0,r1\n")
         for k in range(t.size):
-            fh.write(",".join(f"{v:.6f}" for v in [t[k], 0.0, 0.0, 0.0, *rng.normal(size=2)]) + "\n")
+            fh.write(",".join(f"{v:.6f}" for v in [t[k], 0.0, 0.0, 0.0, *rng.normal(scale=0.05, size=2)]) + "\n")
     code = main(["fit", str(noise), "--out", str(tmp_path / "f")])
     err = capsys.readouterr().err
     assert code == 1, err

@@ -13,32 +13,91 @@ Commands (``geogait COMMAND --help`` for each):
 * ``reproduce FIGURE`` — a reproduction of one of the thesis's figures.
 
 Exit codes a script can rely on: 0 success; 1 the computation failed on valid
-input (phase or model could not be estimated from the data); 2 bad usage or
-invalid input (message on stderr); 130 interrupted (an optimisation's
-checkpoint is kept; ``--resume`` continues it).
+input (phase or model could not be estimated from the data, a fit gave a
+non-finite number), or an unexpected internal error; 2 bad usage or invalid
+input (message on stderr); 130 interrupted (an optimisation's checkpoint is
+kept; ``--resume`` continues it). Every failure is one short message on
+stderr, never a traceback; the global option ``--debug`` adds the traceback.
+
+Safety of what is written for a robot (``propose``): the set-point table is
+always clamped, by default to limits taken from the recorded trial (each
+joint's recorded range widened by :data:`geogait.hardware.LIMIT_MARGIN`
+radians, its peak recorded speed times :data:`geogait.hardware.RATE_FACTOR`),
+printed and written to ``params.json``; ``--joint-limits`` / ``--max-rate``
+override them. Limits and gaits beyond physical plausibility
+(:func:`geogait.hardware.check_plausible_limits`,
+:func:`geogait.hardware.check_plausible_gait`) are refused (exit 2), as are
+set-point rates above :data:`MAX_SETPOINT_RATE` and tables longer than
+:data:`MAX_TABLE_SETPOINTS`.
+
+Recorded trials are checked by :func:`geogait.sanity.check_trajectory` after
+reading (impossible data: exit 2; suspicious data, such as angles that look
+like degrees: a warning on stderr). No output file holds NaN: a number that
+could not be computed is exit 1.
 
 Every file the commands write goes through :mod:`geogait.fileio` (atomic:
 an interrupted command never leaves a half-written file); the model file of
 ``fit`` is ``model.npz``, arrays plus JSON without pickle
 (:mod:`geogait.modelfile`), so a model file from someone else cannot run code.
+A command that writes into an output folder holds the lock file
+``<out>/.geogait.lock`` (its pid) while it runs, so two runs cannot mix their
+files; ``optimize`` records its configuration in ``<out>/run.json`` and
+``--resume`` refuses a different one.
+
+Module-level imports are the standard library only: the numerical stack is
+imported inside :func:`main`, so an interrupt during start-up is handled
+(exit 130) like one during the computation.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import math
+import os
+import socket
 import sys
+import traceback
+import warnings
 from pathlib import Path
 
-import numpy as np
+from .errors import GeogaitError, InputError
 
-from .errors import GeogaitError
-
-from .fileio import read_json, write_json
-
-__all__ = ["main", "load_trial", "OBJECTIVES"]
+__all__ = ["main", "load_trial", "OBJECTIVES", "CommandFailed", "OutputLocked", "output_lock",
+           "MAX_SETPOINT_RATE", "MAX_TABLE_SETPOINTS", "MIN_THRESHOLD", "MAX_THRESHOLD", "MAX_BUMPS",
+           "LOCK_FILE_NAME", "RUN_FILE_NAME", "STARTUP_HANDSHAKE_ENV"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+#: Highest set-point rate ``propose --rate`` accepts, Hz. Joint servo loops of robot controllers run at
+#: 1-10 kHz (hobby servos take 50-330 Hz, EtherCAT drives typically 1-8 kHz); a table faster than
+#: the servo loop only repeats set-points, and 1e9 Hz asked for 13.6 GB (issue 11).
+MAX_SETPOINT_RATE = 10_000.0
+#: Most set-points ``propose`` writes in one table: 10^7 rows is 1000 s at the 10 kHz maximum, or
+#: over two days at the 50 Hz default, and some 200-600 MB of CSV for 2-5 joints; a robot plays a
+#: longer run by repeating the one-cycle table.
+MAX_TABLE_SETPOINTS = 10_000_000
+#: Bounds of the Mahalanobis step threshold (thesis §2.6.2 uses 9.5, a mean squared distance of
+#: about 3 noise standard deviations). Beyond 100 (10 standard deviations) the step leaves the
+#: region the trial explored and the local model is extrapolated (``--threshold 1e12`` proposed
+#: 1166 rad, issue 11); below 1e-6 the step is lost in rounding.
+MIN_THRESHOLD, MAX_THRESHOLD = 1e-6, 100.0
+#: Most bumps per joint of a gait (``--bumps`` or a gait file); the thesis uses 30, and a crafted
+#: gait file asking for 10^9 would exhaust memory before any check.
+MAX_BUMPS = 1000
+#: Longest error message printed (characters): a message is one paragraph, never a chunk of a file.
+MAX_MESSAGE_CHARS = 1200
+#: Lock file of an output folder in use (holds the writer's pid and host).
+LOCK_FILE_NAME = ".geogait.lock"
+#: The configuration of an ``optimize`` run, beside its checkpoint.
+RUN_FILE_NAME = "run.json"
+RUN_FORMAT, RUN_VERSION = "geogait-run", 1
+#: What an ``optimize --resume`` must repeat exactly (``--iterations`` may grow, ``--quiet`` differ).
+RUN_KEYS = ("system", "links", "eta", "alpha", "objective", "start", "bumps", "cycles", "seed")
+#: Test hook (not for users): ``"R,W"``, two inherited file descriptors. At the very start of
+#: :func:`main`, before the numerical stack is imported, a line is written to W and one byte read
+#: from R, so a test can interrupt start-up at a point it knows, without timing.
+STARTUP_HANDSHAKE_ENV = "GEOGAIT_STARTUP_HANDSHAKE"
 
 EPILOG = """\
 the loop on your own robot:
@@ -47,7 +106,12 @@ the loop on your own robot:
   geogait propose trial.csv --out next/     # next/setpoints.csv: the next gait to play
   ... run next/setpoints.csv on the robot, record, propose again with --params next/params.json
 
-exit codes: 0 ok, 1 the data could not be fitted, 2 bad usage or input, 130 interrupted.
+safety: propose always clamps the set-point table, by default to the trial's own joint range
+  +- {margin:g} rad and {factor:g} x its peak joint speed (printed; --joint-limits/--max-rate override);
+  implausible limits or gaits are refused. Trials are sanity-checked when read.
+
+exit codes: 0 ok, 1 the data could not be fitted (or an internal error), 2 bad usage or input,
+  130 interrupted. --debug (before or after COMMAND) prints the traceback of a failure.
 """
 
 
@@ -69,19 +133,78 @@ def make_objective(name: str):
     return _objective_table()[name][0]()
 
 
+class CommandFailed(GeogaitError):
+    """The computation failed on input that was read correctly (exit code 1)."""
+
+
+class OutputLocked(GeogaitError, RuntimeError):
+    """Another geogait process is writing into the same output folder (exit code 2)."""
+
+
+# -- checks of numbers on the command line -------------------------------------
+def _finite(name: str, value, *, low=None, high=None, low_open=True, what="") -> float:
+    """``value`` as a finite float within (low, high]; InputError naming the option otherwise."""
+    v = float(value)
+    ok = math.isfinite(v)
+    if ok and low is not None:
+        ok = v > low if low_open else v >= low
+    if ok and high is not None:
+        ok = v <= high
+    if not ok:
+        rng = (f"{'above' if low_open else 'at least'} {low:g}" if low is not None else "") + \
+              (" and " if low is not None and high is not None else "") + \
+              (f"at most {high:g}" if high is not None else "")
+        raise InputError(f"{name} must be a finite number{' ' + rng if rng else ''}{what}, got {value!r}")
+    return v
+
+
+def _require_finite(values: dict, what: str) -> None:
+    """Refuse (exit 1) to write ``values`` if a number in them is NaN or infinite.
+
+    ``None`` is allowed (a quantity that does not exist, e.g. the cost model
+    of a trial without cost); NaN means the data could not be fitted, and an
+    output file must never carry it silently.
+    """
+    bad = []
+
+    def walk(v, key):
+        if isinstance(v, dict):
+            for k, x in v.items():
+                walk(x, f"{key}.{k}" if key else str(k))
+        elif isinstance(v, (list, tuple)):
+            for i, x in enumerate(v):
+                walk(x, f"{key}[{i}]")
+        elif isinstance(v, (int, float)) and not isinstance(v, bool) or hasattr(v, "dtype"):
+            import numpy as np
+
+            arr = np.asarray(v, dtype=float) if not isinstance(v, (int, float)) else np.asarray(float(v))
+            if not np.all(np.isfinite(arr)):
+                bad.append(key)
+
+    walk(values, "")
+    if bad:
+        shown = ", ".join(bad[:6]) + (f" and {len(bad) - 6} more" if len(bad) > 6 else "")
+        raise CommandFailed(f"{what}: {shown} came out NaN or infinite; the data could not be fitted "
+                            "(too few or too irregular cycles, an absurd value, a constant cost?). "
+                            "Nothing was written")
+
+
 # -- input -------------------------------------------------------------------
 def load_trial(path, *, time="t", x="x", y="y", theta="theta", shape=None, cost=None):
     """Read a trial from ``.npz`` (written by geogait) or CSV with a header line.
 
     In a CSV, a column named ``cost`` is taken as the cost rate unless
     ``cost`` names another; every column other than time, pose and cost is
-    a joint angle unless ``shape`` lists them.
+    a joint angle unless ``shape`` lists them. The file is read, not checked:
+    the commands also run :func:`geogait.sanity.check_trajectory` on it.
     """
     from .trajectory import Trajectory
 
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no such file: {path}")
+    if path.is_dir():
+        raise InputError(f"{path} is a folder; give a trial file (CSV or a geogait .npz)")
     if path.suffix == ".npz":
         return Trajectory.load_npz(path)
     return Trajectory.from_csv(path, time=time, x=x, y=y, theta=theta, shape=shape,
@@ -89,50 +212,137 @@ def load_trial(path, *, time="t", x="x", y="y", theta="theta", shape=None, cost=
 
 
 def _cost_column(path, cost):
-    """The cost column of a CSV: ``cost`` if given, else a column named 'cost' if there is one."""
+    """The cost column of a CSV: ``cost`` if given, else a column named 'cost' if there is one.
+
+    Header names are compared as the CSV reader compares them: without a
+    byte-order mark, surrounding blanks or quotes, and ignoring case; the
+    name is returned as the header spells it.
+    """
     if cost is not None or Path(path).suffix == ".npz":
         return cost
-    with open(path, newline="") as fh:
-        header = [h.strip() for h in fh.readline().split(",")]
-    return "cost" if "cost" in header else None
+    with open(path, newline="", encoding="utf-8", errors="replace") as fh:
+        line = fh.readline(1 << 16)  # the header; a bounded read (a file with no newline is not read whole)
+    for raw in line.split(","):
+        name = raw.lstrip("\ufeff").strip().strip('"').strip("'").strip()
+        if name.lower() == "cost":
+            return name
+    return None
+
+
+def _read_trial(path, args):
+    """Read a trial and run the measurement sanity checks on it.
+
+    Impossible data raises :class:`geogait.sanity.MeasurementError` (exit 2);
+    the softer findings (angles that look like degrees, a joint that looks
+    like a cost, ...) are printed to stderr as warnings, once each, and the
+    command goes on.
+    """
+    from .sanity import MeasurementWarning, check_trajectory
+
+    traj = load_trial(path, cost=args.cost)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeasurementWarning)  # printed below, as the command's own lines
+        findings = check_trajectory(traj, warn=False)
+    for msg in findings or ():
+        print(f"geogait {args.command}: warning: {path}: {_short(str(msg))}", file=sys.stderr, flush=True)
+    return traj
 
 
 def _system(name: str, links: int):
     from .systems import PurcellSwimmer, ThreeBranchSwimmer, TwoSliderSwimmer
 
     if name == "purcell":
-        if links < 2:
-            raise ValueError(f"--links must be at least 2, got {links}")
+        if not 2 <= links <= 50:
+            raise InputError(f"--links must be between 2 and 50 (links of the Purcell swimmer), got {links}")
         return PurcellSwimmer(links)
     return {"two-slider": TwoSliderSwimmer, "three-branch": ThreeBranchSwimmer}[name]()
 
 
+def _check_bumps(where: str, n_bumps) -> None:
+    if isinstance(n_bumps, bool) or not isinstance(n_bumps, int) or not 1 <= n_bumps <= MAX_BUMPS:
+        raise InputError(f"{where}: bumps per joint must be an integer from 1 to {MAX_BUMPS}, got {n_bumps!r}")
+
+
 def _read_params(path):
+    """Read a gait file: ``(parametrization, params, spec)``; a wrong file is bad input naming it.
+
+    A gait file (written by ``propose`` and ``optimize``) is a JSON object
+    with ``parametrization`` (an object with ``type``, ``shape_dim`` and
+    ``n_bumps``) and ``params`` (a list of finite numbers, as many as the
+    parametrization has).
+    """
+    import numpy as np
+
+    from .fileio import read_json
     from .parametrize import parametrization_from_dict
 
+    expected = ("a geogait gait file: a JSON object with 'parametrization' (an object with type, shape_dim, "
+                "n_bumps) and 'params' (a list of numbers), as propose and optimize write it")
     spec = read_json(path, what="gait file")
+    if not isinstance(spec, dict):
+        raise InputError(f"{path} holds a JSON {_json_kind(spec)}, not {expected}")
+    missing = [k for k in ("parametrization", "params") if k not in spec]
+    if missing:
+        raise InputError(f"{path} lacks {' and '.join(map(repr, missing))}; expected {expected}")
+    desc = spec["parametrization"]
+    if not isinstance(desc, dict):
+        raise InputError(f"{path}: 'parametrization' is a JSON {_json_kind(desc)}; expected {expected}")
+    for key in ("shape_dim", "n_bumps"):
+        v = desc.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise InputError(f"{path}: parametrization {key} must be a positive integer, got {_short(repr(v))}")
+    if isinstance(desc.get("n_bumps"), int):
+        _check_bumps(str(path), desc["n_bumps"])
+    if isinstance(desc.get("shape_dim"), int) and desc["shape_dim"] > 1000:
+        raise InputError(f"{path}: parametrization shape_dim {desc['shape_dim']} is not a robot's joint count")
     try:
-        par = parametrization_from_dict(spec["parametrization"])
-        return par, par.check(spec["params"]), spec
-    except (KeyError, TypeError) as exc:
-        raise ValueError(f"{path} is not a geogait gait file (JSON with 'parametrization' and 'params'): "
-                         f"{type(exc).__name__}: {exc}") from None
+        par = parametrization_from_dict(desc)
+    except (GeogaitError, ValueError, TypeError, KeyError) as exc:
+        raise InputError(f"{path}: its parametrization cannot be read ({_short(str(exc), 300)}); "
+                         f"expected {expected}") from None
+    raw = spec["params"]
+    if not isinstance(raw, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw):
+        raise InputError(f"{path}: 'params' must be a list of numbers, got a JSON {_json_kind(raw)}"
+                         + ("" if not isinstance(raw, list) else " with non-numbers in it"))
+    p = np.asarray(raw, dtype=float)
+    if p.shape != (par.n_params,):
+        raise InputError(f"{path}: 'params' has {p.size} numbers; its parametrization ({type(par).__name__}, "
+                         f"{par.shape_dim} joints) takes {par.n_params}")
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"{path}: 'params' contains a non-finite number")
+    return par, par.check(p), spec
+
+
+def _json_kind(v) -> str:
+    return {dict: "object", list: "list", str: "string", bool: "boolean", type(None): "null",
+            int: "number", float: "number"}.get(type(v), type(v).__name__)
+
+
+def _short(text: str, limit: int = MAX_MESSAGE_CHARS) -> str:
+    """``text`` cut to ``limit`` characters (a message never carries a chunk of a file)."""
+    text = str(text)
+    return text if len(text) <= limit else text[:limit] + f"... [{len(text) - limit} more characters]"
 
 
 def _write_gait(path, par, p, **extra):
     """Write a gait file (JSON: parametrization, params and ``extra`` notes), atomically.
 
-    The parameters must be finite (a gait file with NaN could not be played);
-    a non-finite note (e.g. an objective that could not be measured) is
-    written as ``null``.
+    The parameters and every number in ``extra`` must be finite: a gait file
+    with NaN could not be played, and a NaN note is a result that could not
+    be computed (:class:`CommandFailed`, exit 1, nothing written).
     """
+    import numpy as np
+
+    from .fileio import write_json
     from .parametrize import parametrization_to_dict
 
     p = np.asarray(p, dtype=float)
     if not np.all(np.isfinite(p)):
-        raise ValueError(f"cannot write the gait file {path}: its parameters contain NaN or inf")
+        raise CommandFailed(f"cannot write the gait file {path}: the computed gait parameters came out NaN or "
+                            "infinite (the model of the trial gave no usable step)")
+    _require_finite(extra, f"cannot write the gait file {path}")
     spec = {"parametrization": parametrization_to_dict(par), "params": p.tolist(), **extra}
-    write_json(path, spec, indent=1, nonfinite="null")
+    write_json(path, spec, indent=1, nonfinite="error")
 
 
 def _gait_for(args, system):
@@ -144,29 +354,57 @@ def _gait_for(args, system):
         args.gait = "x-extremal" if n == 2 else "serpenoid"
     if args.gait == "x-extremal":
         if n != 2:
-            raise ValueError(f"--gait x-extremal is the 3-link swimmer's gait; this system has {n} joints")
+            raise InputError(f"--gait x-extremal is the 3-link swimmer's gait; this system has {n} joints")
         return purcell_x_extremal_gait()
+    if args.gait in ("serpenoid", "reciprocal"):
+        _finite("--amplitude", args.amplitude, low=0.0, high=2 * math.pi, what=" (radians)")
     if args.gait == "serpenoid":
         return serpenoid_gait(n, amplitude=args.amplitude)
     if args.gait == "reciprocal":
         return reciprocal_gait(n, range(n), amplitude=args.amplitude)
     par, p, _ = _read_params(args.gait)
     if par.shape_dim != n:
-        raise ValueError(f"{args.gait} is a gait for {par.shape_dim} joints; the system has {n}")
+        raise InputError(f"{args.gait} is a gait for {par.shape_dim} joints; the system has {n}")
     return par.gait(p)
-
-
-class CommandFailed(GeogaitError):
-    """The computation failed on input that was read correctly (exit code 1)."""
 
 
 @contextlib.contextmanager
 def _computing(what: str):
-    """Report estimation failures on valid input as :class:`CommandFailed` (exit 1), not as bad input."""
+    """Report estimation failures on valid input as :class:`CommandFailed` (exit 1), not as bad input.
+
+    Errors that say the input is bad (a wrong argument, a malformed file, an
+    implausible measurement, a checkpoint of another run) pass through
+    unchanged: they are exit 2.
+    """
+    import numpy as np
+
+    from .fileio import FileFormatError
+
+    passthrough = (InputError, FileFormatError, _measurement_error(), _checkpoint_error(), _trajectory_error())
     try:
         yield
+    except passthrough:
+        raise
     except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
         raise CommandFailed(f"{what}: {exc}") from exc
+
+
+def _measurement_error():
+    from .sanity import MeasurementError
+
+    return MeasurementError
+
+
+def _checkpoint_error():
+    from .optimize import CheckpointError
+
+    return CheckpointError
+
+
+def _trajectory_error():
+    from .trajectory import TrajectoryError
+
+    return TrajectoryError
 
 
 def _print(msg, quiet=False):
@@ -174,23 +412,153 @@ def _print(msg, quiet=False):
         print(msg, flush=True)
 
 
+# -- the output folder: a lock, and the configuration of a run --------------------
+def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists on this machine (a process of another user counts)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    except OSError:  # pragma: no cover - e.g. a pid out of range: not a live process
+        return False
+    return True
+
+
+def _read_lock(lock: Path):
+    """``(pid, host)`` recorded in a lock file, or ``(None, None)`` if it is empty or unreadable."""
+    try:
+        with open(lock, encoding="utf-8", errors="replace") as fh:
+            fields = fh.read(256).split()
+        return int(fields[0]), (fields[1] if len(fields) > 1 else None)
+    except (OSError, ValueError, IndexError):
+        return None, None
+
+
+@contextlib.contextmanager
+def output_lock(folder, *, command: str = "geogait", note=None):
+    """Hold ``folder/.geogait.lock`` while the block runs; :class:`OutputLocked` if another run holds it.
+
+    The lock file is created with ``O_CREAT | O_EXCL`` (atomic: of two
+    processes exactly one creates it) and holds ``"<pid> <host>"``. A lock
+    whose process no longer exists on this host (a run that was killed) is
+    stale: it is taken over, and ``note`` (default: a line on stderr) says
+    so. A lock of a live process, of another host, or one that cannot be
+    read (being written, or damaged) is refused with a message saying how to
+    clear it if no run is really there. On leaving, the lock is removed if it
+    is still ours, and the folder too if this call created it and it is empty. Two runs that both find the same stale lock at the same
+    instant could both take it over (the unlink and the create are two
+    steps); a live lock is never taken.
+    """
+    folder = Path(folder)
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = folder / LOCK_FILE_NAME
+    me = f"{os.getpid()} {socket.gethostname()}\n"
+    note = note or (lambda msg: print(f"geogait {command}: note: {msg}", file=sys.stderr, flush=True))
+    for _ in range(3):  # at most: stale lock removed, created; a race lost; refused
+        try:
+            fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            pid, host = _read_lock(lock)
+            here = host is None or host == socket.gethostname()
+            if pid is not None and here and pid != os.getpid() and not _pid_alive(pid):
+                note(f"took over the stale lock {lock} of process {pid}, which no longer runs")
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(lock)
+                continue
+            who = ("a process whose lock cannot be read" if pid is None else
+                   f"process {pid}" + ("" if here else f" on host {host}"))
+            raise OutputLocked(f"{folder} is in use by another geogait run ({who}; lock file {lock}). Wait for it "
+                               f"to finish or choose another --out; if no geogait run is writing there, delete "
+                               f"{lock}") from None
+        except OSError as exc:
+            raise InputError(f"cannot create the lock file {lock} in the output folder: {exc.strerror}; "
+                             "choose a writable --out") from None
+        try:
+            os.write(fd, me.encode())
+        finally:
+            os.close(fd)
+        break
+    else:  # pragma: no cover - three lost races in a row
+        raise OutputLocked(f"{folder} is being taken by other geogait runs; try again or choose another --out")
+    try:
+        yield lock
+    finally:
+        pid, _ = _read_lock(lock)
+        if pid == os.getpid():
+            with contextlib.suppress(OSError):
+                os.unlink(lock)
+        if created:  # a command that failed before writing leaves no empty folder behind
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+
+
+def _output_folder(args):
+    """The folder a command writes into (and locks), or None (``simulate`` writes one file atomically)."""
+    return None if args.command in ("simulate",) or not getattr(args, "out", None) else Path(args.out)
+
+
+def _run_config(args) -> dict:
+    """What identifies an ``optimize`` run (see :data:`RUN_KEYS`), from its command line."""
+    start = args.start if args.start == "reciprocal" else str(Path(args.start).resolve())
+    return {"system": args.system, "links": args.links if args.system == "purcell" else None, "eta": args.eta, "alpha": args.alpha,
+            "objective": args.objective, "start": start, "bumps": args.bumps, "cycles": args.cycles,
+            "seed": args.seed}
+
+
+def _check_run_config(run_file: Path, mine: dict) -> None:
+    """Refuse ``--resume`` when ``run_file`` records another configuration, naming both values."""
+    from .fileio import read_json
+
+    saved = read_json(run_file, what="run configuration")
+    if not (isinstance(saved, dict) and saved.get("format") == RUN_FORMAT and isinstance(saved.get("config"), dict)):
+        raise InputError(f"{run_file} is not a geogait run configuration (a JSON object with format "
+                         f"{RUN_FORMAT!r} and 'config'); it may be damaged: start again in another --out")
+    cfg = saved["config"]
+    diffs = []
+    for key in RUN_KEYS:
+        if cfg.get(key, "(not recorded)") != mine[key]:
+            diffs.append(f"--{key} {_short(repr(cfg.get(key, '(not recorded)')), 200)} (checkpoint) "
+                         f"vs {mine[key]!r} (now)")
+    if diffs:
+        raise InputError(f"--resume: the run in {run_file.parent} was started with another configuration: "
+                         + "; ".join(diffs) + ". Repeat the original options to continue it, or choose "
+                         "another --out for a new run")
+
+
 # -- commands ----------------------------------------------------------------
-def cmd_demo(args):
-    from .demo import run_demo
+def _check_cycles(cycles, name="--cycles"):
     from .phase import PHASER_MIN_CYCLES
 
+    if not (math.isfinite(cycles) and PHASER_MIN_CYCLES <= cycles <= 1e6):
+        raise InputError(f"{name} must be between {PHASER_MIN_CYCLES} (Phaser needs them) and 1e6, got {cycles}")
+
+
+def cmd_demo(args):
+    from .demo import run_demo
+
     if args.iterations < 1:
-        raise ValueError(f"--iterations must be at least 1, got {args.iterations}")
-    if args.cycles < PHASER_MIN_CYCLES:
-        raise ValueError(f"--cycles must be at least {PHASER_MIN_CYCLES} (Phaser needs them), got {args.cycles}")
+        raise InputError(f"--iterations must be at least 1, got {args.iterations}")
+    _check_cycles(args.cycles)
     run_demo(args.out, iterations=args.iterations, cycles=args.cycles, seed=args.seed)
 
 
 def cmd_simulate(args):
+    import numpy as np
+
     from .runners import SimulatedTrialSource
 
-    if args.cycles < 1:
-        raise ValueError(f"--cycles must be positive, got {args.cycles}")
+    _finite("--cycles", args.cycles, low=0.0, high=1e6)
+    _finite("--period", args.period, low=0.0, high=1e6, what=" (seconds)")
+    if not 2 <= args.samples_per_cycle <= 100_000:
+        raise InputError(f"--samples-per-cycle must be between 2 and 100000, got {args.samples_per_cycle}")
+    if args.cycles * args.samples_per_cycle > MAX_TABLE_SETPOINTS:
+        raise InputError(f"--cycles {args.cycles:g} x --samples-per-cycle {args.samples_per_cycle} is more than "
+                         f"{MAX_TABLE_SETPOINTS:.0e} samples; record fewer")
+    _finite("--eta", args.eta, low=0.0, low_open=False, high=10.0)
+    _finite("--alpha", args.alpha, low=0.0, low_open=False, high=1e3)
     system = _system(args.system, args.links)
     gait = _gait_for(args, system)
     source = SimulatedTrialSource(system, eta=args.eta, alpha=args.alpha, period=args.period,
@@ -209,17 +577,19 @@ def cmd_simulate(args):
 
 
 def cmd_fit(args):
+    from .fileio import write_json
     from .modelfile import MODEL_FILE_NAME, save_models
     from .pipeline import fit_models, score_models
     from .report import model_report
 
-    if not 0 < args.holdout_fraction < 1:
-        raise ValueError(f"--holdout-fraction must be between 0 and 1, got {args.holdout_fraction}")
-    traj = load_trial(args.data, cost=args.cost)
+    _finite("--holdout-fraction", args.holdout_fraction, low=0.0, high=1.0)
+    if args.holdout_fraction >= 1:
+        raise InputError(f"--holdout-fraction must be between 0 and 1, got {args.holdout_fraction}")
+    traj = _read_trial(args.data, args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.holdout:
-        train, test = traj, load_trial(args.holdout, cost=args.cost)
+        train, test = traj, _read_trial(args.holdout, args)
         held = f"held-out trial {args.holdout}"
     else:  # fit on the first part, score on the rest, then refit on everything for the saved model
         cut = int(round(len(traj.t) * (1 - args.holdout_fraction)))
@@ -229,17 +599,21 @@ def cmd_fit(args):
         fitted = fit_models(train)
         scores = score_models(fitted, test)
         final = fit_models(traj) if not args.holdout else fitted
+    cycles = float(traj.duration / final.gait.period)
+    numbers = {"cycles": cycles, "period_s": final.gait.period,
+               "gamma_abs": dict(zip(final.group.velocity_names, map(float, scores["gamma_abs"]), strict=True)),
+               "gamma_rms": dict(zip(final.group.velocity_names, map(float, scores["gamma_rms"]), strict=True)),
+               "cost_gamma_abs": scores["cost_gamma_abs"]}
+    _require_finite(numbers, f"could not fit models to {args.data}")  # before anything is written
     model_file = out / MODEL_FILE_NAME
     save_models(final, model_file)
     png = model_report(fitted, test, scores, out / "fit.png", title=f"model fitted to {Path(args.data).name}")
-    cycles = float(traj.duration / final.gait.period)
     summary = {"data": str(args.data), "samples": len(traj.t), "cycles": cycles, "period_s": final.gait.period,
                "shape_dim": traj.r.shape[1], "phase_channels": final.channels.tolist(),
                "has_cost": traj.cost_rate is not None, "held_out": held,
-               "gamma_abs": dict(zip(final.group.velocity_names, map(float, scores["gamma_abs"]), strict=True)),
-               "gamma_rms": dict(zip(final.group.velocity_names, map(float, scores["gamma_rms"]), strict=True)),
+               "gamma_abs": numbers["gamma_abs"], "gamma_rms": numbers["gamma_rms"],
                "cost_gamma_abs": scores["cost_gamma_abs"], "model": str(model_file), "plot": png}
-    write_json(out / "fit.json", summary, nonfinite="null")
+    write_json(out / "fit.json", summary, nonfinite="error")
     g = summary["gamma_abs"]
     _print(f"fitted {summary['shape_dim']} joints, {cycles:.1f} cycles, period {final.gait.period:.4g} s\n"
            f"  held-out Gamma ({held}): " + ", ".join(f"{k} {v:.3f}" for k, v in g.items())
@@ -247,8 +621,60 @@ def cmd_fit(args):
            + f"\n  wrote {model_file}, {out / 'fit.json'}, {png}", args.quiet)
 
 
+def _propose_limits(args, traj, n: int):
+    """The limits of the set-point table: from the trial, with ``--joint-limits`` / ``--max-rate`` overriding.
+
+    Returns ``(limits, origin)``; ``limits`` is a :class:`geogait.hardware.JointLimits`
+    of ``n`` joints, ``origin`` says where each part came from (printed).
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from .hardware import limits_from_trajectory
+
+    need_trial = args.joint_limits is None or args.max_rate is None
+    base = None
+    if need_trial:
+        base = limits_from_trajectory(traj, margin=args.limit_margin, rate_factor=args.rate_factor)
+        if np.asarray(base.lower).shape != (n,):
+            raise InputError(f"{args.data} has {np.asarray(base.lower).size} actuated joints but the gait drives "
+                             f"{n}; give both --joint-limits and --max-rate (they apply to every joint)")
+    parts = []
+    if args.joint_limits is None:
+        lower, upper = np.asarray(base.lower, dtype=float), np.asarray(base.upper, dtype=float)
+        parts.append(f"joint range of the trial +- {args.limit_margin:g} rad")
+    else:
+        lim = args.joint_limits
+        lo, hi = (-abs(lim[0]), abs(lim[0])) if len(lim) == 1 else (lim[0], lim[1])
+        for name, v in (("--joint-limits", lo), ("--joint-limits", hi)):
+            _finite(name, v)
+        if len(lim) == 1 and not lim[0] > 0:
+            raise InputError(f"--joint-limits L means (-L, L) and must be positive, got {lim[0]}")
+        if not lo < hi:
+            raise InputError(f"--joint-limits LOW HIGH needs LOW < HIGH, got {lo} {hi}")
+        lower, upper = np.full(n, float(lo)), np.full(n, float(hi))
+        parts.append("--joint-limits")
+    if args.max_rate is None:
+        max_rate = np.asarray(base.max_rate, dtype=float)
+        parts.append(f"{args.rate_factor:g} x the trial's peak joint speed")
+    else:
+        _finite("--max-rate", args.max_rate, low=0.0, what=" (rad/s)")
+        max_rate = np.full(n, float(args.max_rate))
+        parts.append("--max-rate")
+    if base is not None:
+        limits = dataclasses.replace(base, lower=lower, upper=upper, max_rate=max_rate)
+    else:
+        from .hardware import JointLimits
+
+        limits = JointLimits(lower=lower, upper=upper, max_rate=max_rate)
+    return limits, "; ".join(parts)
+
+
 def cmd_propose(args):
-    from .hardware import setpoint_table, write_setpoint_table
+    import numpy as np
+
+    from .hardware import check_plausible_gait, check_plausible_limits, setpoint_table, write_setpoint_table
     from .objectives import PenalizedDisplacement
     from .optimize import GaitOptimizer
     from .parametrize import EllipseBumps
@@ -256,20 +682,41 @@ def cmd_propose(args):
     from .predict import model_phases
     from .runners import RecordedTrialSource
 
+    # every number first: a bad option is refused before the trial is read or anything is fitted
     if args.joint_limits is not None and len(args.joint_limits) not in (1, 2):
-        raise ValueError(f"--joint-limits takes L or LOW HIGH, got {len(args.joint_limits)} numbers")
-    traj = load_trial(args.data, cost=args.cost)
+        raise InputError(f"--joint-limits takes L or LOW HIGH, got {len(args.joint_limits)} numbers")
+    _finite("--threshold", args.threshold, low=MIN_THRESHOLD, low_open=False, high=MAX_THRESHOLD,
+            what=" (the Mahalanobis step threshold; the thesis uses 9.5)")
+    _finite("--rate", args.rate, low=0.0, high=MAX_SETPOINT_RATE, what=" Hz")
+    _finite("--table-cycles", args.table_cycles, low=0.0)
+    if args.period is not None:
+        _finite("--period", args.period, low=0.0, what=" (seconds)")
+    _finite("--limit-margin", args.limit_margin, low=0.0, low_open=False, high=math.pi, what=" rad")
+    _finite("--rate-factor", args.rate_factor, low=0.0, high=100.0)
+    _check_bumps("--bumps", args.bumps)
+    if args.period is not None:
+        _check_table_size(args, args.period)
+
+    traj = _read_trial(args.data, args)
+    n = traj.r.shape[1]
     objective = make_objective(args.objective)
     if not isinstance(objective, PenalizedDisplacement) and traj.cost_rate is None:
-        raise ValueError(f"--objective {args.objective} needs a cost-rate column (e.g. 'cost', the power); "
+        raise InputError(f"--objective {args.objective} needs a cost-rate column (e.g. 'cost', the power); "
                          f"{args.data} has none. Give --cost COLUMN or use --objective forward")
+    limits, limits_origin = _propose_limits(args, traj, n)
+    check_plausible_limits(limits, where=f"the set-point limits ({limits_origin})")
     if args.params:
         par, p0, _ = _read_params(args.params)
-        if par.shape_dim != traj.r.shape[1]:
-            raise ValueError(f"{args.params} is a gait for {par.shape_dim} joints; {args.data} has {traj.r.shape[1]}")
+        if par.shape_dim != n:
+            raise InputError(f"{args.params} is a gait for {par.shape_dim} joints; {args.data} has {n}")
         origin = f"the gait in {args.params}"
+        # the gait that was commanded must be one a robot can play (an amplitude of 50 rad is not); it
+        # is judged by the absolute bounds only, since the robot's own clamp may have bent it on the trial
+        period0 = args.period if args.period else _trial_period(traj)
+        check_plausible_gait(par.gait(p0), None, period=period0,
+                             where=f"the gait in --params {args.params}")
     else:  # the gait as executed, estimated from the trial, in the bump parametrization
-        par = EllipseBumps(traj.r.shape[1], args.bumps)
+        par = EllipseBumps(n, args.bumps)
         with _computing(f"could not estimate the gait of {args.data}"):
             gait = fit_models(traj).gait
         phi = model_phases(256)
@@ -281,60 +728,138 @@ def cmd_propose(args):
                         adaptive=False, backtrack=True)
     with _computing(f"could not propose a gait from {args.data}"):
         p1, rec = opt.step(p0, np.random.default_rng(0))
+    numbers = {k: rec[k] for k in ("measured_objective", "predicted_objective", "predicted_next", "step_size",
+                                   "mahalanobis_limit", "cycles")}
+    _require_finite(numbers, f"could not propose a gait from {args.data} (objective {args.objective})")
+    _require_finite({"next parameters": np.asarray(p1, dtype=float)}, f"could not propose a gait from {args.data}")
+    period = args.period if args.period else float(traj.duration / rec["cycles"])
+    _finite("the period of the trial", period, low=0.0, what=" (seconds; give --period)")
+    _check_table_size(args, period)
+    gait1 = par.gait(p1)
+    # the proposal must be one the clamp only trims (within the tolerances of check_plausible_gait, as
+    # HardwareTrialSource demands before it sends anything): a runaway step is refused, not flattened
+    check_plausible_gait(gait1, limits, period=period, where="the proposed gait")
+    t, raw = setpoint_table(gait1, period=period, rate=args.rate, cycles=args.table_cycles)
+    _, r = setpoint_table(gait1, period=period, rate=args.rate, cycles=args.table_cycles,
+                          joint_limits=(limits.lower, limits.upper), max_rate=limits.max_rate)
+    clamped = int(np.count_nonzero(np.any(r != raw, axis=1)))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    period = args.period if args.period else float(traj.duration / rec["cycles"])
-    limits = None if args.joint_limits is None else (
-        args.joint_limits[0] if len(args.joint_limits) == 1 else tuple(args.joint_limits))
-    t, r = setpoint_table(par.gait(p1), period=period, rate=args.rate, cycles=args.table_cycles,
-                          joint_limits=limits, max_rate=args.max_rate)
+    limits_note = {**_limits_dict(limits), "from": limits_origin, "clamped_setpoints": clamped,
+                   "setpoints": int(len(t))}
+    extra = dict(objective=args.objective, period_s=period, measured_objective=rec["measured_objective"],
+                 predicted_objective=rec["predicted_objective"], predicted_next=rec["predicted_next"],
+                 step_size=rec["step_size"], source=str(args.data), started_from=origin, limits=limits_note)
+    _require_finite(extra, f"could not propose a gait from {args.data}")
     write_setpoint_table(out / "setpoints.csv", t, r)
-    _write_gait(out / "params.json", par, p1, objective=args.objective, period_s=period,
-                measured_objective=rec["measured_objective"], predicted_objective=rec["predicted_objective"],
-                predicted_next=rec["predicted_next"], step_size=rec["step_size"], source=str(args.data),
-                started_from=origin)
+    _write_gait(out / "params.json", par, p1, **extra)
     _print(f"from {origin}:\n  {args.objective} measured on the trial {rec['measured_objective']:.4g}, "
            f"model {rec['predicted_objective']:.4g}; proposed gait predicted {rec['predicted_next']:.4g} "
            f"(step {rec['step_size']:.3g}; the full step reaches Mahalanobis distance {rec['mahalanobis_limit']:.3g})\n"
+           f"  {limits.describe()} ({limits_origin}); {clamped} of {len(t)} set-points clamped\n"
            f"  wrote {out / 'setpoints.csv'} ({len(t)} set-points at {args.rate:g} Hz, period {period:.4g} s) "
            f"and {out / 'params.json'} (pass it as --params next time)", args.quiet)
 
 
+def _limits_dict(limits) -> dict:
+    import numpy as np
+
+    if hasattr(limits, "to_dict"):
+        return dict(limits.to_dict())
+    return {k: np.asarray(getattr(limits, k), dtype=float).tolist() for k in ("lower", "upper", "max_rate")}
+
+
+def _trial_period(traj) -> float:
+    """The trial's mean period from its estimated phase (for checks before the step)."""
+    from .pipeline import fit_models
+
+    with _computing("could not estimate the period of the trial"):
+        return float(fit_models(traj).gait.period)
+
+
+def _check_table_size(args, period: float) -> None:
+    k = args.table_cycles * period * args.rate
+    if not k + 1 <= MAX_TABLE_SETPOINTS:
+        raise InputError(f"--table-cycles {args.table_cycles:g} x period {period:.4g} s x --rate {args.rate:g} Hz "
+                         f"is {k:.3g} set-points, more than the {MAX_TABLE_SETPOINTS:.0e} a table may hold; lower "
+                         f"--rate or --table-cycles (a robot repeats a one-cycle table)")
+
+
+def _check_checkpoint(opt, checkpoint: Path, seed) -> None:
+    """Read ``checkpoint`` as ``--resume`` will (:meth:`GaitOptimizer.load_checkpoint`), so that a damaged or
+    crafted file is bad input naming it."""
+    import numpy as np
+
+    from .fileio import FileFormatError
+    from .optimize import CheckpointError
+
+    try:
+        opt.load_checkpoint(np.random.default_rng(seed))
+    except (CheckpointError, FileFormatError) as exc:
+        if str(checkpoint) in str(exc):
+            raise
+        raise CheckpointError(f"checkpoint {checkpoint}: {exc}") from None
+    except (KeyError, IndexError, AttributeError, TypeError, ValueError, OverflowError) as exc:
+        raise CheckpointError(f"checkpoint {checkpoint} is damaged or not a geogait checkpoint "
+                              f"({type(exc).__name__}: {_short(str(exc), 200)}); restore it, or start again "
+                              "without --resume in another --out") from None
+
+
 def cmd_optimize(args):
+    from .fileio import write_json
     from .optimize import GaitOptimizer
     from .parametrize import EllipseBumps
     from .report import optimization_report, run_summary
     from .runners import SimulatedTrialSource
 
     if args.iterations < 1:
-        raise ValueError(f"--iterations must be at least 1, got {args.iterations}")
+        raise InputError(f"--iterations must be at least 1, got {args.iterations}")
+    _check_cycles(args.cycles)
+    _check_bumps("--bumps", args.bumps)
+    _finite("--eta", args.eta, low=0.0, low_open=False, high=10.0)
+    _finite("--alpha", args.alpha, low=0.0, low_open=False, high=1e3)
     system = _system(args.system, args.links)
     n = system.shape_dim
     out = Path(args.out)
-    checkpoint = out / "checkpoint.json"
+    checkpoint, run_file = out / "checkpoint.json", out / RUN_FILE_NAME
     if checkpoint.exists() and not args.resume:
-        raise ValueError(f"{checkpoint} exists: pass --resume to continue that run, or choose another --out")
+        raise InputError(f"{checkpoint} exists: pass --resume to continue that run, or choose another --out")
+    config = _run_config(args)
+    if args.resume and checkpoint.exists():
+        if not run_file.exists():
+            raise InputError(f"--resume: {checkpoint} has no {RUN_FILE_NAME} beside it, so its --system, --cycles, "
+                             "... cannot be checked against this command; start again in another --out")
+        _check_run_config(run_file, config)
+    elif args.resume and run_file.exists():  # interrupted before its first checkpoint: still the same run
+        _check_run_config(run_file, config)
     if args.start == "reciprocal":
         par = EllipseBumps(n, args.bumps)
         p0 = par.reciprocal(range(min(n, 2)), 1.0)
     else:
         par, p0, _ = _read_params(args.start)
         if par.shape_dim != n:
-            raise ValueError(f"{args.start} is a gait for {par.shape_dim} joints; the system has {n}")
+            raise InputError(f"{args.start} is a gait for {par.shape_dim} joints; the system has {n}")
     objective = make_objective(args.objective)
     source = SimulatedTrialSource(system, eta=args.eta, alpha=args.alpha)
     out.mkdir(parents=True, exist_ok=True)
     opt = GaitOptimizer(source, par, objective, iterations=args.iterations, cycles=args.cycles,
                         checkpoint=checkpoint, progress=not args.quiet)
+    if args.resume and checkpoint.exists():
+        _check_checkpoint(opt, checkpoint, args.seed)
+    else:
+        write_json(run_file, {"format": RUN_FORMAT, "version": RUN_VERSION, "command": "optimize",
+                              "config": config}, indent=1)
     with _computing("the optimisation failed (the checkpoint keeps the iterations done)"):
         res = opt.run(p0, seed=args.seed, resume=args.resume)
     summary = run_summary(system, par, objective, res)
+    summary.update(system=repr(system), objective=args.objective, seed=args.seed)
+    _require_finite({k: summary[k] for k in ("true_efficiency", "true_objective", "cycles_used")},
+                    f"the optimisation in {out} (the checkpoint keeps the iterations done)")
     png = optimization_report(res, par, out / "optimize.png", title=f"{system!r}: {args.objective}",
                               true_objective=summary["true_efficiency"])
     _write_gait(out / "final_gait.json", par, res.x, objective=args.objective)
-    summary.update(system=repr(system), objective=args.objective, seed=args.seed, plot=png,
-                   final_gait=str(out / "final_gait.json"))
-    write_json(out / "optimize.json", summary, nonfinite="null")
+    summary.update(plot=png, final_gait=str(out / "final_gait.json"))
+    write_json(out / "optimize.json", summary, nonfinite="null")  # a trial's NaN measurement is recorded as null
     _print(f"{res.nit} iterations, {summary['cycles_used']:.0f} cycles: true efficiency "
            f"{summary['true_efficiency'][0]:.4f} -> {summary['true_efficiency'][-1]:.4f}; "
            f"wrote {png}, {out / 'optimize.json'}, {out / 'final_gait.json'}", args.quiet)
@@ -344,7 +869,7 @@ def cmd_reproduce(args):
     from .experiments import run_experiment
 
     if args.jobs < 1:
-        raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
+        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
     figures = run_experiment(args.figure, args.size, out_dir=args.out, seed=args.seed,
                              jobs=args.jobs, backend=args.backend)
     print(f"{args.figure} ({args.size}): wrote {figures['png']} and {figures['json']} "
@@ -354,16 +879,23 @@ def cmd_reproduce(args):
 # -- parser ------------------------------------------------------------------
 def _add_csv_options(p):
     p.add_argument("--cost", default=None,
-                   help="CSV column with the cost rate (power); default: a column named 'cost' if present")
+                   help="CSV column with the cost rate (power); default: a column named 'cost' if present "
+                   "(any case, quotes and a byte-order mark ignored)")
 
 
 def _add_output_options(p, default, what, *, quiet="print nothing on success"):
-    p.add_argument("--out", default=default, help=f"{what} (default: %(default)s)")
+    p.add_argument("--out", default=default, help=f"{what} (default: %(default)s); locked by "
+                   f"{LOCK_FILE_NAME} while the command runs")
     p.add_argument("--quiet", action="store_true", help=quiet)
 
 
 def _add_seed(p):
     p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+
+
+def _add_debug(p, default=argparse.SUPPRESS):
+    p.add_argument("--debug", action="store_true", default=default,
+                   help="on a failure, print the Python traceback too (for bug reports)")
 
 
 def _add_system_options(p):
@@ -374,13 +906,30 @@ def _add_system_options(p):
     p.add_argument("--alpha", type=float, default=0.05, help="driver noise decay alpha (default: %(default)s)")
 
 
+def _paragraphs(*texts, width: int = 92) -> str:
+    """Help text of several paragraphs, each wrapped (for ``RawDescriptionHelpFormatter``)."""
+    import textwrap
+
+    return "\n\n".join(textwrap.fill(t.strip(), width) for t in texts)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from .experiments import EXPERIMENTS
+    from .hardware import (GAIT_LIMIT_TOLERANCE, GAIT_RATE_TOLERANCE, LIMIT_MARGIN, PLAUSIBLE_ANGLE,
+                           PLAUSIBLE_JOINT_RATE, RATE_FACTOR)
+    from .optimize import DEFAULT_THRESHOLD
+
     parser = argparse.ArgumentParser(
-        prog="geogait", formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
+        prog="geogait", formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=EPILOG.format(margin=LIMIT_MARGIN, factor=RATE_FACTOR),
         description="Data-driven geometric gait optimisation: from a few dozen noisy cycles of one gait, "
         "estimate phase, fit a phase-local model of the connection and cost, and propose a better gait.")
+    _add_debug(parser, default=False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     objectives = "; ".join(f"{k}: {v[1]}" for k, v in _objective_table().items())
+    checked = ("The trial is checked when read: impossible data (jumps beyond a physical speed, absurd values, "
+               "a constant cost) is refused (exit 2); suspicious data (angles that look like degrees, a joint "
+               "column that looks like a cost) is reported on stderr as a warning.")
 
     p = sub.add_parser("demo", help="the main job: optimise the 3-link swimmer in simulation (under a minute)",
                        description="Optimise the gait of a noisy simulated 3-link Purcell swimmer from a "
@@ -390,6 +939,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=12, help="optimiser iterations (default: %(default)s)")
     p.add_argument("--cycles", type=int, default=30, help="cycles per trial (default: %(default)s)")
     _add_seed(p)
+    _add_debug(p)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("simulate", help="record a noisy simulated trial to CSV or .npz",
@@ -406,7 +956,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--period", type=float, default=1.0, help="seconds per cycle (default: %(default)s)")
     p.add_argument("--samples-per-cycle", type=int, default=100, help="default: %(default)s")
     _add_seed(p)
-    _add_output_options(p, "trial.csv", "output file, .csv or .npz")
+    p.add_argument("--out", default="trial.csv", help="output file, .csv or .npz (default: %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _add_debug(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("fit", help="phase a trial, fit the models, score them on held-out data, save them",
@@ -415,42 +967,75 @@ def build_parser() -> argparse.ArgumentParser:
                        "the metric (eq. 2.14). Gamma (1 perfect, 0 no better than the phase average) is measured on held-out data: "
                        "--holdout, or the last --holdout-fraction of DATA. Writes model.npz (the fitted models as "
                        "arrays and JSON, no pickle; geogait.modelfile.load_models reads it), "
-                       "fit.json and fit.png into --out.")
+                       "fit.json and fit.png into --out. " + checked + " A fit whose Gamma or period comes out "
+                       "NaN writes nothing and exits 1.")
     p.add_argument("data", help="trial: CSV with header t,x,y,theta,<joints>[,cost] or a geogait .npz")
     p.add_argument("--holdout", default=None, help="a second trial of the same gait to score on")
     p.add_argument("--holdout-fraction", type=float, default=0.3, help="default: %(default)s")
     _add_csv_options(p)
     _add_output_options(p, "geogait-out/fit", "output folder")
+    _add_debug(p)
     p.set_defaults(func=cmd_fit)
 
-    p = sub.add_parser("propose", help="the next gait from a recorded trial, as a set-point table",
-                       description="One offline step of the optimiser: fit the models to DATA, take the "
+    p = sub.add_parser("propose", help="the next gait from a recorded trial, as a clamped set-point table",
+                       description=_paragraphs("One offline step of the optimiser: fit the models to DATA, take the "
                        "gradient of the objective through them and step as far as the trial's own noise "
                        "explored (Mahalanobis threshold, eq. 2.22), halving the step until the model "
                        "predicts a gain. Writes setpoints.csv (t, r0, r1, ...: "
                        "play it on the robot) and params.json (the gait; pass it as --params with the "
-                       f"next trial). Objectives: {objectives}.")
+                       f"next trial). Objectives: {objectives}.",
+                       "Safety: setpoints.csv is ALWAYS clamped (clipped to joint limits, its speed "
+                       "rate-limited). By default the limits come from the recorded trial: each joint's "
+                       f"recorded range widened by {LIMIT_MARGIN:g} rad on both sides, and {RATE_FACTOR:g} "
+                       "times its peak recorded speed (rad/s); --limit-margin and --rate-factor change those "
+                       "two numbers, --joint-limits and --max-rate replace them. The limits are printed, "
+                       "written to params.json ('limits', with how many set-points were clamped), and "
+                       f"refused (exit 2) when physically implausible (beyond {PLAUSIBLE_ANGLE:.4g} rad or "
+                       f"{PLAUSIBLE_JOINT_RATE:g} rad/s), as is a gait (--params, or the proposal) beyond "
+                       "those bounds, and a proposal the clamp would have to bend into another gait (more "
+                       f"than {GAIT_LIMIT_TOLERANCE:g} rad outside the limits or over {GAIT_RATE_TOLERANCE:g} "
+                       "times too fast: take a smaller --threshold, or widen the limits if the robot can go "
+                       f"there). --rate is at most {MAX_SETPOINT_RATE:g} Hz, a table at most "
+                       f"{MAX_TABLE_SETPOINTS:.0e} set-points, --threshold between {MIN_THRESHOLD:g} and "
+                       f"{MAX_THRESHOLD:g}.", checked),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("data", help="trial: CSV with header t,x,y,theta,<joints>[,cost] or a geogait .npz")
     p.add_argument("--objective", choices=OBJECTIVES, default="straight", help="default: %(default)s")
     p.add_argument("--params", default=None,
                    help="params.json of the gait that was commanded (default: fit the gait as executed)")
-    p.add_argument("--bumps", type=int, default=30, help="bumps per joint when fitting the gait (default: %(default)s)")
-    p.add_argument("--threshold", type=float, default=9.5, help="Mahalanobis step threshold (default: %(default)s)")
-    p.add_argument("--rate", type=float, default=50.0, help="set-point rate, Hz (default: %(default)s)")
+    p.add_argument("--bumps", type=int, default=30,
+                   help=f"bumps per joint when fitting the gait, 1 to {MAX_BUMPS} (default: %(default)s)")
+    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
+                   help=f"Mahalanobis step threshold, {MIN_THRESHOLD:g} to {MAX_THRESHOLD:g} "
+                   "(default: %(default)s, the thesis's)")
+    p.add_argument("--rate", type=float, default=50.0,
+                   help=f"set-point rate, Hz, at most {MAX_SETPOINT_RATE:g} (default: %(default)s)")
     p.add_argument("--period", type=float, default=None, help="seconds per cycle (default: as recorded)")
     p.add_argument("--table-cycles", type=float, default=1.0, help="cycles in the table (default: %(default)s)")
     p.add_argument("--joint-limits", type=float, nargs="+", default=None, metavar="LIMIT",
-                   help="clamp the table to joint limits: L for (-L, L), or LOW HIGH (radians)")
+                   help="joint limits of the table, radians: L for (-L, L), or LOW HIGH, for every joint "
+                   f"(default: each joint's range in the trial +- --limit-margin)")
     p.add_argument("--max-rate", type=float, default=None,
-                   help="clamp the table's joint speed to this many rad/s (a rate limiter)")
+                   help="largest joint speed of the table, rad/s, for every joint (default: --rate-factor "
+                   "times each joint's peak speed in the trial)")
+    p.add_argument("--limit-margin", type=float, default=LIMIT_MARGIN,
+                   help="radians added on both sides of the trial's joint range for the default joint "
+                   "limits (default: %(default)s)")
+    p.add_argument("--rate-factor", type=float, default=RATE_FACTOR,
+                   help="multiple of the trial's peak joint speed for the default --max-rate "
+                   "(default: %(default)s)")
     _add_csv_options(p)
     _add_output_options(p, "geogait-out/next", "output folder")
+    _add_debug(p)
     p.set_defaults(func=cmd_propose)
 
     p = sub.add_parser("optimize", help="a whole optimisation run against a simulated swimmer (--resume)",
                        description="Iterate trial -> phase -> model -> gradient -> step against a noisy "
                        "simulated swimmer. A checkpoint is written to --out after every iteration; after an "
-                       "interruption, the same command with --resume continues where it stopped. Writes "
+                       "interruption, the same command with --resume continues where it stopped. The run's "
+                       f"options are recorded in --out/{RUN_FILE_NAME}; --resume with another --system, "
+                       "--links, --eta, --alpha, --objective, --start, --bumps, --cycles or --seed is refused "
+                       "(--iterations may grow). Writes "
                        f"optimize.png, optimize.json and final_gait.json. Objectives: {objectives}.")
     _add_system_options(p)
     p.add_argument("--objective", choices=OBJECTIVES, default="straight", help="default: %(default)s")
@@ -462,9 +1047,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_seed(p)
     p.add_argument("--resume", action="store_true", help="continue the run checkpointed in --out")
     _add_output_options(p, "geogait-out/optimize", "output folder", quiet="no progress lines")
+    _add_debug(p)
     p.set_defaults(func=cmd_optimize)
-
-    from .experiments import EXPERIMENTS
 
     p = sub.add_parser("reproduce", help="reproduce a figure of the thesis (PNG + JSON of its numbers)",
                        description="Run one reproduction at its quick size (seconds to a minute) or full size "
@@ -476,33 +1060,98 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", default=None, help="joblib backend: loky (default), dask or ray for a cluster")
     _add_seed(p)
     p.add_argument("--out", default="geogait-out/experiments", help="output folder (default: %(default)s)")
+    _add_debug(p)
     p.set_defaults(func=cmd_reproduce)
     return parser
 
 
-def main(argv=None) -> int:
-    """Run the command line; returns the exit code (see the module docstring)."""
-    from .models import ModelFitError
-    from .phase import PhaserError
-
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return EXIT_USAGE
+# -- the one error path ---------------------------------------------------------
+def _startup_handshake() -> None:
+    """The test hook of :data:`STARTUP_HANDSHAKE_ENV` (no effect unless it is set)."""
+    spec = os.environ.get(STARTUP_HANDSHAKE_ENV)
+    if not spec:
+        return
     try:
-        args.func(args)
+        rfd, wfd = (int(v) for v in spec.split(","))
+    except ValueError:
+        raise InputError(f"{STARTUP_HANDSHAKE_ENV} must be two file descriptors 'R,W', got {spec!r}") from None
+    os.write(wfd, b"starting\n")
+    os.close(wfd)
+    os.read(rfd, 1)  # blocks until the test writes a byte or closes its end
+    os.close(rfd)
+
+
+def _classify(exc: BaseException):
+    """``(exit code, label, expected)`` of an exception that ended a command."""
+    failed = [CommandFailed, FloatingPointError, MemoryError]
+    with contextlib.suppress(Exception):
+        from .models import ModelFitError
+        from .phase import PhaserError
+
+        failed += [ModelFitError, PhaserError]
+    if isinstance(exc, MemoryError):
+        return EXIT_FAILED, "failed: out of memory (ask for less: fewer cycles, a lower rate)", True
+    if isinstance(exc, OutputLocked):
+        return EXIT_USAGE, "error", True
+    if isinstance(exc, tuple(failed)):
+        return EXIT_FAILED, "failed", True
+    if isinstance(exc, GeogaitError):
+        return (EXIT_FAILED, "failed", True) if isinstance(exc, RuntimeError) else (EXIT_USAGE, "error", True)
+    if isinstance(exc, (ValueError, TypeError, OSError)):
+        return EXIT_USAGE, "error", True
+    return EXIT_FAILED, "internal error", False
+
+
+def _describe(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror and not str(exc).startswith("no such file"):
+        where = exc.filename if exc.filename is not None else ""
+        return f"{exc.strerror}{': ' + str(where) if where else ''}"
+    text = str(exc).strip() or type(exc).__name__
+    return _short(" ".join(text.split("\n\n")[:1]).strip())
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit code (see the module docstring).
+
+    Every failure ends here, in one place: a short message on stderr and the
+    documented exit code (2 bad usage or input, 1 could not fit or compute,
+    130 interrupted); an exception that is not one of the expected kinds is
+    reported as an internal error with a pointer to ``--debug``, which prints
+    the traceback too. Argument errors of argparse (and ``--help``) raise
+    ``SystemExit`` as usual.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command, debug = None, "--debug" in argv
+    try:
+        _startup_handshake()
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command, debug = args.command, bool(getattr(args, "debug", False))
+        if args.command is None:
+            parser.print_help()
+            return EXIT_USAGE
+        folder = _output_folder(args)
+        with (output_lock(folder, command=f"{args.command}") if folder is not None else contextlib.nullcontext()):
+            args.func(args)
+        return EXIT_OK
     except KeyboardInterrupt:
-        print(f"geogait {args.command}: interrupted" + (" (the checkpoint is kept; rerun with --resume)"
-                                                          if args.command == "optimize" else ""), file=sys.stderr)
+        print(f"geogait{' ' + command if command else ''}: interrupted"
+              + (" (the checkpoint is kept; rerun with --resume)" if command == "optimize" else ""),
+              file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
-    except (CommandFailed, PhaserError, ModelFitError, FloatingPointError) as exc:
-        print(f"geogait {args.command}: failed: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    except (ValueError, TypeError, OSError) as exc:
-        print(f"geogait {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    return EXIT_OK
+    except SystemExit:
+        raise
+    except Exception as exc:  # the one error path: classify, one message, the documented code
+        code, label, expected = _classify(exc)
+        if debug:
+            traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
+        name = f"geogait {command}" if command else "geogait"
+        msg = _describe(exc)
+        if not expected:
+            msg = f"{type(exc).__name__}: {msg}. This is a bug in geogait" + (
+                "" if debug else "; rerun with --debug for the traceback and report it")
+        print(f"{name}: {label}: {msg}", file=sys.stderr, flush=True)
+        return code
 
 
 if __name__ == "__main__":  # pragma: no cover
