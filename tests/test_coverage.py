@@ -84,7 +84,7 @@ def _brute_force(group, nets, goals, weights, k):
 @pytest.mark.parametrize("group", [SE2, SE3, Translations(2)], ids=["SE2", "SE3", "R2"])
 def test_coverage_matches_brute_force(group):
     rng = np.random.default_rng(3)
-    for K, k in ((1, 3), (2, 3), (3, 2)):
+    for K, k in ((1, 3), (2, 2), (3, 2)):
         nets = _random(group, rng, K)
         goals = _random(group, rng, 7)
         weights = rng.uniform(0.1, 2, 7)

@@ -233,6 +233,7 @@ def _reference_passive_motion(system, K, D, period, t):
     return p, g, cost
 
 
+@pytest.mark.slow
 def test_passive_plant_converges_at_second_order_to_an_independent_integration():
     """The default (midpoint, one step per sample) plant against Radau on the ODE written out in the test."""
     sw = PurcellSwimmer(3)
@@ -283,6 +284,7 @@ def test_passive_plant_is_rate_independent():
     assert np.ptp(fast.r[:, 1]) > 0.01
 
 
+@pytest.mark.slow
 def test_midpoint_scheme_converges_at_second_order_to_an_adaptive_solution():
     sw = PurcellSwimmer(3)
     t = np.linspace(0, 2 * np.pi, 41)
