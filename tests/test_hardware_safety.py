@@ -214,24 +214,39 @@ def test_setpoint_table_takes_joint_limits_and_rate_limits_its_first_setpoint_fr
 
 # ------------------------------------------------------------------ item 1: the pre-trial ramp
 
-def test_robot_outside_its_limits_is_brought_back_at_max_rate(tmp_path):
-    """Issue 11: a robot reporting 3.0 rad with limits +-1.2 used to be commanded 1.14 at once."""
+def test_robot_outside_its_limits_is_refused_or_brought_back_within_the_limits_and_the_rate(tmp_path):
+    """Issue 11: a robot reporting 3.0 rad with limits +-1.2 used to be commanded 1.14 at once. No
+    set-point can then be both inside the limits and within one rate step of the pose: nothing is sent.
+    A pose less than one step outside is brought in: every set-point inside the limits and the rate."""
     clk = FakeClock()
     robot = Robot(clk, (3.0, 0.4))
+    with pytest.raises(TrialAborted, match="outside its limits") as info:
+        _source(clk, robot, save_dir=tmp_path).run(sine_gait(), 1, None)
+    assert info.value.reason == "refused" and robot.received == []
+    step = MAX_RATE / RATE
+    near = (LIMIT + 0.5 * step, 0.4)
+    robot = Robot(clk, near)
     src = _source(clk, robot, save_dir=tmp_path)
     src.run(sine_gait(), 1, None)
     t, r = _sent(robot)
-    step = MAX_RATE / RATE
-    steps = np.abs(np.diff(np.vstack([[3.0, 0.4], r]), axis=0))
+    steps = np.abs(np.diff(np.vstack([near, r]), axis=0))
     assert steps.max() <= step * (1 + 1e-9)
-    np.testing.assert_allclose(r[0], [3.0 - step, 0.4])  # the first set-point: one step from the pose
+    assert np.all(np.abs(r) <= LIMIT)  # the ramp too is inside the limits
     ramp = r[t < 0]
-    assert np.all(np.diff(ramp[:, 0]) < 0)  # monotonically back towards the limits
-    # a straight line from (3.0, 0.4) to gait(0) = (0, 0.4) in steps of max_rate / rate
-    assert ramp.shape[0] == src.last_report.n_ramp == round(3.0 / step) - 1
-    assert np.all(np.abs(r[t >= 0]) <= LIMIT)  # the trial proper is inside the limits
-    np.testing.assert_array_equal(r[t >= 0][0], [0.0, 0.4])  # it starts at gait(0)
-    assert src.last_report.n_clamped == 0
+    assert ramp.shape[0] == src.last_report.n_ramp > 0 and np.all(np.diff(ramp[:, 0]) < 0)
+    np.testing.assert_array_equal(r[t >= 0][0], [0.0, 0.4])  # the trial starts at gait(0)
+
+
+def test_without_a_rate_limit_the_ramp_still_moves_slowly(tmp_path):
+    """Review of issue 11: with max_rate=None there was no ramp, and a robot 1 rad from gait(0) jumped."""
+    from geogait.hardware import UNLIMITED_RAMP_RATE
+
+    clk = FakeClock()
+    robot = Robot(clk, (1.0, 0.4))
+    _source(clk, robot, save_dir=tmp_path, max_rate=None).run(sine_gait(), 1, None)
+    t, r = _sent(robot)
+    ramp = np.vstack([[1.0, 0.4], r[t < 0], r[t >= 0][:1]])
+    assert len(ramp) > 2 and np.abs(np.diff(ramp, axis=0)).max() <= UNLIMITED_RAMP_RATE / RATE * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("pose,match", [
@@ -257,7 +272,7 @@ def test_wrong_length_pose_and_far_away_pose_are_refused():
     with pytest.raises(TrialAborted, match="3 values but the gait has 2") as info:
         _source(clk, robot).run(sine_gait(), 1, None)
     assert info.value.reason == "no state" and robot.received == []
-    robot = Robot(clk, (12.0, 0.0))  # 11 rad away at 1e-3 rad/s: a ramp of hours
+    robot = Robot(clk, (1.1, 0.0))  # 1.1 rad away at 1e-3 rad/s: a ramp of 18 minutes
     with pytest.raises(TrialAborted, match="MAX_RAMP_DURATION") as info:
         _source(clk, robot, max_rate=1e-3).run(lambda phi: np.zeros((np.size(phi), 2)), 1, None)
     assert info.value.reason == "refused" and robot.received == []
@@ -489,6 +504,11 @@ def _no_sent_setpoint_leaves_the_limits_or_exceeds_the_rate(data, n, rate, perio
             event("gait refused")
             return
         except TrialAborted as exc:
+            outside = np.maximum(lo - start, start - hi) if valid_start else None
+            if valid_start and exc.reason == "refused":  # reported further outside than one rate step
+                assert np.any(outside > mr / rate) and robot.received == []
+                event("start outside the limits by more than a step: refused")
+                return
             assert exc.reason == "no state" and not valid_start
     if not valid_start:
         assert robot.received == []
@@ -502,13 +522,31 @@ def _no_sent_setpoint_leaves_the_limits_or_exceeds_the_rate(data, n, rate, perio
     assert np.all(np.abs(r - prev) <= step * (1 + 1e-9) + 1e-12), "rate limit broken"
     assert np.all(np.diff(t) > 0)
     trial = t >= 0
-    assert np.all((r[trial] >= lo) & (r[trial] <= hi)), "a trial set-point left the limits"
-    # ramp set-points: inside the limits, or (robot reported outside) between the pose and the limits,
-    # getting closer to them at every step
+    assert np.all((r >= lo) & (r <= hi)), "a set-point (ramp or trial) left the limits"
     ramp = r[~trial]
-    outside = np.maximum(lo - ramp, ramp - hi).clip(min=0)
-    start_out = np.maximum(lo - start, start - hi).clip(min=0)
-    assert np.all(outside <= start_out + 1e-12)
-    assert np.all(np.diff(np.vstack([start_out[None], outside]), axis=0) <= 1e-12)
     rep = src.last_report
     assert rep.n_ramp == ramp.shape[0] and rep.n_sent == int(trial.sum()) and rep.aborted is None
+
+
+def test_cancel_stops_a_running_trial_and_saves_its_data(tmp_path):
+    """What the optimizer calls when its trial_timeout runs out: the trial aborts at its next set-point."""
+    clk = FakeClock()
+    robot = Robot(clk, sine_gait()(np.zeros(1))[0])
+    holder = {}
+
+    def send(t, r):
+        robot.send_setpoint(t, r)
+        if len(robot.received) == 20:
+            holder["src"].cancel()  # from the optimizer's thread, in real use
+
+    holder["src"] = src = HardwareTrialSource(send, robot.read_state, period=PERIOD, rate=RATE,
+                                              clock=clk.clock, sleep=clk.sleep, save_dir=tmp_path)
+    with pytest.raises(TrialAborted, match="abort was signalled") as info:
+        src.run(sine_gait(), 2, None)
+    assert info.value.reason == "abort" and info.value.path.exists() and len(robot.received) == 20
+    robot2 = Robot(clk, sine_gait()(np.zeros(1))[0])  # the request does not outlive the trial
+    src2 = HardwareTrialSource(robot2.send_setpoint, robot2.read_state, period=PERIOD, rate=RATE,
+                               clock=clk.clock, sleep=clk.sleep)
+    src2.cancel()
+    src2.run(sine_gait(), 1, None)
+    assert src2.last_report.aborted is None

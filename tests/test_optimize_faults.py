@@ -33,7 +33,7 @@ class HangsOnSecondTrial:
 def test_a_hung_trial_source_stops_the_run_and_keeps_the_checkpoint(tmp_path):
     source = HangsOnSecondTrial()
     opt = GaitOptimizer(source, PAR, StraightEfficiency(), iterations=3, cycles=10, progress=False,
-                        checkpoint=tmp_path / "ck.json", trial_timeout=0.5)
+                        checkpoint=tmp_path / "ck.json", trial_timeout=2.0)  # >> the first trial (tens of ms)
     try:
         with pytest.raises(TrialTimeoutError, match="did not return within trial_timeout"):
             opt.run(P0, seed=0)
@@ -101,3 +101,36 @@ def test_an_implausible_or_out_of_limits_gait_is_refused_before_its_trial():
     with pytest.raises(PlausibilityError):
         fenced.step(P0, np.random.default_rng(0))  # a 1 rad stroke against +-0.2 rad limits
     assert Recorder.calls == 0
+
+
+def test_a_timed_out_trial_is_cancelled_so_the_robot_stops():
+    """Review of issue 11: after the optimizer gave up on a trial the robot kept moving. A source with
+    cancel() is asked to stop, and the message says it did."""
+
+    class RunsUntilCancelled:
+        def __init__(self):
+            self.cancelled, self.stopped = threading.Event(), threading.Event()
+
+        def cancel(self):
+            self.cancelled.set()
+
+        def run(self, gait, cycles, rng):
+            while not self.cancelled.wait(0.001):  # a trial that would never end by itself
+                pass
+            self.stopped.set()
+            raise RuntimeError("trial aborted: cancelled")
+
+    source = RunsUntilCancelled()
+    opt = GaitOptimizer(source, PAR, StraightEfficiency(), iterations=1, cycles=10, progress=False,
+                        trial_timeout=0.2)
+    with pytest.raises(TrialTimeoutError, match="cancelled and stopped"):
+        opt.step(P0, np.random.default_rng(0))
+    assert source.stopped.is_set()
+
+
+def test_resuming_with_other_cycles_per_trial_is_refused(tmp_path):
+    path, _ = _checkpoint(tmp_path)
+    other = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), PAR, StraightEfficiency(), iterations=2,
+                          cycles=20, progress=False, checkpoint=path)
+    with pytest.raises(CheckpointError, match="cycles"):
+        other.run(P0, seed=0, resume=True)

@@ -9,7 +9,7 @@ import pytest
 
 from geogait.errors import GeogaitError, InputError, InputTypeError
 from geogait.groups import SE3, Translations
-from geogait.sanity import (PLAUSIBLE_ANGLE, PLAUSIBLE_BODY_SPEED, PLAUSIBLE_JOINT_RATE, MeasurementError,
+from geogait.sanity import (MEASURED_MAX_ANGLE, PLAUSIBLE_BODY_SPEED, MEASURED_MAX_JOINT_RATE, MeasurementError,
                             MeasurementWarning, check_trajectory, looks_like_cost, looks_like_degrees)
 from geogait.systems import (PurcellSwimmer, purcell_x_extremal_gait, reciprocal_gait, serpenoid_gait,
                              simulate_gait)
@@ -92,7 +92,7 @@ def test_absurd_heading_raises_while_wrapped_fast_turning_passes(clean):
 
 
 def fine_trial(group="SE2"):
-    """A clean trial sampled at 100 Hz, where a half-turn in one step is beyond PLAUSIBLE_TURN_RATE."""
+    """A clean trial sampled at 100 Hz, where a half-turn in one step is beyond MEASURED_MAX_TURN_RATE."""
     t = 0.01 * np.arange(800)
     r = 0.5 * np.column_stack([np.sin(2 * np.pi * t), np.cos(2 * np.pi * t)])
     cost = 1.0 + np.cos(4 * np.pi * t) ** 2
@@ -131,7 +131,7 @@ def test_joint_glitch_raises_for_angle_and_rate_naming_column(clean):
     assert any("max_joint_rate" in p for p in info.value.problems)
     # below max_angle but a jump in one sample: the rate finds it
     r = clean.r.copy()
-    r[70, 0] += 0.5 * PLAUSIBLE_ANGLE
+    r[70, 0] += 0.5 * MEASURED_MAX_ANGLE
     with pytest.raises(MeasurementError, match=r"joint column 0 \(r0\) jumps .* between samples 69 and 70"):
         check_trajectory(replace(clean, r=r))
 
@@ -141,7 +141,7 @@ def test_joint_limits_are_overridable_and_validated(clean):
     r[70, 0] = 30.0
     assert isinstance(check_trajectory(replace(clean, r=r), max_angle=np.inf, max_joint_rate=np.inf,
                                        warn=False), list)
-    assert PLAUSIBLE_JOINT_RATE > np.abs(np.diff(clean.r, axis=0) / np.diff(clean.t)[:, None]).max()
+    assert MEASURED_MAX_JOINT_RATE > np.abs(np.diff(clean.r, axis=0) / np.diff(clean.t)[:, None]).max()
     for bad in (0, -1.0, float("nan")):
         with pytest.raises(InputError, match="max_joint_rate must be positive"):
             check_trajectory(clean, max_joint_rate=bad)

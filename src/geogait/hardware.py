@@ -94,6 +94,7 @@ import numpy as np
 
 from .errors import GeogaitError, InputError, InputTypeError
 from .fileio import atomic_writer
+from .sanity import PLAUSIBLE_BODY_SPEED  # one definition: the fastest plausible body, body lengths/s
 from .trajectory import MIN_SAMPLES, Trajectory, TrajectoryError, joint_mask
 
 __all__ = [
@@ -114,6 +115,7 @@ __all__ = [
     "SetpointClampWarning",
     "TrialSaveWarning",
     "MEASUREMENT_RATE_FACTOR",
+    "UNLIMITED_RAMP_RATE",
     "PLAUSIBLE_BODY_SPEED",
     "PLAUSIBLE_TURN_RATE",
     "MEASUREMENT_JUMP_ALLOWANCE",
@@ -138,10 +140,6 @@ _EPS = 1e-9  # seconds: what counts as "now" when comparing schedule times
 #: (first-order lag, backlash); 3x leaves margin, while the glitches seen in practice (a
 #: wrapped encoder, a corrupted byte, a 50 rad spike) are orders of magnitude faster.
 MEASUREMENT_RATE_FACTOR = 3.0
-#: Fastest plausible body speed, body lengths per second. Running and swimming robots reach
-#: about 1-10 body lengths/s, the fastest animals per body length (mites) ~300; 100 leaves
-#: margin for motion-capture noise at high sample rates while a pose jump of 1e6 is caught.
-PLAUSIBLE_BODY_SPEED = 100.0
 #: Fastest plausible body turning rate, rad/s (same reasoning as PLAUSIBLE_JOINT_RATE).
 PLAUSIBLE_TURN_RATE = 50.0
 #: Jump between two samples always accepted, in radians (joints, heading) or body lengths
@@ -156,6 +154,9 @@ MAX_IMPLAUSIBLE_IN_A_ROW = 10
 #: start that would take longer means a wrong max_rate or a robot far from the gait; the
 #: trial is refused (nothing sent) rather than creeping for minutes.
 MAX_RAMP_DURATION = 120.0
+#: Speed (rad/s) of the pre-trial ramp of a joint without a rate limit: slow enough for any servo,
+#: so a robot given no max_rate is still never jumped to the gait's start.
+UNLIMITED_RAMP_RATE = 1.0
 #: How long ``run`` waits for a valid pre-trial sample when ``timeout`` is None, seconds.
 STATE_WAIT = 1.0
 #: Real seconds the watchdog first waits for a callback before it starts to advance the
@@ -385,12 +386,14 @@ LIMIT_MARGIN = 0.1
 #: one and a half times the fastest speed the robot was seen to follow allows that and
 #: nothing like the 10-300x speed-ups of a runaway proposal.
 RATE_FACTOR = 1.5
-#: Largest joint angle (radians, absolute) geogait accepts anywhere: joint limits, gaits and
-#: measurements. Two full turns either way: no revolute joint of a locomoting robot needs
+#: Largest joint angle (radians, absolute) geogait commands: joint limits, gaits, and the samples
+#: streamed back from a robot it commands (recordings from elsewhere are judged by the wider
+#: :data:`geogait.sanity.MEASURED_MAX_ANGLE`, since geogait sends them nothing). Two full turns either way: no revolute joint of a locomoting robot needs
 #: more, while the faults seen in practice (degrees taken as radians, a 50 rad amplitude, an
 #: encoder glitch) are far beyond it.
 PLAUSIBLE_ANGLE = 4 * math.pi
-#: Largest joint speed (rad/s) geogait accepts anywhere: limits, gaits, measurements. Hobby
+#: Largest joint speed (rad/s) geogait commands (limits, gaits; streamed samples of passive or
+#: unlimited joints); recordings are judged by :data:`geogait.sanity.MEASURED_MAX_JOINT_RATE`. Hobby
 #: servos reach about 10 rad/s (0.1 s per 60 degrees), fast industrial joints 10-20 rad/s;
 #: 50 rad/s leaves room for the fastest direct-drive actuators and still catches a
 #: set-point table of hundreds of rad/s.
@@ -923,8 +926,10 @@ class _Samples:
     """
 
     def __init__(self, n: int, last_t: float = -np.inf, actuated: np.ndarray | None = None,
-                 joint_speed: np.ndarray | None = None):
+                 joint_speed: np.ndarray | None = None, step_allowance: np.ndarray | None = None):
         self.n, self.last_t = n, last_t
+        # a servo may reach a new set-point (one rate step away) between two reads at any read rate
+        self.step_allowance = np.zeros(n) if step_allowance is None else step_allowance
         self.actuated = np.ones(n, dtype=bool) if actuated is None else actuated
         self.joint_speed = np.full(n, PLAUSIBLE_JOINT_RATE) if joint_speed is None else joint_speed
         self.t: list[float] = []
@@ -976,7 +981,7 @@ class _Samples:
         dt = t - self.last_t
         r0, g0 = self.ref
         jump = np.abs(r - r0)
-        allowed = self.joint_speed * dt + MEASUREMENT_JUMP_ALLOWANCE
+        allowed = self.joint_speed * dt + self.step_allowance + MEASUREMENT_JUMP_ALLOWANCE
         bad = np.flatnonzero(jump > allowed)
         if bad.size:
             j = int(bad[0])
@@ -1252,6 +1257,7 @@ class HardwareTrialSource:
         self._trial = 0
         self._worker: _Worker | None = None
         self._hung: tuple[str, concurrent.futures.Future] | None = None
+        self._cancel = threading.Event()  # set by cancel(), cleared when a run starts
 
     def __repr__(self):
         return (f"HardwareTrialSource(period={self.period}, rate={self.rate}, "
@@ -1327,7 +1333,18 @@ class HardwareTrialSource:
             self._worker = None
             raise
 
+    def cancel(self) -> None:
+        """Ask a running trial to stop (thread-safe): it aborts at its next set-point, saving its data.
+
+        The optimizer calls it when its ``trial_timeout`` runs out or on Ctrl-C,
+        so the robot is not left running a trial nobody waits for. The request
+        is cleared when the next :meth:`run` starts.
+        """
+        self._cancel.set()
+
     def _abort_requested(self) -> bool:
+        if self._cancel.is_set():
+            return True
         if self.abort is None:
             return False
         if callable(self.abort):
@@ -1432,7 +1449,9 @@ class HardwareTrialSource:
         check_plausible_gait(gait, JointLimits(lo, hi, mr), period=self.period, where=who)
         joint_speed = np.full(n, PLAUSIBLE_JOINT_RATE)
         joint_speed[mask] = np.where(np.isfinite(mr), MEASUREMENT_RATE_FACTOR * mr, PLAUSIBLE_JOINT_RATE)
-        samples = _Samples(n, actuated=mask, joint_speed=joint_speed)
+        allowance = np.zeros(n)
+        allowance[mask] = np.where(np.isfinite(mr), mr / self.rate, 0.0)
+        samples = _Samples(n, actuated=mask, joint_speed=joint_speed, step_allowance=allowance)
         counts = {"sent": 0, "skipped": 0, "ramp": 0, "clamped": set()}
         K = t_sp.shape[0]
         wall0 = self.clock()
@@ -1444,9 +1463,12 @@ class HardwareTrialSource:
                                             f"the call returns)", samples, counts, K, None, wall0,
                                     stop=False)
             self._hung = None
+        self._cancel.clear()
         path, aborted_path = self._paths()
         dt = 1.0 / self.rate
         step = mr * dt
+        # the ramp moves at most max_rate (UNLIMITED_RAMP_RATE where the rate is unlimited) per set-point
+        ramp_step = np.where(np.isfinite(mr), mr, UNLIMITED_RAMP_RATE) * dt
         try:
             samples.keep = False
             try:
@@ -1454,18 +1476,28 @@ class HardwareTrialSource:
             except _Stop as exc:  # nothing was sent: nothing to hold or save
                 raise self._aborted(exc.reason, str(exc), samples, counts, K, None, wall0,
                                     stop=False) from exc.__cause__
+            outside = np.maximum(lo - state, state - hi)
+            if np.any(outside > ramp_step * (1 + 1e-9)):
+                j = int(np.argmax(outside - ramp_step))
+                raise self._aborted(
+                    "refused", f"the robot reports joint {j} at {state[j]:.6g} rad, outside its limits "
+                               f"[{lo[j]:.6g}, {hi[j]:.6g}] by more than one step of the rate limit; no "
+                               f"set-point can be both within the limits and within the rate of the "
+                               f"robot's pose, so nothing was sent; bring the joint inside its limits "
+                               f"first (or widen joint_limits)", samples, counts, K, None, wall0, stop=False)
             target = np.clip(r_sp[0], lo, hi)
-            ramp = _ramp(state, target, step)
+            ramp = np.clip(_ramp(state, target, ramp_step), lo, hi)  # clipping keeps each step <= ramp_step
             if ramp.shape[0] * dt > MAX_RAMP_DURATION:
                 raise self._aborted(
                     "refused", f"the ramp from the reported joint angles {np.round(state, 4)} to the "
                                f"gait's start {np.round(target, 4)} would take {ramp.shape[0] * dt:.4g} s "
-                               f"at max_rate {mr} rad/s (MAX_RAMP_DURATION = {MAX_RAMP_DURATION:g} s); "
+                               f"at max_rate {mr} rad/s (unlimited: {UNLIMITED_RAMP_RATE:g} rad/s; "
+                               f"MAX_RAMP_DURATION = {MAX_RAMP_DURATION:g} s); "
                                f"nothing was sent; move the robot near the gait's start or check max_rate",
                     samples, counts, K, None, wall0, stop=False)
             # the table's first set-point is the ramp's target: within one step of the ramp's last
             # point by construction (to rounding, which the online limiter in _stream absorbs)
-            safe = safety_clamp(r_sp, dt, lo, hi, mr, start=None if ramp.shape[0] else state)
+            safe = safety_clamp(r_sp, dt, lo, hi, mr, start=ramp[-1] if ramp.shape[0] else state)
             counts["clamped"] = set(np.flatnonzero((safe != r_sp).any(axis=1)).tolist())
             if counts["clamped"]:
                 warnings.warn(SetpointClampWarning(

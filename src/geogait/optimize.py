@@ -82,6 +82,8 @@ RADIUS_SHRINK, RADIUS_GROW, RHO_FAIL, RHO_SUCCEED = 4.0, 2.0, 0.25, 0.75
 NOISE_SIGMAS = 2.0
 #: Contiguous batches of cycles for the standard error of a trial's objective.
 SE_BATCHES = 6
+#: Seconds the optimizer waits for a trial source to stop after cancelling it (trial timeout, Ctrl-C).
+CANCEL_GRACE = 5.0
 #: Halvings tried by ``backtrack=True``.
 BACKTRACK_HALVINGS = 6
 #: Phases at which candidate gaits are sampled for prediction and for Z (rectangle rule; 128 resolves
@@ -610,14 +612,31 @@ class GaitOptimizer:
                 done.set()
 
         threading.Thread(target=work, name="geogait-trial", daemon=True).start()
-        if not done.wait(self.trial_timeout):
+        try:
+            finished = done.wait(self.trial_timeout)
+        except KeyboardInterrupt:
+            self._cancel_trial(done)
+            raise
+        if not finished:
+            stopped = self._cancel_trial(done)
             raise TrialTimeoutError(
                 f"GaitOptimizer: the trial source {self.source!r} did not return within trial_timeout="
-                f"{self.trial_timeout:g} s; the run stops here (the checkpoint holds the iterations before). "
-                "Check the robot or simulator, or raise trial_timeout")
+                f"{self.trial_timeout:g} s; the run stops here (the checkpoint holds the iterations before); "
+                + ("the source was cancelled and stopped. " if stopped else
+                   "the source was asked to cancel but has not stopped (a source without cancel() cannot be "
+                   "stopped from here). ")
+                + "Check the robot or simulator, or raise trial_timeout")
         if "error" in box:
             raise box["error"]
         return box["value"]
+
+    def _cancel_trial(self, done: threading.Event) -> bool:
+        """Ask the source to stop the trial (``source.cancel()``, if it has one); True once it returned."""
+        cancel = getattr(self.source, "cancel", None)
+        if not callable(cancel):
+            return done.is_set()
+        cancel()
+        return done.wait(CANCEL_GRACE)
 
     def _fit(self, trajectory):
         """``fit_models`` on the trial; on a rank-deficient phase, refit with a small ridge.
@@ -731,7 +750,8 @@ class GaitOptimizer:
             par = parametrization_to_dict(self.parametrization)
         except TypeError:  # a user's own parametrization: its repr is all there is
             par = {"repr": repr(self.parametrization)}
-        return {"objective": self.objective.to_dict(), "parametrization": par, "n_gaits": self.n_gaits}
+        return {"objective": self.objective.to_dict(), "parametrization": par, "n_gaits": self.n_gaits,
+                "cycles": self.cycles}
 
     def _save(self, history, rng):
         payload = {"format": "geogait-checkpoint", "version": _CHECKPOINT_VERSION, "config": self.config(),
@@ -760,7 +780,9 @@ class GaitOptimizer:
                 self._as_library_params(q)
             rng_state = _restore_state(state["rng_state"], rng.bit_generator.state)
             np.random.Generator(type(rng.bit_generator)()).bit_generator.state = rng_state  # a dry run
-            float(sum(float(r["cycles"]) for r in state["history"]["records"]))
+            cycles = np.array([float(r["cycles"]) for r in state["history"]["records"]])
+            if not np.all(np.isfinite(cycles) & (cycles >= 0)):
+                raise CheckpointError(f"{where} records a non-finite or negative number of cycles")
         except CheckpointError as exc:
             raise CheckpointError(f"{where}: {exc}") from None
         except (TypeError, ValueError, KeyError, IndexError, AttributeError, OverflowError) as exc:
@@ -781,7 +803,7 @@ class GaitOptimizer:
                                   "it, or start again)")
         saved, mine = payload.get("config"), self.config()
         if saved != mine:
-            for key in ("objective", "parametrization", "n_gaits"):
+            for key in ("objective", "parametrization", "n_gaits", "cycles"):
                 if not isinstance(saved, dict) or saved.get(key) != mine.get(key):
                     raise CheckpointError(f"{where} was written for {key} "
                                           f"{None if not isinstance(saved, dict) else saved.get(key)}, "

@@ -56,9 +56,9 @@ __all__ = [
     "MeasurementError",
     "MeasurementWarning",
     "PLAUSIBLE_BODY_SPEED",
-    "PLAUSIBLE_JOINT_RATE",
-    "PLAUSIBLE_ANGLE",
-    "PLAUSIBLE_TURN_RATE",
+    "MEASURED_MAX_JOINT_RATE",
+    "MEASURED_MAX_ANGLE",
+    "MEASURED_MAX_TURN_RATE",
     "DEGREES_MIN_SPAN",
     "DEGREES_MAX_SPAN",
     "ROBUST_QUANTILE",
@@ -84,16 +84,16 @@ PLAUSIBLE_BODY_SPEED = 100.0
 #: 5-15 rad/s, direct-drive legged-robot joints about 30-40 rad/s, and the
 #: fastest animal appendage rotations (fish fast starts, insect wing strokes at
 #: low amplitude) reach tens of rad/s. 100 rad/s is beyond all of them.
-PLAUSIBLE_JOINT_RATE = 100.0
+MEASURED_MAX_JOINT_RATE = 100.0
 #: Largest plausible |joint angle|, rad. Relative joint angles of a rhythmic
 #: gait stay within +-pi (links cannot pass through each other); 8 pi (four
 #: turns) leaves room for multi-turn encoder offsets and unwrapped angles, and
 #: is still far below a glitch (50 rad) or degrees of a large stroke (> 25).
-PLAUSIBLE_ANGLE = 8.0 * math.pi
+MEASURED_MAX_ANGLE = 8.0 * math.pi  # wider than hardware.PLAUSIBLE_ANGLE (4 pi), the bound of what geogait commands
 #: Fastest plausible body turn rate, rad/s. Fish C-starts, among the fastest
 #: whole-body turns, peak at about 5000 deg/s ~ 90 rad/s (Domenici & Blake
 #: 1997, J. Exp. Biol. 200:1165); 100 rad/s is beyond them.
-PLAUSIBLE_TURN_RATE = 100.0
+MEASURED_MAX_TURN_RATE = 100.0
 
 #: Smallest robust span (see :data:`ROBUST_QUANTILE`) of a column that
 #: :func:`looks_like_degrees`: 4 pi. A joint of a rhythmic gait does not sweep
@@ -350,8 +350,8 @@ def _uniform(t: np.ndarray, y: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------
 
 def check_trajectory(trajectory, *, max_body_speed=PLAUSIBLE_BODY_SPEED,
-                     max_joint_rate=PLAUSIBLE_JOINT_RATE, max_angle=PLAUSIBLE_ANGLE,
-                     max_turn_rate=PLAUSIBLE_TURN_RATE,
+                     max_joint_rate=MEASURED_MAX_JOINT_RATE, max_angle=MEASURED_MAX_ANGLE,
+                     max_turn_rate=MEASURED_MAX_TURN_RATE,
                      shape_names: Sequence[str] | None = None,
                      warn: bool = True) -> list[str]:
     """Check a recorded trial against physical limits; see the module docstring for the rules.
@@ -363,11 +363,11 @@ def check_trajectory(trajectory, *, max_body_speed=PLAUSIBLE_BODY_SPEED,
     max_body_speed : float
         Body lengths per second (:data:`PLAUSIBLE_BODY_SPEED`).
     max_joint_rate : float
-        rad/s (:data:`PLAUSIBLE_JOINT_RATE`).
+        rad/s (:data:`MEASURED_MAX_JOINT_RATE`).
     max_angle : float
-        Largest |joint angle|, rad (:data:`PLAUSIBLE_ANGLE`).
+        Largest |joint angle|, rad (:data:`MEASURED_MAX_ANGLE`).
     max_turn_rate : float
-        rad/s of the body's heading (:data:`PLAUSIBLE_TURN_RATE`).
+        rad/s of the body's heading (:data:`MEASURED_MAX_TURN_RATE`).
     shape_names : sequence of str, optional
         Names of the joint columns, for the messages and the cost-name rule
         (default ``r0, r1, ...``).
