@@ -9,8 +9,8 @@ delimiters and line ends, binary bytes, too few rows, time running backwards), e
 seeded from ``--seed``. Both commands run in-process in worker processes; a case that does
 not finish within ``--timeout`` seconds counts as a hang (SIGALRM in the worker). Prints and
 writes (``benchmarks/results/fuzz_cli.json``) the count of each exit code per command, and the
-cases with an escaped exception (a user would see a traceback), a hang, an exit code outside
-0/1/2, or NaN in the outputs, each with its mutations and seed so it can be replayed.
+cases with an escaped exception (a user would see a traceback), an "internal error" (the CLI's
+catch-all for an unexpected exception), a hang, an exit code outside 0/1/2, or NaN in the outputs, each with its mutations and seed so it can be replayed.
 """
 
 from __future__ import annotations
@@ -51,7 +51,8 @@ def _case(args):
         with tempfile.TemporaryDirectory() as d:
             res = run_cli_case(text, d)
     except _Hang:
-        res = {cmd: {"exit": None, "escaped": "hang", "traceback": False, "nonfinite": [], "stderr": ""}
+        res = {cmd: {"exit": None, "escaped": "hang", "traceback": False, "internal": False, "nonfinite": [],
+                     "stderr": ""}
                for cmd in ("fit", "propose")}
     finally:
         signal.alarm(0)
@@ -80,10 +81,11 @@ def main(argv=None) -> dict:
         for i, (seed, names, res) in enumerate(pool.map(_case, [(base, s, args.timeout) for s in seeds],
                                                         chunksize=4)):
             for cmd, r in res.items():
-                label = "hang" if r["escaped"] == "hang" else ("traceback" if (r["escaped"] or r["traceback"])
-                                                               else str(r["exit"]))
+                label = ("hang" if r["escaped"] == "hang" else
+                         "traceback" if (r["escaped"] or r["traceback"]) else
+                         "internal error" if r.get("internal") else str(r["exit"]))
                 counts[cmd][label] += 1
-                if label in ("hang", "traceback") or r["exit"] not in (0, 1, 2) or r["nonfinite"]:
+                if label in ("hang", "traceback", "internal error") or r["exit"] not in (0, 1, 2) or r["nonfinite"]:
                     problems.append({"seed": seed, "mutations": names, "command": cmd, **r})
             if (i + 1) % 100 == 0:
                 print(f"{i + 1}/{args.cases} cases, {len(problems)} problems", file=sys.stderr, flush=True)
@@ -93,8 +95,9 @@ def main(argv=None) -> dict:
     for cmd, c in summary.items():
         print(f"  {cmd:<8} " + ", ".join(f"exit {k}: {v}" if k.isdigit() else f"{k}: {v}" for k, v in c.items()))
     kinds = collections.Counter(("traceback" if p["escaped"] not in (None, "hang") or p["traceback"] else
-                                 "hang" if p["escaped"] == "hang" else "NaN output" if p["nonfinite"] else
-                                 "exit code") for p in problems)
+                                 "hang" if p["escaped"] == "hang" else
+                                 "internal error" if p.get("internal") else
+                                 "NaN output" if p["nonfinite"] else "exit code") for p in problems)
     print(f"  problems: {dict(kinds) or 'none'}")
     for p in problems[:20]:
         print(f"    seed {p['seed']} {p['command']} {p['mutations']}: exit {p['exit']} {p['escaped'] or ''} "

@@ -119,8 +119,10 @@ def run_cli_case(text: str, workdir) -> dict:
     """Write ``text`` as a trial CSV and run ``geogait fit`` and ``geogait propose`` on it in-process.
 
     Returns per command the exit code, whether an exception escaped ``main``
-    (a traceback a user would see) or "Traceback" was printed, and the
-    output fields that are NaN/null.
+    (a traceback a user would see) or "Traceback" was printed, whether the
+    CLI reported an "internal error" (its catch-all for an unexpected
+    exception, exit 1: a bug, not a clean refusal) anywhere on stderr, the
+    output fields that are NaN/null, and the last 300 characters of stderr.
     """
     import contextlib
     import io
@@ -158,5 +160,5 @@ def run_cli_case(text: str, workdir) -> dict:
                 if not np.all(np.isfinite(values)):
                     bad.append("setpoints.csv: non-finite")
         out[cmd] = {"exit": code, "escaped": escaped, "traceback": "Traceback" in printed, "nonfinite": bad,
-                    "stderr": buf_err.getvalue()[-300:]}
+                    "internal": "internal error" in buf_err.getvalue(), "stderr": buf_err.getvalue()[-300:]}
     return out

@@ -1,7 +1,9 @@
 """Fuzzing the user's loop: mutated trial CSVs through `geogait fit` and `geogait propose` (issue 11).
 
 Whatever the file holds, each command ends with a documented exit code (0 ok, 1 could not fit,
-2 bad input), never lets an exception escape to a traceback, and writes no NaN. Hypothesis draws
+2 bad input), never lets an exception escape to a traceback, never reports an "internal error"
+(the CLI's catch-all for an unexpected exception, also exit 1, so the exit code alone cannot tell a
+bug from a clean "could not fit"), and writes no NaN. Hypothesis draws
 the mutations (tests/csv_mutations.py); `benchmarks/fuzz_cli.py` runs thousands of them.
 """
 
@@ -29,9 +31,32 @@ def _check(base, seed, n=None):
         res = run_cli_case(text, d)
     for cmd, r in res.items():
         context = f"{cmd} after {names} (seed {seed}): {r}"
-        assert r["escaped"] is None and not r["traceback"], context
-        assert r["exit"] in (0, 1, 2), context
-        assert not r["nonfinite"], context
+        _assert_clean(r, context)
+
+
+def _assert_clean(r, context):
+    assert r["escaped"] is None and not r["traceback"], context
+    assert r["exit"] in (0, 1, 2), context
+    assert not r["internal"] and "internal error" not in r["stderr"], context  # exit 1 is not enough
+    assert not r["nonfinite"], context
+
+
+def test_an_internal_error_is_not_a_clean_exit(base_csv, monkeypatch):
+    """The fuzz check tells the catch-all "internal error" (exit 1) from a clean exit 1: an unexpected
+    exception inside a command is flagged, even when stderr is longer than the 300 characters kept."""
+    import geogait.cli as cli
+
+    def broken(args):
+        raise KeyError("x" * 1000)  # an unexpected exception, with a long message
+
+    monkeypatch.setattr(cli, "cmd_fit", broken)
+    with tempfile.TemporaryDirectory() as d:
+        res = run_cli_case(base_csv, d)
+    assert res["fit"]["exit"] == 1 and res["fit"]["internal"], res["fit"]
+    assert "internal error" not in res["fit"]["stderr"]  # beyond the last 300 characters: the flag is needed
+    with pytest.raises(AssertionError):
+        _assert_clean(res["fit"], "fit")
+    _assert_clean(res["propose"], "propose")
 
 
 def test_the_clean_file_fits_and_proposes(base_csv):
@@ -47,8 +72,7 @@ def test_every_mutation_alone(base_csv, name):
     with tempfile.TemporaryDirectory() as d:
         res = run_cli_case(text, d)
     for cmd, r in res.items():
-        assert r["escaped"] is None and not r["traceback"] and r["exit"] in (0, 1, 2), (name, cmd, r)
-        assert not r["nonfinite"], (name, cmd, r)
+        _assert_clean(r, (name, cmd, r))
 
 
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -77,6 +77,80 @@ def test_max_rate_override_is_applied_and_counted(trial, tmp_path):
     assert "--max-rate" in lim["from"]
 
 
+#: A rate limit under which the one-pass clamp of the default proposal from the ``trial`` fixture (40 Hz)
+#: left a wrap-around step (last row -> row 0) of 16.5 rad/s, 2.7 times the limit.
+WRAP_MAX_RATE, WRAP_RATE = 6.0, 40.0
+
+
+def _one_pass_table(trial, out):
+    """The table the one-pass clamp (hardware.setpoint_table with the limits) makes of the proposal in ``out``."""
+    from geogait.hardware import setpoint_table
+    from geogait.parametrize import parametrization_from_dict
+
+    spec = json.loads((out / "params.json").read_text())
+    par = parametrization_from_dict(spec["parametrization"])
+    lim = spec["limits"]
+    _, r = setpoint_table(par.gait(np.asarray(spec["params"])), period=spec["period_s"], rate=WRAP_RATE,
+                          cycles=1.0, joint_limits=(np.asarray(lim["lower"]), np.asarray(lim["upper"])),
+                          max_rate=np.asarray(lim["max_rate"]))
+    return r
+
+
+def test_the_table_is_safe_when_repeated(trial, tmp_path, capsys):
+    """The table is played cycle after cycle: repeated (three copies in a row), no step, including the one
+    from the last row back to row 0, exceeds the rate, and no set-point leaves the limits (before: the
+    wrap-around step was 16.5 rad/s against --max-rate 6)."""
+    out = tmp_path / "wrap"
+    assert main(["propose", str(trial), "--out", str(out), "--quiet", "--rate", str(WRAP_RATE),
+                 "--max-rate", str(WRAP_MAX_RATE)]) == 0
+    step = WRAP_MAX_RATE / WRAP_RATE
+    one_pass = _one_pass_table(trial, out)
+    assert np.abs(one_pass[0] - one_pass[-1]).max() > 2 * step  # the case is one the one-pass clamp got wrong
+    spec = json.loads((out / "params.json").read_text())
+    lim = spec["limits"]
+    table = np.loadtxt(out / "setpoints.csv", delimiter=",", skiprows=1)[:, 1:]
+    repeated = np.tile(table, (3, 1))
+    assert np.abs(np.diff(repeated, axis=0)).max() <= step * (1 + 1e-9)
+    assert np.all(repeated >= np.asarray(lim["lower"])) and np.all(repeated <= np.asarray(lim["upper"]))
+    assert lim["periodic"] is True and "row 0" in lim["before_playing"]
+
+
+def test_the_periodic_clamp_is_the_clamp_of_repeated_copies():
+    """_periodic_clamp keeps the last of k copies clamped in a row (without holding them): the same numbers
+    as safety_clamp over np.tile(raw, k), on a table that needs several copies to settle."""
+    from geogait.hardware import JointLimits, safety_clamp
+
+    raw = np.column_stack([np.linspace(0.0, 1.0, 20), np.sin(np.linspace(0, 2 * np.pi, 20))])
+    limits = JointLimits(lower=[-0.9, -0.8], upper=[0.9, 0.8], max_rate=[0.03, 0.5])
+    got = cli._periodic_clamp(raw, 1.0, limits)
+    settled = [k for k in range(2, 11)
+               if np.array_equal(safety_clamp(np.tile(raw, (k, 1)), 1.0, limits.lower, limits.upper,
+                                              limits.max_rate)[-20:], got)]
+    assert settled and settled[0] > 2  # several copies were needed
+    repeated = np.tile(got, (3, 1))
+    assert np.all(np.abs(np.diff(repeated, axis=0)) <= limits.max_rate * (1 + 1e-9))
+    assert np.all(repeated >= limits.lower) and np.all(repeated <= limits.upper)
+
+
+def test_a_table_that_never_settles_is_refused(trial, tmp_path, capsys, monkeypatch):
+    """A table the limiter cannot make periodic within the copies allowed is refused (exit 2), with a
+    message, and nothing is written."""
+    from geogait.errors import InputError
+    from geogait.hardware import JointLimits
+
+    raw = np.linspace(0.0, 1.0, 20)[:, None]  # a ramp 10 times faster than the rate limit: settles slowly
+    with pytest.raises(InputError, match="cannot be made safe to repeat.*joint 0"):
+        cli._periodic_clamp(raw, 1.0, JointLimits(lower=-2.0, upper=2.0, max_rate=0.005))
+    monkeypatch.setattr(cli, "PERIODIC_CLAMP_COPIES", 1)  # only the one-pass clamp, which is not periodic here
+    out = tmp_path / "never"
+    assert main(["propose", str(trial), "--out", str(out), "--quiet", "--rate", str(WRAP_RATE),
+                 "--max-rate", str(WRAP_MAX_RATE)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot be made safe to repeat" in err and "internal error" not in err, err
+    _no_traceback(err)
+    assert not (out / "setpoints.csv").exists() and not (out / "params.json").exists()
+
+
 def _amplitude_gait_file(path, amplitude):
     par = EllipseBumps(2, 6)
     p = par.reciprocal([0, 1], amplitude)
@@ -130,6 +204,17 @@ def test_a_wrong_gait_file_is_bad_input_naming_the_file(content, trial, tmp_path
         assert internal not in err, err
 
 
+def test_an_absurdly_nested_gait_file_is_bad_input_not_an_internal_error(trial, tmp_path, capsys):
+    """A JSON file nested 100000 levels deep is a corrupt file naming it (before: RecursionError, reported
+    as an internal error, exit 1)."""
+    bad = tmp_path / "params.json"
+    bad.write_text("[" * 100_000 + "]" * 100_000)
+    assert main(["propose", str(trial), "--params", str(bad), "--out", str(tmp_path / "n"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "nested too deeply" in err and "internal error" not in err, err
+    _no_traceback(err)
+
+
 # -- 3. measurement checks after reading; no NaN in any output ----------------------------------------------
 @pytest.mark.parametrize("command", ["fit", "propose"])
 def test_an_impossible_measurement_is_bad_input(command, trial, tmp_path, capsys):
@@ -143,6 +228,22 @@ def test_an_impossible_measurement_is_bad_input(command, trial, tmp_path, capsys
     assert "glitch.csv" in err or "implausible" in err
     _no_traceback(err)
     assert not out.exists()  # nothing written, not even an empty folder
+
+
+@pytest.mark.parametrize("command, column", [("fit", "r0"), ("propose", "r0"), ("propose", "cmd_r1")])
+def test_an_overflowing_cell_is_a_clean_refusal(command, column, trial, tmp_path, capsys):
+    """A cell of -1e308 overflows the derivative of its column (a NumPy RuntimeWarning: an error under this
+    test suite's filter, so before the fix "internal error", exit 1; a stray NumPy warning on stderr
+    otherwise): now the trial is refused by the measurement check, or its limits by the plausibility check,
+    with one message (exit 2)."""
+    header, rows = _csv(trial)
+    rows[len(rows) // 2, header.index(column)] = -1e308
+    bad = _write_csv(tmp_path / "overflow.csv", header, rows)
+    assert main([command, str(bad), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "internal error" not in err and "RuntimeWarning" not in err, err
+    assert ("implausible" if column == "r0" else "limit") in err, err
+    _no_traceback(err)
 
 
 def test_angles_in_degrees_are_reported_on_stderr(trial, tmp_path, capsys):
@@ -442,3 +543,48 @@ def test_help_states_the_safety_defaults(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     assert "--debug" in capsys.readouterr().out
+
+
+def test_help_says_how_to_start_and_repeat_the_table(capsys):
+    """The table's first row is only clipped, not ramped to: --help says to bring the robot to row 0 at the
+    rate limit first (HardwareTrialSource does it itself), and that the table may be repeated."""
+    with pytest.raises(SystemExit):
+        main(["propose", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for needle in ("bring the robot to row 0 at no more than the rate limit", "HardwareTrialSource",
+                   "repeated cycle after cycle", "last row back to row 0"):
+        assert needle in text, needle
+
+
+# -- options with bounds that must be stated and checked, in messages that name them -------------------------
+@pytest.mark.parametrize("command", ["propose", "optimize"])
+def test_one_bump_per_joint_is_refused_naming_the_option(command, trial, tmp_path, capsys):
+    """--bumps 1 cannot make an ellipse + bumps gait (overlap 2): refused (exit 2) by a message naming
+    --bumps and its bounds (before: EllipseBumps's own message about 'overlap', from inside the fit)."""
+    args = {"propose": ["propose", str(trial)], "optimize": ["optimize", "--iterations", "1", "--cycles", "8"]}
+    assert main([*args[command], "--out", str(tmp_path / "o"), "--quiet", "--bumps", "1"]) == 2
+    err = capsys.readouterr().err
+    assert f"--bumps: bumps per joint must be an integer from {cli.MIN_BUMPS} to {cli.MAX_BUMPS}" in err, err
+    assert "overlap" in err and "EllipseBumps" not in err, err
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    assert f"{cli.MIN_BUMPS} to {cli.MAX_BUMPS}" in " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.parametrize("fraction, code", [("0.999", 2), ("1e-5", 2), ("1", 2), ("0", 2), ("0.95", 1)])
+def test_holdout_fraction_messages_name_the_option(fraction, code, trial, tmp_path, capsys):
+    """Out of range, leaving too few samples to fit or to score (before: 'Trajectory: too few samples'), or
+    too few cycles for the phase estimator: each message names --holdout-fraction."""
+    assert main(["fit", str(trial), "--out", str(tmp_path / "f"), "--quiet", "--holdout-fraction", fraction]) == code
+    err = capsys.readouterr().err
+    assert "--holdout-fraction" in err, err
+    _no_traceback(err)
+    assert not (tmp_path / "f" / "fit.json").exists()
+
+
+def test_numbers_in_messages_are_not_numpy_reprs():
+    """A NumPy number in a refusal is printed as a number (before: 'got np.float64(nan)')."""
+    for value in (np.float64("nan"), np.float64(1e300), np.float32(-0.25)):
+        with pytest.raises(cli.InputError) as exc:
+            cli._finite("--x", value, low=0.0, high=1.0)
+        assert "np.float" not in str(exc.value) and f"got {float(value):.6g}" in str(exc.value), str(exc.value)

@@ -165,6 +165,33 @@ def test_read_json_refuses_binary_and_reports_missing_files(tmp_path):
         read_json(tmp_path / "none.json")
 
 
+#: Deeper than any JSON parser's recursion allows (a crafted file: before, RecursionError escaped read_json).
+DEEP = 100_000
+
+
+@pytest.mark.parametrize("text", ["[" * DEEP + "]" * DEEP, '{"a": ' * DEEP + "1" + "}" * DEEP],
+                         ids=["lists", "objects"])
+def test_read_json_refuses_absurdly_nested_files_naming_them(tmp_path, text):
+    bad = tmp_path / "deep.json"
+    bad.write_text(text)
+    with pytest.raises(FileFormatError, match=r"gait file .*deep\.json' is corrupt or crafted .*nested too deeply"):
+        read_json(bad, what="gait file")
+
+
+def test_read_json_refuses_a_file_too_large_for_memory_naming_it(tmp_path, monkeypatch):
+    """A file whose parse runs out of memory is a corrupt file, not an internal error (stands in for an
+    absurd file: json.loads raises MemoryError)."""
+    big = tmp_path / "big.json"
+    big.write_text("[1, 2, 3]")
+
+    def out_of_memory(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(json, "loads", out_of_memory)
+    with pytest.raises(FileFormatError, match=r"checkpoint .*big\.json' is corrupt or crafted .*too large"):
+        read_json(big, what="checkpoint")
+
+
 # -- state files --------------------------------------------------------------------------------
 
 def _example_state():
@@ -304,6 +331,14 @@ def test_crafted_state_files_are_refused(tmp_path, members, raw, match):
     crafted = tmp_path / "s.npz"
     _crafted_npz(crafted, members, raw_members=raw)
     with pytest.raises(FileFormatError, match=match):
+        load_state(crafted)
+
+
+def test_an_absurdly_nested_state_file_is_refused_naming_it(tmp_path):
+    crafted = tmp_path / "s.npz"
+    deep = '{"format": "geogait-state", "version": 1, "state": {"x": ' + "[" * DEEP + "]" * DEEP + "}}"
+    _crafted_npz(crafted, {"__state__": np.asarray(deep)})
+    with pytest.raises(FileFormatError, match=r"s\.npz' is corrupt or crafted .*nested too deeply"):
         load_state(crafted)
 
 

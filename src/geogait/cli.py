@@ -24,8 +24,13 @@ always clamped, by default to limits taken from the recorded trial (each
 joint's recorded range widened by :data:`geogait.hardware.LIMIT_MARGIN`
 radians, its peak recorded speed times :data:`geogait.hardware.RATE_FACTOR`),
 printed and written to ``params.json``; ``--joint-limits`` / ``--max-rate``
-override them. Limits and gaits beyond physical plausibility
-(:func:`geogait.hardware.check_plausible_limits`,
+override them. The table is clamped as a periodic table (:func:`_periodic_clamp`:
+the step from its last row back to row 0 is within the limits and the rate
+too), so it may be repeated cycle after cycle; its first row is not
+rate-limited from wherever the robot stands, so the robot must be brought to
+row 0 at no more than the rate limit before the table is played
+(:class:`geogait.hardware.HardwareTrialSource` ramps there itself). Limits
+and gaits beyond physical plausibility (:func:`geogait.hardware.check_plausible_limits`,
 :func:`geogait.hardware.check_plausible_gait`) are refused (exit 2), as are
 set-point rates above :data:`MAX_SETPOINT_RATE` and tables longer than
 :data:`MAX_TABLE_SETPOINTS`.
@@ -47,6 +52,13 @@ files; ``optimize`` records its configuration in ``<out>/run.json`` and
 Module-level imports are the standard library only: the numerical stack is
 imported inside :func:`main`, so an interrupt during start-up is handled
 (exit 130) like one during the computation.
+
+Internal test hook: :data:`STARTUP_HANDSHAKE_ENV` (``GEOGAIT_STARTUP_HANDSHAKE``).
+When that environment variable is set to ``"R,W"`` (two inherited file
+descriptors), :func:`main` first writes a line to W and waits for a byte on R,
+before anything else is imported, so that the tests can interrupt start-up at a
+known point without relying on timing. It is honoured only when the variable is
+set; nothing sets it outside the tests, and it is not a user setting.
 """
 
 from __future__ import annotations
@@ -54,6 +66,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import numbers
 import os
 import socket
 import sys
@@ -65,7 +78,7 @@ from .errors import GeogaitError, InputError
 
 __all__ = ["main", "load_trial", "OBJECTIVES", "CommandFailed", "OutputLocked", "output_lock",
            "MAX_SETPOINT_RATE", "MAX_TABLE_SETPOINTS", "MIN_THRESHOLD", "MAX_THRESHOLD", "MAX_BUMPS",
-           "LOCK_FILE_NAME", "RUN_FILE_NAME", "STARTUP_HANDSHAKE_ENV"]
+           "MIN_BUMPS", "LOCK_FILE_NAME", "RUN_FILE_NAME", "STARTUP_HANDSHAKE_ENV"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -85,6 +98,17 @@ MIN_THRESHOLD, MAX_THRESHOLD = 1e-6, 100.0
 #: Most bumps per joint of a gait (``--bumps`` or a gait file); the thesis uses 30, and a crafted
 #: gait file asking for 10^9 would exhaust memory before any check.
 MAX_BUMPS = 1000
+#: Fewest bumps per joint of ``--bumps``: the gaits of the commands are ellipse + bumps with the default
+#: overlap 2 (each phase covered by two bumps, thesis eq. 2.20), which needs at least two bumps.
+MIN_BUMPS = 2
+#: Most copies of a set-point table ``propose`` clamps in a row to reach a table that is safe when repeated
+#: (:func:`_periodic_clamp`), and the relative tolerance of its wrap-around step (rounding of ``max_rate * dt``).
+PERIODIC_CLAMP_COPIES, PERIODIC_RATE_RTOL = 10, 1e-9
+#: What a robot must do before it plays a table (in ``propose --help`` and ``params.json``'s ``limits``): the
+#: first set-point is only clipped into the limits, not rate-limited from wherever the robot stands.
+BEFORE_PLAYING = ("bring the robot to row 0 of setpoints.csv at no more than max_rate before playing the table "
+                  "(geogait.hardware.HardwareTrialSource ramps there itself); the table may then be repeated "
+                  "cycle after cycle, its wrap-around from the last row to row 0 is within the limits and the rate")
 #: Longest error message printed (characters): a message is one paragraph, never a chunk of a file.
 MAX_MESSAGE_CHARS = 1200
 #: Lock file of an output folder in use (holds the writer's pid and host).
@@ -94,9 +118,13 @@ RUN_FILE_NAME = "run.json"
 RUN_FORMAT, RUN_VERSION = "geogait-run", 1
 #: What an ``optimize --resume`` must repeat exactly (``--iterations`` may grow, ``--quiet`` differ).
 RUN_KEYS = ("system", "links", "eta", "alpha", "objective", "start", "bumps", "cycles", "seed")
-#: Test hook (not for users): ``"R,W"``, two inherited file descriptors. At the very start of
-#: :func:`main`, before the numerical stack is imported, a line is written to W and one byte read
-#: from R, so a test can interrupt start-up at a point it knows, without timing.
+#: Internal test hook, not a user setting. Only honoured when the environment variable is set (and
+#: non-empty); nothing in geogait sets it, only ``tests/test_cli_safety.py`` does, in the environment of
+#: a child process. Its value is ``"R,W"``, two file descriptors the child inherited: at the very start
+#: of :func:`main`, before the numerical stack is imported, ``main`` writes one line to W, closes it,
+#: and blocks reading one byte from R, so the test can send SIGINT at a point of start-up it knows,
+#: without timing (and check the exit code 130). A malformed value is bad input (exit 2). Unset, the
+#: hook costs one ``os.environ`` lookup and does nothing.
 STARTUP_HANDSHAKE_ENV = "GEOGAIT_STARTUP_HANDSHAKE"
 
 EPILOG = """\
@@ -154,8 +182,15 @@ def _finite(name: str, value, *, low=None, high=None, low_open=True, what="") ->
         rng = (f"{'above' if low_open else 'at least'} {low:g}" if low is not None else "") + \
               (" and " if low is not None and high is not None else "") + \
               (f"at most {high:g}" if high is not None else "")
-        raise InputError(f"{name} must be a finite number{' ' + rng if rng else ''}{what}, got {value!r}")
+        raise InputError(f"{name} must be a finite number{' ' + rng if rng else ''}{what}, got {_num(value)}")
     return v
+
+
+def _num(value) -> str:
+    """A number for a message: ``{:.6g}`` (never a NumPy repr such as ``np.float64(0.5)``); others as repr."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return _short(repr(value), 200)
+    return f"{float(value):.6g}"
 
 
 def _require_finite(values: dict, what: str) -> None:
@@ -236,13 +271,22 @@ def _read_trial(path, args):
     the softer findings (angles that look like degrees, a joint that looks
     like a cost, ...) are printed to stderr as warnings, once each, and the
     command goes on.
+
+    Reading and checking run with NumPy's floating-point warnings off: an
+    absurd cell (say 1e308) overflows the derivative of its column, and the
+    check then refuses that cell by name; a NumPy ``RuntimeWarning`` on
+    stderr (or, where warnings are errors, an "internal error") would only
+    hide that message.
     """
+    import numpy as np
+
     from .sanity import MeasurementWarning, check_trajectory
 
-    traj = load_trial(path, cost=args.cost)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", MeasurementWarning)  # printed below, as the command's own lines
-        findings = check_trajectory(traj, warn=False)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        traj = load_trial(path, cost=args.cost)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", MeasurementWarning)  # printed below, as the command's own lines
+            findings = check_trajectory(traj, warn=False)
     for msg in findings or ():
         print(f"geogait {args.command}: warning: {path}: {_short(str(msg))}", file=sys.stderr, flush=True)
     return traj
@@ -258,9 +302,13 @@ def _system(name: str, links: int):
     return {"two-slider": TwoSliderSwimmer, "three-branch": ThreeBranchSwimmer}[name]()
 
 
-def _check_bumps(where: str, n_bumps) -> None:
-    if isinstance(n_bumps, bool) or not isinstance(n_bumps, int) or not 1 <= n_bumps <= MAX_BUMPS:
-        raise InputError(f"{where}: bumps per joint must be an integer from 1 to {MAX_BUMPS}, got {n_bumps!r}")
+def _check_bumps(where: str, n_bumps, low: int = 1) -> None:
+    """Refuse a number of bumps per joint outside ``low .. MAX_BUMPS`` (``--bumps``: ``low=MIN_BUMPS``)."""
+    if isinstance(n_bumps, bool) or not isinstance(n_bumps, int) or not low <= n_bumps <= MAX_BUMPS:
+        why = (f" (the bumps of the ellipse + bumps gait overlap {MIN_BUMPS}-fold, so each joint needs at least "
+               f"{MIN_BUMPS})" if low == MIN_BUMPS else "")
+        raise InputError(f"{where}: bumps per joint must be an integer from {low} to {MAX_BUMPS}{why}, "
+                         f"got {n_bumps!r}")
 
 
 def _read_params(path):
@@ -533,7 +581,8 @@ def _check_cycles(cycles, name="--cycles"):
     from .phase import PHASER_MIN_CYCLES
 
     if not (math.isfinite(cycles) and PHASER_MIN_CYCLES <= cycles <= 1e6):
-        raise InputError(f"{name} must be between {PHASER_MIN_CYCLES} (Phaser needs them) and 1e6, got {cycles}")
+        raise InputError(f"{name} must be between {PHASER_MIN_CYCLES} (Phaser needs them) and 1e6, "
+                         f"got {_num(cycles)}")
 
 
 def cmd_demo(args):
@@ -581,21 +630,31 @@ def cmd_fit(args):
     from .modelfile import MODEL_FILE_NAME, save_models
     from .pipeline import fit_models, score_models
     from .report import model_report
+    from .trajectory import MIN_SAMPLES
 
-    _finite("--holdout-fraction", args.holdout_fraction, low=0.0, high=1.0)
-    if args.holdout_fraction >= 1:
-        raise InputError(f"--holdout-fraction must be between 0 and 1, got {args.holdout_fraction}")
+    frac = args.holdout_fraction
+    _finite("--holdout-fraction", frac, what=" (the share of DATA held out for scoring)")
+    if not 0 < frac < 1:
+        raise InputError(f"--holdout-fraction must be above 0 and below 1 (the share of DATA held out for "
+                         f"scoring), got {frac:.6g}")
     traj = _read_trial(args.data, args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    failing = f"could not fit models to {args.data}"
     if args.holdout:
         train, test = traj, _read_trial(args.holdout, args)
         held = f"held-out trial {args.holdout}"
     else:  # fit on the first part, score on the rest, then refit on everything for the saved model
-        cut = int(round(len(traj.t) * (1 - args.holdout_fraction)))
-        train, test = traj.slice(0, cut), traj.slice(cut, len(traj.t))
-        held = f"last {100 * args.holdout_fraction:.0f} % of {args.data}"
-    with _computing(f"could not fit models to {args.data}"):
+        n = len(traj.t)
+        cut = int(round(n * (1 - frac)))
+        if min(cut, n - cut) < MIN_SAMPLES:
+            raise InputError(f"--holdout-fraction {frac:.6g} of the {n} samples of {args.data} leaves {cut} to fit "
+                             f"and {n - cut} to score; each part needs at least {MIN_SAMPLES} samples (and the fit "
+                             "several cycles): choose a fraction nearer 0.3, or give --holdout")
+        train, test = traj.slice(0, cut), traj.slice(cut, n)
+        held = f"last {100 * frac:.0f} % of {args.data}"
+        failing += f" (fitted on the first {100 * (1 - frac):.0f} %, --holdout-fraction {frac:.6g})"
+    with _computing(failing):
         fitted = fit_models(train)
         scores = score_models(fitted, test)
         final = fit_models(traj) if not args.holdout else fitted
@@ -636,7 +695,10 @@ def _propose_limits(args, traj, n: int):
     need_trial = args.joint_limits is None or args.max_rate is None
     base = None
     if need_trial:
-        base = limits_from_trajectory(traj, margin=args.limit_margin, rate_factor=args.rate_factor)
+        # an absurd commanded set-point overflows its rate: the limits come out huge or infinite, and
+        # check_plausible_limits refuses them with a message (not a NumPy RuntimeWarning)
+        with np.errstate(over="ignore", invalid="ignore"):
+            base = limits_from_trajectory(traj, margin=args.limit_margin, rate_factor=args.rate_factor)
         if np.asarray(base.lower).shape != (n,):
             raise InputError(f"{args.data} has {np.asarray(base.lower).size} actuated joints but the gait drives "
                              f"{n}; give both --joint-limits and --max-rate (they apply to every joint)")
@@ -650,9 +712,9 @@ def _propose_limits(args, traj, n: int):
         for name, v in (("--joint-limits", lo), ("--joint-limits", hi)):
             _finite(name, v)
         if len(lim) == 1 and not lim[0] > 0:
-            raise InputError(f"--joint-limits L means (-L, L) and must be positive, got {lim[0]}")
+            raise InputError(f"--joint-limits L means (-L, L) and must be positive, got {lim[0]:.6g}")
         if not lo < hi:
-            raise InputError(f"--joint-limits LOW HIGH needs LOW < HIGH, got {lo} {hi}")
+            raise InputError(f"--joint-limits LOW HIGH needs LOW < HIGH, got {lo:.6g} {hi:.6g}")
         lower, upper = np.full(n, float(lo)), np.full(n, float(hi))
         parts.append("--joint-limits")
     if args.max_rate is None:
@@ -693,7 +755,7 @@ def cmd_propose(args):
         _finite("--period", args.period, low=0.0, what=" (seconds)")
     _finite("--limit-margin", args.limit_margin, low=0.0, low_open=False, high=math.pi, what=" rad")
     _finite("--rate-factor", args.rate_factor, low=0.0, high=100.0)
-    _check_bumps("--bumps", args.bumps)
+    _check_bumps("--bumps", args.bumps, low=MIN_BUMPS)
     if args.period is not None:
         _check_table_size(args, args.period)
 
@@ -740,13 +802,12 @@ def cmd_propose(args):
     # HardwareTrialSource demands before it sends anything): a runaway step is refused, not flattened
     check_plausible_gait(gait1, limits, period=period, where="the proposed gait")
     t, raw = setpoint_table(gait1, period=period, rate=args.rate, cycles=args.table_cycles)
-    _, r = setpoint_table(gait1, period=period, rate=args.rate, cycles=args.table_cycles,
-                          joint_limits=(limits.lower, limits.upper), max_rate=limits.max_rate)
+    r = _periodic_clamp(raw, 1.0 / args.rate, limits)  # the table is played over and over: safe when repeated
     clamped = int(np.count_nonzero(np.any(r != raw, axis=1)))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    limits_note = {**_limits_dict(limits), "from": limits_origin, "clamped_setpoints": clamped,
-                   "setpoints": int(len(t))}
+    limits_note = {**limits.to_dict(), "from": limits_origin, "clamped_setpoints": clamped,
+                   "setpoints": int(len(t)), "periodic": True, "before_playing": BEFORE_PLAYING}
     extra = dict(objective=args.objective, period_s=period, measured_objective=rec["measured_objective"],
                  predicted_objective=rec["predicted_objective"], predicted_next=rec["predicted_next"],
                  step_size=rec["step_size"], source=str(args.data), started_from=origin, limits=limits_note)
@@ -761,12 +822,41 @@ def cmd_propose(args):
            f"and {out / 'params.json'} (pass it as --params next time)", args.quiet)
 
 
-def _limits_dict(limits) -> dict:
+def _periodic_clamp(raw, dt: float, limits, *, max_copies: int | None = None):
+    """The set-point table ``raw`` clamped so that it is safe when played over and over.
+
+    :func:`geogait.hardware.safety_clamp` limits the rate from one row to the
+    next, but not from the last row back to the first, where a repeated table
+    continues. So the clamp is run over ``k = 2 .. max_copies`` copies of the
+    table in a row (the clamp of copy ``k`` starting from the last row of copy
+    ``k - 1``, which is the clamp of the concatenation, without holding it) and
+    the last copy is kept as soon as its wrap-around step (last row -> first
+    row) is within ``max_rate * dt`` (relative tolerance
+    :data:`PERIODIC_RATE_RTOL`) and its rows within the limits: the limiter has
+    reached a periodic steady state, and every step of the repeated table is
+    within the limits and the rate. If it has not after ``max_copies`` copies,
+    the table is refused (:class:`~geogait.errors.InputError`, exit 2).
+    ``max_copies`` defaults to :data:`PERIODIC_CLAMP_COPIES`.
+    """
     import numpy as np
 
-    if hasattr(limits, "to_dict"):
-        return dict(limits.to_dict())
-    return {k: np.asarray(getattr(limits, k), dtype=float).tolist() for k in ("lower", "upper", "max_rate")}
+    from .hardware import safety_clamp
+
+    max_copies = PERIODIC_CLAMP_COPIES if max_copies is None else int(max_copies)
+    lo, hi, mr = (np.asarray(getattr(limits, k), dtype=float) for k in ("lower", "upper", "max_rate"))
+    step = mr * dt
+    y = safety_clamp(raw, dt, lo, hi, mr)
+    wrap = np.abs(y[0] - y[-1])
+    for _ in range(2, max_copies + 1):
+        y = safety_clamp(raw, dt, lo, hi, mr, start=y[-1])
+        wrap = np.abs(y[0] - y[-1])
+        if np.all(wrap <= step * (1 + PERIODIC_RATE_RTOL)) and np.all(y >= lo) and np.all(y <= hi):
+            return y
+    j = int(np.argmax(wrap / step))
+    raise InputError(f"the set-point table cannot be made safe to repeat: after clamping {max_copies} copies in a "
+                     f"row, joint {j} still steps {wrap[j]:.6g} rad from the last set-point back to the first "
+                     f"(at most {step[j]:.6g} rad, {mr[j]:.6g} rad/s x {dt:.6g} s, allowed); lengthen --period, "
+                     "raise --max-rate if the robot is that fast, or take a smaller --threshold")
 
 
 def _trial_period(traj) -> float:
@@ -787,18 +877,22 @@ def _check_table_size(args, period: float) -> None:
 
 def _check_checkpoint(opt, checkpoint: Path, seed) -> None:
     """Read ``checkpoint`` as ``--resume`` will (:meth:`GaitOptimizer.load_checkpoint`), so that a damaged or
-    crafted file is bad input naming it."""
+    crafted file is bad input naming it.
+
+    ``load_checkpoint`` validates the file whole and raises
+    :class:`~geogait.optimize.CheckpointError` or
+    :class:`~geogait.fileio.FileFormatError` with a message that already
+    names the file; those pass through as they are (exit 2). Any other error
+    of a malformed file is reported the same way, once, naming the file.
+    """
     import numpy as np
 
-    from .fileio import FileFormatError
     from .optimize import CheckpointError
 
     try:
         opt.load_checkpoint(np.random.default_rng(seed))
-    except (CheckpointError, FileFormatError) as exc:
-        if str(checkpoint) in str(exc):
-            raise
-        raise CheckpointError(f"checkpoint {checkpoint}: {exc}") from None
+    except GeogaitError:  # CheckpointError, FileFormatError: they name the file already
+        raise
     except (KeyError, IndexError, AttributeError, TypeError, ValueError, OverflowError) as exc:
         raise CheckpointError(f"checkpoint {checkpoint} is damaged or not a geogait checkpoint "
                               f"({type(exc).__name__}: {_short(str(exc), 200)}); restore it, or start again "
@@ -815,7 +909,7 @@ def cmd_optimize(args):
     if args.iterations < 1:
         raise InputError(f"--iterations must be at least 1, got {args.iterations}")
     _check_cycles(args.cycles)
-    _check_bumps("--bumps", args.bumps)
+    _check_bumps("--bumps", args.bumps, low=MIN_BUMPS)
     _finite("--eta", args.eta, low=0.0, low_open=False, high=10.0)
     _finite("--alpha", args.alpha, low=0.0, low_open=False, high=1e3)
     system = _system(args.system, args.links)
@@ -997,14 +1091,21 @@ def build_parser() -> argparse.ArgumentParser:
                        "times too fast: take a smaller --threshold, or widen the limits if the robot can go "
                        f"there). --rate is at most {MAX_SETPOINT_RATE:g} Hz, a table at most "
                        f"{MAX_TABLE_SETPOINTS:.0e} set-points, --threshold between {MIN_THRESHOLD:g} and "
-                       f"{MAX_THRESHOLD:g}.", checked),
+                       f"{MAX_THRESHOLD:g}.",
+                       "Playing the table: setpoints.csv is clamped as a table that is played over and over (the "
+                       "step from its last row back to row 0 is within the limits and the rate too), so it may "
+                       "be repeated cycle after cycle; a table the clamp cannot make so is refused (exit 2). "
+                       "Its first row is not rate-limited from wherever the robot stands: "
+                       "bring the robot to row 0 at no more than the rate limit before playing it "
+                       "(geogait.hardware.HardwareTrialSource ramps there itself).", checked),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("data", help="trial: CSV with header t,x,y,theta,<joints>[,cost] or a geogait .npz")
     p.add_argument("--objective", choices=OBJECTIVES, default="straight", help="default: %(default)s")
     p.add_argument("--params", default=None,
                    help="params.json of the gait that was commanded (default: fit the gait as executed)")
     p.add_argument("--bumps", type=int, default=30,
-                   help=f"bumps per joint when fitting the gait, 1 to {MAX_BUMPS} (default: %(default)s)")
+                   help=f"bumps per joint when fitting the gait, {MIN_BUMPS} to {MAX_BUMPS} "
+                   "(default: %(default)s)")
     p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
                    help=f"Mahalanobis step threshold, {MIN_THRESHOLD:g} to {MAX_THRESHOLD:g} "
                    "(default: %(default)s, the thesis's)")
@@ -1041,7 +1142,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--objective", choices=OBJECTIVES, default="straight", help="default: %(default)s")
     p.add_argument("--start", default="reciprocal",
                    help="'reciprocal' (the first two joints in phase) or a gait file (default: %(default)s)")
-    p.add_argument("--bumps", type=int, default=30, help="bumps per joint (default: %(default)s)")
+    p.add_argument("--bumps", type=int, default=30,
+                   help=f"bumps per joint, {MIN_BUMPS} to {MAX_BUMPS} (default: %(default)s)")
     p.add_argument("--iterations", type=int, default=30, help="default: %(default)s")
     p.add_argument("--cycles", type=float, default=30, help="cycles per trial (default: %(default)s)")
     _add_seed(p)

@@ -235,14 +235,22 @@ def read_json(path, *, what: str = "JSON file"):
     """Parse the strict JSON file ``path``; a broken file raises :class:`FileFormatError` naming it.
 
     ``what`` says what the file is for the message (e.g. ``"checkpoint"``).
-    NaN and Infinity literals are refused (not strict JSON). A missing file
-    raises ``FileNotFoundError`` as usual.
+    NaN and Infinity literals are refused (not strict JSON). A file nested
+    too deeply for the parser (``RecursionError``) or too large to hold in
+    memory (``MemoryError``) is a corrupt file too: no geogait file is
+    either. A missing file raises ``FileNotFoundError`` as usual.
     """
     path = os.fspath(path)
-    with open(path, "rb") as fh:
-        raw = fh.read()
     try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
         return json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
+    except RecursionError:
+        raise FileFormatError(f"{what} {path!r} is corrupt or crafted (JSON nested too deeply to read); "
+                              "restore or re-create it") from None
+    except MemoryError:
+        raise FileFormatError(f"{what} {path!r} is corrupt or crafted (too large to read into memory); "
+                              "restore or re-create it") from None
     except UnicodeDecodeError as exc:
         raise FileFormatError(f"{what} {path!r} is not UTF-8 text (byte {exc.start}); "
                               "is it the right file?") from None
@@ -375,6 +383,10 @@ def load_state(path, *, what: str = "state file") -> dict:
             state = _decode(header["state"], npz, used, bad, "state")
     except FileFormatError:
         raise
+    except RecursionError:  # a crafted state nested deeper than the parser (or _decode) can follow
+        raise bad("is corrupt or crafted (its state is nested too deeply to read)") from None
+    except MemoryError:
+        raise bad("is corrupt or crafted (a member too large to read into memory)") from None
     except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as exc:
         # np.load refuses object arrays with ValueError when allow_pickle=False; CRC errors of a damaged
         # archive surface as BadZipFile, short reads as EOFError or ValueError
