@@ -23,6 +23,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fake_clock import FakeClock
+
 from geogait.hardware import (
     ABORTED_SUFFIX,
     HardwareTrialSource,
@@ -46,20 +48,6 @@ def circle_gait():
     """r = 0.8 (sin phi, cos phi) as the optimizer would hand it over (EllipseBumps.gait)."""
     par = EllipseBumps(2, 10)
     return par.gait(par.pack(a=[0.8, 0.8], phase=[0.0, np.pi / 2]))
-
-
-class FakeClock:
-    """Simulated time: ``sleep`` advances ``clock``."""
-
-    def __init__(self):
-        self.now = 0.0
-
-    def clock(self):
-        return self.now
-
-    def sleep(self, dt):
-        assert dt > 0
-        self.now += dt
 
 
 # ------------------------------------------------------------------ stand-in robot on simulated time

@@ -18,6 +18,8 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from fake_clock import FakeClock
+
 from geogait.errors import GeogaitError, InputError
 from geogait.hardware import (
     GAIT_LIMIT_TOLERANCE,
@@ -43,20 +45,6 @@ LIMIT, MAX_RATE = 1.2, 10.0  # rad, rad/s
 def sine_gait(a0=0.5, a1=0.4):
     """r = (a0 sin phi, a1 cos phi): starts at (0, a1), peak speeds a * 2 pi / period."""
     return lambda phi: np.stack([a0 * np.sin(phi), a1 * np.cos(phi)], axis=-1)
-
-
-class FakeClock:
-    """Simulated time: ``sleep`` advances ``clock``."""
-
-    def __init__(self):
-        self.now = 0.0
-
-    def clock(self):
-        return self.now
-
-    def sleep(self, dt):
-        assert dt > 0
-        self.now += dt
 
 
 class Robot:

@@ -1486,6 +1486,12 @@ def _excerpt(text: str) -> str:
     return repr(text[:_CSV_QUOTE_CHARS]) + f" ... ({len(text)} characters)"
 
 
+def _column_label(field: int, header) -> str:
+    """``column N`` (1-based) of a CSV line, with the header's name for it when known."""
+    label = f"column {field + 1}"
+    return label + (f" ({header[field]!r})" if header is not None and field < len(header) else "")
+
+
 def _unbalanced_quote(text: str) -> int | None:
     """0-based character position of the quote left open at the end of ``text``, or None."""
     open_at = None
@@ -1549,10 +1555,7 @@ def _read_csv(path: str | os.PathLike, delimiter: str, where: str
             except csv.Error as exc:
                 pos = _unbalanced_quote(text)
                 if pos is not None:
-                    field = text[:pos].count(delimiter)
-                    col = f"column {field + 1}"
-                    if header is not None and field < len(header):
-                        col += f" ({header[field]!r})"
+                    col = _column_label(text[:pos].count(delimiter), header)
                     raise TrajectoryError(
                         f"{where}: line {number}, {col}, character {pos + 1}: "
                         f"unbalanced quote in {_excerpt(text)}; close the quote or remove it"
@@ -1566,11 +1569,8 @@ def _read_csv(path: str | os.PathLike, delimiter: str, where: str
             long = None if len(text) <= MAX_CSV_FIELD_CHARS else next(
                 (j for j, f in enumerate(row) if len(f) > MAX_CSV_FIELD_CHARS), None)
             if long is not None:
-                col = f"column {long + 1}"
-                if header is not None and long < len(header):
-                    col += f" ({header[long]!r})"
                 raise TrajectoryError(
-                    f"{where}: line {number}, {col}: a field of {len(row[long])} characters "
+                    f"{where}: line {number}, {_column_label(long, header)}: a field of {len(row[long])} characters "
                     f"(more than {MAX_CSV_FIELD_CHARS}), starting {_excerpt(row[long])}; is "
                     f"the delimiter right (it is {delimiter!r}) and every quote closed?"
                 )
