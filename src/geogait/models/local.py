@@ -19,7 +19,6 @@ point (footnote 3 of §2.5.1).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -29,6 +28,7 @@ from ..fourier import FourierSeries
 from ..gait import phase_grid
 from ..groups import SE2, get_group
 from .blocks import LocalOffsets, RegressorBlock, block_from_dict
+from .quality import PhaseAverageModel
 from ._local import LocalFitInfo, ModelFitError, neighbourhoods, smooth_over_phase, solve_local
 
 __all__ = ["PhaseLocalModel", "OUTPUT_CHANNELS", "register_output", "MODEL_KINDS", "register_model",
@@ -414,7 +414,7 @@ class PhaseLocalModel:
 
 
 #: Model kinds a model file may name, by :attr:`PhaseLocalModel.kind` (a whitelist; see :func:`model_from_state`).
-MODEL_KINDS: dict[str, type] = {PhaseLocalModel.kind: PhaseLocalModel}
+MODEL_KINDS: dict[str, type] = {PhaseLocalModel.kind: PhaseLocalModel, PhaseAverageModel.kind: PhaseAverageModel}
 
 
 def register_model(cls):
@@ -448,11 +448,3 @@ def model_from_state(state: dict):
         raise FileFormatError(f"model_from_state: a {kind} state that does not fit its kind "
                               f"({type(exc).__name__}: {exc})") from None
 
-
-def _register_baseline():
-    from .quality import PhaseAverageModel
-
-    register_model(PhaseAverageModel)
-
-
-_register_baseline()
