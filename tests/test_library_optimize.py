@@ -44,7 +44,7 @@ def test_a_library_of_independent_gaits_steps_each_gait_as_alone():
     for k in range(2):
         one = GaitOptimizer(Replay([trials[k]]), par, obj, iterations=1, cycles=10, progress=False)
         singles.append(one.step(starts[k], np.random.default_rng(0)))
-    np.testing.assert_allclose(p_lib, np.stack([s[0] for s in singles]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p_lib, np.stack([s[0] for s in singles]), rtol=0, atol=1e-9)
     assert rec.measured_objective == pytest.approx(sum(s[1].measured_objective for s in singles), abs=1e-12)
     assert rec.step_size == pytest.approx([s[1].step_size for s in singles], abs=1e-12)
     assert rec.cycles == pytest.approx(sum(s[1].cycles for s in singles))

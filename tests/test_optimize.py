@@ -164,8 +164,9 @@ def test_optimizer_climbs_from_a_reciprocal_gait(tmp_path):
     best_scaled = max(gait_motion(PurcellSwimmer(3), purcell_x_extremal_gait(s)).efficiency
                       for s in np.linspace(0.4, 1.0, 13))
     assert eff[-1] > 0.85 * best_scaled
-    # the model's predictions track what the trials measured
-    assert np.all(np.abs(res.predicted_objective[2:] - res.measured_objective[2:]) < 0.02)
+    # the model's predictions (at the incumbent) track what the accepted trials measured there
+    acc = np.array([r.accepted for r in res.records])
+    assert np.all(np.abs(res.predicted_objective[2:] - res.measured_objective[2:])[acc[2:]] < 0.02)
 
 
 def test_oracle_finds_a_straight_gait_better_than_random_ones():
@@ -199,17 +200,21 @@ def test_optimizer_validation(tmp_path):
 
 
 def test_adaptive_radius_follows_the_trust_region_rule(tmp_path):
-    opt, _ = _optimizer(tmp_path, 3)
+    from geogait.optimize import RADIUS_GROW, RADIUS_SHRINK
+
+    opt, _ = _optimizer(tmp_path, 3, max_radius=2.0)
     prev = lambda radius: {"measured_objective": 0.10, "predicted_objective": 0.10, "predicted_next": 0.11,
                            "radius": radius}
-    assert opt._radius(None, 0.1) == 1.0
-    # the previous step predicted a gain of 0.01; this trial realised 0.001 (rho 0.1): shrink 4x
-    assert opt._radius(prev(0.5), 0.101) == pytest.approx(0.125)
-    # realised 0.009 (rho 0.9): grow 2x, capped at 1
-    assert opt._radius(prev(0.25), 0.109) == pytest.approx(0.5)
-    assert opt._radius(prev(1.0), 0.109) == pytest.approx(1.0)
-    # in between: unchanged
-    assert opt._radius(prev(0.5), 0.105) == pytest.approx(0.5)
+    assert opt._radius(None, 0.1) == opt.initial_radius
+    # the previous step predicted a gain of 0.01; this trial realised 0.0005 (rho 0.05): shrink
+    assert opt._radius(prev(0.5), 0.1005) == pytest.approx(0.5 / RADIUS_SHRINK)
+    # realised 0.009 (rho 0.9): grow, capped at max_radius
+    assert opt._radius(prev(0.25), 0.109) == pytest.approx(0.25 * RADIUS_GROW)
+    assert opt._radius(prev(2.0), 0.109) == pytest.approx(2.0)
+    # in between (rho 0.2): unchanged
+    assert opt._radius(prev(0.5), 0.102) == pytest.approx(0.5)
+    # a step judged against the incumbent it came from, not the trial before (a rejected one)
+    assert opt._radius(prev(0.5), 0.1085, reference=(0.108, 0.0)) == pytest.approx(0.5 / RADIUS_SHRINK)
     fixed, _ = _optimizer(tmp_path, 3, adaptive=False)
     assert fixed._radius(prev(1.0), 0.05) == 1.0
 
@@ -221,13 +226,15 @@ def test_noise_aware_radius_judges_steps_against_the_trials_noise(tmp_path):
             "predicted_next": 0.101, "radius": 0.5}
     # a predicted gain of 0.001 under noise sigma ~0.004: the trial cannot judge it, so the radius grows
     # whatever was measured, unless the shortfall is significant (> 2 sigma)
-    assert opt._radius(prev, 0.098, 0.003) == pytest.approx(1.0)
-    assert classic._radius(prev, 0.098, 0.003) == pytest.approx(0.125)
-    assert opt._radius(prev, 0.09, 0.003) == pytest.approx(0.125)  # 0.011 short: 2.6 sigma
+    from geogait.optimize import RADIUS_GROW, RADIUS_SHRINK
+
+    assert opt._radius(prev, 0.098, 0.003) == pytest.approx(0.5 * RADIUS_GROW)
+    assert classic._radius(prev, 0.098, 0.003) == pytest.approx(0.5 / RADIUS_SHRINK)
+    assert opt._radius(prev, 0.09, 0.003) == pytest.approx(0.5 / RADIUS_SHRINK)  # 0.011 short: 2.6 sigma
     # a gain the trial can measure is judged by the classic rule
     big = dict(prev, predicted_next=0.13)
-    assert opt._radius(big, 0.101, 0.003) == pytest.approx(0.125)
-    assert opt._radius(big, 0.126, 0.003) == pytest.approx(1.0)
+    assert opt._radius(big, 0.101, 0.003) == pytest.approx(0.5 / RADIUS_SHRINK)
+    assert opt._radius(big, 0.126, 0.003) == pytest.approx(0.5 * RADIUS_GROW)
 
 
 def test_batch_standard_error_matches_the_spread_of_trial_means():
@@ -250,10 +257,10 @@ def test_batch_standard_error_matches_the_spread_of_trial_means():
 @pytest.mark.slow
 def test_radius_of_each_step_reflects_the_trial_just_run(tmp_path):
     """In a run, record k's radius is judged by trial k's measurement of the step of record k-1."""
-    opt, par = _optimizer(tmp_path, 4)
+    opt, par = _optimizer(tmp_path, 4, reject=False)
     res = opt.run(par.reciprocal([0, 1], 1.0), seed=3)
     recs = res.records
-    assert recs[0]["radius"] == 1.0
+    assert recs[0]["radius"] == opt.initial_radius
     for prev, rec in zip(recs, recs[1:]):
         assert rec["radius"] == pytest.approx(opt._radius(prev, rec["measured_objective"], rec["measured_se"]))
 
@@ -302,11 +309,12 @@ def test_rank_deficient_trial_is_refitted_with_a_ridge(tmp_path, monkeypatch):
 
 
 def test_momentum_direction_adds_the_previous_step(tmp_path):
-    """With momentum b the step is along unit(gradient) + b unit(previous step); b = 0 is the plain gradient."""
+    """With momentum b the gradient rule steps along unit(gradient) + b unit(previous step); b = 0 is the plain
+    gradient."""
     par = EllipseBumps(2, 10)
     p = par.reciprocal([0, 1], 1.0)
-    plain, _ = _optimizer(tmp_path, 1, momentum=0.0)
-    heavy, _ = _optimizer(tmp_path, 1, momentum=0.5)
+    plain, _ = _optimizer(tmp_path, 1, momentum=0.0, step_rule="gradient")
+    heavy, _ = _optimizer(tmp_path, 1, momentum=0.5, step_rule="gradient")
     prev = np.random.default_rng(4).standard_normal(par.n_params)
     d0 = plain.step(p, np.random.default_rng(0), None, prev)[0] - p  # momentum 0 ignores the previous step
     d1 = heavy.step(p, np.random.default_rng(0), None, prev)[0] - p  # same trial, same model, same gradient

@@ -639,3 +639,16 @@ def test_mask_input_is_checked():
         MaskedParametrization(par, [0, 0], np.zeros(par.n_params))
     with pytest.raises(ParametrizationError, match="values"):
         MaskedParametrization(par, [0], np.zeros(par.n_params - 1))
+
+
+def test_bump_basis_cache_returns_the_same_values_read_only():
+    from geogait.parametrize import _bump_basis, bump_basis
+
+    phi = np.linspace(0, 2 * np.pi, 128, endpoint=False)
+    a = bump_basis(phi, 12)
+    np.testing.assert_array_equal(a, _bump_basis(phi, 12, 2.0, False))
+    assert bump_basis(phi, 12) is a  # the same grid: the cached array
+    assert bump_basis(phi + 0.1, 12) is not a and not np.array_equal(bump_basis(phi + 0.1, 12), a)
+    np.testing.assert_array_equal(bump_basis(phi, 12, derivative=True), _bump_basis(phi, 12, 2.0, True))
+    with pytest.raises(ValueError):
+        a[0, 0] = 1.0  # read-only: a caller cannot corrupt the cache

@@ -120,10 +120,10 @@ def test_one_offline_step_from_a_recorded_trial(tmp_path):
     traj.save_npz(tmp_path / "trial_0.npz")
     traj.to_csv(tmp_path / "trial_1.csv")
 
-    live_p, live = GaitOptimizer(simulator, par, objective, iterations=1, progress=False).step(
+    live_p, live = GaitOptimizer(simulator, par, objective, iterations=1, cycles=30, progress=False).step(
         p0, np.random.default_rng(3))
     source = RecordedTrialSource(tmp_path, cost="cost")
-    offline = GaitOptimizer(source, par, objective, iterations=1, progress=False)
+    offline = GaitOptimizer(source, par, objective, iterations=1, cycles=30, progress=False)
     for _ in range(2):  # from the npz, then from the CSV: both exact copies of the trial
         p1, record = offline.step(p0, np.random.default_rng(12345))
         np.testing.assert_array_equal(p1, live_p)

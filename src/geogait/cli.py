@@ -1030,8 +1030,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "reciprocal start (no net motion, the scallop theorem) for a few iterations, printing "
                        "progress, and write demo.png (report) and demo.json into --out.")
     p.add_argument("--out", default="geogait-out", help="output folder (default: %(default)s)")
-    p.add_argument("--iterations", type=int, default=12, help="optimiser iterations (default: %(default)s)")
-    p.add_argument("--cycles", type=int, default=30, help="cycles per trial (default: %(default)s)")
+    p.add_argument("--iterations", type=int, default=30, help="optimiser iterations (default: %(default)s)")
+    p.add_argument("--cycles", type=int, default=10, help="cycles per trial (default: %(default)s)")
     _add_seed(p)
     _add_debug(p)
     p.set_defaults(func=cmd_demo)
@@ -1145,7 +1145,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bumps", type=int, default=30,
                    help=f"bumps per joint, {MIN_BUMPS} to {MAX_BUMPS} (default: %(default)s)")
     p.add_argument("--iterations", type=int, default=30, help="default: %(default)s")
-    p.add_argument("--cycles", type=float, default=30, help="cycles per trial (default: %(default)s)")
+    p.add_argument("--cycles", type=float, default=10, help="cycles per trial (default: %(default)s)")
     _add_seed(p)
     p.add_argument("--resume", action="store_true", help="continue the run checkpointed in --out")
     _add_output_options(p, "geogait-out/optimize", "output folder", quiet="no progress lines")

@@ -20,7 +20,7 @@ from .fileio import write_json
 __all__ = ["run_demo"]
 
 
-def run_demo(out_dir="geogait-out", *, iterations: int = 12, cycles: int = 30, seed: int = 0,
+def run_demo(out_dir="geogait-out", *, iterations: int = 30, cycles: int = 10, seed: int = 0,
              n_links: int = 3, verbose: bool = True) -> dict:
     """Run the demo, write ``demo.png`` and ``demo.json`` into ``out_dir``, return the figures."""
     from .objectives import StraightEfficiency
@@ -53,10 +53,12 @@ def run_demo(out_dir="geogait-out", *, iterations: int = 12, cycles: int = 30, s
     write_json(out_dir / "demo.json", figures, nonfinite="null")  # atomic; NaN/inf (none expected) as null
     if verbose:
         eff = figures["true_efficiency"]
-        net = np.asarray(figures["true_net_per_cycle"][-1])
-        print(f"true efficiency g_x/s (noiseless simulator): start {eff[0]:.4f}, final {eff[-1]:.4f}"
+        net = np.asarray(figures["best_true_net_per_cycle"])
+        print(f"true efficiency g_x/s (noiseless simulator): start {eff[0]:.4f}, best gait measured (trial "
+              f"{figures['best_iteration'] + 1}) {figures['best_true_efficiency']:.4f}"
               + ("" if reference is None else f" (the thesis's x-extremal gait: {reference:.4f})"))
-        print(f"final gait's net motion per cycle: x = {net[0]:+.4f}, y = {net[1]:+.4f} body lengths, "
-              f"theta = {net[2]:+.4f} rad; {figures['cycles_used']:.0f} cycles of data used")
+        print(f"best gait's net motion per cycle: x = {net[0]:+.4f}, y = {net[1]:+.4f} body lengths, "
+              f"theta = {net[2]:+.4f} rad; {figures['cycles_used']:.0f} cycles of data used, "
+              f"{len(figures['rejected_trials'])} trials rejected")
         print(f"wrote {png} and {out_dir / 'demo.json'} in {figures['wall_time_s']:.1f} s", flush=True)
     return figures

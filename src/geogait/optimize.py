@@ -24,15 +24,39 @@ optimised as a library of one; a :class:`~geogait.objectives.LibraryObjective`
 (e.g. coverage, Chapter III) scores K gaits together, and every gait's
 gradient is that of the library objective with respect to its own parameters.
 
-Beyond the thesis's rule, three options are on by default (each switchable
-to the thesis's behaviour; their measured effect is recorded in the project's
-closing notes of the optimisation work, and ``benchmarks/sample_efficiency.py``
-measures the defaults against CMA-ES and random search): an adaptive trust-region radius on the
-threshold (``adaptive``; :meth:`GaitOptimizer._radius`), judged against the
-trials' noise (``noise_aware``); and a heavy-ball direction (``momentum``):
-the unit gradient plus ``momentum`` times the unit previous step.
-Optionally (``backtrack=True``) the step is also halved, at most 6 times,
-until the model predicts an improvement over the current gait.
+Beyond the thesis's rule (``GaitOptimizer(..., **THESIS_RULE)`` restores it
+exactly), the defaults add what ``benchmarks/sample_efficiency.py``
+measured to need fewer cycles and to survive real plants (issue 12):
+
+* **all the data**: each step's models are refitted on the samples of every
+  earlier trial near the current gait, weighted by the Mahalanobis distance
+  of its gait (``pool``, ``pool_scale``; :mod:`geogait.trials`); with that,
+  short trials (``cycles=10``) buy more steps for the same robot time;
+* **the step rule** (``step_rule``, :mod:`geogait.steps`): the trust-region
+  subproblem on the model, a line search along the gradient inside
+  ``Z <= R`` until the models pool several trials, then a few L-BFGS
+  iterations on the model (``"auto"``); the thesis's step to the boundary
+  is ``"gradient"`` (with the heavy-ball ``momentum``);
+* **an adaptive radius** ``R`` on the threshold (``adaptive``,
+  :meth:`GaitOptimizer._radius`), judged against the trials' noise
+  (``noise_aware``), from ``initial_radius`` and between ``min_radius``
+  and ``max_radius``;
+* **steps that can be undone** (``reject``): a trial that measures worse
+  than the best gait so far by more than its noise is rejected, and the
+  next step starts from the best gait (:meth:`GaitOptimizer.step`); the
+  result reports the best gait (``x``, with its standard error) and the last
+  proposal (``x_last``);
+* **commanded and executed gaits** (``command_map``): the map from the
+  commanded to the executed gait (servo lag, saturation) is learned from
+  every trial (:mod:`geogait.command_map`), and candidates are evaluated at
+  the gait they will produce; on an ideal plant it is the identity and
+  changes nothing;
+* optionally (``model_choice=True``) the connection model is chosen at each
+  step by held-out Gamma between the Stokes and the quadratic block lists
+  (:mod:`geogait.models.selection`), recorded in each record's ``model``.
+
+Optionally (``backtrack=True``, gradient rule) the step is also halved, at
+most 6 times, until the model predicts an improvement over the current gait.
 
 The run returns an :class:`OptimizationResult` whose ``records`` are
 :class:`IterationRecord` objects; a ``callback(intermediate_result)`` in
@@ -63,13 +87,19 @@ from .phase import PHASER_MIN_CYCLES
 from .pipeline import fit_models
 from .predict import model_phases, predict_cycle
 from .progress import get_reporter
+from .steps import (STEP_RULES, exact_distance, natural_step, parameter_metric, quasi_newton_step, shape_jacobian,
+                    trust_region_step, whitening)
+from .trials import TrialData, pooled_models
 
 __all__ = ["ModelObjective", "GaitModel", "finite_difference_gradient", "mahalanobis_step", "GaitOptimizer",
            "IterationRecord", "OptimizationResult", "CheckpointError", "NonFiniteStepError", "StepSearchError",
-           "TrialTimeoutError", "RIDGE_FALLBACK", "DEFAULT_THRESHOLD"]
+           "TrialTimeoutError", "RIDGE_FALLBACK", "DEFAULT_THRESHOLD", "THESIS_RULE", "RunMemory"]
 
 #: Relative ridge of the refit when a trial leaves a phase's design rank-deficient.
 RIDGE_FALLBACK = 1e-6
+#: Cycles per trial: with the earlier trials pooled into each step's models, short trials buy more
+#: steps for the same robot time (benchmarks/sample_efficiency.py; the thesis uses 30).
+DEFAULT_CYCLES = 10
 #: Mahalanobis threshold of the step (thesis §2.6.2).
 DEFAULT_THRESHOLD = 9.5
 #: Relative tolerance of the bisection on Z(alpha) = threshold (thesis §2.6.2).
@@ -77,7 +107,14 @@ DEFAULT_RTOL = 0.05
 #: Trust-radius rule (:meth:`GaitOptimizer._radius`): shrink factor, growth factor, and the
 #: fractions of the predicted gain below which a step failed / above which it succeeded
 #: (the classic trust-region constants, Nocedal & Wright, Algorithm 4.1).
-RADIUS_SHRINK, RADIUS_GROW, RHO_FAIL, RHO_SUCCEED = 4.0, 2.0, 0.25, 0.75
+RADIUS_SHRINK, RADIUS_GROW, RHO_FAIL, RHO_SUCCEED = 2.0, 2.0, 0.1, 0.75
+#: Grow also when a step realised at least RHO_FAIL_GROW of its predicted gain and that gain is clear
+#: of the noise (a model that overpredicts every step by the same factor is no reason to stop growing).
+GROW_ON_CLEAR_GAIN, RHO_FAIL_GROW = True, 0.25
+#: Two rounds command the same gait when Z (eq. 2.22, in the first's noise) is below this; their
+#: measurements are then pooled into one estimate of that gait's objective.
+SAME_GAIT_Z = 0.5
+SAME_GAIT_PHASES = 64
 #: A shortfall counts as real only beyond this many standard errors of the two trials' difference.
 NOISE_SIGMAS = 2.0
 #: Contiguous batches of cycles for the standard error of a trial's objective.
@@ -93,9 +130,27 @@ DEFAULT_N_PHASES = 128
 DEFAULT_FD_STEP = 1e-4
 #: Floor of the adaptive trust radius, as a fraction of the threshold (keeps a run from freezing).
 DEFAULT_MIN_RADIUS = 1e-3
+#: Ceiling of the adaptive trust radius, as a multiple of the threshold: steps whose gains the
+#: trials confirm may grow past the single trial's threshold up to this factor (1: the thesis's cap).
+DEFAULT_MAX_RADIUS = 16.0
+#: The adaptive radius of the first step, as a multiple of the threshold.
+DEFAULT_INITIAL_RADIUS = 4.0
 #: Weight of the previous step's unit vector in the heavy-ball direction (0: the thesis's gradient).
 DEFAULT_MOMENTUM = 0.5
-_CHECKPOINT_VERSION = 2
+#: 3: the run's trials are saved beside the checkpoint (``<checkpoint>.trials/``) for pooling.
+_CHECKPOINT_VERSION = 3
+#: The options that make :class:`GaitOptimizer` follow the thesis's rule (§2.6.2) exactly: a
+#: fixed threshold, the plain gradient direction, each step from the newest trial alone.
+THESIS_RULE = {"adaptive": False, "momentum": 0.0, "pool": 0, "reject": False, "step_rule": "gradient",
+               "max_radius": 1.0, "initial_radius": 1.0, "command_map": False, "model_choice": False}
+#: Earlier trials pooled into each step's models at most (:mod:`geogait.trials`; 0: the newest alone).
+DEFAULT_POOL = 10
+#: Pooling scale, in units of the threshold: trial j's samples weigh exp(-Z_j / (2 pool_scale threshold)).
+DEFAULT_POOL_SCALE = 1.0
+#: Step rule (:mod:`geogait.steps`; "auto": "trust_region" until the models pool
+#: AUTO_QN_MIN_TRIALS trials, "quasi_newton" from then on).
+DEFAULT_STEP_RULE = "auto"
+AUTO_QN_MIN_TRIALS = 4
 
 
 class CheckpointError(GeogaitError, ValueError):
@@ -121,19 +176,42 @@ class GaitModel:
     parameters ``p`` is sampled at commanded phases ``psi_j = 2 pi j / N``,
     which are model phases ``psi_j - offset``, so every cycle starts at the
     commanded gait's phase 0 as it does on the robot and in the oracle.
+
+    ``command`` is ``(command_map, p_base)``: a learned
+    :class:`~geogait.command_map.CommandMap` and the commanded parameters of
+    the trial the models were fitted around. Candidates are then evaluated
+    at the gait the plant will *execute*, ``theta + L(commanded -
+    commanded_base)`` (:meth:`~geogait.command_map.CommandMap.predict_change`),
+    where ``theta`` is the models' own estimate of the executed gait: the
+    base gait is predicted exactly where the models are centred. None, or an
+    identity map, evaluates the commanded gait.
     """
 
     def __init__(self, fitted, parametrization: GaitParametrization, *, offset: float = 0.0,
-                 n_phases: int = DEFAULT_N_PHASES):
+                 n_phases: int = DEFAULT_N_PHASES, command=None):
         self.fitted, self.parametrization = fitted, parametrization
         self.offset, self.phases = float(offset), model_phases(n_phases)
+        self.command = None
+        if command is not None and not command[0].is_identity:
+            cmap, p_base = command
+            psi, phi = self.phases, self.phases - self.offset
+            self.command = (cmap, parametrization.shapes(p_base, psi), fitted.gait(phi),
+                            parametrization.phase_derivative(p_base, psi), fitted.gait.theta.derivative(1)(phi))
+
+    def shapes(self, p):
+        """The shapes (..., N, n) and phase derivatives the plant will execute for parameters (..., P)."""
+        psi = self.phases
+        r, dr = self.parametrization.shapes(p, psi), self.parametrization.phase_derivative(p, psi)
+        if self.command is None:
+            return r, dr
+        cmap, c0, e0, dc0, de0 = self.command
+        return cmap.predict_change(c0, e0, r), cmap.predict_change_derivative(dc0, de0, dr)
 
     def predict(self, p):
         """:class:`~geogait.predict.GaitPrediction` of parameters (..., P)."""
-        psi = self.phases
-        return predict_cycle(self.fitted.connection, self.fitted.metric,
-                             self.parametrization.shapes(p, psi), self.parametrization.phase_derivative(p, psi),
-                             period=self.fitted.gait.period, phases=psi - self.offset,
+        r, dr = self.shapes(p)
+        return predict_cycle(self.fitted.connection, self.fitted.metric, r, dr,
+                             period=self.fitted.gait.period, phases=self.phases - self.offset,
                              group=self.fitted.group)
 
 
@@ -161,22 +239,28 @@ def finite_difference_gradient(f, p, step: float = DEFAULT_FD_STEP) -> np.ndarra
 def mahalanobis_step(parametrization, p0, direction, gait_estimate, *, offset: float = 0.0,
                      threshold: float = DEFAULT_THRESHOLD, rtol: float = DEFAULT_RTOL,
                      n_phases: int = DEFAULT_N_PHASES,
-                     max_halvings: int = 60):
+                     max_halvings: int = 60, shapes=None):
     """The step ``alpha`` along ``direction`` with Z(alpha) = threshold (eq. 2.22), by bisection.
 
     Returns ``(alpha, Z(alpha))``. Z is evaluated at ``n_phases`` model
     phases with ``C(phi)`` from ``gait_estimate.covariance_at``. A zero
-    direction gives ``(0.0, 0.0)``.
+    direction gives ``(0.0, 0.0)``. ``shapes(p) -> (N, n)``, when given,
+    replaces the parametrization's samples; it samples the commanded phases
+    ``psi_j = 2 pi j / N`` (the executed gait of :meth:`GaitModel.shapes`).
     """
     direction = np.asarray(direction, dtype=float)
     if not np.any(direction):
         return 0.0, 0.0
     phi = model_phases(n_phases)
-    Cinv = np.linalg.inv(gait_estimate.covariance_at(phi))  # (N, n, n)
-    base = parametrization.shapes(p0, phi + offset)
+    if shapes is None:  # at commanded phases phi + offset, which are the model phases phi
+        Cinv = np.linalg.inv(gait_estimate.covariance_at(phi))  # (N, n, n)
+        shapes = lambda q: parametrization.shapes(q, phi + offset)
+    else:  # at commanded phases phi, which are the model phases phi - offset
+        Cinv = np.linalg.inv(gait_estimate.covariance_at(phi - offset))
+    base = shapes(p0)
 
     def Z(alpha):
-        return mahalanobis_distance(parametrization.shapes(p0 + alpha * direction, phi + offset) - base, Cinv)
+        return mahalanobis_distance(shapes(p0 + alpha * direction) - base, Cinv)
 
     # first guess from the quadratic growth of Z for a parametrization linear in p
     z1 = Z(1.0)
@@ -236,8 +320,18 @@ class IterationRecord:
     ``regularised``, ``measured_net`` (the mean net motion per cycle of the
     trial, a pose) and ``measured_cost`` (mean metric length per cycle).
     ``cycles`` counts every trial's cycles of this iteration, ``cycles_used``
-    all cycles so far. Indexing by field name (``record["radius"]``) is
-    supported (with ``get``, ``keys``, ``items``), as for the dicts of earlier versions.
+    all cycles so far. ``accepted`` says whether this trial became the
+    incumbent (False: it measured worse than the incumbent beyond its noise,
+    and the step was taken again from the incumbent), ``incumbent`` is the
+    iteration (0-based) whose gait the proposed step started from, and
+    ``best`` is the best gait's iteration so far (:meth:`GaitOptimizer._best`)
+    and ``best_objective``, ``best_se`` its pooled measurement;
+    ``n_pooled`` the number of trials whose samples entered the models of
+    each gait (:mod:`geogait.trials`), ``model`` the automatic model choice
+    (``model_choice=True``: the connection model chosen by held-out Gamma
+    and every candidate's score, :class:`~geogait.models.selection.ModelChoice`). Indexing by field name
+    (``record["radius"]``) is supported (with ``get``, ``keys``, ``items``),
+    as for the dicts of earlier versions.
     """
 
     measured_objective: float
@@ -255,6 +349,13 @@ class IterationRecord:
     measured_cost: float | list
     cycles_used: float = float("nan")
     wall_time_s: float = float("nan")
+    accepted: bool = True
+    incumbent: int = -1
+    n_pooled: int | list = 1
+    model: dict | list = dataclasses.field(default_factory=dict)
+    best: int = -1
+    best_objective: float = float("nan")
+    best_se: float = float("nan")
 
     def __getitem__(self, key):
         if key not in self.__dataclass_fields__:
@@ -281,7 +382,8 @@ class IterationRecord:
         if not isinstance(d, dict):
             raise CheckpointError(f"an iteration record must be a JSON object, got {type(d).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
-        missing = sorted(n for n in names - set(d) if n not in ("cycles_used", "wall_time_s"))
+        optional = {f.name for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING}
+        missing = sorted(n for n in names - set(d) if n not in optional)
         if missing:
             raise CheckpointError(f"an iteration record lacks {missing}")
         return cls(**{k: _nan_for_none(v) for k, v in d.items() if k in names})
@@ -302,9 +404,20 @@ class OptimizationResult(OptimizeResult):
     Attributes
     ----------
     x : ndarray (P,) or (K, P)
-        The parameters after the last step (of each gait of a library).
+        The best gait measured (:meth:`GaitOptimizer._best`: the accepted
+        gait with the highest lower confidence bound of its pooled
+        measurements; the start's parameters when no trial ran).
+    best_iteration, best_objective, best_se
+        Its iteration (0-based), pooled measured objective and standard error
+        (batch means; the winner of many noisy trials is likely to have
+        measured above its true value by about this much).
+    x_last : ndarray
+        The parameters after the last step (proposed, not yet run).
+    incumbents : ndarray (nit + 1, P) or (nit + 1, K, P)
+        The gait each step started from: row 0 the start, row i + 1 the
+        incumbent after iteration i (the recommended gait after i + 1 trials).
     params : ndarray (nit + 1, P) or (nit + 1, K, P)
-        Every iterate, the start first.
+        Every iterate, the start first (row i is the gait run in iteration i).
     nit : int
         Iterations (trials, or trial rounds for a library) done.
     success : bool
@@ -326,8 +439,19 @@ def _make_result(history, *, stopped: bool = False) -> OptimizationResult:
     arr = lambda key: np.array([r[key] for r in recs], dtype=float)
     done = len(recs)
     msg = f"completed {done} iterations" if not stopped else f"stopped by the callback after {done} iterations"
+    base = [int(r.get("incumbent", i)) if r.get("incumbent", -1) >= 0 else i for i, r in enumerate(recs)]
+    incumbents = np.concatenate([params[:1], params[base]]) if recs else params[:1]
+    measured = arr("measured_objective")
+    best, best_value, best_se = None, np.nan, np.nan
+    if recs and recs[-1].get("best", -1) >= 0:
+        best, best_value, best_se = int(recs[-1]["best"]), float(recs[-1]["best_objective"]), float(recs[-1]["best_se"])
+    elif recs and np.any(np.isfinite(measured)):
+        best = int(np.nanargmax(measured))
+        best_value, best_se = float(measured[best]), float(recs[best]["measured_se"])
     return OptimizationResult(
-        x=params[-1], params=params, nit=done, success=not stopped, message=msg,
+        x=params[best] if best is not None else params[-1], x_last=params[-1], incumbents=incumbents,
+        best_iteration=best, best_objective=best_value, best_se=best_se,
+        params=params, nit=done, success=not stopped, message=msg,
         fun=recs[-1]["predicted_next"] if recs else np.nan,
         measured_objective=arr("measured_objective"), predicted_objective=arr("predicted_objective"),
         predicted_next=arr("predicted_next"), step_size=arr("step_size"), mahalanobis_limit=arr("mahalanobis_limit"),
@@ -368,6 +492,39 @@ def _callback_style(callback) -> str:
     return "legacy" if len(required) >= 2 else "positional"
 
 
+@dataclass
+class RunMemory:
+    """What a run remembers between iterations: every round of trials and the incumbent.
+
+    ``rounds[i]`` holds the K :class:`~geogait.trials.TrialData` of iteration
+    i, ``params[i]`` its (K, P) parameters, ``measured[i]`` and
+    ``measured_se[i]`` its measured library objective; ``incumbent`` is the
+    index of the round the next step starts from, ``last_step`` (K, P) the
+    step proposed last, ``last_record`` its record, ``command_map`` the
+    commanded -> executed map learned from every trial so far.
+    """
+
+    rounds: list = dataclasses.field(default_factory=list)
+    params: list = dataclasses.field(default_factory=list)
+    measured: list = dataclasses.field(default_factory=list)
+    measured_se: list = dataclasses.field(default_factory=list)
+    incumbent: int | None = None
+    last_step: np.ndarray | None = None
+    last_record: IterationRecord | None = None
+    command_map: object = None  # the CommandMap learned from every trial (command_map=True)
+    accepted: list = dataclasses.field(default_factory=list)  # rounds that became the incumbent
+    precision: dict = dataclasses.field(default_factory=dict)  # (round, gait) -> C^-1 on the phase grid, cached
+    shapes: dict = dataclasses.field(default_factory=dict)  # (round, gait) -> commanded shapes on that grid
+    same: dict = dataclasses.field(default_factory=dict)  # (round, round) -> same commanded gait?
+
+    def add(self, params, trials, measured: float, measured_se: float) -> int:
+        self.rounds.append(list(trials))
+        self.params.append(np.array(params, dtype=float))
+        self.measured.append(float(measured))
+        self.measured_se.append(float(measured_se))
+        return len(self.rounds) - 1
+
+
 # --------------------------------------------------------------------------
 # the optimizer
 # --------------------------------------------------------------------------
@@ -385,7 +542,7 @@ class GaitOptimizer:
         What to maximise (default :class:`~geogait.objectives.Efficiency`);
         a library objective of K gaits makes the iterates (K, P).
 
-    Keyword-only: ``iterations`` (30), ``cycles`` per trial (30), ``threshold``
+    Keyword-only: ``iterations`` (30), ``cycles`` per trial (10), ``threshold``
     (9.5) and ``rtol`` (0.05) of the step search, ``n_phases`` at which
     candidates are sampled (128), ``fd_step`` of the gradient (1e-4),
     ``backtrack`` when the model predicts the full step to be worse (False),
@@ -400,16 +557,25 @@ class GaitOptimizer:
     still accepted), ``trial_timeout`` (seconds a trial may take before the
     run stops with :class:`TrialTimeoutError`; None waits for ever), ``limits``
     (a :class:`~geogait.hardware.JointLimits`: every gait is checked against
-    them, and always against plausibility, before its trial is run).
+    them, and always against plausibility, before its trial is run), and the
+    options of the module docstring: ``pool`` (10 trials) and ``pool_scale``
+    (1 threshold), ``step_rule`` ("auto"), ``max_radius`` (16) and
+    ``initial_radius`` (4, at most ``max_radius``), ``reject`` (True),
+    ``command_map`` (True), ``model_choice`` (False). :data:`THESIS_RULE`
+    holds the values of the thesis's rule.
     """
 
     def __init__(self, source, parametrization: GaitParametrization, objective=None, *,
-                 iterations: int = 30, cycles: float = 30, threshold: float = DEFAULT_THRESHOLD,
+                 iterations: int = 30, cycles: float = DEFAULT_CYCLES, threshold: float = DEFAULT_THRESHOLD,
                  rtol: float = DEFAULT_RTOL, n_phases: int = DEFAULT_N_PHASES, fd_step: float = DEFAULT_FD_STEP,
                  backtrack: bool = False, adaptive: bool = True, noise_aware: bool = True,
-                 min_radius: float = DEFAULT_MIN_RADIUS, momentum: float = DEFAULT_MOMENTUM,
+                 min_radius: float = DEFAULT_MIN_RADIUS, max_radius: float = DEFAULT_MAX_RADIUS,
+                 initial_radius: float | None = None,
+                 momentum: float = DEFAULT_MOMENTUM,
                  fit_options: dict | None = None, checkpoint=None, progress=True, callback=None,
-                 trial_timeout: float | None = None, limits=None):
+                 trial_timeout: float | None = None, limits=None, pool: int = DEFAULT_POOL,
+                 pool_scale: float = DEFAULT_POOL_SCALE, reject: bool = True,
+                 step_rule: str = DEFAULT_STEP_RULE, command_map: bool = True, model_choice: bool = False):
         if not hasattr(source, "run"):
             raise InputTypeError("GaitOptimizer: source must have a run(gait, cycles, rng) -> Trajectory method")
         if not isinstance(parametrization, GaitParametrization):
@@ -429,6 +595,14 @@ class GaitOptimizer:
             raise InputError(f"GaitOptimizer: min_radius must be in (0, 1], got {min_radius!r}")
         if not (np.isfinite(momentum) and momentum >= 0):
             raise InputError(f"GaitOptimizer: momentum must be >= 0, got {momentum!r}")
+        if isinstance(pool, bool) or int(pool) != pool or pool < 0:
+            raise InputError(f"GaitOptimizer: pool must be a number of trials >= 0, got {pool!r}")
+        if not (np.isfinite(pool_scale) and pool_scale > 0):
+            raise InputError(f"GaitOptimizer: pool_scale must be positive, got {pool_scale!r}")
+        if step_rule not in STEP_RULES:
+            raise InputError(f"GaitOptimizer: step_rule must be one of {list(STEP_RULES)}, got {step_rule!r}")
+        self.pool, self.pool_scale, self.reject, self.step_rule = int(pool), float(pool_scale), bool(reject), step_rule
+        self.command_map, self.model_choice = bool(command_map), bool(model_choice)
         self.source, self.parametrization = source, parametrization
         self.objective = Efficiency() if objective is None else objective
         self.library = as_library(self.objective)
@@ -437,6 +611,15 @@ class GaitOptimizer:
         self.threshold, self.rtol, self.n_phases, self.fd_step = float(threshold), float(rtol), int(n_phases), float(fd_step)
         self.backtrack, self.adaptive = bool(backtrack), bool(adaptive)
         self.min_radius = float(min_radius)
+        if not (np.isfinite(max_radius) and max_radius >= 1):
+            raise InputError(f"GaitOptimizer: max_radius must be >= 1, got {max_radius!r}")
+        self.max_radius = float(max_radius)
+        if initial_radius is None:
+            initial_radius = min(DEFAULT_INITIAL_RADIUS, self.max_radius)
+        if not (np.isfinite(initial_radius) and self.min_radius <= initial_radius <= self.max_radius):
+            raise InputError(f"GaitOptimizer: initial_radius must be between min_radius and max_radius, "
+                             f"got {initial_radius!r}")
+        self.initial_radius = float(initial_radius)
         self.momentum = float(momentum)
         self.noise_aware = bool(noise_aware)
         self.fit_options = dict(fit_options or {})
@@ -478,43 +661,187 @@ class GaitOptimizer:
         return values[0] if not self.is_library else list(values)
 
     # -- one iteration ------------------------------------------------------
-    def step(self, p, rng, previous=None, previous_step=None):
+    def step(self, p, rng, previous=None, previous_step=None, memory=None):
         """Run one trial per gait at parameters ``p`` and return ``(p_next, record)``.
 
-        ``previous`` is the record of the iteration before (None for the
-        first): with ``adaptive=True`` the step it proposed, which led to
-        ``p``, is judged by this iteration's measurement, and the radius set
-        accordingly. ``previous_step`` is the step that led to ``p``, for the
-        momentum direction (None for the first).
+        ``memory`` (a :class:`RunMemory`, kept by :meth:`run`) holds the
+        run's earlier trials: the incumbent (the gait the step that led to
+        ``p`` started from), the trials pooled into the models, and the last
+        step (momentum). Without it this is a first iteration, unless
+        ``previous`` (the record of the iteration before) and ``previous_step``
+        (the step that led to ``p``) are given, as in earlier versions: the
+        radius is then judged against ``previous`` and momentum uses
+        ``previous_step``. ``memory`` is updated in place.
+
+        The step that led here is judged against the incumbent it started
+        from (:meth:`_radius`). With ``reject=True`` a trial that measures
+        worse than the best gait so far (:meth:`_best`) by more than
+        ``NOISE_SIGMAS`` standard errors of the difference is rejected: the
+        next step starts from the best gait, with the radius the judgement
+        gave (smaller). Each gait's value is the pooled measurement of every
+        trial of (nearly) the same commanded gait (:meth:`_estimate`), so one
+        lucky trial does not hold the run back for long.
         """
         P = self._as_library_params(p)
         K = self.n_gaits
-        prev_steps = None if previous_step is None else np.asarray(previous_step, dtype=float).reshape(P.shape)
-        models, offsets, regs, nets, lengths, cycles = [], [], [], [], [], 0.0
-        for k in range(K):  # trials one after another, on one random stream
-            gait = self.parametrization.gait(P[k])
-            self._check_gait(gait, k)
-            trajectory = self._run_trial(gait, rng)
-            fitted, regularised = self._fit(trajectory)
-            if fitted.group != self.library.group:
-                raise InputError(f"GaitOptimizer: the trial's poses are on {fitted.group!r} but the objective "
-                                 f"scores motions on {self.library.group!r}; construct the objective with "
-                                 f"group={fitted.group.name!r}")
-            _, offset = fitted.gait.aligned_to(gait)  # commanded phase = estimated phase + offset
-            measured = measure_cycles(trajectory, fitted.phase + offset)  # cycles start at commanded phase 0
-            models.append(GaitModel(fitted, self.parametrization, offset=offset, n_phases=self.n_phases))
-            offsets.append(float(offset))
-            regs.append(regularised)
-            nets.append(measured.net)
-            lengths.append(measured.length)
-            cycles += float(trajectory.duration / fitted.gait.period)
+        memory = RunMemory() if memory is None else memory
+        trials = [self._trial(P[k], k, rng, memory) for k in range(K)]  # one after another, on one stream
+        cycles = float(sum(t.trajectory.duration / t.fitted.gait.period for t in trials))
         group = self.library.group
-        mean_nets = np.stack([group.mean(n, axis=0) for n in nets])
-        mean_lengths = np.array([length.mean() for length in lengths])
+        mean_nets = np.stack([group.mean(t.nets, axis=0) for t in trials])
+        mean_lengths = np.array([t.lengths.mean() for t in trials])
         measured = float(self.library(mean_nets, mean_lengths))
-        measured_se = _library_standard_error(self.library, nets, lengths)
-        radius = self._radius(previous, measured, measured_se)
+        measured_se = _library_standard_error(self.library, [t.nets for t in trials], [t.lengths for t in trials])
+        this = memory.add(P, trials, measured, measured_se)
 
+        inc = memory.incumbent
+        last = memory.last_record if memory.last_record is not None else previous
+        if inc is None:
+            reference = None if previous is None else (previous["measured_objective"], previous.get("measured_se", 0.0))
+        else:
+            reference = self._estimate(memory, inc)
+        radius = self._radius(last, measured, measured_se, reference=reference)
+        accepted = True
+        if self.reject and inc is not None:
+            best = self._best(memory)
+            best_value, best_se = self._estimate(memory, best)
+            accepted = not (measured < best_value - NOISE_SIGMAS * float(np.hypot(best_se, measured_se)))
+            if not accepted:
+                memory.incumbent = best
+        if accepted:
+            memory.incumbent = this
+            memory.accepted.append(this)
+        best = self._best(memory)
+        best_value, best_se = self._estimate(memory, best)
+        base = memory.incumbent
+        P_base = memory.params[base]
+        if memory.last_step is not None:
+            prev_steps = memory.last_step if accepted else None
+        else:
+            prev_steps = None if previous_step is None else np.asarray(previous_step, dtype=float).reshape(P.shape)
+
+        models, offsets, regs, pooled, choices = [], [], [], [], []
+        for k in range(K):
+            fitted, n_pooled, reg, choice = self._models_around(memory, base, k)
+            trial = memory.rounds[base][k]
+            command = None if trial.pair is None else (memory.command_map, trial.params)
+            models.append(GaitModel(fitted, self.parametrization, offset=trial.offset, n_phases=self.n_phases,
+                                    command=command))
+            offsets.append(float(trial.offset))
+            regs.append(bool(reg))
+            pooled.append(int(n_pooled))
+            choices.append(choice)
+        P_next, predicted, predicted_next, alphas, zs, grad_norms = self._propose(P_base, models, radius, prev_steps,
+                                                                                  pooled)
+        memory.last_step = P_next - P_base
+        record = IterationRecord(
+            measured_objective=measured, measured_se=measured_se, predicted_objective=predicted,
+            predicted_next=predicted_next, step_size=self._per_gait(alphas), mahalanobis_limit=self._per_gait(zs),
+            gradient_norm=self._per_gait(grad_norms), phase_offset=self._per_gait(offsets),
+            regularised=self._per_gait(regs), radius=float(radius), cycles=cycles,
+            measured_net=self._per_gait([n.tolist() for n in mean_nets]),
+            measured_cost=self._per_gait([float(c) for c in mean_lengths]),
+            accepted=bool(accepted), incumbent=int(base), n_pooled=self._per_gait(pooled),
+            model=self._per_gait(choices), best=int(best), best_objective=float(best_value), best_se=float(best_se))
+        memory.last_record = record
+        return (P_next[0] if not self.is_library else P_next), record
+
+    def _same_gait(self, memory, i: int, j: int) -> bool:
+        """Rounds i and j commanded (nearly) the same gaits: Z < SAME_GAIT_Z for every gait (eq. 2.22, i's noise)."""
+        if i == j:
+            return True
+        if (i, j) in memory.same:
+            return memory.same[i, j]
+        psi = model_phases(SAME_GAIT_PHASES)
+        same = True
+        for k, trial in enumerate(memory.rounds[i]):
+            for r in (i, j):
+                if (r, k) not in memory.shapes:
+                    memory.shapes[r, k] = self.parametrization.shapes(memory.params[r][k], psi)
+            if (i, k) not in memory.precision:
+                memory.precision[i, k] = trial.precision(psi)
+            d = memory.shapes[j, k] - memory.shapes[i, k]
+            if mahalanobis_distance(d, memory.precision[i, k]) >= SAME_GAIT_Z:
+                same = False
+                break
+        memory.same[i, j] = same
+        return same
+
+    def _estimate(self, memory, i: int) -> tuple[float, float]:
+        """Round i's objective: the inverse-variance mean of the measurements of every round of the same gaits."""
+        same = [j for j in range(len(memory.rounds)) if self._same_gait(memory, i, j)]
+        values = np.array([memory.measured[j] for j in same])
+        se = np.array([memory.measured_se[j] for j in same])
+        if len(same) == 1 or not np.all(se > 0):
+            return float(memory.measured[i]), float(memory.measured_se[i])
+        w = 1.0 / se**2
+        return float(np.sum(w * values) / np.sum(w)), float(1.0 / np.sqrt(np.sum(w)))
+
+    def _best(self, memory) -> int:
+        """The accepted round with the highest :meth:`_estimate` (its lower confidence bound breaks ties)."""
+        rounds = memory.accepted or [memory.incumbent]
+        scores = [self._estimate(memory, i) for i in rounds]
+        return int(rounds[int(np.argmax([v - NOISE_SIGMAS * e for v, e in scores]))])
+
+    def _trial(self, params, k, rng, memory) -> TrialData:
+        """Run gait ``k`` at ``params``, fit its models, align its phase, measure its cycles."""
+        gait = self.parametrization.gait(params)
+        self._check_gait(gait, k)
+        trajectory = self._run_trial(gait, rng)
+        return self._trial_data(params, trajectory, memory)
+
+    def _trial_data(self, params, trajectory, memory) -> TrialData:
+        """Fit and measure one recorded trial; with ``command_map`` also teach the run's map.
+
+        The offset between commanded and estimated phase aligns the recorded
+        set-points with the commanded gait when the trial has them and the
+        map is on (:func:`geogait.command_map.observed_pair`: the servo's lag
+        then stays in the executed gait); otherwise the executed gait estimate
+        is aligned with the commanded gait.
+        """
+        fitted, regularised = self._fit(trajectory)
+        if fitted.group != self.library.group:
+            raise InputError(f"GaitOptimizer: the trial's poses are on {fitted.group!r} but the objective "
+                             f"scores motions on {self.library.group!r}; construct the objective with "
+                             f"group={fitted.group.name!r}")
+        gait = self.parametrization.gait(params)
+        pair = None
+        if self.command_map:
+            from .command_map import CommandMap
+
+            if memory.command_map is None:
+                memory.command_map = CommandMap(int(np.sum(trajectory.actuated_mask)))
+            pair = memory.command_map.add_trial(trajectory, fitted.phase, gait, period=fitted.gait.period,
+                                                n_phases=self.n_phases)
+            offset = pair.offset
+        else:
+            _, offset = fitted.gait.aligned_to(gait)  # commanded phase = estimated phase + offset
+        measured = measure_cycles(trajectory, fitted.phase + offset)  # cycles start at commanded phase 0
+        return TrialData(params=np.array(params, dtype=float), trajectory=trajectory, fitted=fitted,
+                         offset=float(offset), regularised=regularised, nets=np.asarray(measured.net),
+                         lengths=np.asarray(measured.length), pair=pair)
+
+    def _models_around(self, memory, base: int, k: int):
+        """Gait ``k``'s models around the trial of round ``base``, pooled over the run's trials (:mod:`geogait.trials`).
+
+        Returns ``(fitted, n_trials, regularised, choice)``; ``choice`` is the
+        model choice's record (``model_choice=True``), else ``{}``.
+        """
+        trial = memory.rounds[base][k]
+        candidates = None
+        if self.model_choice:
+            from .models.selection import default_candidates
+
+            candidates = default_candidates(trial.trajectory.shape_dim)
+        if self.pool == 0 and candidates is None:
+            return trial.fitted, 1, trial.regularised, {}
+        others = [r[k] for r in memory.rounds]
+        return pooled_models(others, trial, pool=self.pool, scale=self.pool_scale * self.threshold,
+                             ridge_fallback=RIDGE_FALLBACK, candidates=candidates)
+
+    def _propose(self, P, models, radius, prev_steps, pooled=None):
+        """The next parameters from ``P`` (K, P) by the step rule; with the predictions and per-gait step data."""
+        K = self.n_gaits
         now = [m.predict(P[k][None]) for k, m in enumerate(models)]
         now_nets = np.concatenate([pr.net for pr in now])  # (K, *pose)
         now_costs = np.concatenate([pr.cost for pr in now])  # (K,)
@@ -537,22 +864,34 @@ class GaitOptimizer:
                 f"{np.round(now_costs, 4).tolist()}); nothing was saved. Check the objective")
         P_next, alphas, zs, grad_norms = P.copy(), [], [], []
         for k in range(K):
-            grad = finite_difference_gradient(lambda c: library_value(k, c), P[k], self.fd_step)
-            direction = grad
+            f = lambda c, k=k: library_value(k, c)
+            grad = finite_difference_gradient(f, P[k], self.fd_step)
+            threshold = self.threshold * radius
             prev = None if prev_steps is None else prev_steps[k]
-            if self.momentum and prev is not None and np.any(prev) and np.any(grad):
-                direction = grad / np.linalg.norm(grad) + self.momentum * prev / np.linalg.norm(prev)
-            alpha, z = mahalanobis_step(self.parametrization, P[k], direction, models[k].fitted.gait,
-                                        offset=offsets[k], threshold=self.threshold * radius, rtol=self.rtol,
-                                        n_phases=self.n_phases)
-            if self.backtrack and alpha > 0:
-                fractions = 0.5 ** np.arange(BACKTRACK_HALVINGS + 1)  # 1, 1/2, ..., 1/64
-                values = library_value(k, P[k][None] + (alpha * fractions)[:, None] * direction)
-                better = np.flatnonzero(values > predicted)
-                alpha = float(alpha * fractions[better[0] if better.size else -1])
-            P_next[k] = P[k] + alpha * direction
-            bad = [name for name, v in (("gradient", grad), ("direction", direction), ("step size", alpha),
-                                        ("next parameters", P_next[k])) if not np.all(np.isfinite(v))]
+            if self.step_rule == "gradient":
+                direction = grad
+                if self.momentum and prev is not None and np.any(prev) and np.any(grad):
+                    direction = grad / np.linalg.norm(grad) + self.momentum * prev / np.linalg.norm(prev)
+                alpha, z = mahalanobis_step(self.parametrization, P[k], direction, models[k].fitted.gait,
+                                            offset=models[k].offset, threshold=threshold, rtol=self.rtol,
+                                            n_phases=self.n_phases,
+                                            shapes=None if models[k].command is None
+                                            else (lambda q, m=models[k]: m.shapes(q)[0]))
+                if self.backtrack and alpha > 0:
+                    fractions = 0.5 ** np.arange(BACKTRACK_HALVINGS + 1)  # 1, 1/2, ..., 1/64
+                    values = f(P[k][None] + (alpha * fractions)[:, None] * direction)
+                    better = np.flatnonzero(values > predicted)
+                    alpha = float(alpha * fractions[better[0] if better.size else -1])
+                dp = alpha * direction
+            else:
+                rule = self.step_rule
+                if rule == "auto":  # the model's curvature is trusted once it rests on several trials
+                    rule = "quasi_newton" if (pooled is not None and pooled[k] >= AUTO_QN_MIN_TRIALS) else "trust_region"
+                dp, z = self._metric_step(models[k], P[k], grad, f, predicted, threshold, rule)
+                alpha = float(np.linalg.norm(dp))
+            P_next[k] = P[k] + dp
+            bad = [name for name, v in (("gradient", grad), ("step", dp), ("next parameters", P_next[k]))
+                   if not np.all(np.isfinite(v))]
             if not np.isfinite(predicted):
                 bad.insert(0, "predicted objective")
             if bad:
@@ -566,14 +905,35 @@ class GaitOptimizer:
         nxt = [m.predict(P_next[k][None]) for k, m in enumerate(models)]
         predicted_next = float(self.library(np.concatenate([pr.net for pr in nxt]),
                                             np.concatenate([pr.cost for pr in nxt])))
-        record = IterationRecord(
-            measured_objective=measured, measured_se=measured_se, predicted_objective=predicted,
-            predicted_next=predicted_next, step_size=self._per_gait(alphas), mahalanobis_limit=self._per_gait(zs),
-            gradient_norm=self._per_gait(grad_norms), phase_offset=self._per_gait(offsets),
-            regularised=self._per_gait(regs), radius=float(radius), cycles=cycles,
-            measured_net=self._per_gait([n.tolist() for n in mean_nets]),
-            measured_cost=self._per_gait([float(c) for c in mean_lengths]))
-        return (P_next[0] if not self.is_library else P_next), record
+        return P_next, predicted, predicted_next, alphas, zs, grad_norms
+
+    def _metric_step(self, model, p0, grad, f, f0, threshold, rule):
+        """A ``"natural"`` or ``"trust_region"`` step (:mod:`geogait.steps`) within Z <= threshold; ``(dp, Z)``."""
+        psi = model.phases
+        shapes = lambda q: model.shapes(q)[0]
+        precision = np.linalg.inv(model.fitted.gait.covariance_at(psi - model.offset))
+        M = parameter_metric(shape_jacobian(shapes, p0, self.fd_step), precision)
+        if rule == "natural":
+            dp = natural_step(grad, whitening(M), threshold)
+        elif rule == "quasi_newton":
+            dp, _ = quasi_newton_step(f, lambda q: finite_difference_gradient(f, q, self.fd_step), p0, f0, M, threshold)
+        else:
+            dp, _ = trust_region_step(f, lambda q: finite_difference_gradient(f, q, self.fd_step), p0, f0, grad,
+                                      M, threshold)
+        z = exact_distance(shapes, p0, dp, precision)
+        if z > threshold * (1 + self.rtol):  # a parametrization nonlinear in p: shrink back onto Z = threshold
+            lo, hi = 0.0, 1.0
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                if exact_distance(shapes, p0, mid * dp, precision) > threshold:
+                    hi = mid
+                else:
+                    lo = mid
+                if hi - lo < 1e-3:
+                    break
+            dp = lo * dp
+            z = exact_distance(shapes, p0, dp, precision)
+        return dp, z
 
     def _check_gait(self, gait, k):
         """Refuse, before the trial, a gait beyond plausibility or beyond ``limits`` (:func:`~geogait.hardware.check_plausible_gait`).
@@ -670,8 +1030,10 @@ class GaitOptimizer:
             raise InputError("GaitOptimizer.run: give rng or seed, not both")
         if rng is None:
             rng = np.random.default_rng(seed)
+        memory = RunMemory()
         if resume and self.checkpoint is not None and self.checkpoint.exists():
             history, rng_state = self.load_checkpoint(rng)
+            memory = self._restore_memory(history)
             rng.bit_generator.state = rng_state
             p = np.asarray(history["params"][-1], dtype=float)
         else:
@@ -686,17 +1048,19 @@ class GaitOptimizer:
         try:
             for k in range(start, self.iterations):
                 t0 = time.perf_counter()
-                prev_step = (p - np.asarray(history["params"][-2])) if len(history["params"]) > 1 else None
-                p, record = self.step(p, rng, history["records"][-1] if history["records"] else None, prev_step)
+                p, record = self.step(p, rng, memory=memory)
                 cycles_used += record.cycles
                 record = dataclasses.replace(record, cycles_used=cycles_used,
                                              wall_time_s=time.perf_counter() - t0)
+                memory.last_record = record
                 history["records"].append(record)
                 history["params"].append(p.tolist())
                 if self.checkpoint is not None:
+                    self._save_trials(k, memory.rounds[k])  # before the checkpoint that refers to them
                     self._save(history, rng)
                 self.progress.update(k + 1, f"{cycles_used:.0f} cycles, {self.library.name} measured "
-                                            f"{record.measured_objective:.4g}, predicted "
+                                            f"{record.measured_objective:.4g}"
+                                            f"{'' if record.accepted else ' (rejected)'}, predicted "
                                             f"{record.predicted_objective:.4g} -> next {record.predicted_next:.4g}")
                 if style is not None:
                     try:
@@ -713,7 +1077,49 @@ class GaitOptimizer:
             self.progress.close()
         return _make_result(history, stopped=stopped)
 
-    def _radius(self, previous, measured: float, measured_se: float = 0.0) -> float:
+    # -- the trials of a checkpointed run ---------------------------------------
+    @property
+    def trials_dir(self) -> Path | None:
+        """Where a checkpointed run keeps its trials (``<checkpoint>.trials/``), for pooling after a resume."""
+        return None if self.checkpoint is None else self.checkpoint.with_name(self.checkpoint.name + ".trials")
+
+    def _trial_path(self, iteration: int, k: int) -> Path:
+        return self.trials_dir / f"iteration{iteration:05d}_gait{k}.npz"
+
+    def _save_trials(self, iteration: int, trials) -> None:
+        self.trials_dir.mkdir(parents=True, exist_ok=True)
+        for k, trial in enumerate(trials):
+            trial.trajectory.save_npz(self._trial_path(iteration, k))
+
+    def _restore_memory(self, history) -> RunMemory:
+        """Rebuild a run's memory from its checkpoint and saved trials (the fits are deterministic)."""
+        from .trajectory import Trajectory
+
+        memory = RunMemory()
+        records = history["records"]
+        for i, rec in enumerate(records):
+            P = self._as_library_params(history["params"][i])
+            trials = []
+            for k in range(self.n_gaits):
+                path = self._trial_path(i, k)
+                if not path.exists():
+                    raise CheckpointError(f"GaitOptimizer: checkpoint {self.checkpoint} needs the trial {path}, "
+                                          "which is missing (the run pools its earlier trials); restore the "
+                                          f"{self.trials_dir.name} directory beside the checkpoint, or start again")
+                trials.append(self._trial_data(P[k], Trajectory.load_npz(path), memory))
+            memory.add(P, trials, rec["measured_objective"], rec["measured_se"])
+            if rec.get("accepted", True):
+                memory.accepted.append(i)
+        if records:
+            last = records[-1]
+            inc = int(last.get("incumbent", len(records) - 1))
+            memory.incumbent = inc if 0 <= inc < len(records) else len(records) - 1
+            memory.last_step = (self._as_library_params(history["params"][-1])
+                                - memory.params[memory.incumbent])
+            memory.last_record = last
+        return memory
+
+    def _radius(self, previous, measured: float, measured_se: float = 0.0, *, reference=None) -> float:
         """Trust-region factor on the threshold, judged by the trial just measured.
 
         With ``adaptive=True`` the step that led here is judged by its
@@ -726,21 +1132,29 @@ class GaitOptimizer:
         than ``NOISE_SIGMAS sigma``; it grows :data:`RADIUS_GROW` times when
         the gain was realised (``d_meas > RHO_SUCCEED d_pred``) or when
         ``d_pred < sigma``, a step too small for the trial to judge. It stays
-        between ``min_radius`` and 1 (the thesis's threshold). Without the
+        between ``min_radius`` and 1 (the thesis's threshold). ``reference``
+        ``(measured, se)`` is the measurement the step is judged against when
+        it is not ``previous``'s: the incumbent's, which the step started from
+        (after a rejected trial they differ). Without the
         noise allowance (``noise_aware=False``, the classic rule) noisy
         measurements of small steps shrink the radius far more often than
         they grow it.
         """
-        if not self.adaptive or previous is None:
+        if not self.adaptive:
             return 1.0
+        if previous is None:
+            return self.initial_radius
         gain_pred = previous["predicted_next"] - previous["predicted_objective"]
-        gain_meas = measured - previous["measured_objective"]
-        sigma = float(np.hypot(previous.get("measured_se", 0.0), measured_se)) if self.noise_aware else 0.0
+        ref, ref_se = ((previous["measured_objective"], previous.get("measured_se", 0.0)) if reference is None
+                       else reference)
+        gain_meas = measured - ref
+        sigma = float(np.hypot(ref_se, measured_se)) if self.noise_aware else 0.0
         r = previous["radius"]
         if gain_pred <= 0 or (gain_meas < RHO_FAIL * gain_pred and gain_meas < gain_pred - NOISE_SIGMAS * sigma):
             r = r / RADIUS_SHRINK
-        elif gain_meas > RHO_SUCCEED * gain_pred or gain_pred < sigma:
-            r = min(1.0, RADIUS_GROW * r)
+        elif (gain_meas > RHO_SUCCEED * gain_pred or gain_pred < sigma
+              or (GROW_ON_CLEAR_GAIN and gain_meas > RHO_FAIL_GROW * gain_pred and gain_meas > NOISE_SIGMAS * sigma)):
+            r = min(self.max_radius, RADIUS_GROW * r)
         return float(max(r, self.min_radius))
 
     # -- checkpoints ----------------------------------------------------------
@@ -799,8 +1213,8 @@ class GaitOptimizer:
         if payload.get("format") != "geogait-checkpoint" or payload.get("version") != _CHECKPOINT_VERSION:
             raise CheckpointError(f"{where} has format {payload.get('format')!r} version {payload.get('version')!r}, "
                                   f"not geogait-checkpoint version {_CHECKPOINT_VERSION} (checkpoints of earlier "
-                                  "versions identified runs by repr; finish that run with the version that wrote "
-                                  "it, or start again)")
+                                  "versions lack what this version needs: a run's configuration, or its saved "
+                                  "trials; finish that run with the version that wrote it, or start again)")
         saved, mine = payload.get("config"), self.config()
         if saved != mine:
             for key in ("objective", "parametrization", "n_gaits", "cycles"):

@@ -18,6 +18,15 @@ yardstick must; ``straight=True`` maximises ``gamma - straight_weight (y^2 +
 theta^2)`` (body lengths, radians; weight 10) instead and reports the plain
 ``gamma`` of the gait it finds — the best efficiency of a gait that goes
 somewhere.
+
+Plants between the command and the body. Behind a position servo
+(:class:`~geogait.systems.ServoPlant`: lag, rate limit) the robot does not
+execute the gait it is commanded, so the best *commanded* gait is not the
+best gait of the bare system. :func:`optimize_servo_oracle` maximises the
+same objectives over commanded parameters, each scored on the executed
+gait: the servo's noise-free periodic steady state for that command
+(:func:`~geogait.systems.plants.servo_periodic_steady_state`, the set-points
+streamed at the driver's rate), vectorised over a batch of candidates.
 """
 
 from __future__ import annotations
@@ -25,12 +34,24 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult, minimize
 
+from .errors import InputError, InputTypeError
 from .objectives import STRAIGHT_WEIGHT, Efficiency, sidling_turning_penalty
 from .optimize import finite_difference_gradient
 from .predict import model_phases
-from .systems import cycle_motion
+from .systems import KinematicPlant, ServoPlant, cycle_motion
+from .systems.driver import DEFAULT_PERIOD
+from .systems.plants import servo_periodic_steady_state
 
-__all__ = ["true_objective", "optimize_oracle"]
+__all__ = ["true_objective", "optimize_oracle", "servo_executed_shapes", "servo_cycle_motion",
+           "servo_true_objective", "optimize_servo_oracle", "SERVO_SAMPLES_PER_CYCLE", "SERVO_SUBSTEPS"]
+
+#: Set-points per cycle streamed to a servo: the default of :class:`~geogait.systems.NoisyGaitDriver`,
+#: so the oracle's servo sees the command as the simulated robot's does.
+SERVO_SAMPLES_PER_CYCLE = 100
+#: Executed samples per set-point interval. On the 3-link reference stroke behind the servo of
+#: benchmarks/sample_efficiency.py the efficiency of 2 substeps is within 1e-4 (relative) of the
+#: continuous path (16 substeps); 1 substep is 3e-5 off in net motion, 1e-3 in efficiency.
+SERVO_SUBSTEPS = 2
 
 
 def true_objective(system, parametrization, objective=None, *, n_phases: int = 128):
@@ -66,6 +87,17 @@ def optimize_oracle(system, parametrization, starts, objective=None, *, n_phases
             return objective(net, motion.length) - sidling_turning_penalty(net, straight_weight)
     else:
         f = plain
+    best = _maximise(f, starts, maxiter=maxiter, fd_step=fd_step, gtol=gtol)
+    best.objective_value = float(plain(best.x[None])[0])
+    best.net = cycle_motion(system, parametrization.shapes(best.x, model_phases(n_phases))).net
+    return best
+
+
+def _maximise(f, starts, *, maxiter, fd_step, gtol) -> OptimizeResult:
+    """L-BFGS-B on ``-f`` from each start (batched central-difference gradients); the best result.
+
+    The result's ``fun`` is the maximum found and ``all`` lists every start's result.
+    """
     starts = np.atleast_2d(np.asarray(starts, dtype=float))
     results = []
     for p0 in starts:
@@ -78,7 +110,77 @@ def optimize_oracle(system, parametrization, starts, objective=None, *, n_phases
         res.fun = -res.fun
         results.append(res)
     best = max(results, key=lambda r: r.fun)
-    best.objective_value = float(plain(best.x[None])[0])
-    best.net = cycle_motion(system, parametrization.shapes(best.x, model_phases(n_phases))).net
     best.all = results
+    return best
+
+
+# -- behind a servo ------------------------------------------------------------------
+def _servo_system(servo, who):
+    if not isinstance(servo, ServoPlant):
+        raise InputTypeError(f"{who}: servo must be a ServoPlant, got {type(servo).__name__}")
+    if not isinstance(servo.plant, KinematicPlant):
+        raise InputError(f"{who}: the servo must drive a KinematicPlant (every joint executed as the servo "
+                         f"outputs it), got {servo.plant!r}")
+    return servo.plant.system
+
+
+def servo_executed_shapes(servo, parametrization, p, *, period: float = DEFAULT_PERIOD,
+                          samples_per_cycle: int = SERVO_SAMPLES_PER_CYCLE,
+                          substeps: int = SERVO_SUBSTEPS) -> np.ndarray:
+    """The executed cycle (..., samples_per_cycle * substeps, n) of commanded parameters ``p`` (..., P).
+
+    The command is sampled at ``samples_per_cycle`` phases ``2 pi k / N``
+    (time ``k period / N``) and streamed to ``servo``; the result is the
+    servo's periodic steady state, starting at the commanded phase 0.
+    """
+    _servo_system(servo, "servo_executed_shapes")
+    phi = 2 * np.pi * np.arange(int(samples_per_cycle)) / int(samples_per_cycle)
+    return servo_periodic_steady_state(servo, parametrization.shapes(np.asarray(p, dtype=float), phi), period,
+                                       substeps=substeps)
+
+
+def servo_cycle_motion(servo, parametrization, p, **options):
+    """Net motion per cycle and metric length of the executed steady state of commanded ``p`` (..., P).
+
+    A :class:`~geogait.systems.CycleMotion`; ``options`` as :func:`servo_executed_shapes`.
+    """
+    system = _servo_system(servo, "servo_cycle_motion")
+    return cycle_motion(system, servo_executed_shapes(servo, parametrization, p, **options))
+
+
+def servo_true_objective(servo, parametrization, objective=None, *, straight: bool = False,
+                         straight_weight: float = STRAIGHT_WEIGHT, **options):
+    """Batched ``f(p (..., P)) -> (...)``: the objective of the gait ``servo`` executes for command ``p``.
+
+    ``straight=True`` subtracts the sidling-and-turning penalty as
+    :func:`optimize_oracle` does; ``options`` as :func:`servo_executed_shapes`.
+    """
+    objective = Efficiency() if objective is None else objective
+    _servo_system(servo, "servo_true_objective")
+
+    def f(p):
+        motion = servo_cycle_motion(servo, parametrization, p, **options)
+        value = objective(motion.net, motion.length)
+        return value - sidling_turning_penalty(motion.net, straight_weight) if straight else value
+
+    return f
+
+
+def optimize_servo_oracle(servo, parametrization, starts, objective=None, *, maxiter: int = 500,
+                          fd_step: float = 1e-6, gtol: float = 1e-8, straight: bool = False,
+                          straight_weight: float = STRAIGHT_WEIGHT, **options):
+    """Maximise the objective of the *executed* gait over commanded parameters, from each start.
+
+    As :func:`optimize_oracle`, with every candidate scored on the servo's
+    noise-free periodic steady state (``options``: ``period``,
+    ``samples_per_cycle``, ``substeps`` of :func:`servo_executed_shapes`).
+    The result's ``x`` is the best commanded gait, ``fun`` its (penalised,
+    when ``straight``) objective, ``objective_value`` the plain objective of
+    its executed gait, ``net`` the executed gait's net motion per cycle.
+    """
+    f = servo_true_objective(servo, parametrization, objective, straight=straight,
+                             straight_weight=straight_weight, **options)
+    best = _maximise(f, starts, maxiter=maxiter, fd_step=fd_step, gtol=gtol)
+    best.objective_value = float(servo_true_objective(servo, parametrization, objective, **options)(best.x[None])[0])
+    best.net = servo_cycle_motion(servo, parametrization, best.x, **options).net
     return best

@@ -43,9 +43,33 @@ __all__ = ["parametrization_to_dict", "parametrization_from_dict", "GaitParametr
            "BasePointBumps", "MaskedParametrization", "ParametrizationError", "lock_joint", "bump_basis"]
 
 
+#: Bump bases kept for reuse: the optimizer samples every candidate on the same phase grid, and
+#: rebuilding the basis was most of the cost of ``shapes`` (``benchmarks/speed.py``).
+_BASIS_CACHE: dict = {}
+_BASIS_CACHE_SIZE = 64
+
+
 def bump_basis(phi, n_bumps: int, overlap: float = 2.0, *, derivative: bool = False) -> np.ndarray:
-    """Bump values w(phi - 2 pi k / N_o) (or their phase derivatives), shape (N, n_bumps)."""
+    """Bump values w(phi - 2 pi k / N_o) (or their phase derivatives), shape (N, n_bumps).
+
+    Bases of phase grids of at most 4096 phases are cached (keyed by the
+    phases' bytes) and returned read-only.
+    """
     phi = np.asarray(phi, dtype=float)
+    if phi.ndim == 1 and phi.size <= 4096:
+        key = (phi.tobytes(), int(n_bumps), float(overlap), bool(derivative))
+        hit = _BASIS_CACHE.get(key)
+        if hit is None:
+            if len(_BASIS_CACHE) >= _BASIS_CACHE_SIZE:
+                _BASIS_CACHE.clear()
+            hit = _bump_basis(phi, n_bumps, overlap, derivative)
+            hit.setflags(write=False)
+            _BASIS_CACHE[key] = hit
+        return hit
+    return _bump_basis(phi, n_bumps, overlap, derivative)
+
+
+def _bump_basis(phi, n_bumps, overlap, derivative):
     centres = 2 * np.pi * np.arange(n_bumps) / n_bumps
     x = (phi[:, None] - centres + np.pi) % (2 * np.pi) - np.pi  # wrapped distance to centre
     s = n_bumps / overlap

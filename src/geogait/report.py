@@ -80,7 +80,16 @@ def run_summary(system, parametrization, objective, result) -> dict:
     from .systems import cycle_motion
 
     motion = cycle_motion(system, parametrization.shapes(result.params, model_phases(256)))
-    return {"iterations": int(result.nit), "cycles_used": float(result.cycles_used[-1]),
+    extra = {}
+    if getattr(result, "incumbents", None) is not None:  # the gait recommended after each trial, and the best
+        rec = cycle_motion(system, parametrization.shapes(np.asarray(result.incumbents), model_phases(256)))
+        best = cycle_motion(system, parametrization.shapes(np.asarray(result.x)[None], model_phases(256)))
+        extra = {"true_efficiency_recommended": rec.efficiency.tolist(),
+                 "best_iteration": result.best_iteration, "best_measured_objective": float(result.best_objective),
+                 "best_measured_se": float(result.best_se), "best_true_efficiency": float(best.efficiency[0]),
+                 "best_true_net_per_cycle": best.net[0].tolist(),
+                 "rejected_trials": [i for i, r in enumerate(result.records) if not r.get("accepted", True)]}
+    return {**extra, "iterations": int(result.nit), "cycles_used": float(result.cycles_used[-1]),
             "measured_objective": result.measured_objective.tolist(),
             "predicted_objective": result.predicted_objective.tolist(),
             "true_efficiency": motion.efficiency.tolist(),

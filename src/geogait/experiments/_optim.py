@@ -1,9 +1,11 @@
 """Shared machinery of the optimisation studies (Figs. 2.7–2.9 and the 3-link sanity case).
 
 One *run* optimises a swimmer's gait from a reciprocal start with the
-data-driven optimizer against the noisy simulator, then scores every
-iterate's commanded gait on the true simulator (noiseless cost ``s``,
-forward displacement ``g_x``, efficiency ``g_x / s``). The objective of the
+data-driven optimizer against the noisy simulator, then scores on the true
+simulator (noiseless cost ``s``, forward displacement ``g_x``, efficiency
+``g_x / s``) the gait the optimizer recommends after each trial
+(``result.incumbents``: ``true_*``) and the gait each trial ran
+(``result.params``: ``true_efficiency_proposed``). The objective of the
 optimizer and of the oracle is
 :class:`~geogait.objectives.StraightEfficiency` (weight 10): plain
 efficiency rewards gaits that spin in place (see that class), which is not
@@ -17,6 +19,7 @@ the parametrization, :mod:`geogait.oracle`) is cached the same way.
 from __future__ import annotations
 
 import inspect
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +49,8 @@ def score_true(system, par, params, n_phases: int = 256) -> dict:
 
 def _optimizer_defaults() -> dict:
     """The GaitOptimizer defaults that shape a run (step rule, radius, direction), for the cache key."""
-    keep = ("threshold", "rtol", "n_phases", "fd_step", "backtrack", "adaptive", "noise_aware", "min_radius", "momentum")
+    keep = ("threshold", "rtol", "n_phases", "fd_step", "backtrack", "adaptive", "noise_aware", "min_radius", "momentum",
+            "max_radius", "pool", "pool_scale", "reject", "step_rule", "command_map", "model_choice")
     params = inspect.signature(GaitOptimizer.__init__).parameters
     return {k: params[k].default for k in keep if k in params}
 
@@ -76,12 +80,15 @@ def run_once(task: dict) -> dict:
                         progress=False,
                         checkpoint=None if cache is None else cache.with_suffix(".checkpoint.json"))
     res = opt.run(par.reciprocal(task["joints"], 1.0), rng=task_rng(task["seed"], task.get("stream", 0)), resume=True)
-    true = score_true(system, par, res.params)
-    out = {"task": _cache_key(task), "params": res.params,
+    true = score_true(system, par, res.incumbents)  # the gait recommended after each trial
+    proposed = score_true(system, par, res.params)  # the gait each trial ran
+    out = {"task": _cache_key(task), "params": res.params, "recommended_params": res.incumbents,
            "measured_objective": res.measured_objective, "predicted_objective": res.predicted_objective,
            "step_size": res.step_size, "cycles_used": res.cycles_used,
            "wall_time_s": [r["wall_time_s"] for r in res.records],
-           "true_efficiency": true["efficiency"], "true_cost": true["cost"], "true_net": true["net"]}
+           "accepted": [bool(r["accepted"]) for r in res.records],
+           "true_efficiency": true["efficiency"], "true_cost": true["cost"], "true_net": true["net"],
+           "true_efficiency_proposed": proposed["efficiency"]}
     out = _to_jsonable(out)
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
@@ -89,6 +96,9 @@ def run_once(task: dict) -> dict:
         ck = cache.with_suffix(".checkpoint.json")
         if ck.exists():
             ck.unlink()
+        trials = ck.with_name(ck.name + ".trials")  # the optimizer's saved trials (GaitOptimizer.trials_dir)
+        if trials.is_dir():
+            shutil.rmtree(trials)
     return out
 
 

@@ -63,7 +63,8 @@ def summarize(name, runs, orc, cfg, size, seed, out_dir, started, *, per_start: 
     disp = np.array([np.asarray(r["true_net"])[:, 0] for r in runs])
     final = eff[:, -1]
     # the gait a user would keep: the trial with the best *measured* objective (params[k] ran at trial k)
-    kept = np.array([e[int(np.argmax(r["measured_objective"]))] for r, e in zip(runs, eff)])
+    ran = [np.asarray(r.get("true_efficiency_proposed", r["true_efficiency"])) for r in runs]
+    kept = np.array([e[int(np.argmax(r["measured_objective"]))] for r, e in zip(runs, ran)])
     turning = np.array([np.asarray(r["true_net"])[-1, 2] for r in runs])
     oracle_eff = orc["efficiency"]
     cycles = np.array([r["cycles_used"][-1] for r in runs])

@@ -17,10 +17,12 @@ from .local import (MODEL_KINDS, OUTPUT_CHANNELS, PhaseLocalModel, model_from_st
 from .quality import PhaseAverageModel, gamma_abs, gamma_delta, gamma_rms
 from .stokes import (ConnectionCoefficients, MetricCoefficients, StokesConnectionModel, StokesMetricModel,
                      stokes_connection_blocks, stokes_metric_blocks)
+from .selection import ModelChoice, choose_model, cycles_from_phase, default_candidates, register_candidate
 
 __all__ = [
     "PhaseLocalModel", "RegressorBlock", "blocks", "StokesConnectionModel", "StokesMetricModel",
     "ConnectionCoefficients", "MetricCoefficients", "stokes_connection_blocks", "stokes_metric_blocks",
     "ModelFitError", "LocalFitInfo", "PhaseAverageModel", "gamma_abs", "gamma_rms", "gamma_delta",
     "MODEL_KINDS", "OUTPUT_CHANNELS", "model_from_state", "register_model", "register_output",
+    "ModelChoice", "choose_model", "cycles_from_phase", "default_candidates", "register_candidate",
 ]

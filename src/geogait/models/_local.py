@@ -90,16 +90,20 @@ def neighbourhoods(phase, r, gait, phases_m, *, n_unknowns, radius_scale=2.0,
     return idx, used
 
 
-def solve_local(X, Y, *, ridge=0.0, what="regression", phase=None):
+def solve_local(X, Y, *, ridge=0.0, what="regression", phase=None, weight=None):
     """Least squares ``X beta ~ Y`` with column scaling; returns beta, rank, residual RMS.
 
-    ``X`` (N, P), ``Y`` (N, k). Solved through the eigen-decomposition of the
+    ``X`` (N, P), ``Y`` (N, k); ``weight`` (N,) > 0 makes it weighted least
+    squares (rows scaled by ``sqrt(weight)``; the residual RMS is weighted too). Solved through the eigen-decomposition of the
     column-scaled Gram matrix (P x P; a few times faster than an SVD of X for
     the tall designs here); the numerical rank counts singular values above
     1e-5 of the largest. Raises :class:`ModelFitError` when rank-deficient
     and ``ridge == 0``.
     """
     N, P = X.shape
+    if weight is not None:
+        sw = np.sqrt(np.asarray(weight, dtype=float) / np.mean(weight))[:, None]
+        X, Y = X * sw, Y * sw
     scale = np.sqrt(np.mean(X**2, axis=0))
     scale[scale == 0] = 1.0
     Xs = X / scale

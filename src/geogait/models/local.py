@@ -234,17 +234,30 @@ class PhaseLocalModel:
         return any(b.needs_acceleration for b in blocks)
 
     def fit_arrays(self, phase, r, rdot, y, gait, *, rddot=None, output_names=None,
-                   group=SE2) -> "PhaseLocalModel":
+                   group=SE2, sample_weight=None) -> "PhaseLocalModel":
         """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), outputs y (T, k) or (T,).
 
         ``rddot`` (T, n) is needed when a block uses accelerations. ``gait``
         has ``theta(phi)``, ``theta_dot(phi)``, ``covariance_at(phi)`` and
         ``period`` (:class:`geogait.gait.GaitEstimate`). ``group`` is that of
         the trial's poses (stored as ``group_``; prediction of net motions
-        composes on it).
+        composes on it). ``sample_weight`` (T,) >= 0 weights each sample's
+        row in every local least-squares problem (samples of weight 0 are
+        dropped; e.g. samples of earlier trials pooled by their distance to
+        this gait, :class:`geogait.optimize.GaitOptimizer`).
         """
         who = f"{type(self).__name__}.fit"
         phase, r, rdot, y, rddot = _check_arrays(who, phase, r, rdot, y, rddot)
+        weight = None
+        if sample_weight is not None:
+            weight = np.asarray(sample_weight, dtype=float)
+            if weight.shape != phase.shape or not np.all(np.isfinite(weight)) or np.any(weight < 0):
+                raise InputError(f"{who}: sample_weight must be {phase.shape} finite values >= 0, "
+                                 f"got shape {weight.shape}")
+            keep = weight > 0
+            if not np.all(keep):
+                phase, r, rdot, y, weight = phase[keep], r[keep], rdot[keep], y[keep], weight[keep]
+                rddot = None if rddot is None else rddot[keep]
         scalar = y.ndim == 1
         Y = y[:, None] if scalar else y
         n = r.shape[1]
@@ -269,7 +282,8 @@ class PhaseLocalModel:
                              deltaddot=None if rddot is None else rddot[sel] - thetaddot_m[m])
             X = self._design(blocks, x)
             try:
-                beta, rank, res = solve_local(X, Y[sel], ridge=self.ridge, what=type(self).__name__, phase=phases_m[m])
+                beta, rank, res = solve_local(X, Y[sel], ridge=self.ridge, what=type(self).__name__, phase=phases_m[m],
+                                              weight=None if weight is None else weight[sel])
             except ModelFitError:
                 failed.append(m)
                 continue

@@ -607,3 +607,76 @@ class ServoPlant(Plant):
     def _run(self, t, commanded):
         record = self.plant.run(t, self.executed(t, commanded))
         return dataclasses.replace(record, commanded=commanded)
+
+
+#: Cycles :func:`servo_periodic_steady_state` runs at most, and the change of the servo's state over
+#: one cycle (radians) below which the start-up transient counts as gone.
+STEADY_STATE_MAX_CYCLES = 200
+STEADY_STATE_TOLERANCE = 1e-12
+
+
+def servo_periodic_steady_state(servo: ServoPlant, commanded_cycle, period: float, *, substeps: int = 1,
+                                tol: float = STEADY_STATE_TOLERANCE,
+                                max_cycles: int = STEADY_STATE_MAX_CYCLES) -> np.ndarray:
+    """The executed cycle a :class:`ServoPlant` settles into when one commanded cycle repeats, noise-free.
+
+    ``commanded_cycle`` (..., N, n_u) holds the set-points of one cycle at
+    times ``k period / N``, k = 0..N-1 (the cycle repeats; the first point is
+    not repeated at the end); any leading axes are a batch of gaits, solved
+    together. The servo runs the set-points exactly as :meth:`ServoPlant.executed`
+    does (set-point ``u_{k+1}`` is the target over ``(t_k, t_{k+1}]``, each
+    interval solved exactly, with the rate limit), cycle after cycle from
+    ``y = u_0`` until the state at the start of a cycle changes by less than
+    ``tol`` (the servo contracts: the transient decays by ``exp(-t/tau)``
+    while the rate limit is not active). With ``substeps = s`` each interval
+    is also sampled at ``s - 1`` interior times (the target is unchanged
+    within it), so the executed path can be integrated more finely than the
+    set-points are streamed.
+
+    Returns the executed shapes (..., N s, n_u) at times ``j period / (N s)``,
+    j = 0..N s - 1: one cycle of the periodic steady state, starting at the
+    commanded cycle's phase 0. Raises :class:`PlantError` if it does not
+    settle within ``max_cycles`` cycles.
+    """
+    who = "servo_periodic_steady_state"
+    if not isinstance(servo, ServoPlant):
+        raise PlantError(f"{who}: servo must be a ServoPlant, got {type(servo).__name__}")
+    u = np.asarray(commanded_cycle, dtype=float)
+    if u.ndim < 2 or u.shape[-1] != servo.n_actuated or u.shape[-2] < 3 or not np.all(np.isfinite(u)):
+        raise PlantError(f"{who}: commanded_cycle must be finite with shape (..., N >= 3, {servo.n_actuated}) "
+                         f"(one cycle, one column per actuated joint), got {u.shape}")
+    if isinstance(period, bool) or not (np.isfinite(period) and period > 0):
+        raise PlantError(f"{who}: period must be a positive finite number (time units), got {period!r}")
+    if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+        raise PlantError(f"{who}: substeps must be a positive integer, got {substeps!r}")
+    s, N, tau = int(substeps), u.shape[-2], servo.time_constant
+    h = period / (N * s)
+    targets = np.roll(u, -1, axis=-2)  # interval k (after sample k) heads for set-point k + 1
+    out = np.empty(u.shape[:-2] + (N * s,) + u.shape[-1:])
+    y = u[..., 0, :].copy()
+    if servo.max_rate is None:
+        a = np.exp(-h / tau)
+
+        def advance(y, target):
+            return target + (y - target) * a
+    else:
+        R = servo.max_rate
+
+        def advance(y, target):  # the rule of ServoPlant.executed, on a whole batch
+            e = target - y
+            ramp = np.maximum(np.abs(e) - tau * R, 0.0) / R  # time spent at the rate limit
+            decay = np.exp(-np.maximum(h - ramp, 0.0) / tau)
+            tail = np.where(np.abs(e) > tau * R, np.sign(e) * tau * R, e) * decay
+            return np.where(ramp >= h, y + np.sign(e) * R * h, target - tail)
+
+    for _ in range(int(max_cycles)):
+        start = y.copy()
+        for k in range(N):  # one cycle: each interval starts where the last one ended
+            target = targets[..., k, :]
+            for j in range(s):
+                out[..., k * s + j, :] = y
+                y = advance(y, target)
+        if np.max(np.abs(y - start), initial=0.0) <= tol:
+            return out
+    raise PlantError(f"{who}: the servo did not settle within {max_cycles} cycles (last change "
+                     f"{np.max(np.abs(y - start)):.3g} rad > tol {tol:g}); raise max_cycles or tol")
