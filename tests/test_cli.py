@@ -28,6 +28,7 @@ def _png_ok(path):
     return path.stat().st_size > 20_000 and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_demo_improves_the_true_efficiency(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path), "--iterations", "5", "--cycles", "20", "--seed", "3"]) == 0
     out = capsys.readouterr().out
@@ -91,6 +92,7 @@ def test_help_teaches(command, capsys):
         assert word in text, (command, word)
 
 
+@pytest.mark.slow
 def test_installed_command_help():
     res = subprocess.run([sys.executable, "-m", "geogait", "--help"], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0 and "COMMAND" in res.stdout

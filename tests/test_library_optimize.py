@@ -59,6 +59,7 @@ def _coverage_optimizer(tmp_path, iterations, name, **kw):
     return opt, np.stack([par.reciprocal([0, 1], 1.0), par.reciprocal([0, 1], 1.0) + 0.2]), par
 
 
+@pytest.mark.slow
 def test_coverage_library_runs_checkpoints_and_resumes(tmp_path):
     full, p0, par = _coverage_optimizer(tmp_path, 2, "full.json")
     a = full.run(p0, seed=3)

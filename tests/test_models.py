@@ -181,6 +181,7 @@ def test_fit_errors_are_explicit():
         StokesConnectionModel(n_phases=2)
 
 
+@pytest.mark.slow
 def test_estimation_side_never_imports_simulators():
     estimation = ["geogait", "geogait.models", "geogait.models.stokes", "geogait.trajectory", "geogait.fourier",
                   "geogait.phase", "geogait.gait", "geogait.pipeline", "geogait.predict", "geogait.optimize",

@@ -30,6 +30,7 @@ class HangsOnSecondTrial:
         return self.inner.run(gait, cycles, rng)
 
 
+@pytest.mark.slow
 def test_a_hung_trial_source_stops_the_run_and_keeps_the_checkpoint(tmp_path):
     source = HangsOnSecondTrial()
     opt = GaitOptimizer(source, PAR, StraightEfficiency(), iterations=3, cycles=10, progress=False,

@@ -216,6 +216,7 @@ def test_dask_uses_the_current_client_and_leaves_it_open(dask_cluster):
     assert {pid for _, pid in out} <= workers
 
 
+@pytest.mark.slow
 def test_dask_unreachable_scheduler_is_a_clear_error():
     pytest.importorskip("distributed")
     import socket

@@ -174,6 +174,7 @@ class SabotagedSource:
         return traj
 
 
+@pytest.mark.slow
 def test_a_worse_trial_is_rejected_and_the_next_step_restarts_from_the_incumbent():
     par = EllipseBumps(2, 6)
     opt = GaitOptimizer(SabotagedSource(bad=3), par, Efficiency(), iterations=4, cycles=10, progress=False)
@@ -197,6 +198,7 @@ def test_a_worse_trial_is_rejected_and_the_next_step_restarts_from_the_incumbent
     assert all(r.n_pooled == 1 for r in res_t.records)
 
 
+@pytest.mark.slow
 def test_pooling_grows_with_the_run_and_resume_needs_the_saved_trials(tmp_path):
     par = EllipseBumps(2, 6)
     ck = tmp_path / "ck.json"

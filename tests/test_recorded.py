@@ -111,6 +111,7 @@ def test_bad_arguments(tmp_path):
         RecordedTrialSource([])
 
 
+@pytest.mark.slow
 def test_one_offline_step_from_a_recorded_trial(tmp_path):
     """Fit and propose from a saved trial: the same step as running the simulator live, and a better gait."""
     sw, par, objective = PurcellSwimmer(3), EllipseBumps(2, 10), StraightEfficiency()

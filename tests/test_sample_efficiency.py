@@ -198,6 +198,7 @@ def test_ratio_bounds(bench):
     assert bench.ratio(0.0, 0.0, 1800, 900)["note"] == "reached at the start"  # no 0 / 0
 
 
+@pytest.mark.slow
 def test_tiny_servo_run_of_every_new_path(bench, tmp_path, monkeypatch):
     """geogait, thesis, a variant and cma-es-ellipse behind the servo from the reference start, end to end."""
     pytest.importorskip("cma")
