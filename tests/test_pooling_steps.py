@@ -281,3 +281,18 @@ def test_an_ideal_plant_learns_the_identity_and_changes_nothing():
     model = GaitModel(trial.fitted, par, offset=trial.offset, command=(memory.command_map, trial.params))
     assert model.command is None
     np.testing.assert_array_equal(model.shapes(p)[0], par.shapes(p, model.phases))
+
+
+@pytest.mark.slow
+def test_model_choice_is_made_on_the_trial_and_recorded():
+    """model_choice=True: the connection is the candidate with the best held-out Gamma, named in the record."""
+    par = EllipseBumps(2, 6)
+    opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), par, Efficiency(), iterations=2, cycles=10,
+                        progress=False, model_choice=True)
+    res = opt.run(par.pack(a=[1.0, 0.9], phase=[0.0, 1.3]), seed=4)
+    for rec in res.records:
+        choice = rec.model
+        assert choice["name"] in ("stokes", "quadratic")
+        assert set(choice["scores"]) >= {"stokes", "quadratic"}
+        best = max(choice["scores"].values())
+        assert choice["scores"][choice["name"]] >= best - 3 * max(choice["score_se"].values())  # within the 1-SE rule
