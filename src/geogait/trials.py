@@ -84,13 +84,13 @@ def pool_weights(trials, base: TrialData, *, pool: int, scale: float) -> list[tu
     chosen = [(base, 1.0)]
     if pool <= 0:
         return chosen
-    others = []
-    for trial in trials:
-        if trial is base:
-            continue
-        w = float(np.exp(-gait_distance(trial, base) / (2.0 * scale)))
-        if w >= POOL_MIN_WEIGHT:
-            others.append((trial, w))
+    others = [t for t in trials if t is not base]
+    if not others:
+        return chosen
+    psi = model_phases(POOL_N_PHASES)  # the base's gait and noise once, every other trial's gait in one batch
+    z = mahalanobis_distance(np.stack([t.executed(psi) for t in others]) - base.executed(psi), base.precision(psi))
+    w = np.exp(-np.atleast_1d(z) / (2.0 * scale))
+    others = [(t, float(wt)) for t, wt in zip(others, w) if wt >= POOL_MIN_WEIGHT]
     others.sort(key=lambda tw: -tw[1])
     return chosen + others[:pool]
 
@@ -136,7 +136,13 @@ def pooled_models(trials, base: TrialData, *, pool: int, scale: float, ridge_fal
             met = refit(fitted.metric, lambda t: t.trajectory.cost_rate, ["cost_rate"], ridge)
         return conn, met
 
-    regularised = base.regularised
+    def with_fallback(fit):
+        """``fit(ridge)`` without a ridge, or with the fallback ridge on a rank-deficient design."""
+        try:
+            return fit(0.0), False
+        except ModelFitError:
+            return fit(ridge_fallback), True
+
     record = {}
     if candidates is not None:
         from .models.selection import choose_model, cycles_from_phase
@@ -148,20 +154,13 @@ def pooled_models(trials, base: TrialData, *, pool: int, scale: float, ridge_fal
                               cycle=labels, rddot=acc, sample_weight=weight,
                               output_names=list(group.velocity_names), group=group)
         record = choice.to_dict()
-        conn = choice.model
-        met = fitted.metric
+        conn, met, refitted = choice.model, fitted.metric, False
         if len(chosen) > 1 and fitted.metric is not None and all(t.trajectory.cost_rate is not None for t, _ in chosen):
-            try:
-                met = refit(fitted.metric, lambda t: t.trajectory.cost_rate, ["cost_rate"], 0.0)
-            except ModelFitError:
-                met = refit(fitted.metric, lambda t: t.trajectory.cost_rate, ["cost_rate"], ridge_fallback)
-                regularised = True
-        return dataclasses.replace(fitted, connection=conn, metric=met), len(chosen), regularised, record
-    try:
-        conn, met = fit_both(0.0)
-    except ModelFitError:
-        conn, met = fit_both(ridge_fallback)
-        regularised = True
+            met, refitted = with_fallback(
+                lambda ridge: refit(fitted.metric, lambda t: t.trajectory.cost_rate, ["cost_rate"], ridge))
+    else:
+        (conn, met), refitted = with_fallback(fit_both)
     if met is None:
         met = fitted.metric
-    return dataclasses.replace(fitted, connection=conn, metric=met), len(chosen), regularised, record
+    return (dataclasses.replace(fitted, connection=conn, metric=met), len(chosen), base.regularised or refitted,
+            record)
