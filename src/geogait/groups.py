@@ -87,6 +87,19 @@ DEFAULT_ROTATION_WEIGHT = 1.0 / math.pi
 SE3_ROTATION_ATOL = 1e-5
 
 
+def _twists(xi, eta, dim: int, where: str):
+    """Two twist arrays ``(..., dim)``, real or complex, or a GroupError."""
+    out = []
+    for name, x in (("xi", xi), ("eta", eta)):
+        x = np.asarray(x)
+        if not (np.issubdtype(x.dtype, np.number) and not np.issubdtype(x.dtype, np.bool_)):
+            raise GroupTypeError(f"{where}: {name} must be numeric, got dtype {x.dtype}")
+        if x.ndim == 0 or x.shape[-1] != dim:
+            raise GroupError(f"{where}: {name} must have shape (..., {dim}), got {x.shape}")
+        out.append(x if np.iscomplexobj(x) else x.astype(float, copy=False))
+    return out
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
@@ -240,6 +253,17 @@ class LieGroup(ABC):
     def cumprod(self, steps, axis: int = 0) -> np.ndarray:
         """Running products ``s_0 ··· s_k`` along ``axis``; same shape as ``steps``."""
 
+    def bracket(self, xi, eta) -> np.ndarray:
+        """Lie bracket ``[xi, eta]`` of twists ``(..., dim)`` (the matrix commutator ``XY - YX``).
+
+        It is the second-order term of composition,
+        ``log(exp(s xi) exp(s eta) exp(-s xi) exp(-s eta)) = s^2 [xi, eta] + O(s^3)``,
+        and the local Lie bracket of thesis eq. 2.7-2.8 is it applied to the
+        connection's columns. Complex inputs stay complex (for complex-step
+        differentiation).
+        """
+        raise NotImplementedError(f"{type(self).__name__} does not define its Lie bracket")
+
     def between(self, g, h) -> np.ndarray:
         """Relative motion ``g^-1 · h`` (``h`` in the body frame of ``g``)."""
         return self.compose(self.inverse(g), h)
@@ -367,6 +391,18 @@ class SE2Group(_TabulatedGroup):
     def identity(self, batch_shape=()):
         return np.zeros(tuple(batch_shape) + (3,))
 
+    def bracket(self, xi, eta):
+        """``[(v, w), (u, z)] = (w J u - z J v, 0)`` (thesis eq. 2.8).
+
+        With ``J`` the quarter turn ``(a, b) -> (-b, a)``: ``[xi, eta]_x = xi_y eta_w - eta_y xi_w``,
+        ``[xi, eta]_y = eta_x xi_w - xi_x eta_w``.
+        """
+        xi, eta = _twists(xi, eta, 3, f"{self.name}.bracket")
+        out = np.zeros(np.broadcast_shapes(xi.shape, eta.shape), dtype=np.result_type(xi, eta))
+        out[..., 0] = xi[..., 1] * eta[..., 2] - eta[..., 1] * xi[..., 2]
+        out[..., 1] = eta[..., 0] * xi[..., 2] - xi[..., 0] * eta[..., 2]
+        return out
+
     def distance(self, g, h, *, rotation_weight=DEFAULT_ROTATION_WEIGHT):
         return lie.se2_distance(g, h, angle_weight=rotation_weight)
 
@@ -428,6 +464,12 @@ class SE3Group(_TabulatedGroup):
 
     def translation(self, g):
         return self.check_poses(g, f"{self.name}.translation")[..., :3, 3]
+
+    def bracket(self, xi, eta):
+        """``[(v, w), (u, z)] = (w x u - z x v, w x z)`` (translation first, as the twists)."""
+        xi, eta = _twists(xi, eta, 6, f"{self.name}.bracket")
+        v, w, u, z = xi[..., :3], xi[..., 3:], eta[..., :3], eta[..., 3:]
+        return np.concatenate([np.cross(w, u) - np.cross(z, v), np.cross(w, z)], axis=-1)
 
     _maps = types.MappingProxyType(dict(
         exp=lie.se3_exp, log=lie.se3_log, compose=lie.se3_compose, inverse=lie.se3_inverse,
@@ -493,6 +535,11 @@ class Translations(LieGroup):
     def adjoint(self, g):
         g = self._poses(g, "g", f"{self.name}.adjoint")
         return np.broadcast_to(np.eye(self.dim), g.shape[:-1] + (self.dim, self.dim)).copy()
+
+    def bracket(self, xi, eta):
+        """Zero: translations commute."""
+        xi, eta = _twists(xi, eta, self.dim, f"{self.name}.bracket")
+        return np.zeros(np.broadcast_shapes(xi.shape, eta.shape), dtype=np.result_type(xi, eta))
 
     def between(self, g, h):
         where = f"{self.name}.between"

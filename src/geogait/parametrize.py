@@ -1,6 +1,6 @@
 """Gait parametrizations: flat parameter vectors <-> closed shape curves r(phi).
 
-Both families here are the thesis's ellipse-plus-bumps gaits, evaluated for
+The families here (two of them the thesis's ellipse-plus-bumps gaits) are evaluated for
 many parameter vectors and phases at once: ``p`` of shape ``(..., P)`` and
 phases ``phi`` of shape ``(N,)`` give shapes ``(..., N, n)``.
 
@@ -8,6 +8,8 @@ phases ``phi`` of shape ``(N,)`` give shapes ``(..., N, n)``.
   ``r_i = c_i + a_i sin(phi + phi_i) + sum_k u_ik w(phi - 2 pi k / N_o)``,
   parameters ``p_i = (c_i, a_i, phi_i, u_i0..u_i(N_o-1))``; for 8 joints at
   ``N_o = 30`` that is 264 parameters.
+* :class:`FourierStroke` — a truncated Fourier series per shape variable (the
+  smooth strokes of :mod:`geogait.geometry`).
 * :class:`BasePointBumps` — eqs. 3.10–3.12: ``r_i = c_i + (b_i - c_i) cos phi
   + a_i sin phi + sum_k u_ik w(phi - 2 pi k / N_o)`` with the bumps whose
   support contains ``phi = 0`` left out, so ``r(0) = b`` exactly (a gait
@@ -40,7 +42,8 @@ class ParametrizationError(GeogaitError, ValueError):
     """A parameter mask, a locked joint or a parametrization description is not valid."""
 
 __all__ = ["parametrization_to_dict", "parametrization_from_dict", "GaitParametrization", "EllipseBumps",
-           "BasePointBumps", "MaskedParametrization", "ParametrizationError", "lock_joint", "bump_basis"]
+           "BasePointBumps", "FourierStroke", "MaskedParametrization", "ParametrizationError", "lock_joint",
+           "bump_basis"]
 
 
 #: Bump bases kept for reuse: the optimizer samples every candidate on the same phase grid, and
@@ -378,7 +381,59 @@ def lock_joint(par: GaitParametrization, p, joint: int) -> MaskedParametrization
     return MaskedParametrization(base, free, held)
 
 
-PARAMETRIZATIONS = {"EllipseBumps": EllipseBumps, "BasePointBumps": BasePointBumps}
+class FourierStroke(GaitParametrization):
+    """A smooth closed stroke as a truncated Fourier series of phase (the geometry tools' optimal strokes).
+
+    ``r_i(phi) = c_i + sum_{k=1..K} (a_ik cos k phi + b_ik sin k phi)``;
+    flat layout ``[c (n), a (K, n) row by row, b (K, n)]``, ``n (1 + 2K)``
+    parameters, linear in all of them.
+    """
+
+    def __init__(self, shape_dim: int, n_harmonics: int = 5):
+        for name, v, lo in (("shape_dim", shape_dim, 1), ("n_harmonics", n_harmonics, 1)):
+            if isinstance(v, bool) or int(v) != v or v < lo:
+                raise ParametrizationError(f"FourierStroke: {name} must be an integer >= {lo}, got {v!r}")
+        self.shape_dim, self.n_harmonics = int(shape_dim), int(n_harmonics)
+        self.n_params = self.shape_dim * (1 + 2 * self.n_harmonics)
+
+    def __repr__(self):
+        return f"FourierStroke(shape_dim={self.shape_dim}, n_harmonics={self.n_harmonics})"
+
+    def joint_parameters(self, i: int) -> np.ndarray:
+        n, K = self.shape_dim, self.n_harmonics
+        if isinstance(i, bool) or int(i) != i or not -n <= i < n:
+            raise ParametrizationError(f"FourierStroke.joint_parameters: joint must be an integer in [0, {n}), got {i!r}")
+        return int(i) % n + n * np.arange(1 + 2 * K)
+
+    def _basis(self, phi, derivative=False):
+        k = np.arange(1, self.n_harmonics + 1)
+        kp = phi[:, None] * k
+        if derivative:
+            return np.column_stack([np.zeros_like(phi), -k * np.sin(kp), k * np.cos(kp)])
+        return np.column_stack([np.ones_like(phi), np.cos(kp), np.sin(kp)])  # (N, 1 + 2K)
+
+    def _coef(self, p):
+        p = self.check(p)
+        return p.reshape(p.shape[:-1] + (1 + 2 * self.n_harmonics, self.shape_dim))
+
+    def shapes(self, p, phi):
+        return self._basis(self._check_phi(phi)) @ self._coef(p)
+
+    def phase_derivative(self, p, phi):
+        return self._basis(self._check_phi(phi), derivative=True) @ self._coef(p)
+
+    def fit(self, phi, r) -> np.ndarray:
+        """Least-squares parameters of samples ``r`` (N, n) at phases ``phi`` (N,)."""
+        phi = self._check_phi(phi)
+        r = np.asarray(r, dtype=float)
+        if r.shape != (phi.size, self.shape_dim) or phi.size < 1 + 2 * self.n_harmonics:
+            raise ParametrizationError(f"FourierStroke.fit: need >= {1 + 2 * self.n_harmonics} samples of shape "
+                                       f"(N, {self.shape_dim}), got {r.shape}")
+        coef, *_ = np.linalg.lstsq(self._basis(phi), r, rcond=None)
+        return coef.reshape(-1)
+
+
+PARAMETRIZATIONS = {"EllipseBumps": EllipseBumps, "BasePointBumps": BasePointBumps, "FourierStroke": FourierStroke}
 
 
 def parametrization_to_dict(par: GaitParametrization) -> dict:
@@ -394,6 +449,8 @@ def parametrization_to_dict(par: GaitParametrization) -> dict:
     if name not in PARAMETRIZATIONS or type(par) is not PARAMETRIZATIONS[name]:
         raise TypeError(f"parametrization_to_dict: cannot describe {name}; known: "
                         f"{sorted(PARAMETRIZATIONS) + ['MaskedParametrization']}")
+    if isinstance(par, FourierStroke):
+        return {"type": name, "shape_dim": par.shape_dim, "n_harmonics": par.n_harmonics}
     return {"type": name, "shape_dim": par.shape_dim, "n_bumps": par.n_bumps, "overlap": par.overlap}
 
 
@@ -408,6 +465,8 @@ def parametrization_from_dict(spec: dict) -> GaitParametrization:
             free = np.asarray(spec["free"], dtype=int)
             return MaskedParametrization(base, free, np.asarray(spec["values"], dtype=float))
         cls = PARAMETRIZATIONS[spec["type"]]
+        if cls is FourierStroke:
+            return FourierStroke(int(spec["shape_dim"]), int(spec["n_harmonics"]))
         return cls(int(spec["shape_dim"]), int(spec["n_bumps"]), float(spec.get("overlap", 2.0)))
     except (KeyError, TypeError) as exc:
         raise ParametrizationError(

@@ -22,6 +22,9 @@ EXPERIMENTS: dict[str, str] = {
     "fig2_8": "geogait.experiments.fig2_8",
     "fig2_9": "geogait.experiments.fig2_9",
     "opt3link": "geogait.experiments.opt3link",
+    "geometry3link": "geogait.experiments.geometry3link",
+    "fig3_3": "geogait.experiments.fig3_3",
+    "fig4_4": "geogait.experiments.fig4_4",
 }
 
 

@@ -90,8 +90,15 @@ def neighbourhoods(phase, r, gait, phases_m, *, n_unknowns, radius_scale=2.0,
     return idx, used
 
 
-def solve_local(X, Y, *, ridge=0.0, what="regression", phase=None, weight=None):
+def solve_local(X, Y, *, ridge=0.0, what="regression", phase=None, weight=None, covariance=False):
     """Least squares ``X beta ~ Y`` with column scaling; returns beta, rank, residual RMS.
+
+    With ``covariance=True`` it also returns ``(U, S)``: the coefficients'
+    covariance is ``kron(S, U)`` (``cov(beta[:, a], beta[:, b]) = S[a, b] U``)
+    with ``U = (X^T X)^-1`` (P, P) — the ridge sandwich
+    ``(X^T X + L)^-1 X^T X (X^T X + L)^-1`` when regularised — and ``S`` (k, k)
+    the residual covariance with ``N - P`` degrees of freedom (the textbook
+    OLS standard errors, for noise independent across samples).
 
     ``X`` (N, P), ``Y`` (N, k); ``weight`` (N,) > 0 makes it weighted least
     squares (rows scaled by ``sqrt(weight)``; the residual RMS is weighted too). Solved through the eigen-decomposition of the
@@ -112,7 +119,9 @@ def solve_local(X, Y, *, ridge=0.0, what="regression", phase=None, weight=None):
     rhs = V.T @ (Xs.T @ Y)
     if ridge > 0:
         lam = ridge * np.sum(w) / P  # ridge * trace(Xs^T Xs) / P
-        beta = V @ (rhs / (w + lam)[:, None])
+        gain = 1.0 / (w + lam)
+        beta = V @ (rhs * gain[:, None])
+        ucov = (V * (w * gain**2)) @ V.T
     else:
         if rank < P:
             where = "" if phase is None else f" at phase {phase:.3f} rad"
@@ -122,9 +131,15 @@ def solve_local(X, Y, *, ridge=0.0, what="regression", phase=None, weight=None):
                 "regularise, or record more / noisier cycles"
             )
         beta = V @ (rhs / w[:, None])
+        ucov = (V / w) @ V.T
     beta = beta / scale[:, None]
     resid = Y - X @ beta
-    return beta, rank, np.sqrt(np.mean(resid**2, axis=0))
+    rms = np.sqrt(np.mean(resid**2, axis=0))
+    if not covariance:
+        return beta, rank, rms
+    U = ucov / np.outer(scale, scale)
+    S = resid.T @ resid / max(N - P, 1)
+    return beta, rank, rms, (U, S)
 
 
 def smooth_over_phase(phases_m, values, order):

@@ -276,20 +276,22 @@ class PhaseLocalModel:
             min_samples_factor=self.min_samples_factor)
         theta_m, thetadot_m = gait.theta(phases_m), gait.theta_dot(phases_m)
         thetaddot_m = gait_acceleration(gait, phases_m) if rddot is not None else None
-        betas, ranks, resid, failed = [], [], [], []
+        betas, ranks, resid, covs, failed = [], [], [], [], []
         for m, sel in enumerate(idx):
             x = LocalOffsets(delta=r[sel] - theta_m[m], deltadot=rdot[sel] - thetadot_m[m], thetadot=thetadot_m[m],
                              deltaddot=None if rddot is None else rddot[sel] - thetaddot_m[m])
             X = self._design(blocks, x)
             try:
-                beta, rank, res = solve_local(X, Y[sel], ridge=self.ridge, what=type(self).__name__, phase=phases_m[m],
-                                              weight=None if weight is None else weight[sel])
+                beta, rank, res, cov = solve_local(X, Y[sel], ridge=self.ridge, what=type(self).__name__,
+                                                   phase=phases_m[m], weight=None if weight is None else weight[sel],
+                                                   covariance=True)
             except ModelFitError:
                 failed.append(m)
                 continue
             betas.append(beta)
             ranks.append(rank)
             resid.append(res)
+            covs.append(cov)
         if failed:
             raise ModelFitError(
                 f"{type(self).__name__}: rank-deficient design at phases {np.round(phases_m[failed], 3).tolist()} "
@@ -306,7 +308,25 @@ class PhaseLocalModel:
         if len(self.output_names_) != Y.shape[1]:
             raise InputError(f"{who}: {len(self.output_names_)} output names for {Y.shape[1]} outputs")
         self.beta_, self.series_ = beta, smooth_over_phase(phases_m, beta, self.order)
+        self.coef_cov_ = np.stack([c[0] for c in covs])  # (M, P, P)
+        self.resid_cov_ = np.stack([c[1] for c in covs])  # (M, k, k)
         return self
+
+    def coefficient_covariance(self) -> tuple[np.ndarray, np.ndarray]:
+        """Uncertainty of the per-phase coefficients :attr:`beta_`: ``(U (M, P, P), S (M, k, k))``.
+
+        ``cov(beta_[m, a, :], beta_[m, b, :]) = S[m, a, b] U[m]`` (the OLS
+        standard errors of each phase's local regression; see
+        :func:`~geogait.models._local.solve_local`). The Fourier-smoothed
+        coefficients of :meth:`block_coefficients` average neighbouring phases
+        and are less uncertain than this. Models read from files written before
+        this was stored have none (``InputError``).
+        """
+        self._require_fitted()
+        if getattr(self, "coef_cov_", None) is None:
+            raise InputError(f"{type(self).__name__}: this model carries no coefficient covariance "
+                             "(it was saved by an older geogait); refit it")
+        return self.coef_cov_, self.resid_cov_
 
 
     @staticmethod
@@ -376,6 +396,7 @@ class PhaseLocalModel:
                 "scalar_output": bool(self.scalar_output_), "output_names": list(self.output_names_),
                 "group": self.group_.to_dict(),
                 "local": self.beta_, "series_coef": self.series_.coef,
+                "coef_cov": getattr(self, "coef_cov_", None), "resid_cov": getattr(self, "resid_cov_", None),
                 "gait": self.gait_.to_state(),
                 "info": {"phases": i.phases, "n_samples": i.n_samples, "radius": i.radius, "rank": i.rank,
                          "n_unknowns": int(i.n_unknowns), "residual_rms": i.residual_rms},
@@ -423,6 +444,15 @@ class PhaseLocalModel:
         model.output_names_ = names
         model.feature_names_ = [lab for b in blocks for lab in b.labels([f"r{j}" for j in range(n)])]
         model.beta_, model.series_ = local, series
+        model.coef_cov_ = model.resid_cov_ = None
+        if fitted.get("coef_cov") is not None and fitted.get("resid_cov") is not None:
+            U = np.asarray(fitted["coef_cov"], dtype=float)
+            S = np.asarray(fitted["resid_cov"], dtype=float)
+            k = local.shape[1]
+            if U.shape != (model.n_phases, P, P) or S.shape != (model.n_phases, k, k):
+                raise InputError(f"{cls.__name__}.from_state: coefficient covariances of shapes {U.shape}, "
+                                 f"{S.shape} do not fit {model.n_phases} phases, {k} outputs, {P} unknowns")
+            model.coef_cov_, model.resid_cov_ = U, S
         model._restore_extra(fitted.get("extra") or {})
         return model
 

@@ -6,7 +6,7 @@ estimation code (which never imports :mod:`geogait.systems`). All share the
 
 * :class:`GroundTruthModel` — eq. 2.15, ``A(r_n) rdot_n``.
 * :class:`AnalyticTaylorModel` — eq. 2.16, ``A(theta_n) rdot_n + dA/dr(theta_n) delta_n rdot_n``
-  with the derivative by central finite differences of the simulator's ``A``.
+  with the derivative of the simulator's ``A`` by complex step (or central differences).
 * :class:`TemplateModel` — eq. 2.17, ``A(theta_n) thetadot_n``.
 
 ``theta_n = theta(phi_n)`` and ``thetadot_n`` are the phase-matched points of
@@ -17,17 +17,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.derivatives import connection_jacobian
+
 __all__ = ["GroundTruthModel", "AnalyticTaylorModel", "TemplateModel", "connection_derivative"]
 
 
-def connection_derivative(system, r, step: float = 1e-5) -> np.ndarray:
-    """dA[..., k, i, j] = d A^k_i / d r_j by central differences, shape (..., 3, n, n)."""
-    r = np.asarray(r, dtype=float)
-    n = r.shape[-1]
-    E = step * np.eye(n)  # (n, n): perturbation j
-    plus = system.connection(r[..., None, :] + E)  # (..., j, 3, n)
-    minus = system.connection(r[..., None, :] - E)
-    return np.moveaxis((plus - minus) / (2 * step), -3, -1)
+def connection_derivative(system, r) -> np.ndarray:
+    """dA[..., k, i, j] = d A^k_i / d r_j, shape (..., 3, n, n): complex step where the system allows,
+    else fourth-order central differences (:func:`geogait.geometry.derivatives.connection_jacobian`)."""
+    return connection_jacobian(system.connection, r)[1]
 
 
 class GroundTruthModel:

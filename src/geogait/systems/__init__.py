@@ -10,6 +10,7 @@ the estimation side of geogait never imports them.
 from .base import LinkedDragSwimmer, StokesianSystem
 from .driver import DriverRecord, NoisyGaitDriver
 from .novel import ThreeBranchSwimmer, TwoSliderSwimmer
+from .paddle import PaddleBoat
 from .plants import (InertialPlant, KinematicPlant, PassiveJointPlant, Plant, PlantError, PlantRecord,
                      ServoPlant)
 from .purcell import PurcellSwimmer
@@ -18,7 +19,7 @@ from .simulate import CycleMotion, Simulation, chord_steps, cycle_motion, gait_m
 
 __all__ = [
     "StokesianSystem", "LinkedDragSwimmer", "PurcellSwimmer", "TwoSliderSwimmer",
-    "ThreeBranchSwimmer", "NoisyGaitDriver", "DriverRecord", "Simulation", "simulate",
+    "ThreeBranchSwimmer", "PaddleBoat", "NoisyGaitDriver", "DriverRecord", "Simulation", "simulate",
     "CycleMotion", "cycle_motion", "gait_motion", "purcell_x_extremal_gait",
     "serpenoid_gait", "reciprocal_gait", "simulate_gait", "chord_steps", "poses_from_steps",
     "Plant", "PlantRecord", "PlantError", "KinematicPlant", "PassiveJointPlant", "InertialPlant",

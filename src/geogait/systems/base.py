@@ -10,6 +10,14 @@ A Stokesian system is fully described by two shape-dependent fields
   with cost rate (dissipated power) ``rdot^T M(r) rdot``.
 
 Both are batched over any leading axes of ``r`` (``(..., n)``).
+
+Complex step. The built-in systems accept complex shapes and evaluate them
+with complex (analytic) arithmetic, so ``A(r + i h e_j).imag / h`` (``h``
+tiny, e.g. 1e-30) is the derivative ``dA/dr_j`` to rounding, and the real
+part is ``A(r)`` to a few ulp (complex BLAS/LAPACK kernels sum in another
+order than the real ones). Real input takes exactly the real code path. Implementations must therefore allocate arrays with the
+input's dtype and avoid non-analytic operations (``abs``, ``maximum``,
+comparisons of values, conjugation) on shape-dependent quantities.
 """
 
 from __future__ import annotations
@@ -24,8 +32,17 @@ __all__ = ["StokesianSystem", "LinkedDragSwimmer", "check_shapes"]
 
 
 def check_shapes(r, n: int, who: str) -> np.ndarray:
-    """Return ``r`` as a float array of shape (..., n), or raise ValueError."""
-    r = np.asarray(r, dtype=float)
+    """Return ``r`` as an array of shape (..., n), or raise ValueError.
+
+    Real (and integer, boolean, ...) input becomes a float array; complex
+    input stays complex (at least double precision), so that complex-step
+    differentiation, ``A(r + i h e_j).imag / h``, flows through the systems.
+    """
+    if np.iscomplexobj(r):
+        r = np.asarray(r)
+        r = r.astype(np.result_type(r, float), copy=False)
+    else:
+        r = np.asarray(r, dtype=float)
     if r.ndim == 0 or r.shape[-1] != n:
         raise ValueError(
             f"{who}: shapes must have shape (..., {n}), got {r.shape}"
@@ -109,7 +126,8 @@ class LinkedDragSwimmer(StokesianSystem):
         """Link centres and directions in the body frame, with derivatives.
 
         Returns ``p`` (..., N, 2), ``beta`` (..., N), ``dp`` (..., N, 2, n),
-        ``dbeta`` (..., N, n).
+        ``dbeta`` (..., N, n). ``r`` may be complex (complex step; see the
+        module docstring): the results must then be complex-analytic in ``r``.
         """
 
     def link_endpoints(self, r) -> np.ndarray:
@@ -122,7 +140,7 @@ class LinkedDragSwimmer(StokesianSystem):
         p, beta, dp, dbeta = self.link_frames(r)
         Rt = np.swapaxes(_rot(beta), -1, -2)  # R_i^T, (..., N, 2, 2)
         pperp = np.stack([-p[..., 1], p[..., 0]], -1)
-        T = np.zeros(beta.shape + (3, 3))
+        T = np.zeros(beta.shape + (3, 3), dtype=np.result_type(p, beta, float))
         T[..., :2, :2] = Rt
         T[..., :2, 2] = (Rt @ pperp[..., None])[..., 0]
         T[..., 2, 2] = 1.0

@@ -50,7 +50,7 @@ class TwoSliderSwimmer(StokesianSystem):
         r = check_shapes(r, 2, "TwoSliderSwimmer")
         d = self.d
         r1, r2 = r[..., 0], r[..., 1]
-        K = np.zeros(r.shape[:-1] + (3, 3))
+        K = np.zeros(r.shape[:-1] + (3, 3), dtype=np.result_type(r, float))
         K[..., 0, 0] = K[..., 1, 1] = 3 * d
         K[..., 2, 0] = -d * r2
         K[..., 2, 1] = -d * r1
@@ -58,6 +58,7 @@ class TwoSliderSwimmer(StokesianSystem):
         return np.linalg.solve(K, np.broadcast_to(self._rhs, r.shape[:-1] + (3, 2)))
 
     def connection_and_metric(self, r):
+        r = check_shapes(r, 2, "TwoSliderSwimmer")
         A = self.connection(r)
         r1, r2 = r[..., 0], r[..., 1]
         # sphere 1 at (r1, 0): v1 = (vx, vy + w r1) + (rdot1, 0)
@@ -116,8 +117,9 @@ class ThreeBranchSwimmer(LinkedDragSwimmer):
         p = np.concatenate([p_f, p_b], axis=-2)
         beta = np.concatenate([beta_f, beta_b], axis=-1)
         eye = np.eye(3)
-        dp = np.zeros(batch + (6, 2, 3))
+        dtype = np.result_type(r, float)  # complex r stays complex (complex step)
+        dp = np.zeros(batch + (6, 2, 3), dtype=dtype)
         dp[..., 3:, :, :] = 0.5 * L * uperp[..., :, :, None] * eye[:, None, :]
-        dbeta = np.zeros(batch + (6, 3))
+        dbeta = np.zeros(batch + (6, 3), dtype=dtype)
         dbeta[..., 3:, :] = eye
         return p, beta, dp, dbeta
