@@ -156,6 +156,7 @@ def test_simulate_fit_propose_loop(tmp_path, capsys):
     assert json.loads((tmp_path / "safe" / "params.json").read_text())["limits"]["clamped_setpoints"] > 0
 
 
+@pytest.mark.slow
 def test_proposed_gait_is_better_on_the_true_swimmer(tmp_path):
     """One offline step from a recorded trial of a poor gait improves its true (noiseless) objective."""
     from geogait.objectives import StraightEfficiency
@@ -213,6 +214,7 @@ def test_exit_codes(tmp_path, capsys):
     assert "cost" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_reproduce_command(tmp_path, capsys):
     assert main(["reproduce", "fig2_2", "--size", "quick", "--out", str(tmp_path)]) == 0
     assert "fig2_2 (quick): wrote" in capsys.readouterr().out

@@ -59,6 +59,7 @@ def test_an_internal_error_is_not_a_clean_exit(base_csv, monkeypatch):
     _assert_clean(res["propose"], "propose")
 
 
+@pytest.mark.slow
 def test_the_clean_file_fits_and_proposes(base_csv):
     with tempfile.TemporaryDirectory() as d:
         res = run_cli_case(base_csv, d)
@@ -77,6 +78,7 @@ def test_every_mutation_alone(base_csv, name):
 
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2**32 - 1))
+@pytest.mark.slow
 def test_mutated_files_end_cleanly(base_csv, seed):
     _check(base_csv, seed)
 

@@ -515,6 +515,7 @@ def test_sigint_at_start_up_exits_130_without_a_traceback(when, tmp_path):
     _no_traceback(text)
 
 
+@pytest.mark.slow
 def test_bad_input_in_a_real_process_is_one_message_and_exit_2(tmp_path):
     """Through ``python -m geogait``: a wrong gait file is exit 2 with a short message, no traceback."""
     bad = tmp_path / "params.json"

@@ -189,6 +189,7 @@ def test_time_series_on_jittered_time_stamps_is_resampled():
 # the first-order servo
 
 
+@pytest.mark.slow
 def test_first_order_servo_gains_after_one_and_three_trials():
     plant = servo()
     k = np.arange(1, 11)

@@ -9,6 +9,7 @@ from geogait.experiments import run_experiment
 from geogait.experiments.fig2_2 import hopf_true_phase, simulate_hopf
 
 
+@pytest.mark.slow
 def test_quick_run_writes_outputs(tmp_path):
     figures = run_experiment("fig2_2", "quick", out_dir=tmp_path, seed=3)
     png, js = tmp_path / "fig2_2.png", tmp_path / "fig2_2.json"

@@ -30,6 +30,7 @@ def _trials(par, starts, seed=0):
     return [source.run(par.gait(p), 10, rng) for p in starts]
 
 
+@pytest.mark.slow
 def test_a_library_of_independent_gaits_steps_each_gait_as_alone():
     """With the sum of one objective over the gaits, each gait's gradient and Mahalanobis step are its own:
     the library step equals the single-gait steps on the same trials."""
@@ -126,6 +127,7 @@ def test_library_parameters_are_checked():
         opt.run(np.zeros((2, par.n_params)), seed=0)
 
 
+@pytest.mark.slow
 def test_callbacks_of_every_form_and_stop_iteration_stops_cleanly(tmp_path):
     """A one-argument callback gets the result positionally; the legacy (iteration, record) form too may stop
     the run with StopIteration, which ends it cleanly with the checkpoint of the iterations done."""
