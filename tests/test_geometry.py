@@ -4,14 +4,13 @@ import json
 
 import numpy as np
 import pytest
-from scipy.interpolate import RectBivariateSpline
 
 from geogait.cli import main
 from geogait.gait import KnownGait
 from geogait.geometry import (ReframedSystem, ShapeSlice, connection_jacobian, curvature, enclosed_integral,
                               extremal_gait, minimum_perturbation_frame, reframe_fields, slice_fields)
 from geogait.geometry.data import model_curvature
-from geogait.geometry.extremal import ExtremalGaitError, zero_level_loop
+from geogait.geometry.extremal import ExtremalGaitError, grid_integral, zero_level_loop
 from geogait.geometry.study import best_start_motion
 from geogait.groups import R1, SE2, SE3
 from geogait.lie import se2_log
@@ -165,8 +164,7 @@ def test_extremal_gait_and_curvature_integral_on_the_3_link_swimmer(purcell_mp):
     g_body = cycle_motion(sw, pts).net
     errors = {}
     for name, f, exact in (("mp", fields, mp.motion(g_body, pts[0])[0]), ("body", body, g_body[0])):
-        spline = RectBivariateSpline(f.u, f.v, f.total[..., 0].T)
-        value = enclosed_integral(lambda q: spline.ev(q[..., 0], q[..., 1]), pts)
+        value = grid_integral(f.u, f.v, f.total[..., 0], pts)
         errors[name] = abs(value - exact) / abs(exact)
     assert errors["mp"] < 0.05 and errors["mp"] < errors["body"], errors
 

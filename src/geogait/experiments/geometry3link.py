@@ -24,11 +24,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.interpolate import RectBivariateSpline
 
 from ..gait import KnownGait
-from ..geometry import (curvature, enclosed_integral, extremal_gait, minimum_perturbation_frame, reframe_fields,
-                        slice_fields)
+from ..geometry import curvature, extremal_gait, minimum_perturbation_frame, reframe_fields, slice_fields
+from ..geometry.extremal import grid_integral
 from ..geometry.data import model_curvature
 from ..geometry.plots import plot_curvature, plot_model_curvature
 from ..geometry.study import best_start_motion
@@ -54,11 +53,6 @@ TRIAL_CYCLES = 30
 BAND = 1.96  # standard errors: a 95 % band
 
 
-def _integral(fields, loop):
-    spline = RectBivariateSpline(fields.u, fields.v, fields.total[..., 0].T, kx=3, ky=3)
-    return float(enclosed_integral(lambda q: spline.ev(q[..., 0], q[..., 1]), loop))
-
-
 def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
     check_size(size)
     started = time.perf_counter()
@@ -76,7 +70,8 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     loop = pts[:, :2]
     g_body = cycle_motion(system, pts).net
     g_mp = mp.motion(g_body, pts[0])
-    integral = {"minimum_perturbation": _integral(fields, loop), "body": _integral(body, loop)}
+    integral = {name: grid_integral(f.u, f.v, f.total[..., 0], loop)
+                for name, f in (("minimum_perturbation", fields), ("body", body))}
     exact = {"minimum_perturbation": float(g_mp[0]), "body": float(g_body[0])}
     rel_error = {f: abs(integral[f] - exact[f]) / abs(exact[f]) for f in integral}
 

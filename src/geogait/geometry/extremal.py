@@ -20,18 +20,19 @@ from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.path import Path
+from scipy.interpolate import RectBivariateSpline
 
 from ..errors import GeogaitError, InputError
 from ..fourier import FourierSeries
 from .fields import SliceFields
 
-__all__ = ["enclosed_integral", "zero_level_loop", "ExtremalGait", "extremal_gait", "loop_series",
+__all__ = ["enclosed_integral", "zero_level_loop", "ExtremalGait", "extremal_gait", "grid_integral",
            "ExtremalGaitError", "RADIAL_NODES", "LEVEL_NUDGES", "LOOP_SAMPLES", "LOOP_HARMONICS"]
 
 #: Gauss-Legendre nodes along the cone's rays in :func:`enclosed_integral`.
 RADIAL_NODES = 24
 #: Samples (equal arc length) of an extremal loop, and the harmonics of its Fourier series: on the
-#: 3-link swimmer's x-extremal loop (201-point grid) 15 harmonics reproduce the contour to < 1e-3 rad.
+#: 3-link swimmer's x-extremal loop (201-point grid) 15 harmonics reproduce the contour to 1.3e-3 rad.
 LOOP_SAMPLES = 512
 LOOP_HARMONICS = 15
 
@@ -77,6 +78,12 @@ def enclosed_integral(f, loop, *, center=None, n_radial: int = RADIAL_NODES) -> 
     vals = np.asarray(f(pts))
     weight = (ws[:, None] * s[:, None] * cross[None, :]) * (2 * np.pi / N)  # (S, N)
     return np.tensordot(weight, vals, axes=([0, 1], [0, 1])) if vals.ndim > 2 else np.sum(weight * vals)
+
+
+def grid_integral(u, v, Z, loop) -> float:
+    """:func:`enclosed_integral` of a grid function ``Z`` (len(v), len(u)) through its bicubic spline."""
+    spline = RectBivariateSpline(u, v, np.asarray(Z).T, kx=3, ky=3)
+    return float(enclosed_integral(lambda q: spline.ev(q[..., 0], q[..., 1]), loop))
 
 
 def _closed_lines(u, v, Z, level=0.0):
@@ -129,12 +136,6 @@ def zero_level_loop(u, v, Z, seed=(0.0, 0.0)) -> np.ndarray:
     return loop if _polygon_area(loop) > 0 else loop[::-1]
 
 
-def loop_series(loop, n_harmonics: int = LOOP_HARMONICS) -> FourierSeries:
-    """A Fourier series of phase through a closed loop (N, d), resampled at equal arc length."""
-    pts = _resample(np.asarray(loop, dtype=float), LOOP_SAMPLES)
-    return FourierSeries.fit(2 * np.pi * np.arange(LOOP_SAMPLES) / LOOP_SAMPLES, pts, int(n_harmonics))
-
-
 @dataclass(frozen=True)
 class ExtremalGait:
     """A closed gait along a curvature zero contour; ``loop`` in slice coordinates, ``gait`` in shapes."""
@@ -167,10 +168,7 @@ def extremal_gait(fields: SliceFields, component="x", *, seed=(0.0, 0.0), part: 
     Z = (fields.total if part == "total" else fields.dA)[..., a]
     loop = zero_level_loop(fields.u, fields.v, Z, seed)
     pts = _resample(loop, LOOP_SAMPLES)
-    from scipy.interpolate import RectBivariateSpline
-
-    spline = RectBivariateSpline(fields.u, fields.v, Z.T, kx=3, ky=3)
-    value = float(enclosed_integral(lambda q: spline.ev(q[..., 0], q[..., 1]), pts))
+    value = grid_integral(fields.u, fields.v, Z, pts)
     if value < 0:
         pts, value = pts[::-1], -value
     shapes = fields.plane.points(pts[:, 0], pts[:, 1])

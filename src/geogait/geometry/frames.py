@@ -53,7 +53,7 @@ __all__ = ["BodyFrameChange", "ReframedSystem", "minimum_perturbation_frame", "r
            "MP_GRID_POINTS"]
 
 #: Grid nodes per axis of the minimum-perturbation solve. On the 3-link swimmer the x-extremal
-#: gait's curvature integral changes by < 1e-4 (relative) between 41 and 81 nodes.
+#: gait's curvature integral differs from the 81-node value by 6e-5 (relative; 41 nodes: 2e-4).
 MP_GRID_POINTS = 61
 
 
