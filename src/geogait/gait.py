@@ -102,6 +102,7 @@ phase.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Callable
 
@@ -302,6 +303,33 @@ class GaitEstimate:
         ``(period / 2 pi) * integral omega d phi``; its time derivative is ``omega - omega.mean``.
         """
         return _integrate_velocity(self.omega, self.period, self.theta0.mean)
+
+    def restrict(self, joints) -> "GaitEstimate":
+        """The same estimate of some shape variables only (indices or a bool mask (n,)), in the given order.
+
+        The covariance is the marginal one (the sub-block of ``C(phi)``): what
+        the noise of those joints alone explores, e.g. the actuated joints of
+        a plant with passive ones, whose gait is the one commanded.
+        """
+        n = self.shape_dim
+        idx = np.asarray(joints)
+        if idx.dtype == bool:
+            if idx.shape != (n,):
+                raise GaitError(f"GaitEstimate.restrict: a mask needs {n} entries, got shape {idx.shape}")
+            idx = np.flatnonzero(idx)
+        if idx.ndim != 1 or idx.size == 0 or not np.issubdtype(idx.dtype, np.integer) or \
+                idx.min() < 0 or idx.max() >= n or np.unique(idx).size != idx.size:
+            raise GaitError(f"GaitEstimate.restrict: joints must be distinct indices in [0, {n}), got {joints!r}")
+        pos = np.full((n, n), -1)
+        iu = np.triu_indices(n)
+        pos[iu] = np.arange(iu[0].size)
+        pos[iu[1], iu[0]] = pos[iu]
+        sub = np.triu_indices(idx.size)
+        entries = pos[idx[sub[0]], idx[sub[1]]]
+        cols = lambda f: FourierSeries(f.coef[:, idx])
+        return dataclasses.replace(self, theta=cols(self.theta), covariance=FourierSeries(self.covariance.coef[:, entries]),
+                                   theta0=cols(self.theta0), omega=cols(self.omega),
+                                   filter_weight=self.filter_weight[:, idx])
 
     # -- evaluation ---------------------------------------------------------
     def __call__(self, phi) -> np.ndarray:

@@ -85,7 +85,7 @@ from .objectives import Efficiency, LibraryObjective, Objective, as_library
 from .parametrize import GaitParametrization, parametrization_to_dict
 from .phase import PHASER_MIN_CYCLES
 from .pipeline import fit_models
-from .predict import model_phases, predict_cycle
+from .predict import model_phases, predict_cycle, predict_suds_cycle
 from .progress import get_reporter
 from .steps import (STEP_RULES, exact_distance, natural_step, parameter_metric, quasi_newton_step, shape_jacobian,
                     trust_region_step, whitening)
@@ -97,6 +97,8 @@ __all__ = ["ModelObjective", "GaitModel", "finite_difference_gradient", "chain_g
 
 #: Relative ridge of the refit when a trial leaves a phase's design rank-deficient.
 RIDGE_FALLBACK = 1e-6
+#: The name in ``FittedModels.extra`` of the SUDS model (eq. 4.20) fitted to trials with passive joints.
+SUDS_MODEL = "suds"
 #: Cycles per trial: with the earlier trials pooled into each step's models, short trials buy more
 #: steps for the same robot time (benchmarks/sample_efficiency.py; the thesis uses 30).
 DEFAULT_CYCLES = 10
@@ -188,18 +190,27 @@ class GaitModel:
     where ``theta`` is the models' own estimate of the executed gait: the
     base gait is predicted exactly where the models are centred. None, or an
     identity map, evaluates the commanded gait.
+
+    A plant with passive joints (thesis §4.1): the parameters are those of
+    the actuated joints' gait (:attr:`gait` is the estimate of those joints,
+    whose noise bounds the steps), and when the fitted models include a
+    :class:`~geogait.models.SUDSModel` (``fitted.extra["suds"]``) the
+    passive joints' periodic response, the body motion and the cost are
+    predicted through it (:func:`~geogait.predict.predict_suds_cycle`).
     """
 
     def __init__(self, fitted, parametrization: GaitParametrization, *, offset: float = 0.0,
                  n_phases: int = DEFAULT_N_PHASES, command=None):
         self.fitted, self.parametrization = fitted, parametrization
+        self.gait = getattr(fitted, "command_gait", fitted.gait)
+        self.suds = fitted.extra.get(SUDS_MODEL) if getattr(fitted, "extra", None) else None
         self.offset, self.phases = float(offset), model_phases(n_phases)
         self.command = None
         if command is not None and not command[0].is_identity:
             cmap, p_base = command
             psi, phi = self.phases, self.phases - self.offset
-            self.command = (cmap, parametrization.shapes(p_base, psi), fitted.gait(phi),
-                            parametrization.phase_derivative(p_base, psi), fitted.gait.theta.derivative(1)(phi))
+            self.command = (cmap, parametrization.shapes(p_base, psi), self.gait(phi),
+                            parametrization.phase_derivative(p_base, psi), self.gait.theta.derivative(1)(phi))
 
     def shapes(self, p):
         """The shapes (..., N, n) and phase derivatives the plant will execute for parameters (..., P)."""
@@ -213,6 +224,10 @@ class GaitModel:
     def predict(self, p):
         """:class:`~geogait.predict.GaitPrediction` of parameters (..., P)."""
         r, dr = self.shapes(p)
+        if self.suds is not None:
+            return predict_suds_cycle(self.suds, self.fitted.metric, self.fitted.gait, r, dr,
+                                      period=self.fitted.gait.period, phases=self.phases - self.offset,
+                                      group=self.fitted.group)[0]
         return predict_cycle(self.fitted.connection, self.fitted.metric, r, dr,
                              period=self.fitted.gait.period, phases=self.phases - self.offset,
                              group=self.fitted.group)
@@ -858,7 +873,7 @@ class GaitOptimizer:
                                                 n_phases=self.n_phases)
             offset = pair.offset
         else:
-            _, offset = fitted.gait.aligned_to(gait)  # commanded phase = estimated phase + offset
+            _, offset = fitted.command_gait.aligned_to(gait)  # commanded phase = estimated phase + offset
         measured = measure_cycles(trajectory, fitted.phase + offset)  # cycles start at commanded phase 0
         return TrialData(params=np.array(params, dtype=float), trajectory=trajectory, fitted=fitted,
                          offset=float(offset), regularised=regularised, nets=np.asarray(measured.net),
@@ -931,7 +946,7 @@ class GaitOptimizer:
                 direction = grad
                 if self.momentum and prev is not None and np.any(prev) and np.any(grad):
                     direction = grad / np.linalg.norm(grad) + self.momentum * prev / np.linalg.norm(prev)
-                alpha, z = mahalanobis_step(self.parametrization, P[k], direction, models[k].fitted.gait,
+                alpha, z = mahalanobis_step(self.parametrization, P[k], direction, models[k].gait,
                                             offset=models[k].offset, threshold=threshold, rtol=self.rtol,
                                             n_phases=self.n_phases,
                                             shapes=None if models[k].command is None
@@ -997,7 +1012,7 @@ class GaitOptimizer:
         """
         psi = model.phases
         shapes = lambda q: model.shapes(q)[0]
-        precision = np.linalg.inv(model.fitted.gait.covariance_at(psi - model.offset))
+        precision = np.linalg.inv(model.gait.covariance_at(psi - model.offset))
         M = parameter_metric(shape_jacobian(shapes, p0, self.fd_step), precision)
         if rule == "natural":
             dp = natural_step(grad, whitening(M), threshold)
@@ -1089,18 +1104,30 @@ class GaitOptimizer:
         A trial that explores too little around some phase (low noise, a fast
         stretch of the gait) leaves the local design rank-deficient there; a
         long run should not die of it. Models the user configured in
-        ``fit_options`` are left as given (the error is raised).
+        ``fit_options`` are left as given (the error is raised). A trial with
+        passive joints also gets a :class:`~geogait.models.SUDSModel`
+        (``extra[SUDS_MODEL]``) unless ``fit_options["models"]`` names one.
         Returns ``(fitted, regularised)``.
         """
+        options = dict(self.fit_options)
+        default_suds = False
+        if not np.all(trajectory.actuated_mask) and SUDS_MODEL not in (options.get("models") or {}):
+            from .models import SUDSModel
+
+            options["models"] = dict(options.get("models") or {}, **{SUDS_MODEL: SUDSModel()})
+            default_suds = True
         try:
-            return fit_models(trajectory, **self.fit_options), False
+            return fit_models(trajectory, **options), False
         except ModelFitError:
             if "connection" in self.fit_options or "metric" in self.fit_options:
                 raise
             from .models import StokesConnectionModel, StokesMetricModel
 
-            opts = dict(self.fit_options, connection=StokesConnectionModel(ridge=RIDGE_FALLBACK),
+            opts = dict(options, connection=StokesConnectionModel(ridge=RIDGE_FALLBACK),
                         metric=StokesMetricModel(ridge=RIDGE_FALLBACK))
+            if default_suds:
+                opts["models"] = dict(opts["models"], **{SUDS_MODEL: opts["models"][SUDS_MODEL].with_options(
+                    ridge=RIDGE_FALLBACK)})
             return fit_models(trajectory, **opts), True
 
     # -- the loop -----------------------------------------------------------

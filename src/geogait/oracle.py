@@ -27,6 +27,14 @@ same objectives over commanded parameters, each scored on the executed
 gait: the servo's noise-free periodic steady state for that command
 (:func:`~geogait.systems.plants.servo_periodic_steady_state`, the set-points
 streamed at the driver's rate), vectorised over a batch of candidates.
+
+Plants with passive joints (SUDS, thesis §4.1). The parameters are the
+*actuated* joints' gait; the passive joints answer it through their force
+balance. :func:`optimize_passive_oracle` scores each candidate on the
+plant's noise-free periodic response
+(:meth:`~geogait.systems.PassiveJointPlant.periodic_response`) at the
+driver's period, the net motion and cost from the same chords the plant's
+poses use.
 """
 
 from __future__ import annotations
@@ -38,12 +46,14 @@ from .errors import InputError, InputTypeError
 from .objectives import STRAIGHT_WEIGHT, Efficiency, sidling_turning_penalty
 from .optimize import finite_difference_gradient
 from .predict import model_phases
-from .systems import KinematicPlant, ServoPlant, cycle_motion
+from .systems import KinematicPlant, PassiveJointPlant, ServoPlant, cycle_motion
+from .systems.simulate import CycleMotion, chord_steps
 from .systems.driver import DEFAULT_PERIOD
 from .systems.plants import servo_periodic_steady_state
 
 __all__ = ["true_objective", "optimize_oracle", "servo_executed_shapes", "servo_cycle_motion",
-           "servo_true_objective", "optimize_servo_oracle", "SERVO_SAMPLES_PER_CYCLE", "SERVO_SUBSTEPS"]
+           "servo_true_objective", "optimize_servo_oracle", "SERVO_SAMPLES_PER_CYCLE", "SERVO_SUBSTEPS",
+           "passive_cycle_motion", "passive_true_objective", "optimize_passive_oracle"]
 
 #: Set-points per cycle streamed to a servo: the default of :class:`~geogait.systems.NoisyGaitDriver`,
 #: so the oracle's servo sees the command as the simulated robot's does.
@@ -183,4 +193,75 @@ def optimize_servo_oracle(servo, parametrization, starts, objective=None, *, max
     best = _maximise(f, starts, maxiter=maxiter, fd_step=fd_step, gtol=gtol)
     best.objective_value = float(servo_true_objective(servo, parametrization, objective, **options)(best.x[None])[0])
     best.net = servo_cycle_motion(servo, parametrization, best.x, **options).net
+    return best
+
+
+# -- with passive joints ---------------------------------------------------------------
+#: Phases of the oracle's periodic passive response: the trapezoid rule's error in the passive angles of
+#: the 3-link and 9-link cases of geogait.systems.suds is below 1e-9 rad against a Radau time integration
+#: at 256 (scratch check; tests/test_periodic.py checks 1e-6).
+PASSIVE_N_PHASES = 256
+
+
+def passive_cycle_motion(plant, parametrization, p, *, period: float = DEFAULT_PERIOD,
+                         n_phases: int = PASSIVE_N_PHASES) -> CycleMotion:
+    """Net motion per cycle and metric length of the periodic response to the actuated gait ``p`` (..., P).
+
+    The length counts the body's and the dampers' dissipation, as the plant's
+    cost rate does: ``ds^2 = dr^T (M + D) dr`` on each chord.
+    """
+    if not isinstance(plant, PassiveJointPlant):
+        raise InputTypeError(f"passive_cycle_motion: plant must be a PassiveJointPlant, got {type(plant).__name__}")
+    phi = model_phases(n_phases)
+    p = np.asarray(p, dtype=float)
+    r, _ = plant.periodic_response(parametrization.shapes(p, phi), parametrization.phase_derivative(p, phi), period)
+    closed = np.concatenate([r, r[..., :1, :]], axis=-2)
+    step, ds = chord_steps(plant.system, closed)
+    dp = np.diff(closed[..., plant.passive], axis=-2)
+    ds = np.sqrt(ds ** 2 + np.einsum("...i,ij,...j->...", dp, plant.damping, dp))
+    group = plant.group
+    return CycleMotion(net=group.product(group.exp(step), axis=-1 - len(group.pose_shape)), length=ds.sum(axis=-1))
+
+
+def passive_true_objective(plant, parametrization, objective=None, *, period: float = DEFAULT_PERIOD,
+                           n_phases: int = PASSIVE_N_PHASES):
+    """Batched ``f(p (..., P)) -> (...)``: the objective of the actuated gait ``p`` on the passive plant."""
+    objective = Efficiency() if objective is None else objective
+
+    def f(p):
+        motion = passive_cycle_motion(plant, parametrization, p, period=period, n_phases=n_phases)
+        return objective(motion.net, motion.length)
+
+    return f
+
+
+#: Weight of the quadratic penalty on actuated angles beyond ``max_angle`` (per rad^2, mean over phases).
+ANGLE_PENALTY = 10.0
+
+
+def optimize_passive_oracle(plant, parametrization, starts, objective=None, *, period: float = DEFAULT_PERIOD,
+                            n_phases: int = PASSIVE_N_PHASES, maxiter: int = 500, fd_step: float = 1e-6,
+                            gtol: float = 1e-8, max_angle: float | None = None):
+    """Maximise the objective of the passive plant's response over the actuated gait, from each start.
+
+    As :func:`optimize_oracle`; the result's ``x`` is the best actuated gait,
+    ``fun`` (and ``objective_value``) its objective and ``net`` its net motion
+    per cycle. ``max_angle`` (rad) keeps the actuated joints within
+    ``|r_u| <= max_angle`` by a quadratic penalty (:data:`ANGLE_PENALTY`)
+    on the excess: the Purcell models let links pass through each other, and
+    without it the optimum may bend a joint past pi.
+    """
+    f = passive_true_objective(plant, parametrization, objective, period=period, n_phases=n_phases)
+    g = f
+    if max_angle is not None:
+        if not (np.isfinite(max_angle) and max_angle > 0):
+            raise InputError(f"optimize_passive_oracle: max_angle must be a positive angle, got {max_angle!r}")
+        phi = model_phases(n_phases)
+
+        def g(p):
+            excess = np.maximum(np.abs(parametrization.shapes(p, phi)) - max_angle, 0.0)
+            return f(p) - ANGLE_PENALTY * np.mean(excess ** 2, axis=(-2, -1))
+    best = _maximise(g, starts, maxiter=maxiter, fd_step=fd_step, gtol=gtol)
+    best.fun = best.objective_value = float(f(np.asarray(best.x)[None])[0])
+    best.net = passive_cycle_motion(plant, parametrization, best.x, period=period, n_phases=n_phases).net
     return best

@@ -59,6 +59,9 @@ class FittedModels:
     ``metric`` the cost rate (None without a cost channel); ``extra`` holds
     any further models the caller asked :func:`fit_models` for, by name
     (e.g. a passive-joint model), each fitted on the same phase and gait.
+    ``actuated`` is the trial's actuated-joint mask (n,) when some joints are
+    passive (None: every joint is actuated); :attr:`command_gait` is then the
+    gait of the actuated joints, the one a controller commands.
     """
 
     phaser: Phaser
@@ -71,6 +74,14 @@ class FittedModels:
     cost_baseline: PhaseAverageModel | None = field(default=None)
     group: LieGroup = field(default=SE2)
     extra: dict = field(default_factory=dict)
+    actuated: np.ndarray | None = field(default=None)
+
+    @property
+    def command_gait(self) -> GaitEstimate:
+        """The gait estimate of the actuated joints (:meth:`GaitEstimate.restrict`); all of it without passive joints."""
+        if self.actuated is None or bool(np.all(self.actuated)):
+            return self.gait
+        return self.gait.restrict(np.asarray(self.actuated, dtype=bool))
 
     def phase_of(self, trajectory: Trajectory) -> np.ndarray:
         """Phases of another trial's samples, with the training Phaser."""
@@ -202,8 +213,10 @@ def fit_models(trajectory: Trajectory, *, phaser: Phaser | None = None,
     for name, model in (models or {}).items():
         extra[name] = copy.deepcopy(model).fit(trajectory, phase, gait)
     base = PhaseAverageModel().fit(phase, xi)
+    mask = np.asarray(trajectory.actuated_mask, dtype=bool)
     return FittedModels(phaser=phaser, channels=channels, phase=phase, gait=gait, connection=conn, metric=met,
-                        velocity_baseline=base, cost_baseline=cost_base, group=group, extra=extra)
+                        velocity_baseline=base, cost_baseline=cost_base, group=group, extra=extra,
+                        actuated=None if mask.all() else mask.copy())
 
 
 def score_models(fitted: FittedModels, trajectory: Trajectory) -> dict:

@@ -64,12 +64,12 @@ class TrialData:
         return self.fitted.phase + self.offset
 
     def executed(self, psi) -> np.ndarray:
-        """The executed gait estimate at commanded phases ``psi`` (N,) -> (N, n)."""
-        return self.fitted.gait(np.asarray(psi, dtype=float) - self.offset)
+        """The executed gait estimate of the actuated joints at commanded phases ``psi`` (N,) -> (N, n_u)."""
+        return self.fitted.command_gait(np.asarray(psi, dtype=float) - self.offset)
 
     def precision(self, psi) -> np.ndarray:
-        """Inverse noise covariance of this trial's gait at commanded phases ``psi`` -> (N, n, n)."""
-        return np.linalg.inv(self.fitted.gait.covariance_at(np.asarray(psi, dtype=float) - self.offset))
+        """Inverse noise covariance of this trial's actuated gait at commanded phases ``psi`` -> (N, n_u, n_u)."""
+        return np.linalg.inv(self.fitted.command_gait.covariance_at(np.asarray(psi, dtype=float) - self.offset))
 
 
 def gait_distance(trial: TrialData, base: TrialData, n_phases: int = POOL_N_PHASES) -> float:
@@ -97,7 +97,7 @@ def pool_weights(trials, base: TrialData, *, pool: int, scale: float) -> list[tu
 
 def pooled_models(trials, base: TrialData, *, pool: int, scale: float, ridge_fallback: float,
                   candidates=None):
-    """The base trial's FittedModels with connection and metric refitted on the pooled samples.
+    """The base trial's FittedModels with connection, metric and extra models refitted on the pooled samples.
 
     Returns ``(fitted, n_trials, regularised, choice)``: the number of trials
     whose samples entered, whether the ridge fallback was needed, and the
@@ -129,12 +129,23 @@ def pooled_models(trials, base: TrialData, *, pool: int, scale: float, ridge_fal
         return fresh.fit_arrays(phase, r, rdot, cat(get_y), fitted.gait, rddot=rddot, output_names=names,
                                 group=group, sample_weight=weight)
 
+    def refit_extra(model, ridge):
+        fresh = model.with_options(ridge=max(model.ridge, ridge))
+        kwargs = {"actuated": list(model.actuated_)} if hasattr(model, "actuated_") else {}
+        rddot = cat(lambda t: t.trajectory.rddot) if fresh._needs_acceleration(r.shape[1]) else None
+        y = cat(lambda t: model.output_data(t.trajectory)[0])
+        return fresh.fit_arrays(phase, r, rdot, y, fitted.gait, rddot=rddot, output_names=list(model.output_names_),
+                                group=group, sample_weight=weight, **kwargs)
+
     def fit_both(ridge):
         conn = refit(fitted.connection, lambda t: t.trajectory.body_velocity, list(group.velocity_names), ridge)
         met = None
         if fitted.metric is not None and all(t.trajectory.cost_rate is not None for t, _ in chosen):
             met = refit(fitted.metric, lambda t: t.trajectory.cost_rate, ["cost_rate"], ridge)
         return conn, met
+
+    def fit_extra(ridge):
+        return {name: refit_extra(model, ridge) for name, model in fitted.extra.items()}
 
     def with_fallback(fit):
         """``fit(ridge)`` without a ridge, or with the fallback ridge on a rank-deficient design."""
@@ -160,7 +171,8 @@ def pooled_models(trials, base: TrialData, *, pool: int, scale: float, ridge_fal
                 lambda ridge: refit(fitted.metric, lambda t: t.trajectory.cost_rate, ["cost_rate"], ridge))
     else:
         (conn, met), refitted = with_fallback(fit_both)
+    extra, extra_refitted = with_fallback(fit_extra) if fitted.extra else ({}, False)
     if met is None:
         met = fitted.metric
-    return (dataclasses.replace(fitted, connection=conn, metric=met), len(chosen), base.regularised or refitted,
-            record)
+    return (dataclasses.replace(fitted, connection=conn, metric=met, extra=extra), len(chosen),
+            base.regularised or refitted or extra_refitted, record)

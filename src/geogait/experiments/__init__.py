@@ -29,6 +29,7 @@ EXPERIMENTS: dict[str, str] = {
     "fig3_7": "geogait.experiments.fig3_7",
     "tree_branch": "geogait.experiments.tree_branch",
     "fig4_1": "geogait.experiments.fig4_1",
+    "suds_gaits": "geogait.experiments.suds_gaits",
     "fig4_4": "geogait.experiments.fig4_4",
 }
 

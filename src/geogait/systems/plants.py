@@ -399,6 +399,33 @@ class PassiveJointPlant(Plant):
         force = np.einsum("...ij,...j->...i", Mpu, rdot_u) + (r[..., p] - self.rest) @ self.stiffness.T
         return -np.linalg.solve(Mpp, force[..., None])[..., 0]
 
+    def periodic_response(self, u, du, period: float):
+        """The noise-free periodic steady state of one repeating cycle of the actuated joints.
+
+        ``u`` (..., N, n_u) are the actuated joints at ``N`` evenly spaced
+        phases ``2 pi j / N`` and ``du`` their phase derivatives; ``period`` is
+        the cycle's duration (the passive response is not rate independent).
+        The passive balance ``rdot_p = passive_rate(r, rdot_u)`` becomes
+        ``dr_p/dphi = passive_rate / omega``, ``omega = 2 pi / period``, solved
+        periodically by the trapezoid rule (:func:`geogait.periodic.periodic_response`).
+        Returns the full shapes and shape velocities ``(r, rdot)``, each (..., N, n).
+        """
+        from ..periodic import periodic_response
+
+        who = "PassiveJointPlant.periodic_response"
+        u, du = np.asarray(u, dtype=float), np.asarray(du, dtype=float)
+        if u.ndim < 2 or u.shape != du.shape or u.shape[-1] != self.n_actuated or u.shape[-2] < 3:
+            raise PlantError(f"{who}: u and du must both have shape (..., N >= 3, {self.n_actuated}), "
+                             f"got {u.shape} and {du.shape}")
+        if isinstance(period, bool) or not (np.isfinite(period) and period > 0):
+            raise PlantError(f"{who}: period must be a positive finite number (time units), got {period!r}")
+        omega = 2 * np.pi / float(period)
+        rdot_u = du * omega
+        start = np.broadcast_to(self.rest, u.shape[:-1] + self.rest.shape)
+        y = periodic_response(lambda y: self.passive_rate(self._full_shape(u, y), rdot_u) / omega, start)
+        r = self._full_shape(u, y)
+        return r, self._full_shape(rdot_u, self.passive_rate(r, rdot_u))
+
     def _midpoint(self, t, u):
         """Passive angles (T, n_p) by the implicit midpoint rule on the grid ``t`` (see the class notes)."""
         p, act = self.passive, self.actuated
