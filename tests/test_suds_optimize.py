@@ -178,3 +178,38 @@ def test_suds_gaits_quick_experiment_is_consistent_with_its_oracle(tmp_path):
         true_run = np.asarray(run["true_run"], dtype=float)
         assert np.all(true_run <= oracle * (1 + 1e-6))
         np.testing.assert_allclose(run["measured"], true_run, rtol=0.15)  # 10-cycle trials: within ~5 %
+
+
+@pytest.mark.slow
+def test_a_suds_model_whose_passive_joints_do_not_settle_repeats_the_gait(monkeypatch):
+    """When the fitted passive dynamics do not settle on the gait run (predict_suds_cycle gives NaN), no step
+    is taken: the next trial repeats the gait (its data pool into the models), and the record says so."""
+    import geogait.optimize as optimize
+
+    real = optimize.predict_suds_cycle
+
+    def unsettled(*args, **kwargs):
+        pred, r, rdot = real(*args, **kwargs)
+        return type(pred)(body_velocity=pred.body_velocity * np.nan, cost_rate=pred.cost_rate * np.nan,
+                          net=pred.net * np.nan, cost=pred.cost * np.nan), r, rdot
+
+    monkeypatch.setattr(optimize, "predict_suds_cycle", unsettled)
+    plant, par, p0 = case_setup("purcell3")
+    opt = GaitOptimizer(SimulatedTrialSource(plant, period=PERIOD), par, Efficiency(), iterations=2, cycles=10,
+                        progress=False)
+    res = opt.run(p0, seed=1)
+    np.testing.assert_array_equal(res.params[1], res.params[0])
+    np.testing.assert_array_equal(res.params[2], res.params[0])
+    assert np.all(np.isnan(res.predicted_objective)) and np.all(res.step_size == 0)
+    assert res.records[1]["n_pooled"] == 2  # the repeated trial pooled with the first
+
+
+def test_finite_rows_scores_only_the_candidates_with_finite_predictions():
+    from geogait.objectives import as_library
+    from geogait.optimize import _finite_rows
+
+    lib = as_library(Efficiency())
+    nets = np.array([[[0.2, 0.0, 0.0]], [[np.nan, 0.0, 0.0]], [[0.1, 0.0, 0.0]]])
+    costs = np.array([[2.0], [1.0], [np.nan]])
+    out = _finite_rows(lib, nets, costs)
+    assert out[0] == pytest.approx(0.1) and np.isnan(out[1]) and np.isnan(out[2])

@@ -340,6 +340,23 @@ def mahalanobis_step(parametrization, p0, direction, gait_estimate, *, offset: f
     return hi, Z(hi)
 
 
+def _finite_rows(library, nets, costs) -> np.ndarray:
+    """``library(nets, costs)`` over a batch (B, K, *pose), (B, K); NaN where a candidate's prediction is not finite.
+
+    A SUDS model predicts NaN for candidates whose passive joints would not
+    settle (:func:`~geogait.predict.predict_suds_cycle`); the step rules rank
+    them below every finite value.
+    """
+    nets, costs = np.asarray(nets, dtype=float), np.asarray(costs, dtype=float)
+    ok = np.all(np.isfinite(nets.reshape(nets.shape[0], -1)), axis=1) & np.all(np.isfinite(costs.reshape(costs.shape[0], -1)), axis=1)
+    if ok.all():
+        return library(nets, costs)
+    out = np.full(nets.shape[0], np.nan)
+    if ok.any():
+        out[ok] = library(nets[ok], costs[ok])
+    return out
+
+
 def _library_standard_error(objective: LibraryObjective, nets, lengths, batches: int = SE_BATCHES) -> float:
     """Standard error of a library's measured objective from contiguous batches of each gait's cycles.
 
@@ -903,6 +920,11 @@ class GaitOptimizer:
         now = [m.predict(P[k][None]) for k, m in enumerate(models)]
         now_nets = np.concatenate([pr.net for pr in now])  # (K, *pose)
         now_costs = np.concatenate([pr.cost for pr in now])  # (K,)
+        if any(m.suds is not None and not np.all(np.isfinite(now_nets[k])) for k, m in enumerate(models)):
+            # the SUDS model predicts passive joints that do not settle on the gait that was run: it cannot
+            # rank nearby gaits, so no step is taken; the next trial repeats the gait and pools into the models
+            nan = float("nan")
+            return P.copy(), nan, nan, [0.0] * K, [0.0] * K, [nan] * K
 
         def library_value(k, candidates):
             """The library objective with gait k at candidate parameters (B, P), the others as they are."""
@@ -912,7 +934,7 @@ class GaitOptimizer:
             all_costs = np.broadcast_to(now_costs, (B, K)).copy()
             all_nets[:, k] = pred.net
             all_costs[:, k] = pred.cost
-            return self.library(all_nets, all_costs)
+            return _finite_rows(self.library, all_nets, all_costs)
 
         predicted = float(self.library(now_nets, now_costs))
         if not np.isfinite(predicted) and np.all(np.isfinite(now_nets)) and np.all(np.isfinite(now_costs)):
@@ -980,8 +1002,8 @@ class GaitOptimizer:
         if K > 1 and self.library.coupled:
             P_next, alphas, zs = self._library_fraction(P, P_next, models, alphas, zs)
         nxt = [m.predict(P_next[k][None]) for k, m in enumerate(models)]
-        predicted_next = float(self.library(np.concatenate([pr.net for pr in nxt]),
-                                            np.concatenate([pr.cost for pr in nxt])))
+        predicted_next = float(_finite_rows(self.library, np.concatenate([pr.net for pr in nxt])[None],
+                                            np.concatenate([pr.cost for pr in nxt])[None])[0])
         return P_next, predicted, predicted_next, alphas, zs, grad_norms
 
     def _library_fraction(self, P, P_next, models, alphas, zs):
@@ -997,7 +1019,7 @@ class GaitOptimizer:
         preds = [m.predict(cand[:, k]) for k, m in enumerate(models)]
         nets = np.stack([pr.net for pr in preds], axis=1)
         costs = np.stack([pr.cost for pr in preds], axis=1)
-        values = np.asarray(self.library(nets, costs), dtype=float)
+        values = np.asarray(_finite_rows(self.library, nets, costs), dtype=float)
         values = np.where(np.isfinite(values), values, -np.inf)
         best = int(np.argmax(values))  # first maximum: the longest step among ties
         if fr[best] == 1.0:

@@ -113,7 +113,8 @@ def _seed_run(task):
         recommended = np.stack([res.params[int(r["best"])] for r in res.records])
         return {"measured": res.measured_objective, "predicted": res.predicted_objective,
                 "true_recommended": f(recommended), "true_run": f(res.params[:-1]), "x": res.x,
-                "true_best": float(f(np.asarray(res.x)[None])[0]), "wall_time_s": wall}
+                "true_best": float(f(np.asarray(res.x)[None])[0]), "wall_time_s": wall,
+                "unsettled_iterations": int(np.sum(~np.isfinite(res.predicted_objective)))}
 
     return cached_run(task["cache"], {k: v for k, v in task.items() if k != "cache"}, compute, NAME)
 
@@ -159,6 +160,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
             "seeds_reaching_target": int(np.sum(frac >= TARGET_FRACTION)), "seeds": len(mine),
             "iterations": s["iterations"], "cycles": s["cycles"],
             "wall_time_per_run_s": [r["wall_time_s"] for r in mine],
+            "unsettled_iterations": [r["unsettled_iterations"] for r in mine],
             "runs": [{k: r[k] for k in ("measured", "predicted", "true_recommended", "true_run", "x")} for r in mine]}
         for r in mine:
             it = np.arange(1, len(r["true_recommended"]) + 1)

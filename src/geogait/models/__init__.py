@@ -17,6 +17,7 @@ from .local import (MODEL_KINDS, OUTPUT_CHANNELS, PhaseLocalModel, model_from_st
 from .quality import PhaseAverageModel, gamma_abs, gamma_delta, gamma_rms
 from .stokes import (ConnectionCoefficients, MetricCoefficients, StokesConnectionModel, StokesMetricModel,
                      stokes_connection_blocks, stokes_metric_blocks)
+from .perturbed import PerturbedStokesModel, perturbed_stokes_blocks
 from .suds import (SUDS_OUTPUTS, SUDSCoefficients, SUDSModel, SudsTorques, fit_template, gamma_by_output,
                    gamma_split, general_first_order_blocks, general_second_order_blocks, linear_blocks, n_unknowns,
                    suds_blocks, suds_torques, suds_unknowns, true_affine_map)
@@ -30,5 +31,5 @@ __all__ = [
     "ModelChoice", "choose_model", "cycles_from_phase", "default_candidates", "register_candidate",
     "SUDSModel", "SUDSCoefficients", "SUDS_OUTPUTS", "suds_blocks", "linear_blocks", "general_first_order_blocks",
     "general_second_order_blocks", "n_unknowns", "suds_unknowns", "fit_template", "gamma_split", "gamma_by_output",
-    "true_affine_map", "SudsTorques", "suds_torques",
+    "true_affine_map", "SudsTorques", "suds_torques", "PerturbedStokesModel", "perturbed_stokes_blocks",
 ]

@@ -13,6 +13,7 @@ from .driver import DriverRecord, NoisyGaitDriver
 from .locked import LockedJointSystem
 from .novel import ThreeBranchSwimmer, TwoSliderSwimmer
 from .paddle import PaddleBoat
+from .paddle_inertial import InertialPaddleBoat
 from .plants import (InertialPlant, KinematicPlant, PassiveJointPlant, Plant, PlantError, PlantRecord,
                      ServoPlant)
 from .purcell import PurcellSwimmer
@@ -22,7 +23,7 @@ from .simulate import CycleMotion, Simulation, chord_steps, cycle_motion, gait_m
 
 __all__ = [
     "StokesianSystem", "LinkedDragSwimmer", "PurcellSwimmer", "TwoSliderSwimmer",
-    "ThreeBranchSwimmer", "PaddleBoat", "NoisyGaitDriver", "DriverRecord", "Simulation", "simulate",
+    "ThreeBranchSwimmer", "PaddleBoat", "InertialPaddleBoat", "NoisyGaitDriver", "DriverRecord", "Simulation", "simulate",
     "CycleMotion", "cycle_motion", "gait_motion", "purcell_x_extremal_gait",
     "serpenoid_gait", "reciprocal_gait", "simulate_gait", "chord_steps", "poses_from_steps",
     "Plant", "PlantRecord", "PlantError", "KinematicPlant", "PassiveJointPlant", "InertialPlant",

@@ -147,13 +147,21 @@ class LinkedDragSwimmer(StokesianSystem):
         J = np.concatenate([Rt @ dp, dbeta[..., None, :]], axis=-2)  # (..., N, 3, n)
         return T, J
 
+    def resistance(self, r):
+        """The drag wrench's linear maps ``(K (..., 3, 3), B (..., 3, n))``: the total drag on the body,
+        in the body frame, is ``-(K xi + B rdot)``; ``A = -K^{-1} B`` (the balance ``K xi + B rdot = 0``)."""
+        T, J = self._link_maps(check_shapes(r, self.shape_dim, type(self).__name__))
+        return self._resistance(T, J)
+
+    def _resistance(self, T, J):
+        TtD = np.swapaxes(T, -1, -2) * self._drag[:, None, :]  # T^T D, (..., N, 3, 3)
+        return (TtD @ T).sum(axis=-3), (TtD @ J).sum(axis=-3)
+
     def connection_and_metric(self, r):
         r = check_shapes(r, self.shape_dim, type(self).__name__)
         T, J = self._link_maps(r)
         D = self._drag  # (N, 3)
-        TtD = np.swapaxes(T, -1, -2) * D[:, None, :]  # T^T D, (..., N, 3, 3)
-        K = (TtD @ T).sum(axis=-3)
-        B = (TtD @ J).sum(axis=-3)
+        K, B = self._resistance(T, J)
         A = -np.linalg.solve(K, B)
         V = T @ A[..., None, :, :] + J  # link velocities per unit rdot, (..., N, 3, n)
         M = (np.swapaxes(V * D[:, :, None], -1, -2) @ V).sum(axis=-3)

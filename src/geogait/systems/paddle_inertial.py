@@ -1,0 +1,201 @@
+"""The paddle boat with momentum (thesis §4.2.3, eq. 4.37): from the Stokes regime to the inertial one.
+
+The central body (length L, mass m, moment of inertia ``m I_bar`` about its
+centre) carries two massless paddles (:class:`~geogait.systems.PaddleBoat`:
+geometry and Cox drag, eqs. 4.34-4.36). Eq. 4.37 is Newton's law in the world
+frame, ``g_ddot = (1 / epsilon) diag(1, 1, 1 / I_bar) R(theta) F_bar`` with
+``epsilon = m / c`` and ``F_bar`` the drag wrench divided by the drag factor
+``c``. The drag on the whole boat is linear in the body velocity ``xi`` and
+the shape velocity: ``F = -(K(r) xi + B(r) rdot)``
+(:meth:`~geogait.systems.LinkedDragSwimmer.resistance`), which vanishes on the
+Stokes connection ``xi = A(r) rdot``, ``A = -K^-1 B``. In the body frame
+(``xi = (v_x, v_y, w)``, ``g_dot = R(theta) v``, so
+``v_dot = R^T x_ddot - w J v`` with ``J`` the quarter turn), eq. 4.37 reads
+
+    xi_dot = -(1 / epsilon) D K_bar (xi - A(r) rdot) + (w v_y, -w v_x, 0),   D = diag(1, 1, 1 / I_bar),
+
+``K_bar = K / c``: a relaxation towards the Stokes connection at rates
+``~ 1 / epsilon`` plus the rotation of the body frame.
+
+Slow manifold (KBR19; the first order of Fenichel's expansion in
+``epsilon``). Writing ``xi = A rdot + epsilon xi_1 + O(epsilon^2)`` and
+matching orders, ``epsilon d(A rdot)/dt = -epsilon D K_bar xi_1 + epsilon
+omega(A rdot)``, so
+
+    xi_1 = (D K_bar)^-1 [ omega(A rdot) - (dA/dr . rdot) rdot - A rddot ]
+         = Q(r)(rdot, rdot) + P(r) rddot,
+
+with ``omega(xi) = (w v_y, -w v_x, 0)``: a quadratic form in the shape
+velocity and a linear map of the shape acceleration
+(:meth:`InertialPaddleBoat.first_order_correction`).
+
+Integration. The actuated shapes follow the not-a-knot cubic spline through
+the set-points (C^2, so ``rddot`` exists), refined ``substeps`` times per
+sample. On each fine step ``K_bar`` is frozen at the chord's midpoint, so the
+linear part ``L = -D K_bar / epsilon`` is integrated exactly by the
+exponential-time-differencing Runge-Kutta scheme of Cox & Matthews (2002),
+ETD2RK, with the forcing by the Stokes velocity ``A(r) rdot`` (evaluated at
+the step's ends, on the spline: a chord velocity would lag by half a step,
+an apparent inertia of ``h / 2``) and the rotation term as its nonlinearity:
+
+    a = e^{Lh} xi_k + h phi_1(Lh) N(xi_k, t_k),
+    xi_{k+1} = a + h phi_2(Lh) (N(a, t_{k+1}) - N(xi_k, t_k)),      N(xi, t) = -L A rdot (t) + omega(xi),
+
+and the step's body displacement is the integral of the same interpolant,
+``h phi_1 xi_k + h^2 phi_2 N_k + h^2 phi_3 (N(a, t_{k+1}) - N_k)``; poses are
+the ordered product of their exponentials. The ``phi`` functions of every
+chord come from one batched matrix exponential of the augmented matrix
+``[[Lh, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], 0]``. The scheme is exact for
+the linear part at any stiffness (``epsilon = 1e-3``, ``|Lh|`` ~ 50) and second
+order in the rotation term, which dominates at large ``epsilon``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.linalg import expm
+
+from ..groups import SE2
+from .paddle import PaddleBoat
+from .plants import Plant, PlantError, PlantRecord
+from .simulate import poses_from_steps
+
+__all__ = ["InertialPaddleBoat", "PADDLE_INERTIA", "INERTIAL_SUBSTEPS"]
+
+#: Moment of inertia of the central body per unit mass, I_bar (thesis §4.2.4: 1).
+PADDLE_INERTIA = 1.0
+#: Fine steps per sample interval (the spline path is resolved between samples).
+INERTIAL_SUBSTEPS = 4
+#: Central-difference step of dA/dr in :meth:`InertialPaddleBoat.first_order_correction`.
+_DA_STEP = 1e-6
+
+
+def _rotation_term(xi):
+    """``omega(xi) = (w v_y, -w v_x, 0)``: the body frame's rotation acting on the linear velocity."""
+    out = np.zeros_like(xi)
+    out[..., 0] = xi[..., 2] * xi[..., 1]
+    out[..., 1] = -xi[..., 2] * xi[..., 0]
+    return out
+
+
+class InertialPaddleBoat(Plant):
+    """The paddle boat of eq. 4.37: a massive central body, massless paddles; see the module docstring.
+
+    Parameters
+    ----------
+    epsilon : float
+        Inertia-to-damping ratio ``m / c`` (> 0, time units); the thesis spans
+        1e-3 .. 1e3. (``epsilon -> 0`` is the Stokes boat, a
+        :class:`~geogait.systems.KinematicPlant` of :class:`PaddleBoat`.)
+    boat : PaddleBoat, optional
+        Geometry and drag (default ``PaddleBoat(n_segments)``).
+    n_segments : int
+        Segments per paddle when ``boat`` is not given (default 1).
+    inertia : float
+        ``I_bar`` (default :data:`PADDLE_INERTIA`).
+    initial : ``"stokes"`` or ``"rest"``
+        The first sample's body velocity: on the Stokes connection (default)
+        or zero.
+    substeps : int
+        Fine steps per sample interval (default :data:`INERTIAL_SUBSTEPS`).
+
+    Every joint is actuated and follows the set-points exactly. The record's
+    cost rate is the Stokes power ``rdot^T M(r) rdot`` of the shape change
+    (as :class:`~geogait.systems.InertialPlant`), its ``body_velocity`` the
+    true one.
+    """
+
+    def __init__(self, epsilon: float, *, boat: PaddleBoat | None = None, n_segments: int = 1,
+                 inertia: float = PADDLE_INERTIA, initial: str = "stokes", substeps: int = INERTIAL_SUBSTEPS):
+        who = "InertialPaddleBoat"
+        if isinstance(epsilon, bool) or not (np.isfinite(epsilon) and epsilon > 0):
+            raise PlantError(f"{who}: epsilon must be a positive finite number (time units), got {epsilon!r}; "
+                             "for epsilon = 0 use KinematicPlant(PaddleBoat(...))")
+        if boat is None:
+            boat = PaddleBoat(n_segments)
+        if not isinstance(boat, PaddleBoat):
+            raise PlantError(f"{who}: boat must be a PaddleBoat, got {type(boat).__name__}")
+        if isinstance(inertia, bool) or not (np.isfinite(inertia) and inertia > 0):
+            raise PlantError(f"{who}: inertia (I_bar) must be positive, got {inertia!r}")
+        if initial not in ("stokes", "rest"):
+            raise PlantError(f"{who}: initial must be 'stokes' or 'rest', got {initial!r}")
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+            raise PlantError(f"{who}: substeps must be a positive integer, got {substeps!r}")
+        super().__init__(boat.shape_dim, None, SE2)
+        self.system = boat
+        self.epsilon, self.inertia, self.initial, self.substeps = float(epsilon), float(inertia), initial, int(substeps)
+        self._D = np.array([1.0, 1.0, 1.0 / self.inertia])
+
+    def __repr__(self):
+        return (f"InertialPaddleBoat(epsilon={self.epsilon:g}, boat={self.system!r}, inertia={self.inertia:g}, "
+                f"substeps={self.substeps})")
+
+    def _relaxation(self, r):
+        """``D K_bar`` (..., 3, 3) and ``A`` (..., 3, n) at shapes r."""
+        K, B = self.system.resistance(r)
+        K = K / self.system.drag_coefficient
+        B = B / self.system.drag_coefficient
+        return self._D[:, None] * K, -np.linalg.solve(K, B)
+
+    def body_acceleration(self, r, rdot, xi):
+        """``xi_dot`` of the module docstring's body-frame form of eq. 4.37, at (..., n), (..., n), (..., 3)."""
+        DK, A = self._relaxation(np.asarray(r, dtype=float))
+        lag = np.asarray(xi, dtype=float) - np.einsum("...ij,...j->...i", A, np.asarray(rdot, dtype=float))
+        return -np.einsum("...ij,...j->...i", DK, lag) / self.epsilon + _rotation_term(np.asarray(xi, dtype=float))
+
+    def first_order_correction(self, r, rdot, rddot) -> np.ndarray:
+        """``xi_1 = Q(r)(rdot, rdot) + P(r) rddot`` (..., 3): the slow manifold ``xi = A rdot + epsilon xi_1 + O(eps^2)``."""
+        r, rdot, rddot = (np.asarray(v, dtype=float) for v in (r, rdot, rddot))
+        DK, A = self._relaxation(r)
+        n = r.shape[-1]
+        dA_rdot = np.zeros(r.shape[:-1] + (3, n))  # sum_j dA/dr_j rdot_j
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = _DA_STEP
+            dA = (self.system.connection(r + e) - self.system.connection(r - e)) / (2 * _DA_STEP)
+            dA_rdot += dA * rdot[..., j, None, None]
+        stokes = np.einsum("...ij,...j->...i", A, rdot)
+        rhs = (_rotation_term(stokes) - np.einsum("...ij,...j->...i", dA_rdot, rdot)
+               - np.einsum("...ij,...j->...i", A, rddot))
+        return np.linalg.solve(DK, rhs[..., None])[..., 0]
+
+    def _run(self, t, commanded):
+        s = self.substeps
+        spline = CubicSpline(t, commanded, axis=0)
+        h_coarse = np.diff(t)
+        fine = np.concatenate([(t[:-1, None] + h_coarse[:, None] * np.arange(s) / s).reshape(-1), t[-1:]])
+        rf = spline(fine)
+        rf[::s] = commanded  # the set-points exactly
+        h = np.diff(fine)
+        DK, _ = self._relaxation(0.5 * (rf[1:] + rf[:-1]))  # frozen on each chord, at its midpoint
+        _, A_nodes = self._relaxation(rf)
+        f = np.einsum("kij,kj->ki", A_nodes, spline(fine, 1))  # the Stokes velocity A(r) rdot at the nodes
+        L = -DK / self.epsilon
+        Lf0 = -np.einsum("kij,kj->ki", L, f[:-1])  # the forcing part of N at each chord's start ...
+        Lf1 = -np.einsum("kij,kj->ki", L, f[1:])  # ... and end (linear in time in between)
+        S = h.size
+        Z = np.zeros((S, 12, 12))
+        Z[:, :3, :3] = L * h[:, None, None]
+        eye = np.eye(3)
+        for b in range(3):
+            Z[:, 3 * b:3 * b + 3, 3 * b + 3:3 * b + 6] = eye
+        E = expm(Z)
+        e0, p1, p2, p3 = (E[:, :3, 3 * b:3 * b + 3] for b in range(4))
+        xi = np.empty((S + 1, 3))
+        steps = np.empty((S, 3))
+        xi[0] = f[0] if self.initial == "stokes" else 0.0
+        for k in range(S):  # a recurrence: each chord starts from the last one's velocity
+            x, hk = xi[k], h[k]
+            n0 = Lf0[k] + _rotation_term(x)
+            a = e0[k] @ x + hk * (p1[k] @ n0)
+            dn = Lf1[k] + _rotation_term(a) - n0
+            xi[k + 1] = a + hk * (p2[k] @ dn)
+            steps[k] = hk * (p1[k] @ x) + hk * hk * (p2[k] @ n0 + p3[k] @ dn)
+        g = poses_from_steps(steps, group=self.group)[::s]
+        r = rf[::s]
+        rdot = spline(t, 1)
+        M = self.system.metric(r)
+        power = np.einsum("ti,tij,tj->t", rdot, M, rdot)
+        return PlantRecord(t=t, r=r, g=g, cost_rate=power, commanded=commanded, actuated=self.actuated,
+                           group=self.group, rdot=rdot, body_velocity=xi[::s])
