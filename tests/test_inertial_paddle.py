@@ -137,3 +137,54 @@ def test_perturbed_model_round_trips_through_its_state():
                                model.predict(d.phase, traj.r, traj.rdot, traj.rddot))
     with pytest.raises(Exception, match="acceleration"):
         model.predict(d.phase, traj.r, traj.rdot)
+
+
+def test_delta_run_finds_the_run_of_epsilons_above_the_threshold_nearest_one():
+    from geogait.experiments._perturbed import delta_run
+
+    eps = np.logspace(-3, 3, 25)
+    delta = np.where((eps > 0.05) & (eps < 5.0), 0.2, 0.0)
+    delta[2] = 0.3  # an isolated value far from epsilon = 1
+    run = delta_run(eps, delta, 0.05)
+    assert run["contains_around"] and run["from"] > 0.05 and run["to"] < 5.0
+    assert run["decades"] == pytest.approx(np.log10(run["to"] / run["from"]))
+    assert delta_run(eps, np.zeros(25), 0.05)["decades"] == 0.0
+    far = delta_run(eps, np.where(eps > 100, 0.1, 0.0), 0.05)
+    assert not far["contains_around"] and far["from"] > 100
+
+
+@pytest.mark.slow
+def test_fig4_3_quick_is_accurate_in_the_stokes_limit(tmp_path):
+    from geogait.experiments import run_experiment
+
+    out = run_experiment("fig4_3", "quick", out_dir=tmp_path)
+    assert (tmp_path / "fig4_3.png").exists() and (tmp_path / "fig4_3.json").exists()
+    for name, g in out["gaits"].items():
+        assert g["failed_trials"] == 0
+        for key in ("gamma_s", "gamma_p"):  # epsilon = 1e-3: both models near the Stokes connection's accuracy
+            assert min(g[key]["mean"][0]) > 0.75, (name, key, g[key]["mean"][0])
+        np.testing.assert_allclose(np.asarray(g["delta"]["mean"]),
+                                   np.asarray(g["gamma_p"]["mean"]) - np.asarray(g["gamma_s"]["mean"]), atol=1e-12)
+
+
+def test_fig4_5_flap_sums_each_paddles_joints_to_amplitude_pi():
+    from geogait.experiments.fig4_5 import symmetric_flap
+
+    phi = np.linspace(0, 2 * np.pi, 9)
+    for n in (1, 2, 3):
+        r = symmetric_flap(phi, n)
+        assert r.shape == (9, 2 * n)
+        np.testing.assert_allclose(r[:, :n].sum(axis=1), np.pi * np.sin(phi), atol=1e-12)
+        np.testing.assert_allclose(r[:, n:], -r[:, :n])
+
+
+@pytest.mark.slow
+def test_fig4_5_quick_runs_every_boat(tmp_path):
+    from geogait.experiments import run_experiment
+
+    out = run_experiment("fig4_5", "quick", out_dir=tmp_path)
+    assert [b["shape_dim"] for b in out["boats"].values()] == [2, 4, 6]
+    for b in out["boats"].values():
+        assert b["failed_trials"] == 0
+        dx = np.asarray(b["delta"]["mean"])[:, 0]
+        assert b["peak_delta_x"] == pytest.approx(np.nanmax(dx))

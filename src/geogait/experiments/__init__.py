@@ -30,7 +30,9 @@ EXPERIMENTS: dict[str, str] = {
     "tree_branch": "geogait.experiments.tree_branch",
     "fig4_1": "geogait.experiments.fig4_1",
     "suds_gaits": "geogait.experiments.suds_gaits",
+    "fig4_3": "geogait.experiments.fig4_3",
     "fig4_4": "geogait.experiments.fig4_4",
+    "fig4_5": "geogait.experiments.fig4_5",
 }
 
 

@@ -44,17 +44,18 @@ an apparent inertia of ``h / 2``) and the rotation term as its nonlinearity:
 and the step's body displacement is the integral of the same interpolant,
 ``h phi_1 xi_k + h^2 phi_2 N_k + h^2 phi_3 (N(a, t_{k+1}) - N_k)``; poses are
 the ordered product of their exponentials. The ``phi`` functions of every
-chord come from one batched matrix exponential of the augmented matrix
-``[[Lh, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], 0]``. The scheme is exact for
+step come from one batched symmetric eigendecomposition (``D K_bar`` is
+similar to a symmetric positive definite matrix). The scheme is exact for
 the linear part at any stiffness (``epsilon = 1e-3``, ``|Lh|`` ~ 50) and second
 order in the rotation term, which dominates at large ``epsilon``.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.linalg import expm
 
 from ..groups import SE2
 from .paddle import PaddleBoat
@@ -67,6 +68,9 @@ __all__ = ["InertialPaddleBoat", "PADDLE_INERTIA", "INERTIAL_SUBSTEPS"]
 PADDLE_INERTIA = 1.0
 #: Fine steps per sample interval (the spline path is resolved between samples).
 INERTIAL_SUBSTEPS = 4
+#: phi_k(z) by its Taylor series (this many terms) where |z| is below _SERIES_BELOW: the closed forms cancel
+#: there (phi_3 loses about eps / z^3), the series' truncation error is below |z|^12 / 15!.
+_SERIES_TERMS, _SERIES_BELOW = 12, 0.5
 #: Central-difference step of dA/dr in :meth:`InertialPaddleBoat.first_order_correction`.
 _DA_STEP = 1e-6
 
@@ -77,6 +81,73 @@ def _rotation_term(xi):
     out[..., 0] = xi[..., 2] * xi[..., 1]
     out[..., 1] = -xi[..., 2] * xi[..., 0]
     return out
+
+
+def _phi(k: int, z):
+    """phi_k(z) = sum_j z^j / (j + k)! (the exponential-integrator functions) for real z <= 0, elementwise."""
+    z = np.asarray(z, dtype=float)
+    small = np.abs(z) < _SERIES_BELOW
+    zs = np.where(small, z, 0.0)
+    series = np.zeros_like(z)
+    term = np.full_like(z, 1.0 / math.factorial(k))
+    for j in range(_SERIES_TERMS):
+        series = series + term
+        term = term * zs / (j + k + 1)
+    zb = np.where(small, -1.0, z)
+    closed = np.expm1(zb)
+    for j in range(1, k):  # subtract the first k terms of exp, then divide by z^k
+        closed = closed - zb ** j / math.factorial(j)
+    closed = closed / zb ** k if k else np.exp(zb)
+    return np.where(small, series, closed)
+
+
+def _phi_functions(DK, scale, d):
+    """``phi_0..3(L h)`` (each (S, 3, 3)) with ``L h = -scale D K``, by the symmetric eigenproblem.
+
+    ``D K`` is similar to the symmetric positive definite ``S = D^1/2 K D^1/2``
+    (``D`` diagonal positive, ``K`` symmetric positive definite), so with
+    ``S = V diag(lam) V^T``, ``phi(L h) = D^1/2 V diag(phi(-scale lam)) V^T D^-1/2``:
+    exact, vectorised over the steps, and stable at any stiffness.
+    """
+    root = np.sqrt(d)
+    K = DK / d[:, None]  # K_bar (symmetric)
+    S = root[:, None] * K * root[None, :]
+    lam, V = np.linalg.eigh(0.5 * (S + np.swapaxes(S, -1, -2)))
+    z = -scale[:, None] * lam
+    left = root[:, None] * V  # D^1/2 V
+    right = np.swapaxes(V, -1, -2) / root[None, :]  # V^T D^-1/2
+    return tuple((left * _phi(k, z)[:, None, :]) @ right for k in range(4))
+
+
+def _etd2_recurrence(e0, hp1, hp2, h2p2, h2p3, Lf0, Lf1, xi0):
+    """The ETD2RK steps of the module docstring, in plain floats (a sequential recurrence of 3-vectors).
+
+    Returns the body velocities (S + 1, 3) at the step ends and the body displacements (S, 3).
+    """
+    S = e0.shape[0]
+    mats = [m.reshape(S, 9).tolist() for m in (e0, hp1, hp2, h2p2, h2p3)]
+    lf0, lf1 = Lf0.tolist(), Lf1.tolist()
+    xs = [list(map(float, xi0))]
+    ds = []
+
+    def mv(m, v):
+        return [m[0] * v[0] + m[1] * v[1] + m[2] * v[2], m[3] * v[0] + m[4] * v[1] + m[5] * v[2],
+                m[6] * v[0] + m[7] * v[1] + m[8] * v[2]]
+
+    x = xs[0]
+    for k in range(S):  # a recurrence: each step starts from the last one's velocity
+        E, P1, P2, Q2, Q3 = (m[k] for m in mats)
+        f0, f1 = lf0[k], lf1[k]
+        n0 = [f0[0] + x[2] * x[1], f0[1] - x[2] * x[0], f0[2]]
+        ex, p1n = mv(E, x), mv(P1, n0)
+        a = [ex[0] + p1n[0], ex[1] + p1n[1], ex[2] + p1n[2]]
+        dn = [f1[0] + a[2] * a[1] - n0[0], f1[1] - a[2] * a[0] - n0[1], f1[2] - n0[2]]
+        p2d = mv(P2, dn)
+        disp1, disp2, disp3 = mv(P1, x), mv(Q2, n0), mv(Q3, dn)
+        ds.append([disp1[i] + disp2[i] + disp3[i] for i in range(3)])
+        x = [a[0] + p2d[0], a[1] + p2d[1], a[2] + p2d[2]]
+        xs.append(x)
+    return np.array(xs), np.array(ds)
 
 
 class InertialPaddleBoat(Plant):
@@ -174,24 +245,11 @@ class InertialPaddleBoat(Plant):
         L = -DK / self.epsilon
         Lf0 = -np.einsum("kij,kj->ki", L, f[:-1])  # the forcing part of N at each chord's start ...
         Lf1 = -np.einsum("kij,kj->ki", L, f[1:])  # ... and end (linear in time in between)
-        S = h.size
-        Z = np.zeros((S, 12, 12))
-        Z[:, :3, :3] = L * h[:, None, None]
-        eye = np.eye(3)
-        for b in range(3):
-            Z[:, 3 * b:3 * b + 3, 3 * b + 3:3 * b + 6] = eye
-        E = expm(Z)
-        e0, p1, p2, p3 = (E[:, :3, 3 * b:3 * b + 3] for b in range(4))
-        xi = np.empty((S + 1, 3))
-        steps = np.empty((S, 3))
-        xi[0] = f[0] if self.initial == "stokes" else 0.0
-        for k in range(S):  # a recurrence: each chord starts from the last one's velocity
-            x, hk = xi[k], h[k]
-            n0 = Lf0[k] + _rotation_term(x)
-            a = e0[k] @ x + hk * (p1[k] @ n0)
-            dn = Lf1[k] + _rotation_term(a) - n0
-            xi[k + 1] = a + hk * (p2[k] @ dn)
-            steps[k] = hk * (p1[k] @ x) + hk * hk * (p2[k] @ n0 + p3[k] @ dn)
+        e0, p1, p2, p3 = _phi_functions(DK, h / self.epsilon, self._D)
+        hp1, hp2, h2p2, h2p3 = h[:, None, None] * p1, h[:, None, None] * p2, h[:, None, None] ** 2 * p2, \
+            h[:, None, None] ** 2 * p3
+        xi, steps = _etd2_recurrence(e0, hp1, hp2, h2p2, h2p3, Lf0, Lf1,
+                                     f[0] if self.initial == "stokes" else np.zeros(3))
         g = poses_from_steps(steps, group=self.group)[::s]
         r = rf[::s]
         rdot = spline(t, 1)
