@@ -31,9 +31,14 @@ def test_fig3_3_quick(tmp_path):
     assert not f["clockwise_turns_positive"]  # eq. 3.3 as printed: no net rotation (tests/test_geometry.py)
 
 
+@pytest.mark.slow
 def test_fig4_4_quick(tmp_path):
     f = run_experiment("fig4_4", "quick", out_dir=tmp_path)
     for comp in ("x", "y"):
         g = f["gaits"][comp]
         assert np.isclose(g["enclosed_dA"], g["body_velocity_integral"], rtol=2e-3)  # Stokes' theorem
         assert abs(g["vertices_l1_radius"] - np.pi) < 0.05  # diamonds
+        sweep = g["sweep"]
+        assert sweep["failed_trials"] == 0 and len(sweep["delta"]["mean"]) == len(f["epsilon"])
+        # epsilon = 1e-3: the Stokes regime, where both models predict the extremal gait's body velocity well
+        assert min(sweep["gamma_s"]["mean"][0][:2]) > 0.7 and min(sweep["gamma_p"]["mean"][0][:2]) > 0.7

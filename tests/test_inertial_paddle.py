@@ -188,3 +188,17 @@ def test_fig4_5_quick_runs_every_boat(tmp_path):
         assert b["failed_trials"] == 0
         dx = np.asarray(b["delta"]["mean"])[:, 0]
         assert b["peak_delta_x"] == pytest.approx(np.nanmax(dx))
+
+
+def test_loop_gait_runs_the_loop_at_uniform_speed():
+    from geogait.experiments.fig4_4 import loop_gait
+
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    gait = loop_gait(square)
+    phi = np.linspace(0, 2 * np.pi, 4, endpoint=False)
+    np.testing.assert_allclose(gait(phi), square, atol=1e-12)  # equal sides: a quarter cycle each
+    np.testing.assert_allclose(gait(np.pi / 4), [0.5, 0.0])
+    np.testing.assert_allclose(gait(2 * np.pi + 0.3), gait(0.3))  # periodic
+    fine = gait(np.linspace(0, 2 * np.pi, 401))
+    speed = np.linalg.norm(np.diff(fine, axis=0), axis=1)
+    assert np.ptp(speed) < 1e-9
