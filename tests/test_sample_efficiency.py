@@ -150,6 +150,7 @@ def test_servo_oracle_with_an_ideal_servo_is_the_kinematic_oracle():
     assert a.fun > float(f_servo(p0[None])[0]) + 0.01  # and it climbed from the reciprocal (zero) start
 
 
+@pytest.mark.slow
 def test_servo_oracle_improves_on_the_executed_objective(bench):
     system, par = PurcellSwimmer(3), EllipseBumps(2, 0)
     servo = bench.make_servo(system)

@@ -45,6 +45,7 @@ def _fit(rec, exact: bool):
     return fm
 
 
+@pytest.mark.slow
 def test_suds_prediction_of_the_gait_run_matches_the_true_periodic_response(three_link):
     """On the gait it was fitted around, eq. 4.20 with the periodic passive solve reproduces the plant's steady
     state (the oracle's collocation of the true force balance): passive swing, net motion and cost."""
@@ -89,6 +90,7 @@ def test_predicted_gradient_converges_to_the_true_plant_as_the_noise_shrinks():
     assert abs(gains[0.0025] - 1.0) < abs(gains[0.025] - 1.0), gains
 
 
+@pytest.mark.slow
 def test_models_of_a_passive_plant_command_the_actuated_joints(three_link):
     plant, par, p0, rec = three_link
     fm = _fit(rec, exact=False)

@@ -259,7 +259,8 @@ def test_passive_rate_satisfies_the_derived_force_balances():
 
 # ------------------------------------------------------------------ energy
 
-@pytest.mark.parametrize("name", sorted(SUDS_SYSTEMS))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n.startswith("purcell9") else n
+                                  for n in sorted(SUDS_SYSTEMS)])
 def test_dissipated_power_is_nonnegative_along_a_noisy_trial(name):
     case = SUDS_SYSTEMS[name]()
     traj = SimulatedTrialSource(case.plant).run(case.actuated_gait, 2, np.random.default_rng(6))
@@ -279,7 +280,8 @@ def test_dissipated_power_is_nonnegative_along_a_noisy_trial(name):
 
 # ------------------------------------------------------------------ relaxation with the actuators still
 
-@pytest.mark.parametrize("name", sorted(SUDS_SYSTEMS))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n.startswith("purcell9") else n
+                                  for n in sorted(SUDS_SYSTEMS)])
 def test_passive_joints_relax_to_rest_and_the_body_stops(name):
     case = SUDS_SYSTEMS[name]()
     plant0 = case.plant

@@ -120,6 +120,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
             ax.set_xlabel("epsilon (inertia / damping)")
         axes[row, 2].set_ylim(-0.5, 1.05)
         axes[row, 2].set_title(f"{comp}-extremal gait: Gamma (RMS)")
+        axes[row, 3].set_ylim(max(-1.0, float(np.nanmin(delta[:, :2])) - 0.05), 0.6)  # the JSON has every value
         axes[row, 3].axhline(DELTA_THRESHOLD, color="k", ls=":", lw=0.8)
         axes[row, 3].axhline(0.0, color="k", lw=0.5)
         axes[row, 3].set_title(f"{comp}-extremal gait: Delta = Gamma_p - Gamma_s")
