@@ -1,9 +1,11 @@
 """Gaits for plants with passive joints: the SUDS prediction of a candidate's cycle, and the optimiser's use of it."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from geogait.experiments.suds_gaits import PERIOD, STIFFNESS, case_setup
+from geogait.experiments.suds_gaits import PERIOD, case_setup
 from geogait.gait import mahalanobis_distance
 from geogait.measure import measure_cycles
 from geogait.models import StokesConnectionModel, StokesMetricModel, SUDSModel
@@ -41,7 +43,7 @@ def _fit(rec, exact: bool):
         y = np.concatenate([rec.body_velocity, rec.rdot[:, ~rec.actuated]], axis=1)
         suds = SUDSModel(ridge=RIDGE).fit_arrays(fm.phase, rec.r, rec.rdot, y, fm.gait,
                                                  actuated=np.flatnonzero(rec.actuated), group=fm.group)
-        fm = type(fm)(**{**fm.__dict__, "extra": {SUDS_MODEL: suds}})
+        fm = dataclasses.replace(fm, extra={SUDS_MODEL: suds})
     return fm
 
 
@@ -153,7 +155,6 @@ def test_optimiser_steps_within_the_actuated_joints_noise_and_predicts_what_it_m
     res = opt.run(p0, seed=4)
     rec0 = res.records[0]
     assert rec0["predicted_objective"] == pytest.approx(rec0["measured_objective"], rel=0.1)
-    assert STIFFNESS > 0
     for (p, p_next, model), rec in zip(steps, res.records):
         assert model.suds is not None
         psi = model.phases

@@ -129,14 +129,6 @@ def pooled_models(trials, base: TrialData, *, pool: int, scale: float, ridge_fal
         return fresh.fit_arrays(phase, r, rdot, cat(get_y), fitted.gait, rddot=rddot, output_names=names,
                                 group=group, sample_weight=weight)
 
-    def refit_extra(model, ridge):
-        fresh = model.with_options(ridge=max(model.ridge, ridge))
-        kwargs = {"actuated": list(model.actuated_)} if hasattr(model, "actuated_") else {}
-        rddot = cat(lambda t: t.trajectory.rddot) if fresh._needs_acceleration(r.shape[1]) else None
-        y = cat(lambda t: model.output_data(t.trajectory)[0])
-        return fresh.fit_arrays(phase, r, rdot, y, fitted.gait, rddot=rddot, output_names=list(model.output_names_),
-                                group=group, sample_weight=weight, **kwargs)
-
     def fit_both(ridge):
         conn = refit(fitted.connection, lambda t: t.trajectory.body_velocity, list(group.velocity_names), ridge)
         met = None
@@ -145,7 +137,8 @@ def pooled_models(trials, base: TrialData, *, pool: int, scale: float, ridge_fal
         return conn, met
 
     def fit_extra(ridge):
-        return {name: refit_extra(model, ridge) for name, model in fitted.extra.items()}
+        return {name: refit(model, lambda t, m=model: m.output_data(t.trajectory)[0], list(model.output_names_), ridge)
+                for name, model in fitted.extra.items()}
 
     def with_fallback(fit):
         """``fit(ridge)`` without a ridge, or with the fallback ridge on a rank-deficient design."""

@@ -60,8 +60,8 @@ START_AMPLITUDE = 0.5
 FULL_NINE_LINK_SEEDS = 3
 
 CASES = {
-    "purcell3": {"factory": purcell3_passive_case, "actuated": (False, True), "harmonics": 1},
-    "purcell9": {"factory": purcell9_passive_case, "actuated": (0, 1), "harmonics": 1},
+    "purcell3": {"factory": purcell3_passive_case, "links": 3, "actuated": (False, True), "harmonics": 1},
+    "purcell9": {"factory": purcell9_passive_case, "links": 9, "actuated": (0, 1), "harmonics": 1},
 }
 SIZE = {
     "quick": {"purcell3": {"seeds": 1, "iterations": 3, "cycles": 10, "oracle_iterations": 40}},
@@ -138,7 +138,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
             tasks.append({"case": name, "seed": int(seed), "stream": 1000 * ci + i, "iterations": s["iterations"],
                           "cycles": s["cycles"], "stiffness": STIFFNESS, "period": PERIOD,
                           "cache": str(cache_dir / f"{name}_{i}.json")})
-    tasks.sort(key=lambda t: -CASES[t["case"]]["factory"]().plant.shape_dim)  # the long runs start first
+    tasks.sort(key=lambda t: -CASES[t["case"]]["links"])  # the long runs start first
     runs = parallel_map(_seed_run, tasks, jobs=jobs, backend=backend)
     figures = {"size": size, "stiffness": STIFFNESS, "period": PERIOD, "target_fraction": TARGET_FRACTION,
                "start_amplitude": START_AMPLITUDE, "cases": {}}

@@ -235,6 +235,12 @@ class SUDSModel(PhaseLocalModel):
         del cfg["blocks"]
         return dict(cfg, actuated=None if self.actuated is None else list(self.actuated))
 
+    def with_options(self, **changes) -> "SUDSModel":
+        """An unfitted copy with some options changed; a fitted model's copy keeps its actuated joints."""
+        if self.actuated is None and getattr(self, "actuated_", None) is not None:
+            changes.setdefault("actuated", list(self.actuated_))
+        return super().with_options(**changes)
+
     def __repr__(self):
         act = "from the trajectory" if self.actuated is None else list(self.actuated)
         return f"SUDSModel(actuated={act}, outputs={list(self.outputs)}, n_phases={self.n_phases})"

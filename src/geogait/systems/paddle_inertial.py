@@ -71,8 +71,6 @@ INERTIAL_SUBSTEPS = 4
 #: phi_k(z) by its Taylor series (this many terms) where |z| is below _SERIES_BELOW: the closed forms cancel
 #: there (phi_3 loses about eps / z^3), the series' truncation error is below |z|^12 / 15!.
 _SERIES_TERMS, _SERIES_BELOW = 12, 0.5
-#: Central-difference step of dA/dr in :meth:`InertialPaddleBoat.first_order_correction`.
-_DA_STEP = 1e-6
 
 
 def _rotation_term(xi):
@@ -101,7 +99,7 @@ def _phi(k: int, z):
     return np.where(small, series, closed)
 
 
-def _phi_functions(DK, scale, d):
+def _phi_functions(K, scale, d):
     """``phi_0..3(L h)`` (each (S, 3, 3)) with ``L h = -scale D K``, by the symmetric eigenproblem.
 
     ``D K`` is similar to the symmetric positive definite ``S = D^1/2 K D^1/2``
@@ -110,7 +108,6 @@ def _phi_functions(DK, scale, d):
     exact, vectorised over the steps, and stable at any stiffness.
     """
     root = np.sqrt(d)
-    K = DK / d[:, None]  # K_bar (symmetric)
     S = root[:, None] * K * root[None, :]
     lam, V = np.linalg.eigh(0.5 * (S + np.swapaxes(S, -1, -2)))
     z = -scale[:, None] * lam
@@ -202,34 +199,29 @@ class InertialPaddleBoat(Plant):
         return (f"InertialPaddleBoat(epsilon={self.epsilon:g}, boat={self.system!r}, inertia={self.inertia:g}, "
                 f"substeps={self.substeps})")
 
-    def _relaxation(self, r):
-        """``D K_bar`` (..., 3, 3) and ``A`` (..., 3, n) at shapes r."""
+    def _resistance(self, r):
+        """``K_bar = K / c`` (..., 3, 3) and the Stokes connection ``A = -K^-1 B`` (..., 3, n) at shapes r."""
         K, B = self.system.resistance(r)
-        K = K / self.system.drag_coefficient
-        B = B / self.system.drag_coefficient
-        return self._D[:, None] * K, -np.linalg.solve(K, B)
+        return K / self.system.drag_coefficient, -np.linalg.solve(K, B)
 
     def body_acceleration(self, r, rdot, xi):
         """``xi_dot`` of the module docstring's body-frame form of eq. 4.37, at (..., n), (..., n), (..., 3)."""
-        DK, A = self._relaxation(np.asarray(r, dtype=float))
+        K, A = self._resistance(np.asarray(r, dtype=float))
         lag = np.asarray(xi, dtype=float) - np.einsum("...ij,...j->...i", A, np.asarray(rdot, dtype=float))
-        return -np.einsum("...ij,...j->...i", DK, lag) / self.epsilon + _rotation_term(np.asarray(xi, dtype=float))
+        return (-self._D * np.einsum("...ij,...j->...i", K, lag) / self.epsilon
+                + _rotation_term(np.asarray(xi, dtype=float)))
 
     def first_order_correction(self, r, rdot, rddot) -> np.ndarray:
         """``xi_1 = Q(r)(rdot, rdot) + P(r) rddot`` (..., 3): the slow manifold ``xi = A rdot + epsilon xi_1 + O(eps^2)``."""
+        from ..geometry.derivatives import connection_jacobian  # geometry imports systems: resolved at call time
+
         r, rdot, rddot = (np.asarray(v, dtype=float) for v in (r, rdot, rddot))
-        DK, A = self._relaxation(r)
-        n = r.shape[-1]
-        dA_rdot = np.zeros(r.shape[:-1] + (3, n))  # sum_j dA/dr_j rdot_j
-        for j in range(n):
-            e = np.zeros(n)
-            e[j] = _DA_STEP
-            dA = (self.system.connection(r + e) - self.system.connection(r - e)) / (2 * _DA_STEP)
-            dA_rdot += dA * rdot[..., j, None, None]
+        K, _ = self._resistance(r)
+        A, dA = connection_jacobian(self.system.connection, r)  # dA[..., a, i, j] = d A^a_i / d r_j
         stokes = np.einsum("...ij,...j->...i", A, rdot)
-        rhs = (_rotation_term(stokes) - np.einsum("...ij,...j->...i", dA_rdot, rdot)
+        rhs = (_rotation_term(stokes) - np.einsum("...aij,...i,...j->...a", dA, rdot, rdot)
                - np.einsum("...ij,...j->...i", A, rddot))
-        return np.linalg.solve(DK, rhs[..., None])[..., 0]
+        return np.linalg.solve(self._D[:, None] * K, rhs[..., None])[..., 0]
 
     def _run(self, t, commanded):
         s = self.substeps
@@ -239,13 +231,13 @@ class InertialPaddleBoat(Plant):
         rf = spline(fine)
         rf[::s] = commanded  # the set-points exactly
         h = np.diff(fine)
-        DK, _ = self._relaxation(0.5 * (rf[1:] + rf[:-1]))  # frozen on each chord, at its midpoint
-        _, A_nodes = self._relaxation(rf)
+        K, _ = self._resistance(0.5 * (rf[1:] + rf[:-1]))  # frozen on each chord, at its midpoint
+        _, A_nodes = self._resistance(rf)
         f = np.einsum("kij,kj->ki", A_nodes, spline(fine, 1))  # the Stokes velocity A(r) rdot at the nodes
-        L = -DK / self.epsilon
-        Lf0 = -np.einsum("kij,kj->ki", L, f[:-1])  # the forcing part of N at each chord's start ...
-        Lf1 = -np.einsum("kij,kj->ki", L, f[1:])  # ... and end (linear in time in between)
-        e0, p1, p2, p3 = _phi_functions(DK, h / self.epsilon, self._D)
+        minus_L = self._D[:, None] * K / self.epsilon  # D K_bar / epsilon
+        Lf0 = np.einsum("kij,kj->ki", minus_L, f[:-1])  # the forcing part of N at each chord's start ...
+        Lf1 = np.einsum("kij,kj->ki", minus_L, f[1:])  # ... and end (linear in time in between)
+        e0, p1, p2, p3 = _phi_functions(K, h / self.epsilon, self._D)
         hp1, hp2, h2p2, h2p3 = h[:, None, None] * p1, h[:, None, None] * p2, h[:, None, None] ** 2 * p2, \
             h[:, None, None] ** 2 * p3
         xi, steps = _etd2_recurrence(e0, hp1, hp2, h2p2, h2p3, Lf0, Lf1,
