@@ -78,6 +78,23 @@ def test_body_velocity_tends_to_the_stokes_connection_with_the_first_order_corre
     assert residual[2] < 0.1 * lag[2]
 
 
+@pytest.mark.parametrize("eps", [0.01, 1.0])
+def test_only_epsilon_per_period_matters(eps):
+    """Eq. 4.37 has one time constant, epsilon: running the same shape path k times slower at k times the
+    epsilon gives the same poses, and body velocities k times smaller. So the epsilon axis of Figs. 4.3-4.5
+    is in units of the gait's period (ours: 2 pi time units; the thesis does not give its own)."""
+    d = NoisyGaitDriver(_circle).sample(2, np.random.default_rng(3))
+    k = 7.0
+    fast = InertialPaddleBoat(eps).run(d.t, d.r)
+    slow = InertialPaddleBoat(k * eps).run(k * d.t, d.r)
+    assert np.abs(fast.g[-1, :2]).max() > 1e-2  # the boat moves
+    np.testing.assert_allclose(slow.g, fast.g, atol=1e-9 * np.abs(fast.g).max())
+    np.testing.assert_allclose(k * slow.body_velocity, fast.body_velocity,
+                               atol=1e-9 * np.abs(fast.body_velocity).max())
+    other = InertialPaddleBoat(eps).run(k * d.t, d.r)  # slower at the same epsilon: a different regime
+    assert np.abs(other.g - fast.g).max() > 1e-4 * np.abs(fast.g).max()
+
+
 def test_symmetric_flap_moves_the_boat_along_its_axis_only():
     d = NoisyGaitDriver(lambda phi: np.stack([np.sin(phi), -np.sin(phi)], -1), eta=0.0).sample(3, np.random.default_rng(0))
     rec = InertialPaddleBoat(1.0).run(d.t, d.r)

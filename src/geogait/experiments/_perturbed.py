@@ -25,9 +25,11 @@ from scipy.interpolate import CubicSpline
 from ..models import ModelFitError, PerturbedStokesModel, PhaseAverageModel, StokesConnectionModel, gamma_rms
 from ..pipeline import fit_models
 from ..systems import InertialPaddleBoat, NoisyGaitDriver, PaddleBoat
+from ..systems.driver import DEFAULT_PERIOD
 from ._common import cached_run, parallel_map, task_rng
 
-__all__ = ["sweep", "summarise", "delta_run", "HELD_OUT_FRACTION", "EPSILON_DECADES", "COMPONENTS"]
+__all__ = ["sweep", "summarise", "delta_run", "HELD_OUT_FRACTION", "EPSILON_DECADES", "EPSILON_LABEL", "GAIT_PERIOD",
+           "COMPONENTS"]
 
 #: Cycles simulated and dropped before each trial: the body's velocity starts on the Stokes connection and
 #: relaxes to its stationary motion in ~epsilon / 0.2 time units (the slowest drag rate, the rotation's).
@@ -37,6 +39,10 @@ HELD_OUT_FRACTION = 1.0 / 3.0
 #: The thesis's span of epsilon: six decades, 1e-3 .. 1e3 (Figs. 4.3-4.5).
 EPSILON_DECADES = (-3.0, 3.0)
 COMPONENTS = ("x", "y", "theta")
+#: The gait's period in the time units of eq. 4.37 (the driver's default). Only epsilon / period matters
+#: (eq. 4.37's one time constant; ``tests/test_inertial_paddle.py``), and the thesis does not give its period.
+GAIT_PERIOD = DEFAULT_PERIOD
+EPSILON_LABEL = "epsilon (inertia / damping, time units; gait period 2 pi)"
 
 
 def _trial(task) -> dict:

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
-from ._perturbed import COMPONENTS, EPSILON_DECADES, delta_run, summarise, sweep
+from ._perturbed import COMPONENTS, EPSILON_DECADES, EPSILON_LABEL, GAIT_PERIOD, delta_run, summarise, sweep
 
 NAME = "fig4_3"
 N_EPSILON = 25
@@ -65,7 +65,7 @@ def plot_sweep(axes_delta, axes_gamma, epsilons, summary, title):
     axes_delta.set_title(title)
     axes_delta.set_ylabel("Delta = Gamma_p - Gamma_s")
     axes_gamma.set_ylabel("Gamma (RMS)")
-    axes_gamma.set_xlabel("epsilon (inertia / damping)")
+    axes_gamma.set_xlabel(EPSILON_LABEL)
     axes_delta.legend(fontsize=7)
     axes_gamma.legend(fontsize=6, ncol=2)
 
@@ -78,7 +78,8 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     eps = np.logspace(*EPSILON_DECADES, spec["epsilons"])
     cells = sweep(GAITS, n_segments=1, epsilons=eps, trials=spec["trials"], cycles=spec["cycles"], seed=seed,
                   cache_dir=Path(out_dir) / f"{NAME}_{size}_cache", jobs=jobs, backend=backend)
-    figures = {"size": size, "epsilon": eps.tolist(), "trials": spec["trials"], "cycles": spec["cycles"],
+    figures = {"size": size, "epsilon": eps.tolist(), "gait_period": GAIT_PERIOD, "trials": spec["trials"],
+               "cycles": spec["cycles"],
                "delta_threshold": DELTA_THRESHOLD, "gaits": {}}
     fig, axes = new_figure(2, 3, figsize=(16, 8.5))
     for col, (name, _) in enumerate(GAITS.items()):

@@ -27,7 +27,7 @@ from ..geometry import extremal_gait, slice_fields
 from ..geometry.plots import plot_connection_field, plot_curvature
 from ..systems import PaddleBoat, cycle_motion
 from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
-from ._perturbed import EPSILON_DECADES, summarise, sweep
+from ._perturbed import EPSILON_DECADES, EPSILON_LABEL, GAIT_PERIOD, summarise, sweep
 
 
 class LoopGait:
@@ -89,7 +89,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     eps = np.logspace(*EPSILON_DECADES, spec["epsilons"])
     cells = sweep(loops, n_segments=1, epsilons=eps, trials=spec["trials"], cycles=spec["cycles"], seed=seed,
                   cache_dir=Path(out_dir) / f"{NAME}_{size}_cache", jobs=jobs, backend=backend)
-    figures["epsilon"] = eps.tolist()
+    figures["epsilon"], figures["gait_period"] = eps.tolist(), GAIT_PERIOD
     figures["trials"], figures["cycles"] = spec["trials"], spec["cycles"]
     inside, above1 = (eps >= REGIME[0]) & (eps <= REGIME[1]), eps > 1.0
     for row, comp in enumerate(CENTRES):
@@ -117,7 +117,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
             ax.axvspan(*REGIME, color="0.92", zorder=0)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
-            ax.set_xlabel("epsilon (inertia / damping)")
+            ax.set_xlabel(EPSILON_LABEL)
         axes[row, 2].set_ylim(-0.5, 1.05)
         axes[row, 2].set_title(f"{comp}-extremal gait: Gamma (RMS)")
         axes[row, 3].set_ylim(max(-1.0, float(np.nanmin(delta[:, :2])) - 0.05), 0.6)  # the JSON has every value

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
-from ._perturbed import EPSILON_DECADES, summarise, sweep
+from ._perturbed import EPSILON_DECADES, EPSILON_LABEL, GAIT_PERIOD, summarise, sweep
 
 NAME = "fig4_5"
 SEGMENTS = (1, 2, 3)
@@ -42,7 +42,8 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     cells = sweep(gaits, n_segments={f"{n} segment(s)": n for n in SEGMENTS}, epsilons=eps, trials=spec["trials"],
                   cycles=spec["cycles"], seed=seed, cache_dir=Path(out_dir) / f"{NAME}_{size}_cache", jobs=jobs,
                   backend=backend)
-    figures = {"size": size, "epsilon": eps.tolist(), "trials": spec["trials"], "cycles": spec["cycles"],
+    figures = {"size": size, "epsilon": eps.tolist(), "gait_period": GAIT_PERIOD, "trials": spec["trials"],
+               "cycles": spec["cycles"],
                "regime": list(REGIME), "boats": {}}
     fig, (ax_g, ax_d) = new_figure(1, 2, figsize=(13, 4.8))
     inside = (eps >= REGIME[0]) & (eps <= REGIME[1])
@@ -63,7 +64,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     for ax in (ax_g, ax_d):
         ax.set_xscale("log")
         ax.axvspan(*REGIME, color="0.9", zorder=0)
-        ax.set_xlabel("epsilon (inertia / damping)")
+        ax.set_xlabel(EPSILON_LABEL)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     ax_g.set_ylim(-0.5, 1.05)
