@@ -41,6 +41,7 @@ def _assert_clean(r, context):
     assert not r["nonfinite"], context
 
 
+@pytest.mark.slow
 def test_an_internal_error_is_not_a_clean_exit(base_csv, monkeypatch):
     """The fuzz check tells the catch-all "internal error" (exit 1) from a clean exit 1: an unexpected
     exception inside a command is flagged, even when stderr is longer than the 300 characters kept."""

@@ -50,6 +50,7 @@ def _write_csv(path, header, rows):
 
 
 # -- 1. set-point tables: clamped by default, limits printed and recorded, implausible asks refused ----------
+@pytest.mark.slow
 def test_propose_clamps_by_default_to_limits_from_the_trial(trial, tmp_path, capsys):
     out = tmp_path / "next"
     assert main(["propose", str(trial), "--out", str(out), "--rate", "40"]) == 0
@@ -64,6 +65,7 @@ def test_propose_clamps_by_default_to_limits_from_the_trial(trial, tmp_path, cap
     assert np.all(np.abs(np.diff(table, axis=0)) <= expected.max_rate * (1 / 40) + 1e-12)
 
 
+@pytest.mark.slow
 def test_max_rate_override_is_applied_and_counted(trial, tmp_path):
     """--max-rate replaces the trial's rate limit: the table is rate-limited to it, and the clamp counted."""
     base = limits_from_trajectory(cli.load_trial(trial))
@@ -96,6 +98,7 @@ def _one_pass_table(trial, out):
     return r
 
 
+@pytest.mark.slow
 def test_the_table_is_safe_when_repeated(trial, tmp_path, capsys):
     """The table is played cycle after cycle: repeated (three copies in a row), no step, including the one
     from the last row back to row 0, exceeds the rate, and no set-point leaves the limits (before: the
@@ -132,6 +135,7 @@ def test_the_periodic_clamp_is_the_clamp_of_repeated_copies():
     assert np.all(repeated >= limits.lower) and np.all(repeated <= limits.upper)
 
 
+@pytest.mark.slow
 def test_a_table_that_never_settles_is_refused(trial, tmp_path, capsys, monkeypatch):
     """A table the limiter cannot make periodic within the copies allowed is refused (exit 2), with a
     message, and nothing is written."""
@@ -246,6 +250,7 @@ def test_an_overflowing_cell_is_a_clean_refusal(command, column, trial, tmp_path
     _no_traceback(err)
 
 
+@pytest.mark.slow
 def test_angles_in_degrees_are_reported_on_stderr(trial, tmp_path, capsys):
     header, rows = _csv(trial)
     joints = [j for j, h in enumerate(header) if h.startswith("r") or h.startswith("cmd_")]
@@ -258,16 +263,17 @@ def test_angles_in_degrees_are_reported_on_stderr(trial, tmp_path, capsys):
 
 def test_a_fit_that_gives_nan_is_exit_1_and_writes_nothing(trial, tmp_path, capsys, monkeypatch):
     """A non-finite Gamma (the data could not be fitted) was written as null with exit 0."""
-    import geogait.pipeline as pipeline
+    import dataclasses
 
-    real = pipeline.score_models
+    import geogait.validation as validation
 
-    def nan_scores(fitted, test):
-        scores = dict(real(fitted, test))
-        scores["gamma_abs"] = np.full_like(np.asarray(scores["gamma_abs"], dtype=float), np.nan)
-        return scores
+    real = validation.validate
 
-    monkeypatch.setattr(pipeline, "score_models", nan_scores)
+    def nan_scores(*args, **kwargs):
+        v = real(*args, **kwargs)
+        return dataclasses.replace(v, gamma_abs=np.full_like(v.gamma_abs, np.nan))
+
+    monkeypatch.setattr(validation, "validate", nan_scores)
     out = tmp_path / "fit"
     assert main(["fit", str(trial), "--out", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err
@@ -275,6 +281,7 @@ def test_a_fit_that_gives_nan_is_exit_1_and_writes_nothing(trial, tmp_path, caps
     assert not (out / "fit.json").exists() and not (out / "model.npz").exists()
 
 
+@pytest.mark.slow
 def test_a_proposal_with_a_nan_number_is_exit_1_and_writes_nothing(trial, tmp_path, capsys, monkeypatch):
     from geogait.optimize import GaitOptimizer
 
@@ -292,6 +299,7 @@ def test_a_proposal_with_a_nan_number_is_exit_1_and_writes_nothing(trial, tmp_pa
     assert not (out / "setpoints.csv").exists() and not (out / "params.json").exists()
 
 
+@pytest.mark.slow
 def test_an_objective_returning_nan_is_reported_as_such(trial, tmp_path, capsys, monkeypatch):
     from geogait.objectives import PenalizedDisplacement
 

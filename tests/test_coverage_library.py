@@ -34,6 +34,7 @@ def _se2_log_distance(G, W, w=1 / np.pi):
     return float(np.sqrt(v @ v + (w * th) ** 2))
 
 
+@pytest.mark.slow
 def test_se2_closed_form_matches_brute_force_at_k4_with_three_gaits():
     """The issue's size (3 gaits, words of 4 letters: 1554) against plain loops, goals spanning +-pi."""
     rng = np.random.default_rng(11)

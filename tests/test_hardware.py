@@ -512,6 +512,7 @@ limits = st.tuples(st.floats(-3, 0), st.floats(0, 3))
 @settings(max_examples=200, deadline=None)
 @given(data=st.data(), n=st.integers(1, 3), T=st.integers(1, 40), dt=st.floats(1e-3, 0.1),
        rate=st.floats(0.1, 50), with_start=st.booleans())
+@pytest.mark.slow
 def test_safety_clamp_never_exceeds_limits_or_rate(data, n, T, dt, rate, with_start):
     x = np.array(data.draw(st.lists(st.lists(st.floats(-10, 10), min_size=n, max_size=n),
                                     min_size=T, max_size=T)))

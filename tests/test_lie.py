@@ -396,6 +396,7 @@ def sequential_cumprod(steps, axis):
     return np.moveaxis(out, 0, axis)
 
 
+@pytest.mark.slow
 @FAST
 @given(st.data())
 def test_se2_cumprod_matches_sequential_loop(data):

@@ -309,6 +309,7 @@ def test_rank_deficient_trial_is_refitted_with_a_ridge(tmp_path, monkeypatch):
         configured.step(par.reciprocal([0, 1], 1.0), np.random.default_rng(0))
 
 
+@pytest.mark.slow
 def test_momentum_direction_adds_the_previous_step(tmp_path):
     """With momentum b the gradient rule steps along unit(gradient) + b unit(previous step); b = 0 is the plain
     gradient."""

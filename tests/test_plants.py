@@ -175,6 +175,7 @@ def _sine_run(plant, period=2 * np.pi, cycles=3, per_cycle=100):
     return plant.run(t, np.sin(2 * np.pi * t / period))
 
 
+@pytest.mark.slow
 def test_passive_dynamics_follow_their_rate_and_balance_energy_over_a_cycle():
     sw = PurcellSwimmer(3)
     K, D = 0.02, 0.005

@@ -647,56 +647,284 @@ def cmd_simulate(args):
            f"({d[0]:+.3f}, {d[1]:+.3f}) body lengths; wrote {out}", args.quiet)
 
 
+def _length_scale(text):
+    """``--length-scale``: "body", "none" or a positive number (None: the reader's default)."""
+    if text is None or text in ("body", "none"):
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"--length-scale must be 'body', 'none' or a positive number, got {text!r}") from None
+    _finite("--length-scale", value, low=0.0, what=" (the length unit of the file, per body length)")
+    if not value > 0:
+        raise InputError(f"--length-scale must be positive, got {value:.6g}")
+    return value
+
+
+def _differentiation(args):
+    from .trajectory import SavitzkyGolay
+
+    if args.differentiation == "central":
+        if args.savgol_window is not None:
+            raise InputError("--savgol-window applies to --differentiation savgol only")
+        return "central"
+    window = 11 if args.savgol_window is None else args.savgol_window
+    try:
+        return SavitzkyGolay(window=window)
+    except ValueError as exc:
+        raise InputError(f"--savgol-window {window}: {exc}") from None
+
+
+def _is_midline(path, args) -> bool:
+    return bool(args.midline) or Path(str(path)).suffix.lower() == ".mat"
+
+
+#: Most shape variables a midline import may give without --modes: a K-point worm skeleton gives K-1 = 48
+#: tangent angles, and the connection model needs ~n^2 unknowns per phase (2401 at n = 48), far beyond a
+#: few dozen cycles; 12 angles (~150 unknowns) still fit from ~30 cycles.
+MAX_MIDLINE_SHAPES = 12
+
+
+def _read_midline(path, args):
+    """A :class:`geogait.recording.Recording` of a midline / keypoint file (``fit --midline``)."""
+    import numpy as np
+
+    from .midline import read_modes, read_points
+    from .recording import recording_from_midline
+
+    rec = read_points(path, variable=args.variable)
+    if args.fps is not None:
+        _finite("--fps", args.fps, low=0.0, what=" (frames per second)")
+        if not args.fps > 0:
+            raise InputError(f"--fps must be positive, got {args.fps:.6g}")
+        t = np.arange(rec.points.shape[0]) / float(args.fps)
+    else:
+        t = rec.times()
+    modes, n_modes = None, args.n_modes
+    if args.modes is None and n_modes is None and rec.points.shape[1] - 1 > MAX_MIDLINE_SHAPES:
+        raise InputError(f"{path}: {rec.points.shape[1]} points per frame give {rec.points.shape[1] - 1} tangent "
+                         f"angles, too many shape variables to fit (at most {MAX_MIDLINE_SHAPES}); project them on "
+                         "modes: --modes FILE (e.g. eigenworms) or --modes pca, with --n-modes 4")
+    if args.modes is not None:
+        modes = "pca" if args.modes == "pca" else read_modes(args.modes, n_angles=rec.points.shape[1] - 1)
+    elif n_modes is not None:
+        modes = "pca"
+    scale = _length_scale(args.length_scale)
+    scale = "body" if scale is None else None if scale == "none" else scale
+    return recording_from_midline(rec.points, t=t, max_gap=args.max_gap, differentiation=_differentiation(args),
+                                  origin=args.origin, heading=args.heading, modes=modes, n_modes=n_modes,
+                                  length_scale=scale, toward=args.forward)
+
+
+def _read_dataset(args):
+    """The bouts of DATA (one or more files of one gait) and what reading them did, for ``fit``.
+
+    Trial files (CSV, npz) are read as :func:`_read_trial` reads them and
+    checked; blank or ``nan`` cells in a CSV are gaps (:mod:`geogait.recording`:
+    runs up to ``--max-gap`` frames filled in and left out of the fit, longer
+    ones split the record into bouts). Midline files (``--midline``, or any
+    ``.mat``) become poses and shapes (:mod:`geogait.midline`), with the same
+    gap handling.
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from .recording import recording_from_csv
+    from .sanity import MeasurementWarning, check_trajectory
+
+    if args.max_gap < 0:
+        raise InputError(f"--max-gap must be a number of frames >= 0, got {args.max_gap}")
+    diff = _differentiation(args)
+    scale = _length_scale(args.length_scale)
+    bouts, notes = [], []
+    for path in args.data:
+        if _is_midline(path, args):
+            recording = _read_midline(path, args)
+            notes.append(f"{path}: midline of {recording.info.get('shape_kind')} shape "
+                         f"{', '.join(recording.shape_names[:8])}{' ...' if len(recording.shape_names) > 8 else ''}; "
+                         + recording.describe())
+            found = list(recording.bouts)
+        else:
+            if not Path(path).exists():
+                raise FileNotFoundError(f"no such file: {path}")
+            if Path(path).suffix == ".npz" or Path(path).is_dir():
+                found = [_read_trial(path, args)]
+                if found[0].interpolated is not None:
+                    notes.append(f"{path}: {int(found[0].interpolated.sum())} samples flagged as filled in")
+            else:
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                    recording = recording_from_csv(path, max_gap=args.max_gap, cost=_cost_column(path, args.cost),
+                                                   differentiation=diff)
+                found = list(recording.bouts)
+                if recording.report["missing"]:
+                    notes.append(f"{path}: " + recording.describe())
+            if scale not in (None, "none", "body"):
+                found = [dataclasses.replace(b, g=np.column_stack([b.g[:, :2] / scale, b.g[:, 2]]))
+                         for b in found]
+            elif scale == "body":
+                raise InputError("--length-scale body applies to midline files; give the file's length unit per "
+                                 "body length as a number")
+            if diff != "central":
+                found = [dataclasses.replace(b, differentiation=diff) for b in found]
+        for b in found:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", MeasurementWarning)
+                findings = check_trajectory(b, warn=False)
+            for msg in findings or ():
+                print(f"geogait {args.command}: warning: {path}: {_short(str(msg))}", file=sys.stderr, flush=True)
+        bouts.extend(found)
+    return bouts, {"gaps": "; ".join(notes)} if notes else {}
+
+
+def _count_cycles(bouts) -> float:
+    """Cycles in a data set as the shapes' spectra count them (the dominant frequency of the joint that
+    swings most, per bout): the number a refusal quotes, before any phase estimate exists."""
+    import numpy as np
+
+    total = 0.0
+    for b in bouts:
+        x = b.r[:, int(np.argmax(np.std(b.r, axis=0)))]
+        spectrum = np.abs(np.fft.rfft(x - x.mean()))
+        total += float(np.argmax(spectrum[1:]) + 1) if spectrum.size > 1 else 0.0
+    return total
+
+
+def _fit_phaser(args, bouts):
+    """A configured Phaser from --section-channel / --expected-period, or None (the pipeline's own choice)."""
+    import numpy as np
+
+    from .phase import Phaser
+    from .pipeline import oscillating_channels
+
+    if args.section_channel is None and args.expected_period is None:
+        return None
+    r = np.concatenate([b.r for b in bouts])
+    channels = oscillating_channels(r)
+    options = {}
+    if args.section_channel is not None:
+        n = r.shape[1]
+        if not 0 <= args.section_channel < n:
+            raise InputError(f"--section-channel must be a shape column index from 0 to {n - 1}, got "
+                             f"{args.section_channel}")
+        if args.section_channel not in channels:
+            raise InputError(f"--section-channel {args.section_channel}: that joint barely moves (its swing is "
+                             f"under a quarter of the largest); choose one of {channels.tolist()}")
+        options["section_channel"] = int(np.flatnonzero(channels == args.section_channel)[0])
+    if args.expected_period is not None:
+        _finite("--expected-period", args.expected_period, low=0.0, what=" (seconds)")
+        dt = float(np.median(np.concatenate([np.diff(b.t) for b in bouts])))
+        options["expected_period"] = float(args.expected_period) / dt
+    try:
+        return Phaser(**options)
+    except TypeError:  # a Phaser without the option
+        raise InputError("--expected-period needs a Phaser with an expected_period option") from None
+
+
 def cmd_fit(args):
     from .fileio import write_json
     from .modelfile import MODEL_FILE_NAME, save_models
+    from .phase import PHASER_MIN_CYCLES, PhaserError
     from .pipeline import fit_models, score_models
-    from .report import model_report
+    from .report import model_report, validation_report
     from .trajectory import MIN_SAMPLES
+    from .validation import DEFAULT_TAIL_FRACTION, validate
 
     frac = args.holdout_fraction
-    _finite("--holdout-fraction", frac, what=" (the share of DATA held out for scoring)")
-    if not 0 < frac < 1:
-        raise InputError(f"--holdout-fraction must be above 0 and below 1 (the share of DATA held out for "
-                         f"scoring), got {frac:.6g}")
-    traj = _read_trial(args.data, args)
+    if frac is not None:
+        _finite("--holdout-fraction", frac, what=" (the share of DATA held out for scoring)")
+        if not 0 < frac < 1:
+            raise InputError(f"--holdout-fraction must be above 0 and below 1 (the share of DATA held out for "
+                             f"scoring), got {frac:.6g}")
+    min_cycles = None
+    if args.min_cycles is not None:
+        _finite("--min-cycles", args.min_cycles, low=1.0, what=" (cycles)")
+        if args.min_cycles < 1:
+            raise InputError(f"--min-cycles must be at least 1, got {args.min_cycles:.6g}")
+        min_cycles = float(args.min_cycles)
+        if min_cycles < PHASER_MIN_CYCLES:
+            print(f"geogait fit: warning: --min-cycles {min_cycles:g} is below the {PHASER_MIN_CYCLES} cycles the "
+                  "phase estimator needs to correct its phase reliably; expect a noisier phase and model",
+                  file=sys.stderr, flush=True)
+    if args.folds < 2:
+        raise InputError(f"--folds must be at least 2, got {args.folds}")
+    bouts, reading = _read_dataset(args)
+    name = ", ".join(str(d) for d in args.data)
+    floor = PHASER_MIN_CYCLES if min_cycles is None else min_cycles
+    counted = _count_cycles(bouts)
+    if counted < floor:
+        raise InputError(f"{name} holds about {counted:.1f} cycles ({sum(b.n_samples for b in bouts)} samples in "
+                         f"{len(bouts)} bout(s)); fitting needs at least {floor:g}: record more cycles, or lower "
+                         "the floor with --min-cycles (at the cost of accuracy)")
+    phaser = _fit_phaser(args, bouts)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    failing = f"could not fit models to {args.data}"
+    failing = f"could not fit models to {name}"
+    validation = None
     if args.holdout:
-        train, test = traj, _read_trial(args.holdout, args)
+        test = _read_trial(args.holdout, args)
         held = f"held-out trial {args.holdout}"
-    else:  # fit on the first part, score on the rest, then refit on everything for the saved model
-        n = len(traj.t)
+        with _computing(failing):
+            fitted = fit_models(bouts, phaser=phaser, min_cycles=min_cycles)
+            scores = score_models(fitted, test)
+        final = fitted
+    else:
+        scheme = args.holdout_scheme
+        if scheme == "auto" and frac is not None:
+            scheme = "tail"  # a fraction was asked for: hold out the last part
+        frac = DEFAULT_TAIL_FRACTION if frac is None else frac
+        n = sum(b.n_samples for b in bouts)
         cut = int(round(n * (1 - frac)))
-        if min(cut, n - cut) < MIN_SAMPLES:
-            raise InputError(f"--holdout-fraction {frac:.6g} of the {n} samples of {args.data} leaves {cut} to fit "
+        if scheme != "kfold" and min(cut, n - cut) < MIN_SAMPLES:
+            raise InputError(f"--holdout-fraction {frac:.6g} of the {n} samples of {name} leaves {cut} to fit "
                              f"and {n - cut} to score; each part needs at least {MIN_SAMPLES} samples (and the fit "
                              "several cycles): choose a fraction nearer 0.3, or give --holdout")
-        train, test = traj.slice(0, cut), traj.slice(cut, n)
-        held = f"last {100 * frac:.0f} % of {args.data}"
-        failing += f" (fitted on the first {100 * (1 - frac):.0f} %, --holdout-fraction {frac:.6g})"
-    with _computing(failing):
-        fitted = fit_models(train)
-        scores = score_models(fitted, test)
-        final = fit_models(traj) if not args.holdout else fitted
-    cycles = float(traj.duration / final.gait.period)
+        if scheme == "tail":
+            failing += f" (fitted on the first {100 * (1 - frac):.0f} % of the cycles, --holdout-fraction {frac:.6g})"
+        try:
+            with _computing(failing):
+                validation = validate(bouts, scheme=scheme, folds=args.folds, fraction=frac, min_cycles=min_cycles,
+                                      phaser=phaser)
+        except InputError as exc:
+            if "fraction" in str(exc):
+                raise InputError(f"--holdout-fraction: {exc}") from None
+            raise
+        except CommandFailed as exc:
+            cause = exc.__cause__
+            if isinstance(cause, PhaserError) and "min_cycles" in str(cause):
+                raise InputError(f"{name}: {cause} (the floor: --min-cycles)") from None
+            raise
+        final = validation.fitted
+        held = validation.describe()
+        scores = {"gamma_abs": validation.gamma_abs, "gamma_rms": validation.gamma_rms,
+                  "cost_gamma_abs": validation.cost_gamma_abs}
+    total = float(sum(b.duration for b in bouts))
+    cycles = total / final.gait.period
     numbers = {"cycles": cycles, "period_s": final.gait.period,
                "gamma_abs": dict(zip(final.group.velocity_names, map(float, scores["gamma_abs"]), strict=True)),
                "gamma_rms": dict(zip(final.group.velocity_names, map(float, scores["gamma_rms"]), strict=True)),
                "cost_gamma_abs": scores["cost_gamma_abs"]}
-    _require_finite(numbers, f"could not fit models to {args.data}")  # before anything is written
+    _require_finite(numbers, f"could not fit models to {name}")  # before anything is written
     model_file = out / MODEL_FILE_NAME
     save_models(final, model_file)
-    png = model_report(fitted, test, scores, out / "fit.png", title=f"model fitted to {Path(args.data).name}")
-    summary = {"data": str(args.data), "samples": len(traj.t), "cycles": cycles, "period_s": final.gait.period,
-               "shape_dim": traj.r.shape[1], "phase_channels": final.channels.tolist(),
-               "has_cost": traj.cost_rate is not None, "held_out": held,
+    title = f"model fitted to {', '.join(Path(str(d)).name for d in args.data)}"
+    if validation is None:
+        png = model_report(fitted, test, scores, out / "fit.png", title=title)
+    else:
+        png = validation_report(validation, out / "fit.png", title=title)
+    summary = {"data": [str(d) for d in args.data] if len(args.data) > 1 else str(args.data[0]),
+               "samples": int(sum(b.n_samples for b in bouts)), "bouts": len(bouts), "cycles": cycles,
+               "period_s": final.gait.period, "shape_dim": bouts[0].r.shape[1],
+               "phase_channels": final.channels.tolist(), "has_cost": bouts[0].cost_rate is not None,
+               "held_out": held, "holdout_scheme": "file" if validation is None else validation.scheme,
                "gamma_abs": numbers["gamma_abs"], "gamma_rms": numbers["gamma_rms"],
-               "cost_gamma_abs": scores["cost_gamma_abs"], "model": str(model_file), "plot": png}
+               "cost_gamma_abs": scores["cost_gamma_abs"], "reading": reading, "model": str(model_file),
+               "plot": png}
     write_json(out / "fit.json", summary, nonfinite="error")
     g = summary["gamma_abs"]
-    _print(f"fitted {summary['shape_dim']} joints, {cycles:.1f} cycles, period {final.gait.period:.4g} s\n"
+    gaps = "" if not reading.get("gaps") else "\n  " + reading["gaps"]
+    _print(f"fitted {summary['shape_dim']} joints, {cycles:.1f} cycles in {len(bouts)} bout(s), period "
+           f"{final.gait.period:.4g} s{gaps}\n"
            f"  held-out Gamma ({held}): " + ", ".join(f"{k} {v:.3f}" for k, v in g.items())
            + ("" if scores["cost_gamma_abs"] is None else f", cost {scores['cost_gamma_abs']:.3f}")
            + f"\n  wrote {model_file}, {out / 'fit.json'}, {png}", args.quiet)
@@ -1260,9 +1488,49 @@ def build_parser() -> argparse.ArgumentParser:
                        "arrays and JSON, no pickle; geogait.modelfile.load_models reads it), "
                        "fit.json and fit.png into --out. " + checked + " A fit whose Gamma or period comes out "
                        "NaN writes nothing and exits 1.")
-    p.add_argument("data", help="trial: CSV with header t,x,y,theta,<joints>[,cost] or a geogait .npz")
+    p.add_argument("data", nargs="+", help="trial(s) of one gait: CSV with header t,x,y,theta,<joints>[,cost] "
+                   "(blank or nan cells are gaps), a geogait .npz, or with --midline (any .mat) a midline / "
+                   "keypoint file; several files are one data set")
     p.add_argument("--holdout", default=None, help="a second trial of the same gait to score on")
-    p.add_argument("--holdout-fraction", type=float, default=0.3, help="default: %(default)s")
+    p.add_argument("--holdout-scheme", choices=("auto", "tail", "kfold"), default="auto",
+                   help="after phasing the whole record: hold out its last cycles (tail), or cross-validate by "
+                   "whole cycles (kfold); auto: kfold below 20 cycles (default: %(default)s)")
+    p.add_argument("--holdout-fraction", type=float, default=None,
+                   help="share of the cycles the tail scheme holds out (default 0.3; giving it selects tail)")
+    p.add_argument("--folds", type=int, default=5, help="folds of the kfold scheme (default: %(default)s)")
+    p.add_argument("--min-cycles", type=float, default=None,
+                   help="the floor of cycles below which the fit is refused (default 7, what the phase estimator "
+                   "needs; lowering it warns)")
+    p.add_argument("--section-channel", type=int, default=None,
+                   help="shape column whose crossings of its mean are zero phase (default: the pipeline's choice)")
+    p.add_argument("--expected-period", type=float, default=None,
+                   help="the gait's period in seconds, to guide the phase estimator (e.g. the stride, where a "
+                   "joint moves twice per stride)")
+    p.add_argument("--differentiation", choices=("central", "savgol"), default="central",
+                   help="how velocities are computed (default: %(default)s; savgol for noisy data)")
+    p.add_argument("--savgol-window", type=int, default=None, help="Savitzky-Golay window in samples (odd; "
+                   "default 11)")
+    p.add_argument("--max-gap", type=int, default=10,
+                   help="longest run of missing frames filled in (default: %(default)s); longer runs split the "
+                   "record into bouts")
+    p.add_argument("--length-scale", default=None,
+                   help="the files' length unit per body length (a number), or for midlines 'body' (default: "
+                   "the median midline length) or 'none'")
+    g = p.add_argument_group("midline and keypoint files (--midline; .mat files always)")
+    g.add_argument("--midline", action="store_true", help="DATA holds midline points (T frames x K points)")
+    g.add_argument("--variable", default=None, help="MATLAB variable (dotted path, e.g. worm.posture.skeleton) "
+                   "or npz key of the points")
+    g.add_argument("--fps", type=float, default=None, help="frame rate, when the file has neither times nor a rate")
+    g.add_argument("--modes", default=None, help="project the tangent angles on modes: a file (e.g. eigenworms "
+                   ".mat) or 'pca' (the record's own principal modes)")
+    g.add_argument("--n-modes", type=int, default=None, help="how many modes (default: 4 for pca, all of a file)")
+    g.add_argument("--origin", choices=("centroid", "mean", "middle"), default="centroid",
+                   help="body position (default: %(default)s)")
+    g.add_argument("--heading", choices=("mean_tangent", "mean_angle", "middle"), default="mean_tangent",
+                   help="body direction (default: %(default)s)")
+    g.add_argument("--forward", choices=("first", "last"), default="first",
+                   help="which end of the midline the body x axis points to (default: %(default)s, the head of "
+                   "a head-first skeleton)")
     _add_csv_options(p)
     _add_output_options(p, "geogait-out/fit", "output folder")
     _add_debug(p)

@@ -34,7 +34,22 @@ together; "the paper" is Revzen & Guckenheimer 2008):
      high-pass gain suppresses frequencies well below the fundamental (slow
      drift, slow off-cycle excursions such as the Ornstein–Uhlenbeck offsets
      of the shape driver of eq. 2.18) without shifting the oscillation's
-     phase. It makes such records 2–3x more accurate.
+     phase. It makes such records 2–3x more accurate. Its strength is set
+     per channel (``adaptive_highpass``) by how much the channel's slow band
+     exceeds the broadband power just above it: a noise-driven oscillator
+     has slow-band power of its own (the tail of its line, part of the
+     analytic signal whose angle is the phase), which must be kept.
+   * *Harmonic channels* (only with ``expected_period``): a channel that
+     winds two or more times per expected cycle is low-passed to its
+     fundamental, so that it winds once per cycle like the others.
+
+   The mean period that scales these filters comes from a first pass of
+   plain protophases (the median of the channels' cycle counts) or from
+   ``expected_period``. After the fit, the cycles of each channel's plain
+   protophase are compared with the phase's (:func:`fundamental_check`):
+   a phase that runs at twice (or half) the rate of some channels warns
+   with :class:`PhaseHarmonicWarning`, and :meth:`Phaser.fit_fundamental`
+   refits it once per full cycle.
 
 3. **Fourier correction** (the paper's Fourier-series correction of each
    protophase, here in the density form of Kralemann et al., "Phase dynamics
@@ -88,6 +103,7 @@ from __future__ import annotations
 
 import numbers
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.fft import next_fast_len
@@ -97,7 +113,8 @@ from .errors import GeogaitError, NotFittedError
 from .fileio import FileFormatError, check_kind, state_array, state_value
 from .fourier import FourierSeries
 
-__all__ = ["Phaser", "PhaserError", "PhaserNotFittedError", "PHASER_MIN_CYCLES"]
+__all__ = ["Phaser", "PhaserError", "PhaserNotFittedError", "PHASER_MIN_CYCLES", "PhasePeriodWarning",
+           "PhaseHarmonicWarning", "FundamentalReport", "fundamental_check"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -116,10 +133,51 @@ MIN_SECTION_COHERENCE = 0.5
 #: raw protophase (see :class:`Phaser`); the one minimum-cycles rule of phase estimation, which the
 #: optimizer also applies to its trials
 PHASER_MIN_CYCLES = 7
+#: upper edge of the reference band of the adaptive high-pass, in multiples of the high-pass corner
+#: (:func:`_slow_band_floor`): the band just above the corner, below the fundamental's main lobe;
+#: with the default corner 0.3 it spans 0.3-0.6 of the fundamental (``benchmarks/phaser_hopf.py``)
+HIGHPASS_REFERENCE_BAND = 2.0
+#: exponent of the floor ``rho ** p`` of the adaptive high-pass (:func:`_slow_band_floor`). Measured by
+#: ``benchmarks/phaser_hopf.py``: on the noisy shape driver p = 1 leaves floors of 0.03-0.6 and costs
+#: 7 % of its accuracy, p = 2 costs none (0.0142 vs 0.0139 rad, 3-link) while the Hopf records, whose
+#: share is ~1, keep their whole slow band either way
+HIGHPASS_FLOOR_POWER = 2
+#: cut-off of the low-pass that keeps the fundamental of a channel running at a harmonic of
+#: ``expected_period``, in multiples of the fundamental frequency: halfway between the fundamental
+#: and its second harmonic
+FUNDAMENTAL_LOWPASS = 1.5
+#: exponent of that low-pass gain ``1 / (1 + (f / f_l)^p)``: gain 0.998 at the fundamental and 0.01
+#: at the second harmonic, so a second harmonic five times stronger than the fundamental is left at
+#: a twentieth of it
+FUNDAMENTAL_LOWPASS_POWER = 16
+#: a channel whose protophase completes at least this factor more (or fewer) cycles than the phase
+#: runs at a different harmonic (:func:`fundamental_check`): between 1:1 and 2:1 (2^0.68), far
+#: above the few per cent by which noise-driven phase slips change a count
+HARMONIC_RATIO = 1.6
+#: least share of a harmonic channel's power at the fundamental (:func:`_fundamental_concentration`) for it
+#: to join the combination after its low-pass: a figure-eight joint at 2x alone has 0.002-0.013 (noisy
+#: driver, three seeds), a knee with a fundamental a quarter of its second harmonic 0.058
+#: (``tests/test_recording.py``'s biped); 0.03 is an amplitude ratio of about 1/6
+MIN_FUNDAMENTAL_SHARE = 0.03
+#: ``expected_period`` and the data's own period "agree" within this factor either way
+PERIOD_TOLERANCE = 1.25
 
 
 class PhaserError(GeogaitError, ValueError):
     """Bad input to, or a failed fit of, :class:`Phaser` (a ``ValueError``)."""
+
+
+class PhasePeriodWarning(UserWarning):
+    """The period Phaser used disagrees with ``expected_period`` or with some channels' own rate."""
+
+
+class PhaseHarmonicWarning(PhasePeriodWarning):
+    """The phase runs at a harmonic (or subharmonic) of what some channels show (:func:`fundamental_check`).
+
+    The case it is for: on human walking, knee angles flex twice per stride;
+    when they dominate the combination the phase advances once per *step*
+    (twice per stride) while the hip angles wind once per stride.
+    """
 
 
 class PhaserNotFittedError(NotFittedError, PhaserError):
@@ -161,8 +219,9 @@ def _best_lag(z: np.ndarray, period: float, at_end: bool) -> int | None:
 
 
 def _hilbert_highpass(x: np.ndarray, n_fft: int, period: float | None,
-                      highpass: float | None) -> np.ndarray:
-    """Analytic signal of ``x`` (N, n) by FFT, optionally high-passed.
+                      highpass: float | None, floor: np.ndarray | None = None,
+                      harmonic: np.ndarray | None = None) -> np.ndarray:
+    """Analytic signal of ``x`` (N, n) by FFT, optionally high-passed and band-limited.
 
     The spectrum's positive frequencies are doubled and the negative ones
     dropped (the analytic signal); the mean (zero frequency) is removed. With
@@ -170,7 +229,14 @@ def _hilbert_highpass(x: np.ndarray, n_fft: int, period: float | None,
     zero-phase Butterworth high-pass gain ``1 / (1 + (f_c / f)^4)`` with
     ``f_c = highpass / period`` cycles per sample, which removes a slowly
     varying local mean (drift, slow off-cycle excursions) without shifting
-    the phase of the oscillation.
+    the phase of the oscillation. ``floor`` (n,) raises each channel's gain
+    to ``floor + (1 - floor) / (1 + (f_c / f)^4)``: a floor of 1 leaves the
+    channel's slow band untouched (:func:`_slow_band_floor`). Channels marked
+    in ``harmonic`` (n,) are also low-passed by the zero-phase gain
+    ``1 / (1 + (f / f_l)^p)``, ``f_l = FUNDAMENTAL_LOWPASS / period``,
+    ``p = FUNDAMENTAL_LOWPASS_POWER``, which keeps their fundamental and
+    drops the harmonic that dominates them (:class:`Phaser`'s
+    ``expected_period``).
     """
     spectrum = np.fft.fft(x, n=n_fft, axis=0)
     f = np.fft.fftfreq(n_fft)
@@ -179,13 +245,71 @@ def _hilbert_highpass(x: np.ndarray, n_fft: int, period: float | None,
     gain[positive] = 2.0
     if n_fft % 2 == 0:
         gain[n_fft // 2] = 1.0
+    gain = np.repeat(gain[:, None], x.shape[1], axis=1)
     if highpass is not None and period is not None:
         fc = highpass / period
-        gain[positive] /= 1.0 + (fc / f[positive]) ** 4
-    return np.fft.ifft(spectrum * gain[:, None], axis=0)[: x.shape[0]]
+        if floor is None or not np.any(floor):
+            gain[positive] /= (1.0 + (fc / f[positive]) ** 4)[:, None]
+        else:
+            hp = 1.0 / (1.0 + (fc / f[positive]) ** 4)
+            gain[positive] *= floor + (1.0 - floor) * hp[:, None]
+    if harmonic is not None and period is not None and np.any(harmonic):
+        lp = 1.0 / (1.0 + (f[positive] * period / FUNDAMENTAL_LOWPASS) ** FUNDAMENTAL_LOWPASS_POWER)
+        gain[np.ix_(positive, harmonic)] *= lp[:, None]
+    return np.fft.ifft(spectrum * gain, axis=0)[: x.shape[0]]
 
 
-def _analytic_signal(z: np.ndarray, period: float | None, highpass: float | None = None) -> np.ndarray:
+def _slow_band_floor(zs: list[np.ndarray], period: float, highpass: float) -> np.ndarray:
+    """Per-channel floor (n,) of the high-pass gain: how much of the slow band is the oscillation's own.
+
+    The high-pass of step 2 is meant for *additive* slow content (drift, the
+    slow offsets of the shape driver of eq. 2.18), which piles up spectral
+    power below the corner ``f_c = highpass / period``. But a noise-driven
+    oscillator such as the Hopf normal form with process noise also has
+    power there of its own: its amplitude fluctuations spread the line at
+    the fundamental into a wide Lorentzian whose tail reaches zero
+    frequency, and that part belongs to the analytic signal ``r e^{i phi}``
+    whose angle is the phase. Removing it biases the protophase (on the
+    2-channel Hopf benchmark by ~10 %, ``benchmarks/phaser_hopf.py``).
+
+    The two cases are told apart by the spectrum: the mean power density of
+    the z-scored, mean-removed, Hann-windowed channel in the slow band
+    ``(0, f_c]`` is compared with that in the reference band ``(f_c,
+    HIGHPASS_REFERENCE_BAND * f_c]`` just above it, where slow additive
+    content has died out but the oscillation's own broadband power is
+    similar (for a Lorentzian centred on the fundamental it is larger, so
+    the comparison errs on the side of keeping the slow band). In the spirit
+    of a Wiener gain, the share ``rho = min(1, reference / slow)`` of the
+    slow-band power that the oscillation itself explains sets the floor
+    ``rho ** HIGHPASS_FLOOR_POWER`` (squared, so that a channel with a clear
+    slow excess gets nearly the full high-pass). Densities are
+    pooled over trials; a channel with no frequency bin in the slow band
+    (records shorter than ``1 / f_c`` samples) gets floor 0 (the full
+    high-pass, which then has little to act on).
+    """
+    fc = highpass / period
+    n = zs[0].shape[1]
+    slow, ref = np.zeros(n), np.zeros(n)
+    n_slow = n_ref = 0
+    for z in zs:
+        T = z.shape[0]
+        power = np.abs(np.fft.rfft((z - z.mean(axis=0)) * np.hanning(T)[:, None], axis=0)) ** 2
+        f = np.fft.rfftfreq(T)
+        in_slow = (f > 0) & (f <= fc)
+        in_ref = (f > fc) & (f <= HIGHPASS_REFERENCE_BAND * fc)
+        slow += power[in_slow].sum(axis=0)
+        ref += power[in_ref].sum(axis=0)
+        n_slow += int(in_slow.sum())
+        n_ref += int(in_ref.sum())
+    if n_slow == 0 or n_ref == 0:
+        return np.zeros(n)
+    slow, ref = slow / n_slow, ref / n_ref
+    share = np.minimum(1.0, ref / np.maximum(slow, np.finfo(float).tiny))
+    return np.where(slow > 0, share ** HIGHPASS_FLOOR_POWER, 1.0)
+
+
+def _analytic_signal(z: np.ndarray, period: float | None, highpass: float | None = None,
+                     floor: np.ndarray | None = None, harmonic: np.ndarray | None = None) -> np.ndarray:
     """Analytic signal (T, n) of the centred record ``z`` (T, n), column by column.
 
     With a ``period`` (samples per cycle), the record is first extended on
@@ -194,14 +318,15 @@ def _analytic_signal(z: np.ndarray, period: float | None, highpass: float | None
     at the record's edge to 0 at the extension's outer end, so that the
     periodic signal the FFT sees is continuous; the extension is dropped
     afterwards. Without a period (or for records too short to hold a cycle
-    to repeat) the plain FFT Hilbert transform is used.
+    to repeat) the plain FFT Hilbert transform is used. ``highpass``,
+    ``floor`` and ``harmonic`` go to :func:`_hilbert_highpass`.
     """
     T = z.shape[0]
     lag_end = lag_start = None
     if period is not None:
         lag_end, lag_start = _best_lag(z, period, True), _best_lag(z, period, False)
     if lag_end is None or lag_start is None:
-        return _hilbert_highpass(z, T, period, highpass)
+        return _hilbert_highpass(z, T, period, highpass, floor, harmonic)
     n_pad = int(np.ceil(PAD_PERIODS * period))
     s = np.arange(n_pad)
     taper = (0.5 * (1.0 + np.cos(np.pi * (s + 1) / (n_pad + 1))))[:, None]
@@ -209,12 +334,13 @@ def _analytic_signal(z: np.ndarray, period: float | None, highpass: float | None
     before = (z[lag_start - 1 - (s % lag_start)] * taper)[::-1]   # leads into z[0]
     extended = np.concatenate([before, z, after], axis=0)
     n_fft = next_fast_len(extended.shape[0])  # zero-padding the tapered tail is continuous
-    return _hilbert_highpass(extended, n_fft, period, highpass)[n_pad:n_pad + T]
+    return _hilbert_highpass(extended, n_fft, period, highpass, floor, harmonic)[n_pad:n_pad + T]
 
 
-def _protophases(z: np.ndarray, period: float | None, highpass: float | None = None) -> np.ndarray:
+def _protophases(z: np.ndarray, period: float | None, highpass: float | None = None,
+                 floor: np.ndarray | None = None, harmonic: np.ndarray | None = None) -> np.ndarray:
     """Unwrapped Hilbert protophases (T, n) of the centred record ``z`` (T, n)."""
-    return np.unwrap(np.angle(_analytic_signal(z, period, highpass)), axis=0)
+    return np.unwrap(np.angle(_analytic_signal(z, period, highpass, floor, harmonic)), axis=0)
 
 
 def _whole_cycle_mask(theta: np.ndarray) -> np.ndarray:
@@ -409,6 +535,16 @@ class Phaser:
         the noisy shape driver (eq. 2.18, 9-link serpenoid gait, 30 cycles)
         it lowers the phase error from 0.03–0.06 to ~0.016 rad. ``None`` =
         remove only the mean, as the paper does.
+    adaptive_highpass : bool, default True
+        Scale the high-pass per channel by how much of the channel's slow
+        band is excess over the oscillation's own broadband power
+        (:func:`_slow_band_floor`): a channel with slow additive content
+        (drift, the driver's offsets) gets the full gain, a noise-driven
+        oscillator whose slow band is the tail of its own line (the Hopf
+        oscillator with process noise) keeps it. On the 2-channel noisy Hopf
+        benchmark (``benchmarks/phaser_hopf.py``) the full gain costs 1-13 %
+        of accuracy; the adaptive one costs the shape driver nothing.
+        ``False`` = the full gain on every channel.
     weighted : bool, default True
         Weigh each channel by its inverse phase-noise variance in the
         principal component analysis (step 5). ``False`` = plain PCA of the
@@ -422,6 +558,17 @@ class Phaser:
         on the circle and the section offsets average over cycles; with fewer
         than about 7 cycles these are too noisy to improve reliably on the
         raw protophase (the thesis records 30 cycles per trial).
+    expected_period : float or None, default None
+        The period of one full cycle (e.g. one stride), in samples, when it
+        is known; ``None`` = estimate it from the data (the median of the
+        channels' cycle counts). Channels whose protophase winds at least
+        :data:`HARMONIC_RATIO` times per expected period (a knee that flexes
+        twice per stride) are low-pass filtered to their fundamental before
+        the Hilbert transform (``harmonic_channels``), so that every channel
+        winds once per cycle as the paper's combination assumes and the
+        phase advances once per full cycle. The period used is refined to
+        the channels that run within :data:`PERIOD_TOLERANCE` of it; when
+        none do, it is used as given and :class:`PhasePeriodWarning` says so.
 
     Attributes (set by :meth:`fit`)
     -------------------------------
@@ -450,12 +597,22 @@ class Phaser:
         Step 6's zero-phase offset.
     section_events : int
         Number of section crossings found in the training data.
+    highpass_floor : ndarray (n,)
+        Per-channel floor of the high-pass gain (0 = the full high-pass,
+        1 = none; all zeros without ``adaptive_highpass``).
+    harmonic_channels : ndarray (n,) of bool
+        Channels low-passed to the fundamental because they run at a
+        harmonic of ``expected_period`` (none without it).
+    channel_cycles : ndarray (n,)
+        Cycles each channel's plain protophase completes on the training data
+        (the first pass; :func:`fundamental_check` compares them with the phase's).
     """
 
     def __init__(self, *, order: int = 10, section_channel: int = 0,
                  section_direction: str = "up", section_level: float | None = None,
                  lowpass: float | None = 2.0, highpass: float | None = 0.3,
-                 weighted: bool = True, min_cycles: float = PHASER_MIN_CYCLES):
+                 weighted: bool = True, min_cycles: float = PHASER_MIN_CYCLES,
+                 expected_period: float | None = None, adaptive_highpass: bool = True):
         if isinstance(order, bool) or not isinstance(order, numbers.Integral) or order < 1:
             raise PhaserError(f"Phaser: order must be an integer >= 1, got {order!r}")
         if (isinstance(section_channel, bool) or not isinstance(section_channel, numbers.Integral)
@@ -484,6 +641,14 @@ class Phaser:
             raise PhaserError(f"Phaser: weighted must be True or False, got {weighted!r}")
         if not (isinstance(min_cycles, numbers.Real) and np.isfinite(min_cycles) and min_cycles >= 1):
             raise PhaserError(f"Phaser: min_cycles must be a number >= 1, got {min_cycles!r}")
+        if expected_period is not None and (isinstance(expected_period, bool) or not (
+                isinstance(expected_period, numbers.Real) and np.isfinite(expected_period)
+                and expected_period >= MIN_SAMPLES_PER_CYCLE)):
+            raise PhaserError(
+                f"Phaser: expected_period must be a number of samples per cycle >= {MIN_SAMPLES_PER_CYCLE} "
+                f"or None (estimate it from the data), got {expected_period!r}")
+        if not isinstance(adaptive_highpass, (bool, np.bool_)):
+            raise PhaserError(f"Phaser: adaptive_highpass must be True or False, got {adaptive_highpass!r}")
         self.order = int(order)
         self.section_channel = int(section_channel)
         self.section_direction = section_direction
@@ -492,6 +657,8 @@ class Phaser:
         self.highpass = None if highpass is None else float(highpass)
         self.weighted = bool(weighted)
         self.min_cycles = float(min_cycles)
+        self.expected_period = None if expected_period is None else float(expected_period)
+        self.adaptive_highpass = bool(adaptive_highpass)
         # fitted state
         self.n_channels: int | None = None
         self.cycles_seen: float | None = None
@@ -502,12 +669,15 @@ class Phaser:
         self.correction: FourierSeries | None = None
         self.offset: float | None = None
         self.section_events: int | None = None
+        self.highpass_floor = self.harmonic_channels = None
+        self.channel_cycles: np.ndarray | None = None
 
     def __repr__(self):
         return (f"Phaser(order={self.order}, section_channel={self.section_channel}, "
                 f"section_direction={self.section_direction!r}, section_level={self.section_level!r}, "
                 f"lowpass={self.lowpass!r}, highpass={self.highpass!r}, weighted={self.weighted!r}, "
-                f"min_cycles={self.min_cycles!r})")
+                f"min_cycles={self.min_cycles!r}, expected_period={self.expected_period!r}, "
+                f"adaptive_highpass={self.adaptive_highpass!r})")
 
     # -- input checking -----------------------------------------------------
     def _check_trials(self, trials, who: str, n_channels: int | None):
@@ -556,7 +726,10 @@ class Phaser:
 
     # -- state protocol (geogait.fileio) ----------------------------------------
     _CONFIG = ("order", "section_channel", "section_direction", "section_level", "lowpass", "highpass",
-               "weighted", "min_cycles")
+               "weighted", "min_cycles", "expected_period", "adaptive_highpass")
+    #: values of configuration entries that states written before the entry existed lack: what the
+    #: estimator then did (no expected period; the full high-pass gain on every channel)
+    _LEGACY_CONFIG = {"expected_period": None, "adaptive_highpass": False}
 
     def to_state(self) -> dict:
         """Configuration and (when fitted) everything :meth:`phase` needs, as a state dict.
@@ -574,7 +747,9 @@ class Phaser:
                 channel_corrections=np.stack([c.coef[:, 0] for c in self.channel_corrections]),
                 channel_offsets=self.channel_offsets, principal_mean=self.principal_mean,
                 principal_axes=self.principal_axes, channel_weights=self.channel_weights,
-                correction=self.correction.to_state(), offset=self.offset, section_events=self.section_events)
+                correction=self.correction.to_state(), offset=self.offset, section_events=self.section_events,
+                highpass_floor=self.highpass_floor, harmonic_channels=self.harmonic_channels,
+                channel_cycles=self.channel_cycles)
         return state
 
     @classmethod
@@ -585,7 +760,12 @@ class Phaser:
         arrays are checked for dtype, finiteness and consistent shapes
         (``n`` channels: ``mean``, ``scale``, ``channel_offsets``,
         ``channel_weights`` (n,), ``principal_mean`` (2n,), ``principal_axes``
-        (2n, 2), ``channel_corrections`` (n, 2K+1)).
+        (2n, 2), ``channel_corrections`` (n, 2K+1)). States written before an
+        entry existed still load: a missing configuration entry takes its
+        value in :attr:`_LEGACY_CONFIG`, a missing ``highpass_floor`` is all
+        zeros (the full high-pass), missing ``harmonic_channels`` are none,
+        and missing ``channel_cycles`` are unknown (``None``), so the phase is
+        the one the state was written with.
         """
         what = "Phaser.from_state"
         check_kind(state, "Phaser")
@@ -594,7 +774,7 @@ class Phaser:
         if unknown:
             raise FileFormatError(f"{what}: unknown configuration entries {sorted(unknown)}")
         try:
-            phaser = cls(**config)
+            phaser = cls(**{**cls._LEGACY_CONFIG, **config})
         except PhaserError as exc:
             raise FileFormatError(f"{what}: invalid configuration: {exc}") from None
         if not state_value(state, "fitted", bool, what=what):
@@ -627,6 +807,13 @@ class Phaser:
         phaser.correction = correction
         phaser.offset = state_value(state, "offset", float, what=what)
         phaser.section_events = state_value(state, "section_events", int, what=what)
+        floor = state_array(state, "highpass_floor", what=what, shape=(n,), optional=True)
+        phaser.highpass_floor = np.zeros(n) if floor is None else floor
+        if not np.all((phaser.highpass_floor >= 0) & (phaser.highpass_floor <= 1)):
+            raise FileFormatError(f"{what}: 'highpass_floor' must lie in [0, 1]")
+        harmonic = state_array(state, "harmonic_channels", what=what, kind="b", shape=(n,), optional=True)
+        phaser.harmonic_channels = np.zeros(n, dtype=bool) if harmonic is None else harmonic
+        phaser.channel_cycles = state_array(state, "channel_cycles", what=what, shape=(n,), optional=True)
         return phaser
 
     # -- fitting ------------------------------------------------------------
@@ -639,7 +826,11 @@ class Phaser:
         trials. Raises :class:`PhaserError` for non-finite data, mismatched
         channels, too few samples or cycles, channels that do not oscillate
         and a section that is never crossed (or crossed at inconsistent
-        phases).
+        phases). Warns with :class:`PhaseHarmonicWarning` when the fitted
+        phase runs at twice (or half) the rate some channels wind at
+        (:func:`fundamental_check` on the training data), and with
+        :class:`PhasePeriodWarning` when no channel runs at
+        ``expected_period``.
         """
         xs, _ = self._check_trials(trials, "fit", None)
         n = xs[0].shape[1]
@@ -649,15 +840,23 @@ class Phaser:
                 f"{n} channels; choose a column index between 0 and {n - 1}")
         mean, scale = self._zscoring(xs)                                      # step 1
         zs = [(x - mean) / scale for x in xs]
-        period = self._mean_period(zs)
-        thetas = [_protophases(z, period, self.highpass) for z in zs]         # step 2
+        cycles = _channel_cycles(zs)
+        period, harmonic = self._mean_period(zs, cycles)
+        floor = (_slow_band_floor(zs, period, self.highpass) if self.adaptive_highpass and self.highpass
+                 else np.zeros(n))
+        analytic = [_analytic_signal(z, period, self.highpass, floor, harmonic) for z in zs]
+        thetas = [np.unwrap(np.angle(a), axis=0) for a in analytic]           # step 2
         channel_corrections = _fit_corrections(thetas, self.order)            # step 3
         phis = [_apply_corrections(th, channel_corrections) for th in thetas]
-        events = self._section_crossings(zs, mean, scale, period)             # step 4
+        events = self._section_crossings(zs, analytic, harmonic, mean, scale, period)  # step 4
         at = np.concatenate([_at_events(p, e) for p, e in zip(phis, events)], axis=0)
         channel_offsets, _ = _circular_mean(at, axis=0)
         phis = [p - channel_offsets for p in phis]
         weights = _channel_weights(np.concatenate(phis, axis=0)) if self.weighted else np.ones(n)
+        if harmonic.any():  # a harmonic channel with no fundamental left after its low-pass is only noise
+            silent = harmonic & (_fundamental_concentration(zs, period) < MIN_FUNDAMENTAL_SHARE)
+            if not silent.all():
+                weights = np.where(silent, 0.0, weights)
         pmean, axes, psis = _principal_plane([_phasors(p) for p in phis], weights)  # step 5
         correction = _fit_corrections([ps[:, None] for ps in psis], self.order)[0]   # step 6
         final = [_apply_corrections(ps[:, None], [correction])[:, 0] for ps in psis]
@@ -673,6 +872,8 @@ class Phaser:
         self.n_channels = n
         self.samples_per_cycle = float(period)
         self.mean, self.scale = mean, scale
+        self.highpass_floor, self.harmonic_channels = floor, harmonic
+        self.channel_cycles = cycles.sum(axis=0)
         self.channel_corrections = channel_corrections
         self.channel_offsets = channel_offsets
         self.principal_mean, self.principal_axes = pmean, axes
@@ -681,6 +882,10 @@ class Phaser:
         self.offset = float(offset)
         self.section_events = int(at.size)
         self.cycles_seen = float(sum(f[-1] - f[0] for f in final) / TWO_PI)
+        report = _fundamental_report(self, self.channel_cycles, self.cycles_seen,
+                                     sum(z.shape[0] - 1 for z in zs), zs)
+        if not report.ok:
+            warnings.warn(f"Phaser.fit: {report.message}", PhaseHarmonicWarning, stacklevel=2)
         return self
 
     def _zscoring(self, xs):
@@ -696,51 +901,95 @@ class Phaser:
                 f"std {scale[c]:.3g} about mean {mean[c]:.6g}); drop that channel")
         return mean, scale
 
-    def _mean_period(self, zs) -> float:
-        """Mean period (samples) from a first pass of plain Hilbert protophases.
+    def _mean_period(self, zs, cycles) -> tuple[float, np.ndarray]:
+        """Mean period (samples) and the channels (n,) that run at a harmonic of ``expected_period``.
 
-        Each z-scored trial is linearly detrended and its protophases' total
-        advance counts the cycles of every channel; the median over channels
-        gives the data's cycles and period. Also checks that there are enough
-        cycles, that every channel winds with the others and that the
-        sampling resolves a cycle.
+        ``cycles`` (trials, n) are the first-pass cycle counts of
+        :func:`_channel_cycles`. Without ``expected_period`` the median over
+        channels of their summed counts gives the data's cycles and period,
+        and no channel is treated as a harmonic. With it, a channel that
+        completes at least :data:`HARMONIC_RATIO` times the expected cycles,
+        and has most of its power at a multiple of the expected frequency
+        (:func:`_dominant_multiple`), runs at a harmonic of the fundamental (the paper assumes every
+        channel winds once per cycle, 1:1 synchrony) and its fundamental is
+        kept by a low-pass (:func:`_hilbert_highpass`); the period is refined
+        to the spectral peak (:func:`_peak_period`) of the channels whose
+        power lies mostly within :data:`PERIOD_TOLERANCE` of the expected
+        frequency (a spectral peak, unlike a cycle count, is not inflated by
+        the protophase slips of a noisy channel), or is ``expected_period``
+        itself (with a :class:`PhasePeriodWarning`) when no channel runs at it. Also checks
+        that there are enough cycles, that every channel winds with the
+        others (or with the expected period) and that the sampling resolves
+        a cycle.
         """
-        n = zs[0].shape[1]
-        cycles = np.zeros((len(zs), n))
-        for i, z in enumerate(zs):
-            th = _protophases(detrend(z, axis=0), None)
-            cycles[i] = (th[-1] - th[0]) / TWO_PI
-        typical = float(np.median(cycles.sum(axis=0)))
+        samples = np.array([z.shape[0] - 1 for z in zs], dtype=float)
+        total = cycles.sum(axis=0)
+        n = total.size
+        if self.expected_period is None:
+            harmonic = np.zeros(n, dtype=bool)
+            typical = float(np.median(total))
+            reference = np.median(cycles, axis=1, keepdims=True)
+            against = "the channels' median"
+        else:
+            expected = samples.sum() / self.expected_period
+            ratio = total / expected
+            dominant = _dominant_multiple(zs, self.expected_period)
+            harmonic = (ratio >= HARMONIC_RATIO) & (dominant > 1)
+            agree = ~harmonic & (dominant == 1)
+            if agree.any():
+                typical = samples.sum() / _peak_period(zs, self.expected_period, agree)
+            else:
+                typical = expected
+                warnings.warn(
+                    f"Phaser.fit: no channel runs at expected_period={self.expected_period:g} samples "
+                    f"(channels complete {np.array2string(ratio, precision=2)} times the {expected:.1f} "
+                    f"cycles it implies; the data's own estimate is {samples.sum() / np.median(total):.1f} "
+                    "samples per cycle); the expected period is used as given"
+                    + (f", and channels {np.flatnonzero(harmonic).tolist()} are low-pass filtered to it"
+                       if harmonic.any() else ""), PhasePeriodWarning, stacklevel=3)
+            reference = (samples / self.expected_period)[:, None]
+            against = f"the {self.expected_period:g}-sample expected period's"
         if typical < self.min_cycles:
             raise PhaserError(
                 f"Phaser.fit: the training data hold only about {typical:.1f} cycles but Phaser needs "
                 f"at least min_cycles={self.min_cycles:g}; record more or longer trials (or lower "
                 "min_cycles, at the cost of accuracy)")
-        lazy = np.argwhere(cycles < 0.5 * np.median(cycles, axis=1, keepdims=True))
+        lazy = np.argwhere(cycles < 0.5 * reference)
         if lazy.size:
             i, c = lazy[0]
+            hint = ("" if self.expected_period is not None else
+                    "; if the other channels run at a multiple of its rate (e.g. knees that flex twice per "
+                    "stride while hips swing once), pass expected_period=<its period in samples> instead")
             raise PhaserError(
                 f"Phaser.fit: channel {c} does not oscillate with the others in trial {i} (its "
-                f"protophase completes {cycles[i, c]:.1f} cycles while the channels' median is "
-                f"{np.median(cycles[i]):.1f}); drop or fix that channel")
-        period = sum(z.shape[0] - 1 for z in zs) / typical
+                f"protophase completes {cycles[i, c]:.1f} cycles while {against} is "
+                f"{float(reference[i, 0]):.1f}); drop or fix that channel{hint}")
+        period = samples.sum() / typical
         if period < MIN_SAMPLES_PER_CYCLE:
             raise PhaserError(
                 f"Phaser.fit: only {period:.1f} samples per cycle; Phaser needs at least "
                 f"{MIN_SAMPLES_PER_CYCLE} (sample faster)")
-        return period
+        return period, harmonic
 
-    def _section_crossings(self, zs, mean, scale, period) -> list[np.ndarray]:
-        """Step 4: fractional sample indices of the section events, per trial."""
+    def _section_crossings(self, zs, analytic, harmonic, mean, scale, period) -> list[np.ndarray]:
+        """Step 4: fractional sample indices of the section events, per trial.
+
+        A section channel that runs at a harmonic of ``expected_period`` is
+        read through the real part of its band-limited analytic signal
+        (its fundamental alone, which crosses the level once per cycle)
+        instead of the Butterworth low-pass.
+        """
         sc = self.section_channel
         level = 0.0 if self.section_level is None else (self.section_level - mean[sc]) / scale[sc]
         sos = None
         if self.lowpass is not None and 2.0 * self.lowpass / period < 0.95:  # cut-off below Nyquist
             sos = butter(2, 2.0 * self.lowpass / period, output="sos")
         events = []
-        for z in zs:
+        for z, a in zip(zs, analytic):
             x = z[:, sc]
-            if sos is not None and x.size > 3 * (2 * sos.shape[0] + 1):
+            if harmonic[sc]:
+                x = a[:, sc].real
+            elif sos is not None and x.size > 3 * (2 * sos.shape[0] + 1):
                 x = sosfiltfilt(sos, x)
             events.append(_section_events(x, level, self.section_direction))
         if sum(e.size for e in events) == 0:
@@ -765,7 +1014,8 @@ class Phaser:
         xs, single = self._check_trials(data, "channel_phases", self.n_channels)
         out = []
         for x in xs:
-            theta = _protophases((x - self.mean) / self.scale, self.samples_per_cycle, self.highpass)
+            theta = _protophases((x - self.mean) / self.scale, self.samples_per_cycle, self.highpass,
+                                 self.highpass_floor, self.harmonic_channels)
             if corrected:
                 theta = _apply_corrections(theta, self.channel_corrections) - self.channel_offsets
             out.append(theta)
@@ -800,3 +1050,370 @@ class Phaser:
     def fit_phase(self, trials):
         """:meth:`fit` on ``trials``, then their :meth:`phase`."""
         return self.fit(trials).phase(trials)
+
+    @classmethod
+    def fit_fundamental(cls, trials, **options) -> "Phaser":
+        """A Phaser fitted to ``trials`` whose phase advances once per full cycle (stride), not per step.
+
+        Fits ``Phaser(**options)``; when :func:`fundamental_check` finds
+        channels that wind at half (or twice) the phase's rate, refits with
+        the report's :attr:`FundamentalReport.fix_options`: ``expected_period``
+        set to the longest period the channels support (those at a harmonic
+        of it are then low-passed to the fundamental) and the section on a
+        channel at that period. When the first fit fails because a channel
+        winds about half as often as the others (the stride-rate hips among
+        step-rate knees), the fundamental is taken from the slowest channels'
+        own cycle counts instead. With ``expected_period`` in ``options`` it
+        is a plain :meth:`fit`. A refit that still disagrees warns with
+        :class:`PhaseHarmonicWarning`.
+        """
+        if options.get("expected_period") is not None:
+            return cls(**options).fit(trials)
+        first = cls(**options)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", PhasePeriodWarning)
+                first.fit(trials)
+        except PhaserError as exc:
+            fix = cls._fix_from_channel_cycles(first, trials)
+            if fix is None:
+                raise
+            try:
+                return cls(**{**options, **fix}).fit(trials)
+            except PhaserError:
+                raise exc from None
+        report = fundamental_check(trials, first)
+        if report.ok:
+            return first
+        return cls(**{**options, **report.fix_options}).fit(trials)
+
+    @staticmethod
+    def _fix_from_channel_cycles(phaser: "Phaser", trials) -> dict | None:
+        """``fix_options`` from the channels' own cycle counts, or ``None`` when no harmonic pattern shows.
+
+        The slowest channels (within :data:`PERIOD_TOLERANCE` of the smallest
+        count) are taken to run at the fundamental when every other channel
+        completes about an integer multiple (2, 3, ...; within 20 %) of their
+        cycles and at least one completes :data:`HARMONIC_RATIO` times as many.
+        """
+        xs, _ = phaser._check_trials(trials, "fit_fundamental", None)
+        if phaser.section_channel >= xs[0].shape[1]:
+            return None
+        pooled = np.concatenate(xs, axis=0)
+        scale = pooled.std(axis=0)
+        if not np.all(scale > 0):
+            return None
+        zs = [(x - pooled.mean(axis=0)) / scale for x in xs]
+        total = _channel_cycles(zs).sum(axis=0)
+        base = total.min()
+        if not base > 0:
+            return None
+        fundamental = total <= base * PERIOD_TOLERANCE
+        multiple = total[~fundamental] / np.median(total[fundamental])
+        if not multiple.size or multiple.max() < HARMONIC_RATIO or np.any(
+                np.abs(multiple / np.maximum(np.round(multiple), 1) - 1) > 0.2):
+            return None
+        period = sum(z.shape[0] - 1 for z in zs) / float(np.median(total[fundamental]))
+        at_multiple = ~fundamental & (total >= HARMONIC_RATIO * np.median(total[fundamental]))
+        if np.any(_dominant_multiple(zs, period)[at_multiple] <= 1):
+            return None  # extra turns without power at a harmonic: noise, not a harmonic pattern
+        section = phaser.section_channel
+        if not fundamental[section]:
+            score = np.where(fundamental, _fundamental_concentration(zs, period), -np.inf)
+            section = int(np.argmax(score))
+        return {"expected_period": period, "section_channel": section}
+
+
+# ---------------------------------------------------------------------------
+# which harmonic is the fundamental?
+# ---------------------------------------------------------------------------
+
+def _channel_cycles(zs: list[np.ndarray]) -> np.ndarray:
+    """First-pass cycle counts (trials, n): total advance / 2 pi of each channel's plain protophase.
+
+    Each z-scored trial is linearly detrended and its plain Hilbert
+    protophases' total advance counts the cycles each channel winds (the
+    paper's protophase, which for a channel dominated by its second harmonic
+    winds twice per cycle).
+    """
+    out = np.zeros((len(zs), zs[0].shape[1]))
+    for i, z in enumerate(zs):
+        th = _protophases(detrend(z, axis=0), None)
+        out[i] = (th[-1] - th[0]) / TWO_PI
+    return out
+
+
+#: multiples of a cycle's frequency whose spectral bands :func:`_dominant_multiple` compares
+_MULTIPLES = np.array([1 / 3, 1 / 2, 1.0, 2.0, 3.0])
+
+
+def _dominant_multiple(zs: list[np.ndarray], period: float) -> np.ndarray:
+    """The multiple (n,) of the frequency ``1 / period`` near which each channel has most power.
+
+    Among the bands ``[m / PERIOD_TOLERANCE, m * PERIOD_TOLERANCE] / period``
+    for ``m`` in 1/3, 1/2, 1, 2, 3, the one holding most of the channel's
+    power (Hann-windowed periodograms of the z-scored trials, pooled). A
+    cycle count alone cannot tell a channel that moves at a harmonic (its
+    power is at 2x) from a channel whose protophase slips extra turns in
+    broadband measurement noise (its power stays at 1x); this can.
+    """
+    power_in = 0.0
+    for z in zs:
+        T = z.shape[0]
+        power = np.abs(np.fft.rfft((z - z.mean(axis=0)) * np.hanning(T)[:, None], axis=0)) ** 2
+        f = np.fft.rfftfreq(T) * period
+        inside = ((f[:, None] >= _MULTIPLES / PERIOD_TOLERANCE) & (f[:, None] <= _MULTIPLES * PERIOD_TOLERANCE))
+        power_in = power_in + inside.T.astype(float) @ power          # (multiples, n)
+    return _MULTIPLES[np.argmax(power_in, axis=0)]
+
+
+def _peak_frequencies(zs: list[np.ndarray], lo: float, hi: float, channels=None, summed: bool = False):
+    """Spectral peak frequencies (cycles per sample) in the band ``[lo, hi]``, per channel or summed.
+
+    Per trial, the Hann-windowed periodograms of the z-scored ``channels``
+    (all by default; their sum with ``summed=True``), the largest bin in
+    the band refined by a parabola through the logarithms of it and its
+    neighbours; the peaks are averaged over trials weighted by their
+    lengths. ``nan`` where no trial has a bin in the band. A spectral peak,
+    unlike a protophase cycle count, is not inflated by the slips of a
+    channel drowned in measurement noise.
+    """
+    total, weight = 0.0, 0
+    for z in zs:
+        if channels is not None:
+            z = z[:, channels]
+        T = z.shape[0]
+        power = np.abs(np.fft.rfft((z - z.mean(axis=0)) * np.hanning(T)[:, None], axis=0)) ** 2
+        if summed:
+            power = power.sum(axis=1, keepdims=True)
+        f = np.fft.rfftfreq(T)
+        band = np.flatnonzero((f >= lo) & (f <= hi))
+        band = band[(band > 0) & (band < f.size - 1)]
+        if band.size == 0:
+            continue
+        k = band[np.argmax(power[band], axis=0)]                       # (m,)
+        cols = np.arange(power.shape[1])
+        a, b, c = (np.log(np.maximum(power[k + d, cols], np.finfo(float).tiny)) for d in (-1, 0, 1))
+        curvature = a - 2 * b + c
+        shift = np.where(curvature < 0, 0.5 * (a - c) / np.where(curvature < 0, curvature, -1.0), 0.0)
+        total = total + T * (k + np.clip(shift, -0.5, 0.5)) / T
+        weight += T
+    width = 1 if summed else (len(channels) if channels is not None and np.ndim(channels) else zs[0].shape[1])
+    if weight == 0:
+        return np.full(width, np.nan)
+    return np.asarray(total, dtype=float) / weight
+
+
+def _peak_period(zs: list[np.ndarray], period: float, channels: np.ndarray) -> float:
+    """Period (samples) of the summed spectral peak of ``channels`` within :data:`PERIOD_TOLERANCE` of ``period``.
+
+    :func:`_peak_frequencies` of the channels' summed periodograms; ``period``
+    itself when no trial resolves the band.
+    """
+    f = _peak_frequencies(zs, 1 / (period * PERIOD_TOLERANCE), PERIOD_TOLERANCE / period, channels, summed=True)[0]
+    return period if not f > 0 else 1.0 / float(f)
+
+
+def _fundamental_concentration(zs: list[np.ndarray], period: float) -> np.ndarray:
+    """Share (n,) of each channel's power within half a fundamental of the frequency ``1 / period``.
+
+    From the Hann-windowed periodograms of the z-scored trials, pooled. A
+    channel that moves at the fundamental scores near 1; one dominated by its
+    second harmonic scores low. Used to pick a section channel.
+    """
+    inside, total = 0.0, 0.0
+    for z in zs:
+        T = z.shape[0]
+        power = np.abs(np.fft.rfft((z - z.mean(axis=0)) * np.hanning(T)[:, None], axis=0)) ** 2
+        f = np.fft.rfftfreq(T) * period
+        inside = inside + power[(f >= 0.5) & (f <= 1.5)].sum(axis=0)
+        total = total + power[1:].sum(axis=0)
+    return inside / np.maximum(total, np.finfo(float).tiny)
+
+
+@dataclass(frozen=True)
+class FundamentalReport:
+    """Outcome of :func:`fundamental_check`: does the phase run at the fundamental of every channel?
+
+    The paper's estimator assumes every channel winds once per cycle (1:1
+    synchronised oscillators). A channel dominated by its second harmonic
+    (a knee angle that flexes twice per stride) winds twice per cycle, and
+    if such channels dominate the principal plane of step 5 the phase runs
+    twice per cycle (or, mixed with channels at the fundamental, at some
+    rate in between). The check compares each channel's own rate (the peak
+    of its spectrum, :func:`_peak_frequencies`) with the other channels' and
+    with the phase's.
+
+    Attributes
+    ----------
+    phase_cycles : float
+        Cycles the phase completes on the data (advance / 2 pi, summed over trials).
+    phase_period : float
+        Samples per cycle of the phase.
+    channel_periods : ndarray (n,)
+        Period (samples) of each channel's spectral peak.
+    channel_cycles : ndarray (n,)
+        Cycles each channel's plain protophase completes (for information;
+        noisy channels slip extra turns, so the decision uses the spectra).
+    ratios : ndarray (n,)
+        ``phase_period / channel_periods``: channel cycles per phase cycle.
+    fundamental_channels : tuple of int
+        Channels at the lowest rate any channel shows (within :data:`PERIOD_TOLERANCE`).
+    harmonic_channels : tuple of int
+        Channels at :data:`HARMONIC_RATIO` times that rate or more, apart from
+        those the Phaser already low-passes because ``expected_period``
+        declared them harmonics (``expected_harmonics``).
+    expected_harmonics : tuple of int
+        Channels the Phaser treats as harmonics of its ``expected_period``.
+    slow_channels, fast_channels : tuple of int
+        Channels with ``ratios <= 1 / HARMONIC_RATIO`` (the phase runs at a
+        harmonic of theirs: once per step instead of once per stride) and
+        with ``ratios >= HARMONIC_RATIO`` (not counting the expected harmonics).
+    candidate_periods : tuple of float
+        The phase's period and the channel groups' periods, shortest first.
+    suggested_period : float
+        The fundamental period: that of the fundamental channels, which a
+        phase advancing once per full cycle (stride) must have.
+    suggested_section : int
+        A section channel at the fundamental: the Phaser's own section
+        channel when it is one, else the fundamental channel with the
+        largest share of its power there.
+    message : str
+        What is wrong and how to fix it (empty when :attr:`ok`).
+    """
+
+    phase_cycles: float
+    phase_period: float
+    channel_periods: np.ndarray
+    channel_cycles: np.ndarray
+    ratios: np.ndarray
+    fundamental_channels: tuple
+    harmonic_channels: tuple
+    expected_harmonics: tuple
+    slow_channels: tuple
+    fast_channels: tuple
+    candidate_periods: tuple
+    suggested_period: float
+    suggested_section: int
+    message: str
+
+    @property
+    def ok(self) -> bool:
+        """All channels (but the expected harmonics) run at one rate, and the phase runs at it."""
+        return not self.message
+
+    @property
+    def fix_options(self) -> dict:
+        """Phaser options that make the phase run once per ``suggested_period``.
+
+        ``{"expected_period": ..., "section_channel": ...}``: with them the
+        channels at a harmonic are low-passed to the fundamental and the
+        section sits on a channel that crosses it once per cycle.
+        """
+        return {"expected_period": float(self.suggested_period), "section_channel": int(self.suggested_section)}
+
+
+def _fundamental_report(phaser: "Phaser", channel_cycles: np.ndarray, phase_cycles: float, samples: float,
+                        zs: list[np.ndarray]) -> FundamentalReport:
+    """Build the :class:`FundamentalReport` of a fitted ``phaser`` (see :func:`fundamental_check`)."""
+    tiny = np.finfo(float).tiny
+    channel_cycles = np.asarray(channel_cycles, dtype=float)
+    phase_cycles = float(phase_cycles)
+    phase_period = samples / max(phase_cycles, tiny)
+    span = 3.0 * PERIOD_TOLERANCE  # search from a third to three times the phase's rate
+    peaks = _peak_frequencies(zs, 1.0 / (phase_period * span), span / phase_period)
+    peaks = np.where(peaks > 0, peaks, 1.0 / phase_period)
+    periods = 1.0 / peaks
+    ratios = phase_period / periods
+    n = peaks.size
+    expected = (phaser.harmonic_channels if phaser.harmonic_channels is not None else np.zeros(n, bool)).copy()
+    considered = ~expected if (~expected).any() else np.ones(n, bool)
+    f_fund = peaks[considered].min()
+    multiple = peaks / f_fund
+    fundamental = considered & (multiple < PERIOD_TOLERANCE)
+    harmonic = considered & (multiple >= HARMONIC_RATIO)
+    suggested = _peak_period(zs, 1.0 / f_fund, fundamental)
+    slow = considered & (ratios <= 1.0 / HARMONIC_RATIO)
+    fast = considered & (ratios >= HARMONIC_RATIO)
+    groups = [suggested] + ([float(np.median(periods[harmonic]))] if harmonic.any() else []) + [phase_period]
+    candidates = []
+    for p in groups:  # one entry per group: periods within 5 % are the same candidate (the first named)
+        if all(abs(np.log(p / q)) > np.log(1.05) for q in candidates):
+            candidates.append(float(p))
+    candidates = tuple(sorted(candidates))
+    section = phaser.section_channel
+    if not fundamental[section]:
+        score = np.where(fundamental, _fundamental_concentration(zs, suggested), -np.inf)
+        section = int(np.argmax(score))
+    as_tuple = lambda mask: tuple(np.flatnonzero(mask).tolist())  # noqa: E731
+    phase_at_fundamental = abs(np.log(phase_period / suggested)) <= np.log(PERIOD_TOLERANCE)
+    fix = f"Phaser(expected_period={suggested:.1f}, section_channel={section})"
+    listed = ", ".join(f"{p:.1f}" for p in candidates)
+    fund_list, harm_list = as_tuple(fundamental), as_tuple(harmonic)
+    if phase_at_fundamental and not harmonic.any():
+        message = ""
+    elif not phase_at_fundamental and phase_period < suggested:
+        what = ("runs at a harmonic of the true cycle (once per step instead of once per stride)"
+                if slow.any() else "mixes channels at different harmonics (it is bent between them)")
+        message = (
+            f"the phase completes {phase_cycles:.1f} cycles ({phase_period:.1f} samples each) but channels "
+            f"{list(fund_list)} run at a period of {suggested:.1f} samples (their spectral peak; "
+            f"{phase_period / suggested:.2f} of their cycles per phase cycle): the phase probably {what}; "
+            f"candidate periods {listed} samples. To phase once per {suggested:.1f}-sample cycle use "
+            f"Phaser.fit_fundamental(trials) or {fix}")
+    elif not harmonic.any():  # the phase runs slower than every channel: at a subharmonic
+        message = (
+            f"the phase completes {phase_cycles:.1f} cycles ({phase_period:.1f} samples each) but every channel "
+            f"runs at a period of about {suggested:.1f} samples: the phase probably runs at a subharmonic "
+            f"(it skips cycles); candidate periods {listed} samples. To phase once per {suggested:.1f}-sample "
+            f"cycle use {fix}")
+    else:
+        message = (
+            f"channels {list(harm_list)} run at {float(np.median(multiple[harmonic])):.1f}x the rate of channels "
+            f"{list(fund_list)} (periods {float(np.median(periods[harmonic])):.1f} and {suggested:.1f} samples) "
+            f"and the phase has {phase_period:.1f} samples per cycle; candidate periods {listed} samples. If "
+            f"the {suggested:.1f}-sample cycle is the true one (e.g. knees that flex twice per stride), say so "
+            f"with {fix} (or Phaser.fit_fundamental(trials)), which low-passes those channels to the "
+            "fundamental")
+    return FundamentalReport(phase_cycles, phase_period, periods, channel_cycles, ratios, fund_list, harm_list,
+                             as_tuple(expected), as_tuple(slow), as_tuple(fast), candidates, float(suggested),
+                             int(section), message)
+
+
+def fundamental_check(trials, phaser: "Phaser", *, warn: bool = False) -> FundamentalReport:
+    """Check that the fitted ``phaser`` advances once per cycle of every channel on ``trials``.
+
+    ``trials`` are the data the phaser was fitted to (or new data with the
+    same channels): one array (T, n) or a list of them. Each channel's rate
+    is the peak of its spectrum (between a third and three times the
+    phase's rate); the channels at the lowest rate are the *fundamental*
+    ones, those at :data:`HARMONIC_RATIO` times it or more are *harmonic*
+    (not counting the channels the phaser already low-passes as harmonics
+    of its ``expected_period``). The report is ``ok`` when there are no
+    harmonic channels and the phase's own rate (its advance over the data)
+    is within :data:`PERIOD_TOLERANCE` of the fundamental. Otherwise the
+    phase runs at a harmonic of the true cycle (once per step, not per
+    stride), is bent between harmonics, or runs at the fundamental while
+    some channels move at a harmonic of it (which violates the paper's
+    assumption of 1:1 locked channels and bends the phase). Spectral peaks
+    are used rather than protophase cycle counts because a channel drowned
+    in measurement noise slips extra protophase turns without any power at
+    a harmonic.
+
+    Returns a :class:`FundamentalReport`; with ``warn=True`` a report that
+    is not ``ok`` also raises a :class:`PhaseHarmonicWarning` with its
+    message. The fix is ``Phaser(**options, **report.fix_options).fit(trials)``,
+    or :meth:`Phaser.fit_fundamental`.
+    """
+    if not isinstance(phaser, Phaser):
+        raise PhaserError(f"fundamental_check: phaser must be a fitted Phaser, got {type(phaser).__name__}")
+    phaser._require_fitted("fundamental_check")
+    xs, _ = phaser._check_trials(trials, "fundamental_check", phaser.n_channels)
+    zs = [(x - phaser.mean) / phaser.scale for x in xs]
+    channel_cycles = _channel_cycles(zs).sum(axis=0)
+    phases = phaser.phase(xs)
+    phase_cycles = sum(float(p[-1] - p[0]) for p in phases) / TWO_PI
+    report = _fundamental_report(phaser, channel_cycles, phase_cycles, sum(z.shape[0] - 1 for z in zs), zs)
+    if warn and not report.ok:
+        warnings.warn(f"fundamental_check: {report.message}", PhaseHarmonicWarning, stacklevel=2)
+    return report

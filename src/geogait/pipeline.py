@@ -14,6 +14,7 @@ fitted on the training trial.
 from __future__ import annotations
 
 import copy
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,7 +24,8 @@ from .gait import GAIT_MIN_CYCLES, GaitError, GaitEstimate, extract_gait
 from .groups import SE2, LieGroup
 from .models import (PhaseAverageModel, PhaseLocalModel, StokesConnectionModel, StokesMetricModel, gamma_abs,
                      gamma_rms)
-from .phase import Phaser, PhaserError
+from .phase import (PERIOD_TOLERANCE, PhaseHarmonicWarning, PhasePeriodWarning, Phaser, PhaserError,
+                    fundamental_check)
 from .trajectory import Trajectory
 
 __all__ = ["FittedModels", "fit_models", "score_models", "oscillating_channels", "save_models", "load_models"]
@@ -95,7 +97,61 @@ class FittedModels:
         return xi, cost
 
 
-def _phaser_candidates(r, phaser):
+def join_phases(phases) -> np.ndarray:
+    """One increasing phase over several bouts: each bout's phase shifted by whole turns past the last.
+
+    The shift is a multiple of 2 pi, so every sample keeps its phase modulo
+    2 pi; consecutive bouts are at least one turn apart, so a bout's cycles
+    never merge with the next one's (:func:`geogait.validation.cycle_folds`).
+    """
+    out, end = [], None
+    for phase in phases:
+        phase = np.asarray(phase, dtype=float)
+        if end is not None:
+            phase = phase + 2 * np.pi * np.ceil((end - phase[0]) / (2 * np.pi) + 1)
+        out.append(phase)
+        end = phase[-1]
+    return np.concatenate(out)
+
+
+def _at_fundamental(report) -> bool:
+    """Does the phase run once per full cycle (stride), the slowest rate the channels show?
+
+    A joint at twice that rate (a figure-eight gait, a knee) is fine: the
+    gait repeats at the slowest rate, and that is the phase's.
+    """
+    return abs(np.log(report.phase_period / report.suggested_period)) <= np.log(PERIOD_TOLERANCE)
+
+
+def _fit_stride(data, section, extra):
+    """A Phaser on ``data`` (bouts of the phase channels) whose phase runs once per stride, and its report.
+
+    The plain fit first; when its phase runs at a harmonic of slower channels
+    (once per step instead of per stride) or the fit fails because some
+    channels wind half as often as the others, the refit of
+    :meth:`Phaser.fit_fundamental` (``expected_period`` at the stride) if that
+    runs per stride. Phaser's own harmonic warnings are silenced: the
+    candidates are judged by :func:`_phaser_candidates`.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhasePeriodWarning)
+        try:
+            fitted = Phaser(section_channel=section, **extra).fit(data)
+        except PhaserError:
+            fitted = Phaser.fit_fundamental(data, section_channel=section, **extra)  # raises when no fix
+        report = fundamental_check(data, fitted)
+        if not _at_fundamental(report) and fitted.expected_period is None:
+            try:
+                refit = Phaser.fit_fundamental(data, section_channel=section, **extra)
+                again = fundamental_check(data, refit)
+                if _at_fundamental(again):
+                    fitted, report = refit, again
+            except PhaserError:
+                pass
+    return fitted, report
+
+
+def _phaser_candidates(r, phaser, min_cycles=None):
     """Fitted Phasers to try, best first: ``(phaser, channels, phase)``; raises when none can be fitted.
 
     The default puts the Poincaré section on the oscillating channel with the
@@ -110,18 +166,34 @@ def _phaser_candidates(r, phaser):
     factor :data:`PHASE_ADVANCE_RATIO` either way (a bent phase loses cycles, a
     section crossed twice per cycle doubles them) is tried only after every
     candidate that agrees. A configured ``phaser`` is the only candidate.
+
+    ``r`` is one (T, n) array or a list of them (bouts of one gait, phased
+    by one Phaser fitted on all of them); the phase yielded is one array per
+    bout. ``min_cycles`` overrides Phaser's minimum number of cycles.
     """
+    bouts = [np.asarray(x, dtype=float) for x in (r if isinstance(r, list) else [r])]
+    r = np.concatenate(bouts)
+
+    def phases(fitted, channels):
+        return [np.asarray(p) for p in fitted.phase([b[:, channels] for b in bouts])]
+
     if phaser is not None:
         channels = oscillating_channels(r, relative=OSCILLATING_RETRY[0])
-        fitted = copy.deepcopy(phaser).fit(r[:, channels])  # the caller's object stays unfitted
-        yield fitted, channels, np.asarray(fitted.phase(r[:, channels]))
+        fitted = copy.deepcopy(phaser)  # the caller's object stays unfitted
+        if min_cycles is not None:
+            fitted.min_cycles = float(min_cycles)
+        fitted.fit([b[:, channels] for b in bouts])
+        yield fitted, channels, phases(fitted, channels)
         return
+    extra = {} if min_cycles is None else {"min_cycles": float(min_cycles)}
     sd = np.std(r, axis=0)
     tries = [(oscillating_channels(r, relative=rel), None) for rel in OSCILLATING_RETRY]
     first = tries[0][0]
     tries += [(first, int(sec)) for sec in np.argsort(-sd[first])[1:]]
-    spectra = np.abs(np.fft.rfft(r[:, first] - r[:, first].mean(axis=0), axis=0))
-    expected = int(np.min(np.argmax(spectra[1:], axis=0) + 1)) if spectra.shape[0] > 1 else 0
+    expected = 0
+    for b in bouts:  # cycles the channels' spectra show, summed over bouts
+        spectra = np.abs(np.fft.rfft(b[:, first] - b[:, first].mean(axis=0), axis=0))
+        expected += int(np.min(np.argmax(spectra[1:], axis=0) + 1)) if spectra.shape[0] > 1 else 0
     seen, last_error, fallback, any_ok = set(), None, [], False
     for channels, section in tries:
         if section is None:
@@ -130,32 +202,40 @@ def _phaser_candidates(r, phaser):
         if key in seen:
             continue
         seen.add(key)
+        data = [b[:, channels] for b in bouts]
         try:
-            fitted = Phaser(section_channel=section).fit(r[:, channels])
+            fitted, report = _fit_stride(data, section, extra)
         except PhaserError as exc:
             last_error = exc
             continue
-        phase = np.asarray(fitted.phase(r[:, channels]))
-        cycles = (float(np.ptp(phase)) if phase.size else 0.0) / (2 * np.pi)
+        phase = phases(fitted, channels)
+        cycles = sum(float(np.ptp(p)) for p in phase) / (2 * np.pi)
         if cycles < GAIT_MIN_CYCLES:
             last_error = PhaserError(f"Phaser: the phase advances only {cycles:.3g} cycles over the record "
                                      f"(section on channel {section} of {channels.tolist()})")
             continue
+        if not _at_fundamental(report):
+            fallback.append((fitted, channels, phase, report.message))  # step against stride: warned if used
+            continue
         if expected and not PHASE_ADVANCE_RATIO <= cycles / expected <= 1 / PHASE_ADVANCE_RATIO:
-            fallback.append((fitted, channels, phase))  # bent or doubled, unless nothing better turns up
+            fallback.append((fitted, channels, phase, None))  # bent or doubled, unless nothing better turns up
             continue
         any_ok = True
         yield fitted, channels, phase
-    yield from fallback
+    for fitted, channels, phase, message in fallback:
+        if message:
+            warnings.warn(f"phase estimate: {message}", PhaseHarmonicWarning, stacklevel=3)
+        yield fitted, channels, phase
     if not (any_ok or fallback) and last_error is not None:
         raise last_error
 
 
-def fit_models(trajectory: Trajectory, *, phaser: Phaser | None = None,
+def fit_models(trajectory, *, phaser: Phaser | None = None,
                connection: PhaseLocalModel | None = None,
                metric: PhaseLocalModel | None = None, models: dict | None = None,
-               gait_options: dict | None = None, rdot=None, body_velocity=None) -> FittedModels:
-    """Phase, gait and phase-local models from one trial of noisy cycles.
+               gait_options: dict | None = None, rdot=None, body_velocity=None,
+               min_cycles: float | None = None, keep=None, reuse_phase: FittedModels | None = None) -> FittedModels:
+    """Phase, gait and phase-local models from one trial of noisy cycles (or several bouts of one gait).
 
     ``phaser``, ``connection`` and ``metric`` are unfitted configured objects
     (defaults: ``Phaser()``, ``StokesConnectionModel()``,
@@ -176,9 +256,29 @@ def fit_models(trajectory: Trajectory, *, phaser: Phaser | None = None,
     replace the trajectory's numerically differentiated velocities when a
     source knows them exactly (a simulator's own ``A(r) rdot``, as in the
     thesis's model-accuracy study).
+
+    ``trajectory`` may also be a :class:`~geogait.recording.Recording` or a
+    list of trajectories of one gait (bouts split by gaps, or several
+    files): one Phaser is fitted on all of them, their phases are joined
+    (:func:`join_phases`; :attr:`FittedModels.phase` covers every sample of
+    every bout, in order), and the gait and models are fitted on their
+    pooled samples, with no velocity across a join. Samples flagged
+    :attr:`~geogait.trajectory.Trajectory.interpolated` are left out of the
+    gait and model fits, as are those where the (T_total,) bool ``keep`` is
+    False (cross-validation folds). ``min_cycles`` overrides Phaser's floor
+    (:data:`geogait.phase.PHASER_MIN_CYCLES`). ``models``, ``rdot`` and
+    ``body_velocity`` need a single trajectory. ``reuse_phase``, the fit of
+    the same data, lends its Phaser and phases instead of fitting them again
+    (the folds of :func:`geogait.validation.validate`).
     """
-    if not isinstance(trajectory, Trajectory):
+    from .recording import Recording, as_bouts
+
+    if not isinstance(trajectory, (Trajectory, Recording, list, tuple)):
         raise InputTypeError(f"fit_models: expected a Trajectory, got {type(trajectory).__name__}")
+    bouts = as_bouts(trajectory)
+    if len(bouts) > 1 and (models or rdot is not None or body_velocity is not None):
+        raise InputError("fit_models: models=, rdot= and body_velocity= need a single trajectory, got "
+                         f"{len(bouts)} bouts")
     for name, m in (("connection", connection), ("metric", metric), *(models or {}).items()):
         if m is not None and not isinstance(m, PhaseLocalModel):
             raise InputTypeError(f"fit_models: {name} must be an unfitted PhaseLocalModel, got {type(m).__name__}")
@@ -186,34 +286,64 @@ def fit_models(trajectory: Trajectory, *, phaser: Phaser | None = None,
         if m is not None and tuple(m.outputs) != (want,):
             raise InputError(f"fit_models: the {name} model must have outputs={want!r}, got {list(m.outputs)}; "
                              "pass models with other outputs in models={...}")
-    group = trajectory.group
-    rdot = trajectory.rdot if rdot is None else np.asarray(rdot, dtype=float)
-    xi = trajectory.body_velocity if body_velocity is None else np.asarray(body_velocity, dtype=float)
+    group, first = bouts[0].group, bouts[0]
+    cat = lambda name: np.concatenate([getattr(b, name) for b in bouts])  # noqa: E731
+    r = cat("r")
+    rdot = cat("rdot") if rdot is None else np.asarray(rdot, dtype=float)
+    xi = cat("body_velocity") if body_velocity is None else np.asarray(body_velocity, dtype=float)
+    cost = None if first.cost_rate is None else cat("cost_rate")
+    use = cat("measured_mask")
+    if keep is not None:
+        keep = np.asarray(keep, dtype=bool)
+        if keep.shape != use.shape:
+            raise InputError(f"fit_models: keep must be a (T,) bool mask over all {use.size} samples, got shape "
+                             f"{keep.shape}")
+        use = use & keep
     first_error = None
-    for phaser, channels, phase in _phaser_candidates(trajectory.r, phaser):
+    if reuse_phase is not None:
+        if reuse_phase.phase.shape != use.shape:
+            raise InputError(f"fit_models: reuse_phase holds {reuse_phase.phase.size} phases for {use.size} samples; "
+                             "it must be the fit of the same data")
+        ends = np.cumsum([b.n_samples for b in bouts])[:-1]
+        candidates = [(reuse_phase.phaser, reuse_phase.channels, np.split(reuse_phase.phase, ends))]
+    else:
+        candidates = _phaser_candidates([b.r for b in bouts], phaser, min_cycles)
+    for phaser, channels, phases in candidates:
+        phase = join_phases(phases)
+        options = dict(gait_options or {})
+        if len(bouts) > 1 and "period" not in options:  # the joined phase jumps: the period from the bouts
+            advance = sum(float(p[-1] - p[0]) for p in phases)
+            options["period"] = 2 * np.pi * sum(b.duration for b in bouts) / advance
         try:  # a bent phase leaves phase bins empty: try the next candidate section
-            gait = extract_gait(phase, trajectory.r, rdot, trajectory.t, **(gait_options or {}))
+            t = cat("t") if len(bouts) == 1 else None
+            gait = extract_gait(phase[use], r[use], rdot[use], None if t is None else t[use], **options)
             break
         except GaitError as exc:
             first_error = first_error or exc
     else:
         raise first_error
+    rddot_all = None
 
     def fit_copy(model, y, names):
+        nonlocal rddot_all
         model = copy.deepcopy(model)
-        rddot = trajectory.rddot if model._needs_acceleration(trajectory.shape_dim) else None
-        return model.fit_arrays(phase, trajectory.r, rdot, y, gait, rddot=rddot, output_names=names, group=group)
+        rddot = None
+        if model._needs_acceleration(first.shape_dim):
+            rddot_all = cat("rddot") if rddot_all is None else rddot_all
+            rddot = rddot_all[use]
+        return model.fit_arrays(phase[use], r[use], rdot[use], y[use], gait, rddot=rddot, output_names=names,
+                                group=group)
 
     conn = fit_copy(StokesConnectionModel() if connection is None else connection, xi, list(group.velocity_names))
     met, cost_base = None, None
-    if trajectory.cost_rate is not None:
-        met = fit_copy(StokesMetricModel() if metric is None else metric, trajectory.cost_rate, ["cost_rate"])
-        cost_base = PhaseAverageModel().fit(phase, trajectory.cost_rate)
+    if cost is not None:
+        met = fit_copy(StokesMetricModel() if metric is None else metric, cost, ["cost_rate"])
+        cost_base = PhaseAverageModel().fit(phase[use], cost[use])
     extra = {}
     for name, model in (models or {}).items():
-        extra[name] = copy.deepcopy(model).fit(trajectory, phase, gait)
-    base = PhaseAverageModel().fit(phase, xi)
-    mask = np.asarray(trajectory.actuated_mask, dtype=bool)
+        extra[name] = copy.deepcopy(model).fit(first, phase, gait)
+    base = PhaseAverageModel().fit(phase[use], xi[use])
+    mask = np.asarray(first.actuated_mask, dtype=bool)
     return FittedModels(phaser=phaser, channels=channels, phase=phase, gait=gait, connection=conn, metric=met,
                         velocity_baseline=base, cost_baseline=cost_base, group=group, extra=extra,
                         actuated=None if mask.all() else mask.copy())

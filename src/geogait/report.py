@@ -24,7 +24,7 @@ from .predict import model_phases
 #: Cycles of each library gait's final net motion drawn in the body-path panel.
 LIBRARY_PATH_CYCLES = 6
 
-__all__ = ["shape_projection", "body_path", "run_summary", "optimization_report", "model_report"]
+__all__ = ["shape_projection", "body_path", "run_summary", "optimization_report", "model_report", "validation_report"]
 
 
 def shape_projection(gaits: np.ndarray, reference: np.ndarray | None = None):
@@ -240,6 +240,56 @@ def model_report(fitted, trajectory, scores, path, *, title: str = "fitted model
     axes[min(1, rows - 1), 1].text(0.0, 0.9 if rows > 1 else 0.5, f"period {fitted.gait.period:.4g} s\n{len(t)} samples held out\n"
                     + "\n".join(f"Gamma {a}: {b:.3f}" for a, b in zip(lab, gam)),
                     va="top", fontsize=9, family="monospace", transform=axes[min(1, rows - 1), 1].transAxes)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def validation_report(validation, path, *, title: str = "fitted model", cycles_shown: float = 4) -> str:
+    """PNG of held-out predictions (:func:`geogait.validation.validate`) against the measurement; return its path.
+
+    Left: the measured body velocity, the held-out model prediction and the
+    phase average over the first ``cycles_shown`` cycles that were scored
+    (gaps between bouts and filled-in samples are breaks in the lines);
+    right: Gamma per component.
+    """
+    v = validation
+    fitted = v.fitted
+    comps = list(fitted.group.velocity_names)
+    names = [f"{c} ({'rad/s' if fitted.group.rotation_mask[i] else 'body lengths/s'})" for i, c in enumerate(comps)]
+    first = int(np.flatnonzero(v.scored)[0])
+    show = np.flatnonzero(v.scored & (v.t >= v.t[first]) & (v.t <= v.t[first] + cycles_shown * fitted.gait.period))
+    rows = len(comps)
+    fig, axes = new_figure(rows, 2, figsize=(13, 2.4 * rows + 1), gridspec_kw={"width_ratios": [3, 1]}, squeeze=False)
+
+    def broken(y):  # NaN where consecutive shown samples are not neighbours (a gap, a join, a flag)
+        y = np.asarray(y, dtype=float).copy()
+        y[np.flatnonzero(np.diff(show) > 1) + 1] = np.nan
+        return y
+
+    for i in range(rows):
+        ax = axes[i, 0]
+        ax.plot(v.t[show], broken(v.truth[show, i]), color="0.75", lw=3.5, label="measured")
+        ax.plot(v.t[show], broken(v.baseline[show, i]), color="tab:green", lw=1, ls=":", label="phase average")
+        ax.plot(v.t[show], broken(v.prediction[show, i]), color="tab:red", lw=1.0, label="model (held out)")
+        ax.set_ylabel(names[i])
+        if i == 0:
+            ax.legend(fontsize=8, ncol=3, loc="upper right")
+    axes[rows - 1, 0].set_xlabel("t (s)")
+    gam = list(v.gamma_abs) + ([v.cost_gamma_abs] if v.cost_gamma_abs is not None else [])
+    lab = (comps + ["cost"])[: len(gam)]
+    ax = axes[0, 1]
+    ax.bar(lab, gam, color=["tab:blue"] * len(comps) + ["tab:purple"])
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_ylim(min(0.0, min(gam) - 0.1), 1.05)
+    ax.set_title("held-out Gamma (1 = perfect, 0 = phase average)", fontsize=9)
+    for r in range(1, rows):
+        axes[r, 1].axis("off")
+    text = (f"period {fitted.gait.period:.4g} s, {v.cycles:.1f} cycles\n{v.describe()}\n"
+            f"{int(v.scored.sum())} samples scored\n" + "\n".join(f"Gamma {a}: {b:.3f}" for a, b in zip(lab, gam)))
+    axes[min(1, rows - 1), 1].text(0.0, 0.9 if rows > 1 else 0.5, text, va="top", fontsize=8, family="monospace",
+                                   transform=axes[min(1, rows - 1), 1].transAxes)
     fig.suptitle(title)
     fig.tight_layout()
     return save_figure(fig, path)

@@ -131,6 +131,7 @@ from .groups import SE2, GroupError, GroupTypeError, LieGroup, Translations, get
 __all__ = [
     "MIN_SAMPLES",
     "COMMANDED_PREFIX",
+    "INTERPOLATED_COLUMN",
     "MAX_CSV_LINE_CHARS",
     "MAX_CSV_FIELD_CHARS",
     "TrajectoryError",
@@ -158,6 +159,8 @@ MIN_SAMPLES = 5
 _NPZ_FORMAT_VERSION = 2
 #: Prefix of the CSV columns holding commanded set-points: ``cmd_<shape name>``.
 COMMANDED_PREFIX = "cmd_"
+#: CSV column of the samples filled in across a gap (0 measured, 1 filled in; :attr:`Trajectory.interpolated`).
+INTERPOLATED_COLUMN = "interpolated"
 
 
 class TrajectoryError(GeogaitError, ValueError):
@@ -768,6 +771,11 @@ class Trajectory:
         Which shape variables are actuated joints (the others are passive),
         as a bool mask or the indices of the actuated ones (:func:`joint_mask`);
         stored as a read-only bool mask. None means every joint is actuated.
+    interpolated : array_like of bool, shape (T,), optional, keyword-only
+        Samples that were filled in across a short gap of the recording
+        (:mod:`geogait.recording`) rather than measured; model fits leave
+        them out (:func:`geogait.pipeline.fit_models`), the phase estimator
+        uses them to bridge the gap. None means every sample was measured.
 
     Attributes
     ----------
@@ -797,6 +805,7 @@ class Trajectory:
     group: LieGroup | str | dict = SE2
     commanded: np.ndarray | None = None
     actuated: np.ndarray | None = None
+    interpolated: np.ndarray | None = None
     rdot: np.ndarray = field(init=False, repr=False)
     body_velocity: np.ndarray = field(init=False, repr=False)
 
@@ -831,12 +840,22 @@ class Trajectory:
         actuated = (None if self.actuated is None else
                     _readonly(joint_mask(self.actuated, r.shape[1], what="actuated", where=where)))
         commanded = _commanded_array(self.commanded, actuated, r.shape[1], where)
+        interpolated = None
+        if self.interpolated is not None:
+            interpolated = np.asarray(self.interpolated)
+            if interpolated.ndim != 1 or interpolated.dtype.kind not in "biu" or (
+                    interpolated.dtype.kind != "b" and not np.isin(interpolated, (0, 1)).all()):
+                raise TrajectoryError(f"{where}: interpolated must be a (T,) bool mask (or 0/1), got "
+                                      f"dtype {interpolated.dtype} and shape {interpolated.shape}")
+            interpolated = interpolated.astype(bool)
 
         lengths = {"t": t.shape[0], "r": r.shape[0], "g": g.shape[0]}
         if cost is not None:
             lengths["cost_rate"] = cost.shape[0]
         if commanded is not None:
             lengths["commanded"] = commanded.shape[0]
+        if interpolated is not None:
+            lengths["interpolated"] = interpolated.shape[0]
         if len(set(lengths.values())) > 1:
             listed = ", ".join(f"{k} has {v}" for k, v in lengths.items())
             raise TrajectoryError(
@@ -868,6 +887,7 @@ class Trajectory:
         set_(self, "cost_rate", None if cost is None else _readonly(cost))
         set_(self, "commanded", None if commanded is None else _readonly(commanded))
         set_(self, "actuated", actuated)
+        set_(self, "interpolated", None if interpolated is None or not interpolated.any() else _readonly(interpolated))
         set_(self, "rdot", _readonly(np.asarray(strategy.derivative(t, r), dtype=float)))
         set_(self, "body_velocity",
              _readonly(np.asarray(strategy.body_velocity(t, g, group=group), dtype=float)))
@@ -891,6 +911,13 @@ class Trajectory:
     def passive_mask(self) -> np.ndarray:
         """Read-only bool (n,): the passive (unactuated) shape variables."""
         return _readonly(~self.actuated_mask)
+
+    @property
+    def measured_mask(self) -> np.ndarray:
+        """Read-only bool (T,): the samples that were measured, not filled in across a gap."""
+        if self.interpolated is None:
+            return _readonly(np.ones(self.n_samples, dtype=bool))
+        return _readonly(~self.interpolated)
 
     @property
     def n_actuated(self) -> int:
@@ -925,6 +952,7 @@ class Trajectory:
                 + ("" if self.group == SE2 else f", group={self.group.name}")
                 + ("" if self.actuated is None else f", n_actuated={self.n_actuated}")
                 + ("" if self.commanded is None else ", commanded=yes")
+                + ("" if self.interpolated is None else f", interpolated={int(self.interpolated.sum())}")
                 + ")")
 
     # ---- sample ranges ---------------------------------------------------
@@ -942,6 +970,7 @@ class Trajectory:
             differentiation=self.differentiation, group=self.group,
             commanded=None if self.commanded is None else self.commanded[key],
             actuated=self.actuated,
+            interpolated=None if self.interpolated is None else self.interpolated[key],
         )
 
     def slice(self, start: int | None = None, stop: int | None = None) -> Trajectory:
@@ -978,6 +1007,8 @@ class Trajectory:
             arrays["commanded"] = self.commanded
         if self.actuated is not None:
             arrays["actuated"] = self.actuated
+        if self.interpolated is not None:
+            arrays["interpolated"] = self.interpolated
         with atomic_writer(path, "wb") as fh:  # an interrupted save leaves any old file intact
             np.savez(fh, **arrays)
 
@@ -1015,12 +1046,13 @@ class Trajectory:
                     f"Trajectory.save_npz"
                 )
             stored = {k: _npz_member(data, k, where) for k in _NPZ_KEYS if k in data.files}
-        for key in ("t", "r", "g", "cost_rate", "commanded", "actuated"):
-            kinds = "biu" if key == "actuated" else "iufc"
+        for key in ("t", "r", "g", "cost_rate", "commanded", "actuated", "interpolated"):
+            flag = key in ("actuated", "interpolated")
+            kinds = "biu" if flag else "iufc"
             if key in stored and stored[key].dtype.kind not in kinds:
                 raise TrajectoryError(
                     f"{where}: the array {key!r} has dtype {stored[key].dtype}, expected "
-                    + ("bool (or integer indices)" if key == "actuated" else "numbers (integer or float)")
+                    + ("bool (or integer indices)" if flag else "numbers (integer or float)")
                     + "; write the file with Trajectory.save_npz"
                 )
         version = _npz_scalar(stored, "format_version", "integer", where, default=1)
@@ -1076,9 +1108,33 @@ class Trajectory:
                 ) from None
         try:
             return cls(t=t, r=r, g=g, cost_rate=cost, differentiation=differentiation,
-                       group=group, commanded=commanded, actuated=actuated)
+                       group=group, commanded=commanded, actuated=actuated,
+                       interpolated=stored.get("interpolated"))
         except (TrajectoryError, GroupError, GroupTypeError) as exc:
             raise TrajectoryError(f"{where}: {exc}") from None
+
+    # ---- midlines --------------------------------------------------------
+
+    @classmethod
+    def from_midline(cls, points, *, t=None, fps: float | None = None, **options) -> Trajectory:
+        """The trial of midline or keypoint frames ``points`` (T, K, 2) with frame times ``t`` or rate ``fps``.
+
+        Poses and shapes as :func:`geogait.midline.points_to_pose_shape`
+        computes them (its keywords pass through, as do ``max_gap`` and
+        ``differentiation``); short runs of NaN frames are filled in and
+        flagged (:mod:`geogait.recording`). A record that long gaps split into
+        several bouts is refused with their sizes: read it with
+        :func:`geogait.recording.recording_from_midline`, whose bouts
+        :func:`geogait.pipeline.fit_models` takes as one data set.
+        """
+        from .recording import recording_from_midline
+
+        recording = recording_from_midline(points, t=t, fps=fps, **options)
+        if len(recording.bouts) > 1:
+            raise TrajectoryError(
+                f"Trajectory.from_midline: long gaps split the record into {len(recording.bouts)} bouts "
+                f"({recording.describe()}); use geogait.recording.recording_from_midline for all of them")
+        return recording.bouts[0]
 
     # ---- CSV -------------------------------------------------------------
 
@@ -1116,6 +1172,9 @@ class Trajectory:
         trial has neither. ``commanded_prefix=None`` turns this off (then
         ``cmd_`` columns are ordinary columns).
 
+        A column named ``interpolated`` (0 or 1 per sample) is the gap flag
+        :attr:`interpolated`, never a joint.
+
         Header names are matched to the names given here (``time``, ``x``,
         ..., ``cost``, ``shape`` and the ``cmd_`` prefix) after removing
         surrounding white space, quotes and byte-order marks, and ignoring
@@ -1139,121 +1198,11 @@ class Trajectory:
         container); :func:`geogait.sanity.check_trajectory` finds them.
         """
         where = f"Trajectory.from_csv({os.fspath(path)!r})"
-        grp = _resolve_group(group, where)
-        pose_roles = _csv_pose_columns(grp, x, y, theta, pose, where)
-        header, rows, lines = _read_csv(path, delimiter, where)
-        if header is None:
-            raise TrajectoryError(
-                f"{where}: the file is empty; expected a header line naming the "
-                f"columns, such as t,{','.join(grp.pose_names)},r0"
-            )
-        index = _header_index(header, where)
-        roles = {"time": time, **pose_roles}
-        if cost is None:
-            # a column named cost (after normalisation) is the cost rate, never a joint
-            if _column_key("cost") in index:
-                roles["cost"] = header[index[_column_key("cost")]]
-        elif cost is not False:
-            roles["cost"] = cost
-        for role, name in roles.items():
-            _require_column(name, role, index, header, delimiter, where)
-        # from here on every role names the column as it is spelled in the file
-        roles = {role: header[index[_column_key(name)]] for role, name in roles.items()}
-        named = list(roles.values())
-        clash = sorted({n for n in named if named.count(n) > 1})
-        if clash:
-            raise TrajectoryError(
-                f"{where}: column(s) {clash} are used for more than one of "
-                f"time/{'/'.join(pose_roles)}/cost; give each its own column"
-            )
-        cost = roles.get("cost")
-        prefix_key = _column_key(commanded_prefix) if commanded_prefix else ""
-
-        def is_cmd(name: str) -> bool:
-            return bool(prefix_key) and _column_key(name).startswith(prefix_key) \
-                and name not in named
-
-        def cmd_target(name: str) -> str:
-            return _column_key(name)[len(prefix_key):]
-
-        if shape is None:
-            shape_cols = [n for n in header if n not in named and not is_cmd(n)]
-            if not shape_cols:
-                raise TrajectoryError(
-                    f"{where}: no shape columns: every column of {header} is used for "
-                    f"time, pose, cost or commanded set-points; add shape columns to the file"
-                )
-            shape_keys = [_column_key(n) for n in shape_cols]
-            stray = [n for n in header if is_cmd(n) and cmd_target(n) not in shape_keys]
-            if stray:
-                raise TrajectoryError(
-                    f"{where}: commanded column(s) {stray} name no shape column (expected "
-                    f"{commanded_prefix}<shape column>, shape columns are {shape_cols}); "
-                    f"rename them, pass shape=[...], or commanded_prefix=None to read them "
-                    f"as shape columns"
-                )
-            if cost is not None and _column_key("cost") in shape_keys:
-                raise TrajectoryError(
-                    f"{where}: cost={cost!r} is the cost rate, and the column "
-                    f"{shape_cols[shape_keys.index(_column_key('cost'))]!r} would be read as a "
-                    f"joint angle; pass shape=[<joint columns>] to say which columns are joints"
-                )
-        else:
-            shape_cols = [shape] if isinstance(shape, str) else list(shape)
-            if not shape_cols:
-                raise TrajectoryError(f"{where}: shape=[] selects no shape columns; "
-                                      f"name at least one, or pass shape=None")
-            for name in shape_cols:
-                _require_column(name, "shape", index, header, delimiter, where)
-            shape_cols = [header[index[_column_key(n)]] for n in shape_cols]
-            bad = sorted({n for n in shape_cols if n in named or shape_cols.count(n) > 1})
-            if bad:
-                raise TrajectoryError(
-                    f"{where}: shape column(s) {bad} are listed twice or also used for "
-                    f"time/{'/'.join(pose_roles)}/cost; list each shape column once"
-                )
-        cmd_of = {}
-        if prefix_key:
-            for n in header:
-                if is_cmd(n) and n not in shape_cols:
-                    cmd_of.setdefault(cmd_target(n), n)
-        cmd_cols = [cmd_of[_column_key(n)] for n in shape_cols if _column_key(n) in cmd_of]
-        time = roles["time"]
-        pose_roles = {role: roles[role] for role in pose_roles}
-
-        pose_cols = list(pose_roles.values())
-        used = ([time, *pose_cols, *shape_cols] + ([cost] if cost is not None else [])
-                + cmd_cols)
-        cols = [index[_column_key(name)] for name in used]
-        values = _parse_numbers(rows, lines, cols, header, where)
-        bad = ~np.isfinite(values)
-        if bad.any():
-            i, j = (int(k) for k in np.argwhere(bad)[0])
-            raise TrajectoryError(
-                f"{where}: line {lines[i]}, column {header[cols[j]]!r} holds "
-                f"{_describe_nonfinite(values[i, j])}; remove or interpolate missing "
-                f"samples before building a Trajectory"
-            )
-        if values.shape[0] > 1:
-            steps = np.flatnonzero(~(np.diff(values[:, 0]) > 0))
-            if steps.size:
-                k = int(steps[0]) + 1
-                raise TrajectoryError(
-                    f"{where}: time column {time!r} is not strictly increasing at sample "
-                    f"{k} (line {lines[k]}: {float(values[k, 0])!r} after {float(values[k - 1, 0])!r} "
-                    f"on line {lines[k - 1]}); sort the rows by time and drop duplicated "
-                    f"time stamps"
-                )
-        p, n, c = len(pose_cols), len(shape_cols), int(cost is not None)
-        actuated = commanded = None
-        if cmd_cols:
-            actuated = np.array([_column_key(name) in cmd_of for name in shape_cols])
-            commanded = values[:, 1 + p + n + c:]
+        columns = _csv_columns(path, where, time=time, x=x, y=y, theta=theta, shape=shape, cost=cost,
+                               delimiter=delimiter, group=group, pose=pose, commanded_prefix=commanded_prefix,
+                               missing=False)
         try:
-            return cls(t=values[:, 0], r=values[:, 1 + p:1 + p + n], g=values[:, 1:1 + p],
-                       cost_rate=values[:, 1 + p + n] if cost is not None else None,
-                       differentiation=differentiation, group=grp,
-                       commanded=commanded, actuated=actuated)
+            return cls(**columns, differentiation=differentiation)
         except TrajectoryError as exc:
             raise TrajectoryError(f"{where}: {exc}") from None
 
@@ -1268,7 +1217,8 @@ class Trajectory:
         ``shape_names`` is given. If ``commanded`` is set, one column
         ``cmd_<shape name>`` per actuated joint follows; the actuated mask is
         stored only through these columns (a mask without commanded
-        set-points is not written to CSV; npz keeps it). Values are written
+        set-points is not written to CSV; npz keeps it). Samples filled in
+        across a gap get a last column ``interpolated`` (0 or 1). Values are written
         with ``repr`` (shortest exact form), so
         ``Trajectory.from_csv(path, cost="cost", group=traj.group)`` (drop
         ``cost=`` without a cost rate) reads back identical arrays. The
@@ -1281,7 +1231,7 @@ class Trajectory:
                 f"Trajectory.save_npz (and Trajectory.load_npz) instead"
             )
         pose_names = list(self.group.pose_names)
-        reserved = ["t", *pose_names, "cost"]
+        reserved = ["t", *pose_names, "cost", INTERPOLATED_COLUMN]
         if shape_names is None:
             names = [f"r{i}" for i in range(self.shape_dim)]
         else:
@@ -1309,11 +1259,149 @@ class Trajectory:
             header.extend(COMMANDED_PREFIX + names[j]
                           for j in np.flatnonzero(self.actuated_mask))
             blocks.append(self.commanded)
+        if self.interpolated is not None:
+            header.append(INTERPOLATED_COLUMN)
+            blocks.append(self.interpolated[:, None].astype(int))
         data = np.hstack(blocks).tolist()
         with atomic_writer(path, "w", newline="") as fh:
             writer = csv.writer(fh, delimiter=delimiter, lineterminator="\n")
             writer.writerow(header)
             writer.writerows([repr(v) for v in row] for row in data)
+
+
+def _csv_columns(path, where: str, *, time: str, x: str, y: str, theta: str, shape, cost, delimiter: str, group,
+                 pose, commanded_prefix, missing: bool) -> dict:
+    """The arrays of a trajectory CSV (:meth:`Trajectory.from_csv` documents the format), as Trajectory keywords.
+
+    ``missing=True`` keeps empty-but-numeric NaN cells (missing samples, for
+    :mod:`geogait.recording`) instead of refusing them; inf is refused either way.
+    """
+    grp = _resolve_group(group, where)
+    pose_roles = _csv_pose_columns(grp, x, y, theta, pose, where)
+    header, rows, lines = _read_csv(path, delimiter, where)
+    if header is None:
+        raise TrajectoryError(
+            f"{where}: the file is empty; expected a header line naming the "
+            f"columns, such as t,{','.join(grp.pose_names)},r0"
+        )
+    index = _header_index(header, where)
+    roles = {"time": time, **pose_roles}
+    if cost is None:
+        # a column named cost (after normalisation) is the cost rate, never a joint
+        if _column_key("cost") in index:
+            roles["cost"] = header[index[_column_key("cost")]]
+    elif cost is not False:
+        roles["cost"] = cost
+    if _column_key(INTERPOLATED_COLUMN) in index:  # the gap flag of geogait.recording, never a joint
+        roles["interpolated"] = header[index[_column_key(INTERPOLATED_COLUMN)]]
+    for role, name in roles.items():
+        _require_column(name, role, index, header, delimiter, where)
+    # from here on every role names the column as it is spelled in the file
+    roles = {role: header[index[_column_key(name)]] for role, name in roles.items()}
+    named = list(roles.values())
+    clash = sorted({n for n in named if named.count(n) > 1})
+    if clash:
+        raise TrajectoryError(
+            f"{where}: column(s) {clash} are used for more than one of "
+            f"time/{'/'.join(pose_roles)}/cost; give each its own column"
+        )
+    cost = roles.get("cost")
+    flag = roles.get("interpolated")
+    prefix_key = _column_key(commanded_prefix) if commanded_prefix else ""
+
+    def is_cmd(name: str) -> bool:
+        return bool(prefix_key) and _column_key(name).startswith(prefix_key) \
+            and name not in named
+
+    def cmd_target(name: str) -> str:
+        return _column_key(name)[len(prefix_key):]
+
+    if shape is None:
+        shape_cols = [n for n in header if n not in named and not is_cmd(n)]
+        if not shape_cols:
+            raise TrajectoryError(
+                f"{where}: no shape columns: every column of {header} is used for "
+                f"time, pose, cost or commanded set-points; add shape columns to the file"
+            )
+        shape_keys = [_column_key(n) for n in shape_cols]
+        stray = [n for n in header if is_cmd(n) and cmd_target(n) not in shape_keys]
+        if stray:
+            raise TrajectoryError(
+                f"{where}: commanded column(s) {stray} name no shape column (expected "
+                f"{commanded_prefix}<shape column>, shape columns are {shape_cols}); "
+                f"rename them, pass shape=[...], or commanded_prefix=None to read them "
+                f"as shape columns"
+            )
+        if cost is not None and _column_key("cost") in shape_keys:
+            raise TrajectoryError(
+                f"{where}: cost={cost!r} is the cost rate, and the column "
+                f"{shape_cols[shape_keys.index(_column_key('cost'))]!r} would be read as a "
+                f"joint angle; pass shape=[<joint columns>] to say which columns are joints"
+            )
+    else:
+        shape_cols = [shape] if isinstance(shape, str) else list(shape)
+        if not shape_cols:
+            raise TrajectoryError(f"{where}: shape=[] selects no shape columns; "
+                                  f"name at least one, or pass shape=None")
+        for name in shape_cols:
+            _require_column(name, "shape", index, header, delimiter, where)
+        shape_cols = [header[index[_column_key(n)]] for n in shape_cols]
+        bad = sorted({n for n in shape_cols if n in named or shape_cols.count(n) > 1})
+        if bad:
+            raise TrajectoryError(
+                f"{where}: shape column(s) {bad} are listed twice or also used for "
+                f"time/{'/'.join(pose_roles)}/cost; list each shape column once"
+            )
+    cmd_of = {}
+    if prefix_key:
+        for n in header:
+            if is_cmd(n) and n not in shape_cols:
+                cmd_of.setdefault(cmd_target(n), n)
+    cmd_cols = [cmd_of[_column_key(n)] for n in shape_cols if _column_key(n) in cmd_of]
+    time = roles["time"]
+    pose_roles = {role: roles[role] for role in pose_roles}
+
+    pose_cols = list(pose_roles.values())
+    used = ([time, *pose_cols, *shape_cols] + ([cost] if cost is not None else [])
+            + cmd_cols + ([flag] if flag is not None else []))
+    cols = [index[_column_key(name)] for name in used]
+    values = _parse_numbers(rows, lines, cols, header, where, empty_is_nan=missing)
+    bad = ~np.isfinite(values) if not missing else np.isinf(values)
+    if missing:  # NaN cells are missing samples (geogait.recording); the time column must be complete
+        bad[:, 0] |= np.isnan(values[:, 0])
+    if bad.any():
+        i, j = (int(k) for k in np.argwhere(bad)[0])
+        raise TrajectoryError(
+            f"{where}: line {lines[i]}, column {header[cols[j]]!r} holds "
+            f"{_describe_nonfinite(values[i, j])}; remove or interpolate missing "
+            f"samples before building a Trajectory"
+        )
+    if values.shape[0] > 1:
+        steps = np.flatnonzero(~(np.diff(values[:, 0]) > 0))
+        if steps.size:
+            k = int(steps[0]) + 1
+            raise TrajectoryError(
+                f"{where}: time column {time!r} is not strictly increasing at sample "
+                f"{k} (line {lines[k]}: {float(values[k, 0])!r} after {float(values[k - 1, 0])!r} "
+                f"on line {lines[k - 1]}); sort the rows by time and drop duplicated "
+                f"time stamps"
+            )
+    p, n, c = len(pose_cols), len(shape_cols), int(cost is not None)
+    interpolated = None
+    if flag is not None:
+        interpolated, values = values[:, -1], values[:, :-1]
+        if not np.isin(interpolated, (0.0, 1.0)).all():
+            i = int(np.flatnonzero(~np.isin(interpolated, (0.0, 1.0)))[0])
+            raise TrajectoryError(f"{where}: line {lines[i]}, column {flag!r} holds {interpolated[i]!r}; "
+                                  "the interpolated flag must be 0 (measured) or 1 (filled in)")
+        interpolated = interpolated.astype(bool)
+    actuated = commanded = None
+    if cmd_cols:
+        actuated = np.array([_column_key(name) in cmd_of for name in shape_cols])
+        commanded = values[:, 1 + p + n + c:]
+    return {"t": values[:, 0], "r": values[:, 1 + p:1 + p + n], "g": values[:, 1:1 + p],
+            "cost_rate": values[:, 1 + p + n] if cost is not None else None, "group": grp,
+            "commanded": commanded, "actuated": actuated, "interpolated": interpolated}
 
 
 # --------------------------------------------------------------------------
@@ -1322,7 +1410,7 @@ class Trajectory:
 
 #: The arrays :meth:`Trajectory.save_npz` writes; others in a file are ignored
 #: (and never read, so an archive with large foreign members costs nothing).
-_NPZ_KEYS = ("t", "r", "g", "cost_rate", "commanded", "actuated", "group",
+_NPZ_KEYS = ("t", "r", "g", "cost_rate", "commanded", "actuated", "interpolated", "group",
              "differentiation", "differentiation_options", "format_version")
 #: File signatures: a zip archive (local file header, or an empty archive's
 #: end record), a single .npy array, a pickle (protocol 2 and later).
@@ -1623,11 +1711,13 @@ def _require_column(name: str, role: str, index: dict[str, int], header: list[st
 
 
 def _parse_numbers(rows: list[list[str]], lines: list[int], cols: list[int],
-                   header: list[str], where: str) -> np.ndarray:
-    """Convert the selected columns to floats; name the first bad cell."""
+                   header: list[str], where: str, empty_is_nan: bool = False) -> np.ndarray:
+    """Convert the selected columns to floats; name the first bad cell (``empty_is_nan``: blank cells are NaN)."""
     if not rows:
         return np.empty((0, len(cols)))
     cells = np.array(rows, dtype=str)[:, cols]
+    if empty_is_nan:
+        cells = np.where(np.char.strip(cells) == "", "nan", cells)
     try:
         return cells.astype(float)
     except ValueError:

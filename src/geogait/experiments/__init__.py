@@ -33,6 +33,7 @@ EXPERIMENTS: dict[str, str] = {
     "fig4_3": "geogait.experiments.fig4_3",
     "fig4_4": "geogait.experiments.fig4_4",
     "fig4_5": "geogait.experiments.fig4_5",
+    "mujoco_swimmer": "geogait.experiments.mujoco_swimmer",
 }
 
 

@@ -9,7 +9,7 @@ the estimation side of geogait never imports them.
 
 from .base import LinkedDragSwimmer, StokesianSystem
 from .branches import Branch, TreeBranchRobot
-from .driver import DriverRecord, NoisyGaitDriver
+from .driver import DriverRecord, NoisyGaitDriver, noisy_setpoints
 from .locked import LockedJointSystem
 from .novel import ThreeBranchSwimmer, TwoSliderSwimmer
 from .paddle import PaddleBoat
@@ -23,7 +23,7 @@ from .simulate import CycleMotion, Simulation, chord_steps, cycle_motion, gait_m
 
 __all__ = [
     "StokesianSystem", "LinkedDragSwimmer", "PurcellSwimmer", "TwoSliderSwimmer",
-    "ThreeBranchSwimmer", "PaddleBoat", "InertialPaddleBoat", "NoisyGaitDriver", "DriverRecord", "Simulation", "simulate",
+    "ThreeBranchSwimmer", "PaddleBoat", "InertialPaddleBoat", "NoisyGaitDriver", "DriverRecord", "noisy_setpoints", "Simulation", "simulate",
     "CycleMotion", "cycle_motion", "gait_motion", "purcell_x_extremal_gait",
     "serpenoid_gait", "reciprocal_gait", "simulate_gait", "chord_steps", "poses_from_steps",
     "Plant", "PlantRecord", "PlantError", "KinematicPlant", "PassiveJointPlant", "InertialPlant",

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
-__all__ = ["DriverRecord", "NoisyGaitDriver"]
+__all__ = ["DriverRecord", "NoisyGaitDriver", "noisy_setpoints", "THESIS_ALPHA", "THESIS_ETA"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,11 @@ class DriverRecord:
 
 #: Nominal period of one cycle of the driver (time units): one radian of phase per time unit.
 DEFAULT_PERIOD = 2 * np.pi
+#: Attraction rate alpha of eq. 2.18 (thesis §2.5.2), per time unit of a cycle of DEFAULT_PERIOD.
+THESIS_ALPHA = 0.05
+#: Noise magnitude eta of eq. 2.18 (thesis §2.5.2), per square root of a time unit of a cycle of
+#: DEFAULT_PERIOD.
+THESIS_ETA = 0.025
 
 
 class NoisyGaitDriver:
@@ -134,3 +139,64 @@ class NoisyGaitDriver:
         delta = lfilter([1.0], [1.0, -c], inputs, axis=0)
         reference = np.asarray(self.reference(phase), dtype=float)
         return DriverRecord(t=t, phase=phase, r=reference + delta, delta=delta, reference=reference)
+
+
+def noisy_setpoints(gait, cycles: float, rng: np.random.Generator, *, period: float,
+                    samples_per_cycle: int = 100, alpha: float | None = None, eta: float | None = None,
+                    phase0: float = 0.0, delta0="stationary") -> tuple[np.ndarray, np.ndarray]:
+    """Set-points of eq. 2.18 for a deterministic simulator, in the simulator's own time units.
+
+    A simulator without noise of its own (MuJoCo, a kinematic model) is given
+    the thesis's *system noise* through its set-points: they follow the gait
+    at a noisy phase, plus an Ornstein-Uhlenbeck offset (eq. 2.18),
+
+        d phi = (2 pi / period) dt + eta o dW_phi,   d delta = -alpha delta dt + eta o dW_delta,
+        r*(t) = gait(phi(t)) + delta(t).
+
+    This is :class:`NoisyGaitDriver` (same generator draws, same order), so
+    every trial source shares one definition of the noise.
+
+    Parameters
+    ----------
+    gait : callable
+        Phase in radians (K,) -> set-points (K, n).
+    cycles : float
+        Nominal cycles to draw (``round(cycles * samples_per_cycle) + 1`` samples).
+    rng : numpy.random.Generator
+    period : float, keyword-only
+        Nominal period of one cycle in the source's time units (e.g. seconds).
+    samples_per_cycle : int
+        Set-points per nominal period (default 100, as in the thesis).
+    alpha, eta : float or None
+        Attraction rate (1/time) and noise magnitude (1/sqrt(time)) in the
+        source's time units. ``None`` (default) takes the thesis's values
+        (:data:`THESIS_ALPHA`, :data:`THESIS_ETA`, stated for a period of
+        2 pi time units) rescaled to ``period`` so that the noise *per cycle*
+        is the thesis's: ``alpha = THESIS_ALPHA * 2 pi / period`` (the same
+        decay of the offset per cycle) and ``eta = THESIS_ETA * sqrt(2 pi /
+        period)`` (the same phase diffusion per cycle, and with both, the same
+        stationary offset variance ``eta^2 / (2 alpha)`` in radians^2). With
+        these defaults the set-points equal ``NoisyGaitDriver(gait)``'s
+        (period 2 pi) for the same generator, to rounding, on a time axis
+        scaled by ``period / (2 pi)``. ``eta=0`` gives the noiseless gait.
+    phase0, delta0
+        As in :meth:`NoisyGaitDriver.sample` (initial phase; ``"stationary"``,
+        ``"zero"`` or an (n,) array for the initial offset).
+
+    Returns
+    -------
+    t : ndarray (K,)
+        Sample times from 0, in the source's time units (uniform steps of
+        ``period / samples_per_cycle``).
+    r : ndarray (K, n)
+        The noisy set-points.
+    """
+    period_f = float(period)
+    if not (np.isfinite(period_f) and period_f > 0):
+        raise ValueError(f"noisy_setpoints: period must be a positive number of time units, got {period!r}")
+    scale = DEFAULT_PERIOD / period_f  # thesis time units per source time unit
+    a = THESIS_ALPHA * scale if alpha is None else alpha
+    e = THESIS_ETA * np.sqrt(scale) if eta is None else eta
+    driver = NoisyGaitDriver(gait, alpha=a, eta=e, period=period_f, samples_per_cycle=samples_per_cycle)
+    rec = driver.sample(cycles, rng, phase0=phase0, delta0=delta0)
+    return rec.t, rec.r
