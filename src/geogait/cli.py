@@ -777,6 +777,17 @@ def _read_dataset(args):
     return bouts, {"gaps": "; ".join(notes)} if notes else {}
 
 
+def _command_warning(command: str):
+    """``warnings.showwarning`` for a command: a warning is one line on stderr, ``geogait CMD: warning: ...``."""
+    from .phase import PhasePeriodWarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        hint = (" (here: --expected-period with the cycle's period in seconds, and --section-channel on a joint "
+                "at that period)" if issubclass(category, PhasePeriodWarning) else "")
+        print(f"geogait {command}: warning: {_short(str(message), 600)}{hint}", file=sys.stderr, flush=True)
+    return show
+
+
 def _count_cycles(bouts) -> float:
     """Cycles in a data set as the shapes' spectra count them (the dominant frequency of the joint that
     swings most, per bout): the number a refusal quotes, before any phase estimate exists."""
@@ -1745,7 +1756,9 @@ def main(argv=None) -> int:
             parser.print_help()
             return EXIT_USAGE
         folder = _output_folder(args)
-        with (output_lock(folder, command=f"{args.command}") if folder is not None else contextlib.nullcontext()):
+        with (output_lock(folder, command=f"{args.command}") if folder is not None else contextlib.nullcontext()), \
+                warnings.catch_warnings():
+            warnings.showwarning = _command_warning(args.command)
             args.func(args)
         return EXIT_OK
     except KeyboardInterrupt:

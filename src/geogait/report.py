@@ -196,6 +196,25 @@ def optimization_report(result, parametrization, path, *, title: str = "gait opt
     return save_figure(fig, path)
 
 
+def _gamma_panels(axes, comps, gamma, cost_gamma, what: str, header: str) -> None:
+    """The right column of a model report: Gamma per component (and cost) as bars, then the numbers."""
+    gam = list(gamma) + ([cost_gamma] if cost_gamma is not None else [])
+    lab = (list(comps) + ["cost"])[: len(gam)]
+    rows = axes.shape[0]
+    ax = axes[0, 1]
+    ax.bar(lab, gam, color=["tab:blue"] * len(comps) + ["tab:purple"])
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_ylim(min(0.0, min(gam) - 0.1), 1.05)
+    ax.set_title(f"{what} (1 = perfect, 0 = phase average)", fontsize=9)
+    for r in range(1, rows):
+        axes[r, 1].axis("off")
+    axes[min(1, rows - 1), 1].text(0.0, 0.9 if rows > 1 else 0.5,
+                                   header + "\n" + "\n".join(f"Gamma {a}: {b:.3f}" for a, b in zip(lab, gam)),
+                                   va="top", fontsize=8, family="monospace",
+                                   transform=axes[min(1, rows - 1), 1].transAxes)
+
+
 def model_report(fitted, trajectory, scores, path, *, title: str = "fitted model", cycles_shown: float = 4) -> str:
     """Write a PNG of a model's prediction of ``trajectory`` against its measurement; return its path.
 
@@ -227,19 +246,8 @@ def model_report(fitted, trajectory, scores, path, *, title: str = "fitted model
         ax.plot(t[show], cost_pred[show], color="tab:red", lw=1.2, label="model")
         ax.set_ylabel("cost rate")
     axes[rows - 1, 0].set_xlabel("t (s)")
-    gam = list(scores["gamma_abs"]) + ([scores["cost_gamma_abs"]] if scores.get("cost_gamma_abs") is not None else [])
-    lab = (comps + ["cost"])[: len(gam)]
-    ax = axes[0, 1]
-    ax.bar(lab, gam, color=["tab:blue"] * len(comps) + ["tab:purple"])
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_ylim(min(0.0, min(gam) - 0.1), 1.05)
-    ax.set_title("Gamma (1 = perfect, 0 = phase average)", fontsize=9)
-    for r in range(1, rows):
-        axes[r, 1].axis("off")
-    axes[min(1, rows - 1), 1].text(0.0, 0.9 if rows > 1 else 0.5, f"period {fitted.gait.period:.4g} s\n{len(t)} samples held out\n"
-                    + "\n".join(f"Gamma {a}: {b:.3f}" for a, b in zip(lab, gam)),
-                    va="top", fontsize=9, family="monospace", transform=axes[min(1, rows - 1), 1].transAxes)
+    _gamma_panels(axes, comps, scores["gamma_abs"], scores.get("cost_gamma_abs"), "Gamma",
+                  f"period {fitted.gait.period:.4g} s\n{len(t)} samples held out")
     fig.suptitle(title)
     fig.tight_layout()
     return save_figure(fig, path)
@@ -276,20 +284,9 @@ def validation_report(validation, path, *, title: str = "fitted model", cycles_s
         if i == 0:
             ax.legend(fontsize=8, ncol=3, loc="upper right")
     axes[rows - 1, 0].set_xlabel("t (s)")
-    gam = list(v.gamma_abs) + ([v.cost_gamma_abs] if v.cost_gamma_abs is not None else [])
-    lab = (comps + ["cost"])[: len(gam)]
-    ax = axes[0, 1]
-    ax.bar(lab, gam, color=["tab:blue"] * len(comps) + ["tab:purple"])
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_ylim(min(0.0, min(gam) - 0.1), 1.05)
-    ax.set_title("held-out Gamma (1 = perfect, 0 = phase average)", fontsize=9)
-    for r in range(1, rows):
-        axes[r, 1].axis("off")
-    text = (f"period {fitted.gait.period:.4g} s, {v.cycles:.1f} cycles\n{v.describe()}\n"
-            f"{int(v.scored.sum())} samples scored\n" + "\n".join(f"Gamma {a}: {b:.3f}" for a, b in zip(lab, gam)))
-    axes[min(1, rows - 1), 1].text(0.0, 0.9 if rows > 1 else 0.5, text, va="top", fontsize=8, family="monospace",
-                                   transform=axes[min(1, rows - 1), 1].transAxes)
+    _gamma_panels(axes, comps, v.gamma_abs, v.cost_gamma_abs, "held-out Gamma",
+                  f"period {fitted.gait.period:.4g} s, {v.cycles:.1f} cycles\n{v.describe()}\n"
+                  f"{int(v.scored.sum())} samples scored")
     fig.suptitle(title)
     fig.tight_layout()
     return save_figure(fig, path)
