@@ -318,3 +318,76 @@ def test_a_biped_is_phased_by_stride_not_by_step(seed):
     assert abs(cycles - true) < 1.0 or harmonic, (cycles, true)
     assert abs(cycles - true) < 1.0  # and here it is fixed, not just warned about
     assert fitted.gait.period == pytest.approx(1.0, rel=0.03)
+
+
+def test_joined_bouts_count_their_own_cycles_not_the_joins(trial):
+    """The joins add whole turns to the joined phase; the gait's cycle count is the bouts' own advance."""
+    miss = np.zeros(trial.n_samples, dtype=bool)
+    for start in range(230, trial.n_samples - 100, 250):  # long gaps: bouts of about 2.3 cycles
+        miss[start:start + 20] = True
+    bouts, _ = split_into_bouts(trial.t, *_drop(trial, miss), max_gap=10)
+    assert len(bouts) >= 4
+    fitted = fit_models(bouts)
+    ends = np.cumsum([b.n_samples for b in bouts])[:-1]
+    own = sum(np.ptp(p) * b.n_samples / (b.n_samples - 1) for p, b in zip(np.split(fitted.phase, ends), bouts))
+    assert fitted.gait.n_cycles == pytest.approx(own / (2 * np.pi), rel=0.02)
+    assert fitted.gait.n_cycles < np.ptp(fitted.phase) / (2 * np.pi) - len(bouts) + 1  # not the joined span
+    assert fitted.gait.period == pytest.approx(fit_models(trial).gait.period, rel=0.02)
+
+
+def test_filled_samples_are_not_scored_on_a_held_out_trial(trial):
+    """score_models scores the measured samples only: junk in the flagged samples changes nothing."""
+    from geogait.pipeline import score_models
+
+    fitted = fit_models(trial.slice(0, 800))
+    test = trial.slice(800, None)
+    flags = np.zeros(test.n_samples, dtype=bool)
+    flags[50:60] = True
+    junk_g = test.g.copy()
+    junk_g[51:59, :2] += 5.0  # inside the flags, with a flagged neighbour each side
+    clean = Trajectory(t=test.t, r=test.r, g=test.g, cost_rate=test.cost_rate, interpolated=flags)
+    junk = Trajectory(t=test.t, r=test.r, g=junk_g, cost_rate=test.cost_rate, interpolated=flags)
+    a, b = score_models(fitted, clean), score_models(fitted, junk)
+    np.testing.assert_allclose(a["gamma_abs"], b["gamma_abs"], rtol=1e-12)
+    unflagged = score_models(fitted, Trajectory(t=test.t, r=test.r, g=junk_g, cost_rate=test.cost_rate))
+    assert unflagged["gamma_abs"].min() < a["gamma_abs"].min() - 0.1  # the junk would have counted
+
+
+def test_a_wider_differentiator_flags_more_neighbours_and_old_flags_are_kept(trial, tmp_path):
+    from geogait.trajectory import SavitzkyGolay
+
+    miss = np.zeros(trial.n_samples, dtype=bool)
+    miss[400:405] = True
+    (bout,), _ = split_into_bouts(trial.t, *_drop(trial, miss), differentiation=SavitzkyGolay(window=11))
+    assert np.flatnonzero(bout.interpolated).tolist() == list(range(395, 410))  # 5 each side of the gap
+    path = tmp_path / "bout.csv"
+    bout.to_csv(path)  # a file written from a bout keeps its flags when read as a recording again
+    (again,), _ = split_into_bouts(trial.t, *_drop(trial, miss))
+    rec = recording_from_csv(path)
+    np.testing.assert_array_equal(rec.bouts[0].interpolated, bout.interpolated)
+    assert again.interpolated.sum() == 7
+
+
+def test_fit_refuses_mismatched_files_and_mixed_hold_out_options(trial, tmp_path, capsys):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    trial.to_csv(a, shape_names=["head", "tail"])
+    trial.to_csv(b, shape_names=["tail", "head"])
+    assert main(["fit", str(a), str(b), "--out", str(tmp_path / "f"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "['tail', 'head']" in err and "['head', 'tail']" in err and "same order" in err, err
+    assert main(["fit", str(a), "--holdout", str(a), "--folds", "3", "--out", str(tmp_path / "f"), "--quiet"]) == 2
+    assert "--holdout" in capsys.readouterr().err
+    assert main(["fit", str(a), "--holdout-scheme", "kfold", "--holdout-fraction", "0.3", "--out",
+                 str(tmp_path / "f"), "--quiet"]) == 2
+    assert main(["fit", str(a), "--expected-period", "0.01", "--out", str(tmp_path / "f"), "--quiet"]) == 2
+    assert "--expected-period 0.01 s" in capsys.readouterr().err
+    assert not (tmp_path / "f" / "fit.json").exists()
+
+
+def test_a_record_with_almost_nothing_measured_is_refused_clearly(trial, tmp_path, capsys):
+    miss = np.zeros(trial.n_samples, dtype=bool)
+    miss[1::2] = True  # every other frame lost: each measured frame is next to a gap
+    r, g, c = _drop(trial, miss)
+    bouts, _ = split_into_bouts(trial.t, r, g, c)
+    with pytest.raises(InputError, match="only 0 of"):
+        fit_models(bouts)

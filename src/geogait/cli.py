@@ -730,21 +730,22 @@ def _read_dataset(args):
 
     import numpy as np
 
-    from .recording import recording_from_csv
+    from .recording import as_bouts, recording_from_csv
     from .sanity import MeasurementWarning, check_trajectory
 
     if args.max_gap < 0:
         raise InputError(f"--max-gap must be a number of frames >= 0, got {args.max_gap}")
     diff = _differentiation(args)
     scale = _length_scale(args.length_scale)
-    bouts, notes = [], []
+    bouts, notes, named = [], [], None
     for path in args.data:
+        names = None
         if _is_midline(path, args):
             recording = _read_midline(path, args)
             notes.append(f"{path}: midline of {recording.info.get('shape_kind')} shape "
                          f"{', '.join(recording.shape_names[:8])}{' ...' if len(recording.shape_names) > 8 else ''}; "
                          + recording.describe())
-            found = list(recording.bouts)
+            found, names = list(recording.bouts), recording.shape_names
         else:
             if not Path(path).exists():
                 raise FileNotFoundError(f"no such file: {path}")
@@ -756,7 +757,7 @@ def _read_dataset(args):
                 with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                     recording = recording_from_csv(path, max_gap=args.max_gap, cost=_cost_column(path, args.cost),
                                                    differentiation=diff)
-                found = list(recording.bouts)
+                found, names = list(recording.bouts), recording.shape_names
                 if recording.report["missing"]:
                     notes.append(f"{path}: " + recording.describe())
             if scale not in (None, "none", "body"):
@@ -765,8 +766,13 @@ def _read_dataset(args):
             elif scale == "body":
                 raise InputError("--length-scale body applies to midline files; give the file's length unit per "
                                  "body length as a number")
-            if diff != "central":
+            if diff != "central" and Path(path).suffix == ".npz":  # CSV bouts were built with it
                 found = [dataclasses.replace(b, differentiation=diff) for b in found]
+        if names is not None:  # files of one data set must name the same joints in the same order
+            if named is not None and tuple(names) != tuple(named[1]):
+                raise InputError(f"{path} has the shape columns {list(names)} but {named[0]} has {list(named[1])}; "
+                                 "the files of one data set must record the same joints in the same order")
+            named = named or (path, tuple(names))
         for b in found:
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore", MeasurementWarning)
@@ -774,7 +780,32 @@ def _read_dataset(args):
             for msg in findings or ():
                 print(f"geogait {args.command}: warning: {path}: {_short(str(msg))}", file=sys.stderr, flush=True)
         bouts.extend(found)
+    bouts = as_bouts(bouts, "geogait fit")  # same joints and channels in every file and bout
+    bouts, dropped = _drop_short_bouts(bouts)
+    if dropped:
+        notes.append(dropped)
     return bouts, {"gaps": "; ".join(notes)} if notes else {}
+
+
+def _drop_short_bouts(bouts):
+    """Leave out bouts shorter than the phase estimator can phase (:data:`geogait.phase.SHORT_RECORD_PERIODS`
+    periods of the longest bout's rhythm); returns ``(bouts, note)``."""
+    import numpy as np
+
+    from .phase import SHORT_RECORD_PERIODS
+
+    if len(bouts) < 2:
+        return bouts, ""
+    longest = max(bouts, key=lambda b: b.n_samples)
+    period = longest.duration / max(_count_cycles([longest]), 1.0)
+    keep = [b for b in bouts if b.duration >= SHORT_RECORD_PERIODS * period]
+    if len(keep) == len(bouts):
+        return bouts, ""
+    if not keep:
+        keep = [longest]
+    gone = [b for b in bouts if not any(b is k for k in keep)]
+    return keep, (f"{len(gone)} bout(s) shorter than {SHORT_RECORD_PERIODS:g} cycles of about {period:.3g} s left out "
+                  f"({sum(b.n_samples for b in gone)} samples; a bout this short cannot be phased)")
 
 
 def _command_warning(command: str):
@@ -823,13 +854,15 @@ def _fit_phaser(args, bouts):
                              f"under a quarter of the largest); choose one of {channels.tolist()}")
         options["section_channel"] = int(np.flatnonzero(channels == args.section_channel)[0])
     if args.expected_period is not None:
+        from .phase import MIN_SAMPLES_PER_CYCLE
+
         _finite("--expected-period", args.expected_period, low=0.0, what=" (seconds)")
         dt = float(np.median(np.concatenate([np.diff(b.t) for b in bouts])))
+        if not args.expected_period >= MIN_SAMPLES_PER_CYCLE * dt:
+            raise InputError(f"--expected-period {args.expected_period:g} s is under {MIN_SAMPLES_PER_CYCLE} samples "
+                             f"({MIN_SAMPLES_PER_CYCLE * dt:.4g} s at this sampling): give the cycle's period in seconds")
         options["expected_period"] = float(args.expected_period) / dt
-    try:
-        return Phaser(**options)
-    except TypeError:  # a Phaser without the option
-        raise InputError("--expected-period needs a Phaser with an expected_period option") from None
+    return Phaser(**options)
 
 
 def cmd_fit(args):
@@ -848,8 +881,15 @@ def cmd_fit(args):
             raise InputError(f"--holdout-fraction must be above 0 and below 1 (the share of DATA held out for "
                              f"scoring), got {frac:.6g}")
     min_cycles = None
+    if args.holdout and (args.holdout_scheme != "auto" or args.folds is not None or frac is not None):
+        raise InputError("--holdout scores the fit on another trial; --holdout-scheme, --folds and "
+                         "--holdout-fraction choose held-out cycles of DATA instead: give one or the other")
+    if args.holdout_scheme == "kfold" and frac is not None:
+        raise InputError("--holdout-fraction is the share the tail scheme holds out; the kfold scheme holds out "
+                         "every cycle once (--folds)")
+    folds = 5 if args.folds is None else args.folds
     if args.min_cycles is not None:
-        _finite("--min-cycles", args.min_cycles, low=1.0, what=" (cycles)")
+        _finite("--min-cycles", args.min_cycles, low=0.0, what=" (cycles)")
         if args.min_cycles < 1:
             raise InputError(f"--min-cycles must be at least 1, got {args.min_cycles:.6g}")
         min_cycles = float(args.min_cycles)
@@ -857,8 +897,8 @@ def cmd_fit(args):
             print(f"geogait fit: warning: --min-cycles {min_cycles:g} is below the {PHASER_MIN_CYCLES} cycles the "
                   "phase estimator needs to correct its phase reliably; expect a noisier phase and model",
                   file=sys.stderr, flush=True)
-    if args.folds < 2:
-        raise InputError(f"--folds must be at least 2, got {args.folds}")
+    if folds < 2:
+        raise InputError(f"--folds must be at least 2, got {folds}")
     bouts, reading = _read_dataset(args)
     name = ", ".join(str(d) for d in args.data)
     floor = PHASER_MIN_CYCLES if min_cycles is None else min_cycles
@@ -894,11 +934,12 @@ def cmd_fit(args):
             failing += f" (fitted on the first {100 * (1 - frac):.0f} % of the cycles, --holdout-fraction {frac:.6g})"
         try:
             with _computing(failing):
-                validation = validate(bouts, scheme=scheme, folds=args.folds, fraction=frac, min_cycles=min_cycles,
+                validation = validate(bouts, scheme=scheme, folds=folds, fraction=frac, min_cycles=min_cycles,
                                       phaser=phaser)
         except InputError as exc:
-            if "fraction" in str(exc):
-                raise InputError(f"--holdout-fraction: {exc}") from None
+            for word, option in (("fraction", "--holdout-fraction"), ("folds", "--folds")):
+                if word in str(exc):
+                    raise InputError(f"{option}: {exc}") from None
             raise
         except CommandFailed as exc:
             cause = exc.__cause__
@@ -1508,7 +1549,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "whole cycles (kfold); auto: kfold below 20 cycles (default: %(default)s)")
     p.add_argument("--holdout-fraction", type=float, default=None,
                    help="share of the cycles the tail scheme holds out (default 0.3; giving it selects tail)")
-    p.add_argument("--folds", type=int, default=5, help="folds of the kfold scheme (default: %(default)s)")
+    p.add_argument("--folds", type=int, default=None, help="folds of the kfold scheme (default: 5)")
     p.add_argument("--min-cycles", type=float, default=None,
                    help="the floor of cycles below which the fit is refused (default 7, what the phase estimator "
                    "needs; lowering it warns)")
@@ -1518,7 +1559,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the gait's period in seconds, to guide the phase estimator (e.g. the stride, where a "
                    "joint moves twice per stride)")
     p.add_argument("--differentiation", choices=("central", "savgol"), default="central",
-                   help="how velocities are computed (default: %(default)s; savgol for noisy data)")
+                   help="how velocities are computed (default: %(default)s; savgol smooths measurement noise, "
+                   "but biases a cost that is quadratic in rough joint motion: check the cost Gamma)")
     p.add_argument("--savgol-window", type=int, default=None, help="Savitzky-Golay window in samples (odd; "
                    "default 11)")
     p.add_argument("--max-gap", type=int, default=10,

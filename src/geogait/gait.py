@@ -103,6 +103,7 @@ phase.
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from dataclasses import dataclass
 from typing import Callable
 
@@ -538,7 +539,8 @@ class KnownGait:
 def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
                  n_bins: int = DEFAULT_N_BINS, cov_order: int = DEFAULT_COV_ORDER,
                  period: float | None = None, bandwidth: float = DEFAULT_BANDWIDTH,
-                 floor: float = DEFAULT_FLOOR, differentiation="central") -> GaitEstimate:
+                 floor: float = DEFAULT_FLOOR, differentiation="central",
+                 cycles: float | None = None) -> GaitEstimate:
     """Estimate the gait cycle theta(phi), theta_dot and the noise covariance C(phi) from data.
 
     See the module docstring for the exact procedure (two Fourier fits, the
@@ -581,6 +583,12 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
     differentiation : str or Differentiation
         Method of :func:`geogait.trajectory.differentiate` used when ``rdot``
         is omitted (default ``"central"``).
+    cycles : float, optional
+        How many cycles the samples cover, when the phase jumps over samples
+        that are not given (bouts joined by :func:`geogait.pipeline.join_phases`,
+        held-out folds); default ``(phase[-1] - phase[0]) / 2 pi``. It sets
+        the cycle count of the checks, the samples per cycle and the HAC
+        window; give ``period`` with it.
 
     Returns
     -------
@@ -631,6 +639,12 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
                          f"phase[-1] - phase[0] = {advance!r} rad; pass an increasing "
                          f"(unwrapped) phase, e.g. -phase if it runs backwards")
     n_cycles = advance / (2 * np.pi)
+    if cycles is not None:
+        if isinstance(cycles, bool) or not (isinstance(cycles, numbers.Real) and np.isfinite(cycles) and cycles > 0):
+            raise GaitError(f"{where}: cycles must be a positive number, got {cycles!r}")
+        if period is None:
+            raise GaitError(f"{where}: give period with cycles (the samples do not span the record)")
+        n_cycles = float(cycles)
     if n_cycles < GAIT_MIN_CYCLES:
         raise GaitError(f"{where}: the record holds only {n_cycles:.3g} cycles "
                          f"(phase advances {advance:.3g} rad); at least {GAIT_MIN_CYCLES:g} "

@@ -35,6 +35,9 @@ __all__ = ["FittedModels", "fit_models", "score_models", "oscillating_channels",
 OSCILLATING_RELATIVE = 0.25
 #: Stricter thresholds tried in turn when Phaser rejects a weak channel (1.0: the largest alone).
 OSCILLATING_RETRY = (0.25, 0.5, 0.75, 1.0)
+#: Fewest samples a fit needs after gaps and held-out folds are left out (the phase estimator's
+#: fewest per trial, geogait.phase.MIN_SAMPLES).
+MIN_FIT_SAMPLES = 16
 #: A Phaser whose phase advances fewer than this fraction, or more than its inverse, of the cycles the
 #: channels' spectra show is tried last: on figure-eight gaits (a joint at twice the gait's frequency)
 #: the largest-swing section gave 6.9, 40.8 and 59.8 cycles over 30-cycle trials.
@@ -299,6 +302,13 @@ def fit_models(trajectory, *, phaser: Phaser | None = None,
             raise InputError(f"fit_models: keep must be a (T,) bool mask over all {use.size} samples, got shape "
                              f"{keep.shape}")
         use = use & keep
+    if models and not use.all():
+        raise InputError("fit_models: models= are fitted on every sample of one trajectory; this one has samples "
+                         "filled in across gaps or held out (keep=)")
+    if use.sum() < MIN_FIT_SAMPLES:
+        raise InputError(f"fit_models: only {int(use.sum())} of {use.size} samples are measured (not filled in or "
+                         f"next to a gap{', and not held out' if keep is not None else ''}); at least "
+                         f"{MIN_FIT_SAMPLES} are needed: record with fewer gaps")
     first_error = None
     if reuse_phase is not None:
         if reuse_phase.phase.shape != use.shape:
@@ -311,9 +321,13 @@ def fit_models(trajectory, *, phaser: Phaser | None = None,
     for phaser, channels, phases in candidates:
         phase = join_phases(phases)
         options = dict(gait_options or {})
-        if len(bouts) > 1 and "period" not in options:  # the joined phase jumps: the period from the bouts
-            advance = sum(float(p[-1] - p[0]) for p in phases)
-            options["period"] = 2 * np.pi * sum(b.duration for b in bouts) / advance
+        if len(bouts) > 1 or not use.all():  # the phase jumps over joins or left-out samples: say what it spans
+            steps = [float(p[-1] - p[0]) / max(p.size - 1, 1) for p in phases]  # phase per sample, per bout
+            if "period" not in options:
+                options["period"] = 2 * np.pi * sum(b.duration for b in bouts) / sum(
+                    float(p[-1] - p[0]) for p in phases)
+            kept = np.split(use, np.cumsum([b.n_samples for b in bouts])[:-1])
+            options.setdefault("cycles", sum(int(k.sum()) * st for k, st in zip(kept, steps)) / (2 * np.pi))
         try:  # a bent phase leaves phase bins empty: try the next candidate section
             t = cat("t") if len(bouts) == 1 else None
             gait = extract_gait(phase[use], r[use], rdot[use], None if t is None else t[use], **options)
@@ -354,18 +368,20 @@ def score_models(fitted: FittedModels, trajectory: Trajectory) -> dict:
 
     Returns ``{"gamma_abs": (3,), "gamma_rms": (3,), "cost_gamma_abs": float | None,
     "cost_gamma_rms": float | None, "phase": (T,)}``; truth is the trial's own
-    measured body velocity and cost rate.
+    measured body velocity and cost rate, on its measured samples (not those
+    filled in across gaps).
     """
     phase = fitted.phase_of(trajectory)
     xi = fitted.connection.predict(phase, trajectory.r, trajectory.rdot)
     base = fitted.velocity_baseline.predict(phase)
-    out = {"gamma_abs": gamma_abs(xi, trajectory.body_velocity, base),
-           "gamma_rms": gamma_rms(xi, trajectory.body_velocity, base),
+    m = trajectory.measured_mask  # samples filled in across gaps are not scored
+    out = {"gamma_abs": gamma_abs(xi[m], trajectory.body_velocity[m], base[m]),
+           "gamma_rms": gamma_rms(xi[m], trajectory.body_velocity[m], base[m]),
            "cost_gamma_abs": None, "cost_gamma_rms": None, "phase": phase}
     if fitted.metric is not None and trajectory.cost_rate is not None:
-        p = fitted.metric.predict(phase, trajectory.r, trajectory.rdot)[:, None]
-        b = fitted.cost_baseline.predict(phase)[:, None]
-        truth = trajectory.cost_rate[:, None]
+        p = fitted.metric.predict(phase, trajectory.r, trajectory.rdot)[m, None]
+        b = fitted.cost_baseline.predict(phase)[m, None]
+        truth = trajectory.cost_rate[m, None]
         out["cost_gamma_abs"] = float(gamma_abs(p, truth, b)[0])
         out["cost_gamma_rms"] = float(gamma_rms(p, truth, b)[0])
     return out

@@ -8,7 +8,7 @@ as NaN. :func:`split_into_bouts` turns a record with NaN frames into
 * a run of at most ``max_gap`` missing frames inside a bout is filled by a
   cubic spline through the bout's measured frames (the heading unwrapped
   first), and the filled frames *and their neighbours* (whose central-
-  difference velocities use a filled value) are flagged in
+  difference velocities use a filled value; more for a wider differentiator) are flagged in
   :attr:`Trajectory.interpolated`. Model fits leave flagged samples out; the
   phase estimator uses them to bridge the gap, so a bout is phased whole;
 * a longer run ends the bout; the next measured frame starts a new one. No
@@ -18,7 +18,7 @@ as NaN. :func:`split_into_bouts` turns a record with NaN frames into
 
 A :class:`Recording` is the bouts of one gait and a report of what was done
 to them; :func:`geogait.pipeline.fit_models` and
-:func:`geogait.validation.cross_validate` take its ``bouts`` (or any list of
+:func:`geogait.validation.validate` take its ``bouts`` (or any list of
 trajectories of one gait, such as several files) as one data set.
 """
 
@@ -43,9 +43,18 @@ __all__ = ["Recording", "split_into_bouts", "recording_from_midline", "recording
 DEFAULT_MAX_GAP = 10
 #: Shortest bout kept (samples): the fewest the phase estimator accepts in a trial (geogait.phase.MIN_SAMPLES).
 MIN_BOUT_SAMPLES = PHASER_MIN_SAMPLES
-#: Measured frames on each side of a filled run that are flagged too: the central difference at a frame
-#: next to a gap uses the filled value (geogait.trajectory, "central").
-FLAG_NEIGHBOURS = 1
+#: Samples at each end of a bout whose derivatives use one-sided formulas reaching this far in (the
+#: cubic of the second derivative's ends, geogait.trajectory "central"): flagged together when one is.
+END_STENCIL = 4
+
+
+def _stencil_reach(differentiation) -> int:
+    """Measured samples on each side of a filled run whose derivatives use a filled value: the
+    differentiator's half-width (central differences 1, a Savitzky-Golay window w: (w - 1) / 2)."""
+    from .trajectory import get_differentiation
+
+    window = getattr(get_differentiation(differentiation), "window", None)
+    return 1 if window is None else int(window) // 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +87,8 @@ class Recording:
         return (f"{r['frames']} frames, {r['missing']} missing; {r['filled']} filled in across gaps of at most "
                 f"{r['max_gap']} frames; {len(self.bouts)} bout(s) of {', '.join(map(str, r['bout_samples']))} "
                 f"samples" + (f"; {r['dropped_bouts']} short bout(s) dropped ({r['dropped_samples']} samples)"
-                              if r["dropped_bouts"] else ""))
+                              if r["dropped_bouts"] else "")
+                + ("; the cost column is empty: left out" if r.get("empty_cost") else ""))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -94,14 +104,16 @@ def _check_count(name: str, value: Any, low: int) -> int:
 
 
 def split_into_bouts(t, r, g, cost_rate=None, *, max_gap: int = DEFAULT_MAX_GAP, min_samples: int = MIN_BOUT_SAMPLES,
-                     differentiation="central", commanded=None, actuated=None) -> tuple[list[Trajectory], dict]:
+                     differentiation="central", commanded=None, actuated=None,
+                     interpolated=None) -> tuple[list[Trajectory], dict]:
     """Bouts of an SE(2) record whose missing frames are NaN rows; see the module docstring.
 
     ``t`` (T,) strictly increasing times (every frame's, measured or not);
     ``r`` (T, n), ``g`` (T, 3), ``cost_rate`` (T,) and ``commanded``
     (T, n_u) with NaN in the missing frames (a frame with any NaN counts as
-    missing); ``actuated`` as for :class:`~geogait.trajectory.Trajectory`. Returns ``(bouts,
-    report)``. Raises :class:`~geogait.errors.InputError` when no bout of
+    missing); ``actuated`` as for :class:`~geogait.trajectory.Trajectory`;
+    ``interpolated`` (T,) flags samples filled in before (a file written
+    from bouts), kept beside the new flags. Returns ``(bouts, report)``. Raises :class:`~geogait.errors.InputError` when no bout of
     ``min_samples`` measured frames is left.
     """
     t = np.asarray(t, dtype=float)
@@ -117,6 +129,9 @@ def split_into_bouts(t, r, g, cost_rate=None, *, max_gap: int = DEFAULT_MAX_GAP,
         raise InputError("split_into_bouts: t must be finite and strictly increasing (a time for every frame, "
                          "measured or not)")
     cost = None if cost_rate is None else np.asarray(cost_rate, dtype=float).reshape(-1)
+    empty_cost = cost is not None and not np.isfinite(cost).any()
+    if empty_cost:  # a cost column with no value at all: no cost channel, not a record without frames
+        cost = None
     cmd = None if commanded is None else np.asarray(commanded, dtype=float).reshape(t.size, -1)
     channels = [r, g] + ([cost[:, None]] if cost is not None else []) + ([cmd] if cmd is not None else [])
     missing = ~np.all(np.isfinite(np.hstack(channels)), axis=1)
@@ -130,6 +145,7 @@ def split_into_bouts(t, r, g, cost_rate=None, *, max_gap: int = DEFAULT_MAX_GAP,
     if start < t.size:
         bounds.append((start, t.size))
     bouts, dropped, dropped_samples, filled, flagged = [], 0, 0, 0, 0
+    reach = _stencil_reach(differentiation)
     for a, b in bounds:
         if b - a < min_samples:
             dropped, dropped_samples = dropped + 1, dropped_samples + int((~missing[a:b]).sum())
@@ -140,12 +156,16 @@ def split_into_bouts(t, r, g, cost_rate=None, *, max_gap: int = DEFAULT_MAX_GAP,
         gb[ok, 2] = np.unwrap(gb[ok, 2])
         arrays = [r[a:b].copy(), gb, None if cost is None else cost[a:b, None].copy(),
                   None if cmd is None else cmd[a:b].copy()]
-        flag = np.zeros(b - a, dtype=bool)
+        flag = (np.zeros(b - a, dtype=bool) if interpolated is None
+                else np.asarray(interpolated[a:b], dtype=bool).copy())
         if miss.any():
             for arr in (a_ for a_ in arrays if a_ is not None):
                 arr[miss] = CubicSpline(tb[ok], arr[ok], axis=0)(tb[miss])
             for ga, gb_ in _runs(miss):
-                flag[max(0, ga - FLAG_NEIGHBOURS):gb_ + FLAG_NEIGHBOURS] = True
+                flag[max(0, ga - reach):gb_ + reach] = True
+            for end in (slice(0, END_STENCIL), slice(b - a - END_STENCIL, b - a)):  # one-sided end formulas
+                if flag[end].any():
+                    flag[end] = True
             filled += int(miss.sum())
         flagged += int(flag.sum())
         bouts.append(Trajectory(t=tb, r=arrays[0], g=arrays[1],
@@ -155,11 +175,16 @@ def split_into_bouts(t, r, g, cost_rate=None, *, max_gap: int = DEFAULT_MAX_GAP,
     report = {"frames": int(t.size), "missing": int(missing.sum()), "filled": filled, "flagged": flagged,
               "max_gap": max_gap, "bout_samples": [b.n_samples for b in bouts],
               "bout_start_s": [float(b.t[0]) for b in bouts], "dropped_bouts": dropped,
-              "dropped_samples": dropped_samples}
+              "dropped_samples": dropped_samples, "empty_cost": bool(empty_cost),
+              "missing_by_channel": {name: int((~np.isfinite(arr)).any(axis=1).sum())
+                                     for name, arr in (("shape", r), ("pose", g),
+                                                       ("cost", None if cost is None else cost[:, None]),
+                                                       ("commanded", cmd)) if arr is not None}}
     if not bouts:
+        by = ", ".join(f"{k} {v}" for k, v in report["missing_by_channel"].items() if v)
         raise InputError(f"the record has no run of at least {min_samples} frames without a gap longer than "
-                         f"{max_gap} frames ({report['frames']} frames, {report['missing']} missing); "
-                         "raise max_gap (--max-gap) or record longer bouts")
+                         f"{max_gap} frames ({report['frames']} frames, {report['missing']} missing; missing by "
+                         f"channel: {by}); raise max_gap (--max-gap) or record longer bouts")
     return bouts, report
 
 
@@ -199,16 +224,14 @@ def recording_from_csv(path, *, max_gap: int = DEFAULT_MAX_GAP, min_samples: int
     where = f"recording_from_csv({os.fspath(path)!r})"
     cols = _csv_columns(path, where, time=time, x=x, y=y, theta=theta, shape=shape, cost=cost, delimiter=delimiter,
                         group="SE2", pose=None, commanded_prefix=commanded_prefix, missing=True)
-    if cols["interpolated"] is not None:
-        raise InputError(f"{where}: the file already has an interpolated column (it was written from bouts); "
-                         "read it with Trajectory.from_csv")
     try:
         bouts, report = split_into_bouts(cols["t"], cols["r"], cols["g"], cols["cost_rate"], max_gap=max_gap,
                                          min_samples=min_samples, differentiation=differentiation,
-                                         commanded=cols["commanded"], actuated=cols["actuated"])
+                                         commanded=cols["commanded"], actuated=cols["actuated"],
+                                         interpolated=cols["interpolated"])
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from None
-    return Recording(bouts=tuple(bouts), report=report)
+    return Recording(bouts=tuple(bouts), report=report, shape_names=cols["shape_names"])
 
 
 def recording_from_midline(points, *, t=None, fps: float | None = None, max_gap: int = DEFAULT_MAX_GAP,

@@ -265,21 +265,31 @@ def validation_report(validation, path, *, title: str = "fitted model", cycles_s
     fitted = v.fitted
     comps = list(fitted.group.velocity_names)
     names = [f"{c} ({'rad/s' if fitted.group.rotation_mask[i] else 'body lengths/s'})" for i, c in enumerate(comps)]
+    t = np.asarray(v.t, dtype=float).copy()  # files that each start at t = 0 follow one another on the axis
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        step = float(np.median(np.diff(t)[np.diff(t) > 0]))
+        shift = np.zeros_like(t)
+        shift[back + 1] = t[back] - t[back + 1] + step
+        t = t + np.cumsum(shift)
     first = int(np.flatnonzero(v.scored)[0])
-    show = np.flatnonzero(v.scored & (v.t >= v.t[first]) & (v.t <= v.t[first] + cycles_shown * fitted.gait.period))
+    show = np.flatnonzero(v.scored & (t >= t[first]) & (t <= t[first] + cycles_shown * fitted.gait.period))
     rows = len(comps)
     fig, axes = new_figure(rows, 2, figsize=(13, 2.4 * rows + 1), gridspec_kw={"width_ratios": [3, 1]}, squeeze=False)
 
+    dt = np.diff(t[show])
+    breaks = np.flatnonzero((np.diff(show) > 1) | (dt > 1.5 * np.median(dt))) + 1 if show.size > 1 else []
+
     def broken(y):  # NaN where consecutive shown samples are not neighbours (a gap, a join, a flag)
         y = np.asarray(y, dtype=float).copy()
-        y[np.flatnonzero(np.diff(show) > 1) + 1] = np.nan
+        y[breaks] = np.nan
         return y
 
     for i in range(rows):
         ax = axes[i, 0]
-        ax.plot(v.t[show], broken(v.truth[show, i]), color="0.75", lw=3.5, label="measured")
-        ax.plot(v.t[show], broken(v.baseline[show, i]), color="tab:green", lw=1, ls=":", label="phase average")
-        ax.plot(v.t[show], broken(v.prediction[show, i]), color="tab:red", lw=1.0, label="model (held out)")
+        ax.plot(t[show], broken(v.truth[show, i]), color="0.75", lw=3.5, label="measured")
+        ax.plot(t[show], broken(v.baseline[show, i]), color="tab:green", lw=1, ls=":", label="phase average")
+        ax.plot(t[show], broken(v.prediction[show, i]), color="tab:red", lw=1.0, label="model (held out)")
         ax.set_ylabel(names[i])
         if i == 0:
             ax.legend(fontsize=8, ncol=3, loc="upper right")

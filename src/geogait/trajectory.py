@@ -888,9 +888,12 @@ class Trajectory:
         set_(self, "commanded", None if commanded is None else _readonly(commanded))
         set_(self, "actuated", actuated)
         set_(self, "interpolated", None if interpolated is None or not interpolated.any() else _readonly(interpolated))
-        set_(self, "rdot", _readonly(np.asarray(strategy.derivative(t, r), dtype=float)))
-        set_(self, "body_velocity",
-             _readonly(np.asarray(strategy.body_velocity(t, g, group=group), dtype=float)))
+        # absurd but finite values (1e306) overflow their derivative to inf without a NumPy warning: a
+        # Trajectory is a container, and geogait.sanity.check_trajectory names such a cell
+        with np.errstate(over="ignore", invalid="ignore"):
+            set_(self, "rdot", _readonly(np.asarray(strategy.derivative(t, r), dtype=float)))
+            set_(self, "body_velocity",
+                 _readonly(np.asarray(strategy.body_velocity(t, g, group=group), dtype=float)))
 
     # ---- derived quantities ----------------------------------------------
 
@@ -1201,6 +1204,7 @@ class Trajectory:
         columns = _csv_columns(path, where, time=time, x=x, y=y, theta=theta, shape=shape, cost=cost,
                                delimiter=delimiter, group=group, pose=pose, commanded_prefix=commanded_prefix,
                                missing=False)
+        columns.pop("shape_names")
         try:
             return cls(**columns, differentiation=differentiation)
         except TrajectoryError as exc:
@@ -1401,7 +1405,8 @@ def _csv_columns(path, where: str, *, time: str, x: str, y: str, theta: str, sha
         commanded = values[:, 1 + p + n + c:]
     return {"t": values[:, 0], "r": values[:, 1 + p:1 + p + n], "g": values[:, 1:1 + p],
             "cost_rate": values[:, 1 + p + n] if cost is not None else None, "group": grp,
-            "commanded": commanded, "actuated": actuated, "interpolated": interpolated}
+            "commanded": commanded, "actuated": actuated, "interpolated": interpolated,
+            "shape_names": tuple(shape_cols)}
 
 
 # --------------------------------------------------------------------------

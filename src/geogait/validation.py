@@ -21,6 +21,7 @@ samples filled in across gaps are neither fitted nor scored.
 from __future__ import annotations
 
 import dataclasses
+import numbers
 
 import numpy as np
 
@@ -47,13 +48,19 @@ def cycle_folds(phase, folds: int) -> np.ndarray:
     A cycle is ``floor((phase - phase[0]) / 2 pi)``; cycle ``c`` of ``C``
     goes to fold ``floor(c * folds / C)``, so folds differ by at most one cycle.
     """
-    phase = np.asarray(phase, dtype=float)
-    cycle = np.floor((phase - phase[0]) / (2 * np.pi)).astype(int)
-    _, cycle = np.unique(cycle, return_inverse=True)  # joined bouts skip cycle numbers: count the present ones
+    cycle = _cycle_ids(phase)
     n = int(cycle.max()) + 1
     if folds > n:
         raise InputError(f"cross-validation needs at least one cycle per fold: {folds} folds but {n} cycles")
     return (cycle * folds) // n
+
+
+def _cycle_ids(phase) -> np.ndarray:
+    """Cycle number (T,) of each sample, counting only the cycles present: 0, 1, ... (joined bouts skip
+    whole turns between them, :func:`geogait.pipeline.join_phases`)."""
+    phase = np.asarray(phase, dtype=float)
+    _, ids = np.unique(np.floor((phase - phase[0]) / (2 * np.pi)).astype(int), return_inverse=True)
+    return ids.reshape(-1)
 
 
 def choose_scheme(scheme: str, cycles: float) -> str:
@@ -95,8 +102,8 @@ class Validation:
 
     def describe(self) -> str:
         if self.scheme == "kfold":
-            return f"{self.folds}-fold cross-validation by whole cycles"
-        return f"last {100 * self.fraction:.0f} % of the cycles"
+            return f"{self.folds}-fold cross-validation by whole cycles; the phase from all cycles"
+        return f"last {100 * self.fraction:.0f} % of the cycles; the phase from all cycles"
 
 
 def validate(data, *, scheme: str = "auto", folds: int = DEFAULT_FOLDS, fraction: float = DEFAULT_TAIL_FRACTION,
@@ -109,7 +116,9 @@ def validate(data, *, scheme: str = "auto", folds: int = DEFAULT_FOLDS, fraction
     """
     if isinstance(folds, bool) or not isinstance(folds, (int, np.integer)) or folds < 2:
         raise InputError(f"folds must be an integer >= 2, got {folds!r}")
-    if not (isinstance(fraction, (int, float)) and 0 < fraction < 1):
+    if "keep" in fit_options or "reuse_phase" in fit_options:
+        raise InputError("validate chooses the samples each fit keeps; do not pass keep= or reuse_phase=")
+    if isinstance(fraction, bool) or not (isinstance(fraction, numbers.Real) and 0 < fraction < 1):
         raise InputError(f"the held-out fraction must be above 0 and below 1, got {fraction!r}")
     bouts = as_bouts(data, "validate")
     fitted = fit_models(bouts, min_cycles=min_cycles, **fit_options)
@@ -117,7 +126,7 @@ def validate(data, *, scheme: str = "auto", folds: int = DEFAULT_FOLDS, fraction
     cycles = sum(b.duration for b in bouts) / fitted.gait.period
     scheme = choose_scheme(scheme, cycles)
     if scheme == "tail":
-        start = np.floor((phase - phase[0]) / (2 * np.pi))
+        start = _cycle_ids(phase)
         n_cycles = start.max() + 1
         fold = np.where(start >= np.round((1 - fraction) * n_cycles), 0, -1)
         if not (fold == 0).any() or (fold == 0).all():
