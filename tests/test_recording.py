@@ -391,3 +391,23 @@ def test_a_record_with_almost_nothing_measured_is_refused_clearly(trial, tmp_pat
     bouts, _ = split_into_bouts(trial.t, r, g, c)
     with pytest.raises(InputError, match="only 0 of"):
         fit_models(bouts)
+
+
+def test_a_held_out_file_with_gaps_is_scored_on_its_measured_bouts(trial, tmp_path):
+    fit_part, held = tmp_path / "fit.csv", tmp_path / "held.csv"
+    trial.slice(0, 800).to_csv(fit_part)
+    rest = trial.slice(800, None)
+    miss = np.zeros(rest.n_samples, dtype=bool)
+    miss[200:230] = True  # a long gap: two bouts of about two cycles
+    miss[60:63] = True  # a short one: filled, not scored
+    rest.to_csv(held)
+    lines = held.read_text().splitlines()
+    for i in np.flatnonzero(miss):
+        cells = lines[i + 1].split(",")
+        cells[1] = ""
+        lines[i + 1] = ",".join(cells)
+    held.write_text("\n".join(lines) + "\n")
+    assert main(["fit", str(fit_part), "--holdout", str(held), "--out", str(tmp_path / "f"), "--quiet"]) == 0
+    fit = json.loads((tmp_path / "f" / "fit.json").read_text())
+    assert "(2 bouts)" in fit["held_out"] and "holdout_gaps" in fit["reading"]
+    assert min(fit["gamma_abs"].values()) > 0.5

@@ -70,6 +70,7 @@ import contextlib
 import math
 import numbers
 import os
+import re
 import socket
 import sys
 import traceback
@@ -685,8 +686,26 @@ def _is_midline(path, args) -> bool:
 MAX_MIDLINE_SHAPES = 12
 
 
+#: The keywords of geogait.midline that ``geogait fit`` sets through options, for its messages.
+_MIDLINE_OPTIONS = {"variable=": "--variable ", "n_modes=": "--n-modes ", "modes=": "--modes ",
+                    "length_scale=": "--length-scale ", "heading=": "--heading ", "origin=": "--origin ",
+                    "toward=": "--forward ", "fps=": "--fps ", "n_modes <=": "--n-modes <="}
+
+
 def _read_midline(path, args):
-    """A :class:`geogait.recording.Recording` of a midline / keypoint file (``fit --midline``)."""
+    """A :class:`geogait.recording.Recording` of a midline / keypoint file, its messages in option names."""
+    from .midline import MidlineError
+
+    try:
+        return _read_midline_file(path, args)
+    except MidlineError as exc:
+        text = str(exc)
+        for keyword, option in _MIDLINE_OPTIONS.items():
+            text = re.sub(rf"(?<![A-Za-z_]){re.escape(keyword)}", option, text)
+        raise InputError(text) from None
+
+
+def _read_midline_file(path, args):
     import numpy as np
 
     from .midline import read_modes, read_points
@@ -716,7 +735,7 @@ def _read_midline(path, args):
                                   length_scale=scale, toward=args.forward)
 
 
-def _read_dataset(args):
+def _read_dataset(args, paths=None):
     """The bouts of DATA (one or more files of one gait) and what reading them did, for ``fit``.
 
     Trial files (CSV, npz) are read as :func:`_read_trial` reads them and
@@ -738,7 +757,7 @@ def _read_dataset(args):
     diff = _differentiation(args)
     scale = _length_scale(args.length_scale)
     bouts, notes, named = [], [], None
-    for path in args.data:
+    for path in (args.data if paths is None else paths):
         names = None
         if _is_midline(path, args):
             recording = _read_midline(path, args)
@@ -913,11 +932,19 @@ def cmd_fit(args):
     failing = f"could not fit models to {name}"
     validation = None
     if args.holdout:
-        test = _read_trial(args.holdout, args)
-        held = f"held-out trial {args.holdout}"
+        tests, test_reading = _read_dataset(args, [args.holdout])  # gaps as in DATA: bouts, scored together
+        if test_reading.get("gaps"):
+            reading["holdout_gaps"] = test_reading["gaps"]
+        if tests[0].shape_dim != bouts[0].shape_dim:
+            raise InputError(f"--holdout {args.holdout} has {tests[0].shape_dim} joints but DATA has "
+                             f"{bouts[0].shape_dim}; score on a trial of the same robot and gait")
+        test = max(tests, key=lambda b: b.n_samples)  # the plot shows the longest bout
+        held = f"held-out trial {args.holdout}" + (f" ({len(tests)} bouts)" if len(tests) > 1 else "")
         with _computing(failing):
             fitted = fit_models(bouts, phaser=phaser, min_cycles=min_cycles)
-            scores = score_models(fitted, test)
+            scores = score_models(fitted, tests)
+            if len(tests) > 1:  # the plot's own scores, of the bout it shows
+                plot_scores = score_models(fitted, test)
         final = fitted
     else:
         scheme = args.holdout_scheme
@@ -961,7 +988,7 @@ def cmd_fit(args):
     save_models(final, model_file)
     title = f"model fitted to {', '.join(Path(str(d)).name for d in args.data)}"
     if validation is None:
-        png = model_report(fitted, test, scores, out / "fit.png", title=title)
+        png = model_report(fitted, test, scores if len(tests) == 1 else plot_scores, out / "fit.png", title=title)
     else:
         png = validation_report(validation, out / "fit.png", title=title)
     summary = {"data": [str(d) for d in args.data] if len(args.data) > 1 else str(args.data[0]),

@@ -363,25 +363,33 @@ def fit_models(trajectory, *, phaser: Phaser | None = None,
                         actuated=None if mask.all() else mask.copy())
 
 
-def score_models(fitted: FittedModels, trajectory: Trajectory) -> dict:
+def score_models(fitted: FittedModels, trajectory) -> dict:
     """Gamma of the fitted models on a (held-out) trial, per body-velocity component.
 
     Returns ``{"gamma_abs": (3,), "gamma_rms": (3,), "cost_gamma_abs": float | None,
     "cost_gamma_rms": float | None, "phase": (T,)}``; truth is the trial's own
     measured body velocity and cost rate, on its measured samples (not those
-    filled in across gaps).
+    filled in across gaps). ``trajectory`` may also be several bouts (a
+    :class:`~geogait.recording.Recording` or a list): each is phased on its
+    own and the scores pool their samples; ``phase`` then lists the bouts'
+    phases one after another.
     """
-    phase = fitted.phase_of(trajectory)
-    xi = fitted.connection.predict(phase, trajectory.r, trajectory.rdot)
+    from .recording import as_bouts
+
+    bouts = as_bouts(trajectory, "score_models")
+    phase = np.concatenate([fitted.phase_of(b) for b in bouts])
+    cat = lambda name: np.concatenate([getattr(b, name) for b in bouts])  # noqa: E731
+    r, rdot, truth_xi = cat("r"), cat("rdot"), cat("body_velocity")
+    xi = fitted.connection.predict(phase, r, rdot)
     base = fitted.velocity_baseline.predict(phase)
-    m = trajectory.measured_mask  # samples filled in across gaps are not scored
-    out = {"gamma_abs": gamma_abs(xi[m], trajectory.body_velocity[m], base[m]),
-           "gamma_rms": gamma_rms(xi[m], trajectory.body_velocity[m], base[m]),
+    m = cat("measured_mask")  # samples filled in across gaps are not scored
+    out = {"gamma_abs": gamma_abs(xi[m], truth_xi[m], base[m]),
+           "gamma_rms": gamma_rms(xi[m], truth_xi[m], base[m]),
            "cost_gamma_abs": None, "cost_gamma_rms": None, "phase": phase}
-    if fitted.metric is not None and trajectory.cost_rate is not None:
-        p = fitted.metric.predict(phase, trajectory.r, trajectory.rdot)[m, None]
+    if fitted.metric is not None and bouts[0].cost_rate is not None:
+        p = fitted.metric.predict(phase, r, rdot)[m, None]
         b = fitted.cost_baseline.predict(phase)[m, None]
-        truth = trajectory.cost_rate[m, None]
+        truth = cat("cost_rate")[m, None]
         out["cost_gamma_abs"] = float(gamma_abs(p, truth, b)[0])
         out["cost_gamma_rms"] = float(gamma_rms(p, truth, b)[0])
     return out
