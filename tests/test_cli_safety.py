@@ -261,6 +261,7 @@ def test_angles_in_degrees_are_reported_on_stderr(trial, tmp_path, capsys):
     assert "warning" in err and "degree" in err and "deg.csv" in err
 
 
+@pytest.mark.slow
 def test_a_fit_that_gives_nan_is_exit_1_and_writes_nothing(trial, tmp_path, capsys, monkeypatch):
     """A non-finite Gamma (the data could not be fitted) was written as null with exit 0."""
     import dataclasses

@@ -285,6 +285,7 @@ class Blocking:
         return self.fn(*args)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["send_setpoint", "read_state", "abort"])
 def test_a_callback_that_blocks_beyond_the_timeout_aborts_cleanly(tmp_path, which):
     """Issue 11: a callback blocking 4 s against a 0.5 s timeout used to be waited for."""
@@ -322,6 +323,7 @@ def test_a_callback_that_blocks_beyond_the_timeout_aborts_cleanly(tmp_path, whic
     assert src.last_report.aborted is None
 
 
+@pytest.mark.slow
 def test_a_hanging_on_abort_does_not_lose_the_data(tmp_path):
     clk = FakeClock()
     robot = Robot(clk, sine_gait()(np.zeros(1))[0])

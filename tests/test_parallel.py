@@ -61,6 +61,7 @@ def test_serial_map_runs_here_in_order():
     assert {pid for _, pid in out} == {os.getpid()}
 
 
+@pytest.mark.slow
 def test_loky_uses_two_worker_processes_and_keeps_order(meeting):
     out = parallel_map(meeting, ITEMS, jobs=2)
     assert [v for v, _ in out] == SQUARES

@@ -368,6 +368,7 @@ def test_a_wider_differentiator_flags_more_neighbours_and_old_flags_are_kept(tri
     assert again.interpolated.sum() == 7
 
 
+@pytest.mark.slow
 def test_fit_refuses_mismatched_files_and_mixed_hold_out_options(trial, tmp_path, capsys):
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
     trial.to_csv(a, shape_names=["head", "tail"])
@@ -393,6 +394,7 @@ def test_a_record_with_almost_nothing_measured_is_refused_clearly(trial, tmp_pat
         fit_models(bouts)
 
 
+@pytest.mark.slow
 def test_a_held_out_file_with_gaps_is_scored_on_its_measured_bouts(trial, tmp_path):
     fit_part, held = tmp_path / "fit.csv", tmp_path / "held.csv"
     trial.slice(0, 800).to_csv(fit_part)
