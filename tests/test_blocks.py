@@ -167,6 +167,7 @@ def test_a_model_is_fitted_and_scored_on_a_1d_swimmer():
     assert pred.net[0] == pytest.approx(-C_AREA * np.pi * 0.5, rel=0.05)
 
 
+@pytest.mark.slow
 def test_the_optimizer_steps_a_1d_swimmer_and_refuses_a_mismatched_objective():
     from geogait.objectives import Efficiency
     from geogait.optimize import GaitOptimizer

@@ -76,6 +76,7 @@ def test_unfitted_map_is_the_identity_bit_for_bit():
     np.testing.assert_array_equal(m.gain, np.ones_like(m.gain))
 
 
+@pytest.mark.slow
 def test_identity_plant_with_recorded_set_points_is_exactly_the_identity():
     plant = KinematicPlant(PurcellSwimmer(3))
     m = CommandMap(2)
@@ -88,6 +89,7 @@ def test_identity_plant_with_recorded_set_points_is_exactly_the_identity():
     assert rms(m.predict_change(pair.commanded, pair.executed, cand) - cand) < 1e-12
 
 
+@pytest.mark.slow
 def test_identity_plant_from_gait_pairs_alone_is_within_the_noise_floor():
     plant = KinematicPlant(PurcellSwimmer(3))
     m = CommandMap(2, use_series=False)
@@ -214,6 +216,7 @@ def test_first_order_servo_gains_after_one_and_three_trials():
     assert np.all(pairs.gain[9:] == 1)  # above the estimates' Fourier order (8): the prior, exactly
 
 
+@pytest.mark.slow
 def test_servo_map_predicts_a_new_gait_far_better_than_the_identity():
     plant = servo()
     m = CommandMap(2)

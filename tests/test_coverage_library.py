@@ -184,6 +184,7 @@ def test_largest_amplitude_joint():
     assert largest_amplitude_joint(par, lib[:1]) == 0
 
 
+@pytest.mark.slow
 def test_figure_eight_trials_are_phased_with_the_fundamental():
     """A joint at twice the gait's frequency bent the largest-swing Phaser (6.9 or 59.8 cycles of 30);
     the spectra-checked candidates recover the 30 cycles."""

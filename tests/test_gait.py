@@ -89,6 +89,7 @@ def test_recovers_purcell_x_extremal_gait_from_noisy_driver():
     assert np.all(ex[:, 0] < 0.5), ex[:, 0]
 
 
+@pytest.mark.slow
 def test_recovers_serpenoid_gait_of_nine_link_swimmer():
     ref = GAITS["serpenoid9"]
     ex = errors("serpenoid9", against="executed")
@@ -113,6 +114,7 @@ def test_period_is_the_mean_phase_rate():
 # the matched filter
 # --------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(GAITS))
 def test_matched_filter_beats_theta0_with_estimated_phase(name):
     """With a phase *estimate* (driver phase + 0.05 rad white error) theta beats theta_0."""

@@ -271,6 +271,7 @@ def test_data_driven_curvature_bands_are_calibrated_over_trials():
     assert 0.58 < np.mean(one) < 0.8 and np.mean(two) > 0.9, (np.mean(one), np.mean(two))
 
 
+@pytest.mark.slow
 def test_model_curvature_survives_the_model_file_and_the_cli(tmp_path):
     from geogait.modelfile import load_models, save_models
     from geogait.pipeline import fit_models

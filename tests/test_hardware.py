@@ -234,6 +234,7 @@ def test_abort_mid_trial_saves_samples_and_stops_sending(tmp_path):
     assert source._paths()[0] == tmp_path / "trial_0001.npz"
 
 
+@pytest.mark.slow
 def test_passive_joint_robot_records_setpoints_beside_the_measured_shape(tmp_path):
     """A robot with 2 joints, only joint 0 driven: limits and clamp act on it, commanded is recorded."""
     clk, robot = _standin(r0=(0.0, 0.0), seed=3, passive_gain=-0.5)
@@ -415,6 +416,7 @@ def test_wrong_sample_size_aborts_with_a_clear_message(tmp_path):
     assert isinstance(info.value.__cause__, ValueError)
 
 
+@pytest.mark.slow
 def test_clamp_in_run_never_sends_an_unsafe_setpoint(tmp_path):
     def wide(phi):  # out of range (within GAIT_LIMIT_TOLERANCE) and faster than max_rate (< 2x)
         return np.stack([1.3 * np.sin(phi), -0.9 * np.cos(phi)], axis=-1)

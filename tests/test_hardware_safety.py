@@ -457,6 +457,7 @@ _PROPERTY_ARGS = dict(data=st.data(), n=st.integers(1, 3), rate=st.sampled_from(
                       period=st.floats(1.0, 3.0))
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(**_PROPERTY_ARGS)
 def test_no_sent_setpoint_leaves_the_limits_or_exceeds_the_rate(data, n, rate, period):

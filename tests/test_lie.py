@@ -445,6 +445,7 @@ def test_se2_product_of_constant_twist_is_exp(xi, n, dt):
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @FAST
 @given(st.data())
 def test_se2_distance_properties(data):

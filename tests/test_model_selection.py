@@ -185,6 +185,7 @@ def test_two_exact_models_tie_and_the_smaller_wins():
     assert choice.name == "stokes"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_strong_curvature_of_the_purcell_connection_chooses_the_quadratic_model(seed):
     """3-link swimmer, x-extremal gait (2.4 rad strokes), velocities without sensor noise: eq. 2.13's

@@ -278,6 +278,7 @@ def test_checkpoint_with_other_bit_generators(tmp_path):
         np.testing.assert_array_equal(a.params, b.params)
 
 
+@pytest.mark.slow
 def test_rank_deficient_trial_is_refitted_with_a_ridge(tmp_path, monkeypatch):
     """A ModelFitError from the default models triggers one refit with ridge models; configured models re-raise."""
     import geogait.optimize as optmod

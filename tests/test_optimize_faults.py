@@ -55,6 +55,7 @@ def _checkpoint(tmp_path):
 
 @pytest.mark.parametrize("damage", ["params_strings", "params_short", "rng_garbage", "records_not_dicts",
                                     "history_list", "truncated"])
+@pytest.mark.slow
 def test_damaged_checkpoints_are_refused_with_a_message_naming_the_file(tmp_path, damage):
     path, payload = _checkpoint(tmp_path)
     if damage == "params_strings":
@@ -75,6 +76,7 @@ def test_damaged_checkpoints_are_refused_with_a_message_naming_the_file(tmp_path
         opt.run(P0, seed=0, resume=True)
 
 
+@pytest.mark.slow
 def test_an_objective_that_returns_nan_is_named_as_the_culprit():
     nan = CustomObjective(lambda net, cost: np.full(np.shape(cost), np.nan), name="broken")
     opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), PAR, nan, iterations=1, cycles=10, progress=False)
@@ -129,6 +131,7 @@ def test_a_timed_out_trial_is_cancelled_so_the_robot_stops():
     assert source.stopped.is_set()
 
 
+@pytest.mark.slow
 def test_resuming_with_other_cycles_per_trial_is_refused(tmp_path):
     path, _ = _checkpoint(tmp_path)
     other = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), PAR, StraightEfficiency(), iterations=2,

@@ -206,6 +206,7 @@ def test_dask_uses_the_scheduler_address_setting_and_leaves_the_cluster_running(
     assert _no_current_client()
 
 
+@pytest.mark.slow
 def test_dask_uses_the_current_client_and_leaves_it_open(dask_cluster):
     import distributed
 

@@ -36,6 +36,7 @@ def test_hopf_radial_isochrons(hopf_fit):
     assert rms < 0.05, rms
 
 
+@pytest.mark.slow
 def test_hopf_nonuniform_phase_speed():
     """Phase speed omega + 3 sin(angle): the protophase is ~0.18 rad off, the corrected phase is not."""
     shear = 3.0

@@ -172,6 +172,7 @@ def test_single_frequency_driver_data_raise_no_warning(gait):
         assert Phaser.fit_fundamental(rec.r).cycles_seen == pytest.approx(phaser.cycles_seen)
 
 
+@pytest.mark.slow
 def test_noisy_channel_is_no_false_alarm():
     """A channel drowned in measurement noise slips extra protophase turns but has no power at 2x."""
     bench = _benchmark()
@@ -217,6 +218,7 @@ def test_not_worse_than_the_paper_on_two_channel_hopf_and_better_on_five():
     assert np.mean(ratios[5]) <= 0.8 and max(ratios[5]) < 1.0, ratios
 
 
+@pytest.mark.slow
 def test_adaptive_highpass_keeps_the_slow_band_of_a_noise_driven_oscillator_only():
     bench = _benchmark()
     records, _ = bench.hopf_records(2, 0.3, 0.0, range(2), 40)

@@ -100,6 +100,7 @@ CAR = np.array([twist_pose(0.3, 0.0, 0.1), twist_pose(0.3, 0.0, 1.0), twist_pose
 # 1. optimality on short horizons
 # ---------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("horizon", [2, 4])
 def test_plan_at_least_as_good_as_best_single_word(horizon):
     """For goals within reach of one word, the plan is no worse than the exhaustive best word of

@@ -269,6 +269,7 @@ def test_candidates_are_evaluated_at_the_gait_the_servo_will_execute():
     assert np.sqrt(np.mean(executed_change ** 2)) < 0.8 * np.sqrt(np.mean(commanded_change ** 2))
 
 
+@pytest.mark.slow
 def test_an_ideal_plant_learns_the_identity_and_changes_nothing():
     from geogait.optimize import GaitModel
 

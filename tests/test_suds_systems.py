@@ -261,6 +261,7 @@ def test_passive_rate_satisfies_the_derived_force_balances():
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n.startswith("purcell9") else n
                                   for n in sorted(SUDS_SYSTEMS)])
+@pytest.mark.slow
 def test_dissipated_power_is_nonnegative_along_a_noisy_trial(name):
     case = SUDS_SYSTEMS[name]()
     traj = SimulatedTrialSource(case.plant).run(case.actuated_gait, 2, np.random.default_rng(6))
@@ -282,6 +283,7 @@ def test_dissipated_power_is_nonnegative_along_a_noisy_trial(name):
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n.startswith("purcell9") else n
                                   for n in sorted(SUDS_SYSTEMS)])
+@pytest.mark.slow
 def test_passive_joints_relax_to_rest_and_the_body_stops(name):
     case = SUDS_SYSTEMS[name]()
     plant0 = case.plant
@@ -328,6 +330,7 @@ def test_with_the_passive_joint_locked_one_shape_variable_cannot_move(name):
     np.testing.assert_allclose(case.group.between(sim.g[0], sim.g[-1]), 0.0, atol=1e-13 * max(span, 1.0))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["linear-passive", "pushmepullyou"])
 def test_stiffening_the_spring_makes_the_line_swimmers_reciprocal(name):
     """Net motion per cycle (periodic steady state) is positive and falls like 1/k as the spring stiffens.

@@ -940,6 +940,7 @@ _NASTY = [b'"', b",", b"\n", b"\r", b"\xef\xbb\xbf", b"\x00", b"\xff", b"nan", b
 @given(st.lists(st.tuples(st.integers(0, len(_VALID_CSV)), st.integers(0, 3),
                           st.one_of(st.sampled_from(_NASTY), st.binary(max_size=3))),
                 min_size=1, max_size=4))
+@pytest.mark.slow
 def test_csv_fuzzed_files_read_or_raise_trajectory_error(tmp_path_factory, edits):
     """Any mutation of a valid file gives a Trajectory or a short TrajectoryError, nothing else."""
     data = bytearray(_VALID_CSV)

@@ -839,16 +839,10 @@ def _command_warning(command: str):
 
 
 def _count_cycles(bouts) -> float:
-    """Cycles in a data set as the shapes' spectra count them (the dominant frequency of the joint that
-    swings most, per bout): the number a refusal quotes, before any phase estimate exists."""
-    import numpy as np
+    """Cycles in a data set by its shapes' spectra (:func:`geogait.pipeline.spectral_cycles`), for refusals."""
+    from .pipeline import spectral_cycles
 
-    total = 0.0
-    for b in bouts:
-        x = b.r[:, int(np.argmax(np.std(b.r, axis=0)))]
-        spectrum = np.abs(np.fft.rfft(x - x.mean()))
-        total += float(np.argmax(spectrum[1:]) + 1) if spectrum.size > 1 else 0.0
-    return total
+    return float(spectral_cycles([b.r for b in bouts]))
 
 
 def _fit_phaser(args, bouts):

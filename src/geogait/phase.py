@@ -259,6 +259,12 @@ def _hilbert_highpass(x: np.ndarray, n_fft: int, period: float | None,
     return np.fft.ifft(spectrum * gain, axis=0)[: x.shape[0]]
 
 
+def _periodogram(z: np.ndarray) -> np.ndarray:
+    """Hann-windowed periodogram (T // 2 + 1, n) of the mean-removed columns of ``z`` (T, n)."""
+    window = np.hanning(z.shape[0])[:, None]
+    return np.abs(np.fft.rfft((z - z.mean(axis=0)) * window, axis=0)) ** 2
+
+
 def _slow_band_floor(zs: list[np.ndarray], period: float, highpass: float) -> np.ndarray:
     """Per-channel floor (n,) of the high-pass gain: how much of the slow band is the oscillation's own.
 
@@ -293,7 +299,7 @@ def _slow_band_floor(zs: list[np.ndarray], period: float, highpass: float) -> np
     n_slow = n_ref = 0
     for z in zs:
         T = z.shape[0]
-        power = np.abs(np.fft.rfft((z - z.mean(axis=0)) * np.hanning(T)[:, None], axis=0)) ** 2
+        power = _periodogram(z)
         f = np.fft.rfftfreq(T)
         in_slow = (f > 0) & (f <= fc)
         in_ref = (f > fc) & (f <= HIGHPASS_REFERENCE_BAND * fc)
@@ -1128,6 +1134,7 @@ class Phaser:
 # which harmonic is the fundamental?
 # ---------------------------------------------------------------------------
 
+
 def _channel_cycles(zs: list[np.ndarray]) -> np.ndarray:
     """First-pass cycle counts (trials, n): total advance / 2 pi of each channel's plain protophase.
 
@@ -1160,7 +1167,7 @@ def _dominant_multiple(zs: list[np.ndarray], period: float) -> np.ndarray:
     power_in = 0.0
     for z in zs:
         T = z.shape[0]
-        power = np.abs(np.fft.rfft((z - z.mean(axis=0)) * np.hanning(T)[:, None], axis=0)) ** 2
+        power = _periodogram(z)
         f = np.fft.rfftfreq(T) * period
         inside = ((f[:, None] >= _MULTIPLES / PERIOD_TOLERANCE) & (f[:, None] <= _MULTIPLES * PERIOD_TOLERANCE))
         power_in = power_in + inside.T.astype(float) @ power          # (multiples, n)
@@ -1183,7 +1190,7 @@ def _peak_frequencies(zs: list[np.ndarray], lo: float, hi: float, channels=None,
         if channels is not None:
             z = z[:, channels]
         T = z.shape[0]
-        power = np.abs(np.fft.rfft((z - z.mean(axis=0)) * np.hanning(T)[:, None], axis=0)) ** 2
+        power = _periodogram(z)
         if summed:
             power = power.sum(axis=1, keepdims=True)
         f = np.fft.rfftfreq(T)
@@ -1224,7 +1231,7 @@ def _fundamental_concentration(zs: list[np.ndarray], period: float) -> np.ndarra
     inside, total = 0.0, 0.0
     for z in zs:
         T = z.shape[0]
-        power = np.abs(np.fft.rfft((z - z.mean(axis=0)) * np.hanning(T)[:, None], axis=0)) ** 2
+        power = _periodogram(z)
         f = np.fft.rfftfreq(T) * period
         inside = inside + power[(f >= 0.5) & (f <= 1.5)].sum(axis=0)
         total = total + power[1:].sum(axis=0)

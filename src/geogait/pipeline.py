@@ -28,7 +28,8 @@ from .phase import (PERIOD_TOLERANCE, PhaseHarmonicWarning, PhasePeriodWarning, 
                     fundamental_check)
 from .trajectory import Trajectory
 
-__all__ = ["FittedModels", "fit_models", "score_models", "oscillating_channels", "save_models", "load_models"]
+__all__ = ["FittedModels", "fit_models", "score_models", "oscillating_channels", "spectral_cycles", "join_phases",
+           "save_models", "load_models"]
 
 #: A shape channel carries the rhythm when its standard deviation is at least this fraction of the
 #: largest channel's (the reciprocal starts of §2.7 drive two joints and hold the others still).
@@ -98,6 +99,23 @@ class FittedModels:
         xi = self.connection.predict(phase, trajectory.r, trajectory.rdot)
         cost = None if self.metric is None else self.metric.predict(phase, trajectory.r, trajectory.rdot)
         return xi, cost
+
+
+def spectral_cycles(rs, channels=None) -> int:
+    """Cycles a record holds as its shapes' spectra count them, before any phase estimate exists.
+
+    Per bout (``rs``: one (T, n) array or a list of them), the lowest of the
+    ``channels``' dominant frequencies in cycles per record (default: the
+    :func:`oscillating_channels` of all bouts), summed over bouts.
+    """
+    bouts = [np.asarray(x, dtype=float) for x in (rs if isinstance(rs, list) else [rs])]
+    if channels is None:
+        channels = oscillating_channels(np.concatenate(bouts))
+    total = 0
+    for b in bouts:
+        spectra = np.abs(np.fft.rfft(b[:, channels] - b[:, channels].mean(axis=0), axis=0))
+        total += int(np.min(np.argmax(spectra[1:], axis=0) + 1)) if spectra.shape[0] > 1 else 0
+    return total
 
 
 def join_phases(phases) -> np.ndarray:
@@ -193,10 +211,7 @@ def _phaser_candidates(r, phaser, min_cycles=None):
     tries = [(oscillating_channels(r, relative=rel), None) for rel in OSCILLATING_RETRY]
     first = tries[0][0]
     tries += [(first, int(sec)) for sec in np.argsort(-sd[first])[1:]]
-    expected = 0
-    for b in bouts:  # cycles the channels' spectra show, summed over bouts
-        spectra = np.abs(np.fft.rfft(b[:, first] - b[:, first].mean(axis=0), axis=0))
-        expected += int(np.min(np.argmax(spectra[1:], axis=0) + 1)) if spectra.shape[0] > 1 else 0
+    expected = spectral_cycles(bouts, first)
     seen, last_error, fallback, any_ok = set(), None, [], False
     for channels, section in tries:
         if section is None:
