@@ -199,7 +199,7 @@ def test_a_crafted_model_state_is_refused_with_a_file_format_error():
     traj = simulate_gait(PurcellSwimmer(3), purcell_x_extremal_gait(), 15, np.random.default_rng(1)).trajectory()
     state = fit_models(traj).connection.to_state()
     del state["fitted"]["local"]
-    with pytest.raises(FileFormatError, match="does not fit"):
+    with pytest.raises(FileFormatError, match="'fitted.local' must be an array"):
         model_from_state(state)
     state = fit_models(traj).connection.to_state()
     state["fitted"]["blocks"] = [{"kind": "os.system", "index": None}]

@@ -56,21 +56,61 @@ def _readme_commands():
 def test_readme_starts_with_the_two_commands():
     cmds = _readme_commands()
     assert cmds[0] == 'python3 -m pip install -e ".[test]" && geogait demo'
-    assert cmds[1] == "python3 -m pytest -q"
+    assert cmds[1] == "python3 -m pytest -q -n auto"
     ci = (ROOT / ".ci" / "run").read_text()
-    assert "python3 -m pytest -q" in ci
+    assert "python3 -m pytest -q -n auto" in ci
+
+
+def _readme_chains():
+    """The README's geogait commands in independent chains, in order within each.
+
+    A command joins the chain of every earlier command whose output (the first
+    path component of its ``--out``) it names; the chains run as separate tests,
+    so that pytest-xdist can spread them over the cores.
+    """
+    cmds = _readme_commands()
+    paths = dict(re.fullmatch(r"([A-Z_]+)=(\S+)", c).groups() for c in cmds if re.fullmatch(r"[A-Z_]+=\S+", c))
+    geo = [c.split("&&")[-1].strip() for c in cmds if "geogait " in c]
+    chains, owner = [], {}  # owner: an output's first path component -> its chain's index
+    for cmd in geo:
+        argv = shlex.split(cmd)
+        out = argv[argv.index("--out") + 1] if "--out" in argv[:-1] else None
+        used = {owner[Path(a).parts[0]] for a in argv[2:] if a != out and Path(a).parts and Path(a).parts[0] in owner}
+        if used:
+            first = min(used)
+            for other in sorted(used - {first}, reverse=True):  # commands joining two chains merge them
+                chains[first] = sorted(chains[first] + chains.pop(other), key=geo.index)
+                owner = {k: (first if v == other else v - (v > other)) for k, v in owner.items()}
+            chains[first].append(cmd)
+            index = first
+        else:
+            chains.append([cmd])
+            index = len(chains) - 1
+        if out is not None:
+            owner[Path(out).parts[0]] = index
+    return paths, chains
+
+
+def test_readme_chains_cover_every_command_once_in_order():
+    """Splitting the README into chains loses, repeats and reorders no command."""
+    paths, chains = _readme_chains()
+    geo = [c.split("&&")[-1].strip() for c in _readme_commands() if "geogait " in c]
+    assert sorted(c for ch in chains for c in ch) == sorted(geo)
+    for ch in chains:
+        assert [geo.index(c) for c in ch] == sorted(geo.index(c) for c in ch)
+    fit = next(ch for ch in chains if any(c.startswith("geogait fit trial.csv") for c in ch))
+    assert any(c.startswith("geogait simulate") for c in fit) and any(c.startswith("geogait propose") for c in fit)
 
 
 @pytest.mark.slow
-def test_every_readme_command_runs(tmp_path):
-    """Each geogait command the README shows runs, in order, in a fresh folder (install and pytest excepted)."""
-    cmds = _readme_commands()
-    # shell variables the README sets (W=../shared/...: paths from the project root) are expanded here
-    paths = dict(re.fullmatch(r"([A-Z_]+)=(\S+)", c).groups() for c in cmds if re.fullmatch(r"[A-Z_]+=\S+", c))
+@pytest.mark.parametrize("chain", range(len(_readme_chains()[1])))
+def test_every_readme_command_runs(chain, tmp_path):
+    """Each geogait command the README shows runs, in order within its chain, in a fresh folder."""
+    paths, chains = _readme_chains()
     paths = {k: (ROOT / v).resolve() for k, v in paths.items()}
-    geo = [c.split("&&")[-1].strip() for c in cmds if "geogait " in c]
+    geo = [c for ch in chains for c in ch]
     assert any(c.startswith("geogait fit") for c in geo) and any(c.startswith("geogait propose") for c in geo)
-    for cmd in geo:
+    for cmd in chains[chain]:
         used = [k for k in paths if f"${k}" in cmd]
         if any(not paths[k].exists() for k in used):
             continue  # a command on shared data this machine does not have
@@ -132,15 +172,19 @@ def test_simulate_fit_propose_loop(tmp_path, capsys):
     rows = list(csv.reader(open(next_dir / "setpoints.csv")))
     assert rows[0][:3] == ["t", "r0", "r1"]
     table = np.array(rows[1:], dtype=float)
-    assert np.allclose(np.diff(table[:, 0]), 1 / 40)
     spec = json.loads((next_dir / "params.json").read_text())
+    # whole rows span one period (issue 25: rows 1/40 s apart stretched the repeated cycle by up to a row):
+    # N = ceil(period x 40) rows per cycle, period / N apart, at least 40 Hz
+    rows, dt = spec["table"]["rows_per_cycle"], spec["period_s"] / spec["table"]["rows_per_cycle"]
+    assert rows == int(np.ceil(spec["period_s"] * 40 - 1e-9)) and len(table) == rows
+    assert np.allclose(np.diff(table[:, 0]), dt) and 1 / 40 - 1 / (40 * rows) < dt <= 1 / 40
     assert spec["predicted_next"] > spec["predicted_objective"]
     par = parametrization_from_dict(spec["parametrization"])
     # the table plays the proposed gait: its samples are the gait at phase 2 pi t / period
     # (clamped, always, to the limits recorded in params.json: those taken from the trial by default)
     phi = 2 * np.pi * table[:, 0] / spec["period_s"]
     lim = spec["limits"]
-    expected = safety_clamp(par.gait(spec["params"])(phi), 1 / 40, lim["lower"], lim["upper"], lim["max_rate"])
+    expected = safety_clamp(par.gait(spec["params"])(phi), dt, lim["lower"], lim["upper"], lim["max_rate"])
     np.testing.assert_allclose(table[:, 1:], expected, atol=1e-9)
 
     # a second step from the proposed gait, now with its parameters known, after running it

@@ -246,7 +246,7 @@ def test_an_overflowing_cell_is_a_clean_refusal(command, column, trial, tmp_path
     assert main([command, str(bad), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "internal error" not in err and "RuntimeWarning" not in err, err
-    assert ("implausible" if column == "r0" else "limit") in err, err
+    assert "implausible" in err, err  # the commanded columns are checked like the measured ones (issue 25)
     _no_traceback(err)
 
 
@@ -488,7 +488,17 @@ def _child(argv, **kw):
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")}
     env.update(kw.pop("env", {}))
     return subprocess.Popen([sys.executable, "-m", "geogait", *argv], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, env=env, **kw)
+                            stderr=subprocess.PIPE, env=env, preexec_fn=_default_sigint, **kw)
+
+
+def _default_sigint():
+    """In the child before exec: SIGINT back to its default, so Python installs its handler.
+
+    A child inherits an ignored SIGINT (a shell's background job, nohup, some CI runners), and
+    Python keeps it ignored; the tests that send SIGINT must not depend on how the shell that
+    started pytest handles signals.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 @pytest.mark.parametrize("when", ["blocked at start-up", "released: importing and computing"])

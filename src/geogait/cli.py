@@ -18,7 +18,7 @@ Exit codes a script can rely on: 0 success; 1 the computation failed on valid
 input (phase or model could not be estimated from the data, a fit gave a
 non-finite number), or an unexpected internal error; 2 bad usage or invalid
 input (message on stderr); 130 interrupted (an optimisation's checkpoint is
-kept; ``--resume`` continues it). Every failure is one short message on
+kept; ``--resume`` continues it); 143 terminated (SIGTERM, handled like an interrupt). Every failure is one short message on
 stderr, never a traceback; the global option ``--debug`` adds the traceback.
 
 Safety of what is written for a robot (``propose``): the set-point table is
@@ -37,9 +37,13 @@ and gaits beyond physical plausibility (:func:`geogait.hardware.check_plausible_
 set-point rates above :data:`MAX_SETPOINT_RATE` and tables longer than
 :data:`MAX_TABLE_SETPOINTS`.
 
-Recorded trials are checked by :func:`geogait.sanity.check_trajectory` after
-reading (impossible data: exit 2; suspicious data, such as angles that look
-like degrees: a warning on stderr). No output file holds NaN: a number that
+Recorded trials are checked by :func:`geogait.sanity.check_recording` after
+reading, the same check in ``fit`` and ``propose`` (impossible data: exit 2;
+suspicious data, such as angles that look like degrees, time that looks like
+milliseconds or a mirrored frame: a warning on stderr naming the fix, e.g.
+``--time-scale``, ``--length-scale``, ``--cost-scale``). ``propose`` takes its
+default limits from the ``cmd_`` columns only if they agree with the measured
+shapes (:func:`geogait.sanity.limits_trajectory`). No output file holds NaN: a number that
 could not be computed is exit 1.
 
 Every file the commands write goes through :mod:`geogait.fileio` (atomic:
@@ -71,6 +75,7 @@ import math
 import numbers
 import os
 import re
+import signal
 import socket
 import sys
 import traceback
@@ -81,9 +86,12 @@ from .errors import GeogaitError, InputError
 
 __all__ = ["main", "load_trial", "OBJECTIVES", "CommandFailed", "OutputLocked", "output_lock",
            "MAX_SETPOINT_RATE", "MAX_TABLE_SETPOINTS", "MIN_THRESHOLD", "MAX_THRESHOLD", "MAX_BUMPS",
-           "MIN_BUMPS", "LOCK_FILE_NAME", "RUN_FILE_NAME", "STARTUP_HANDSHAKE_ENV"]
+           "MIN_BUMPS", "LOCK_FILE_NAME", "RUN_FILE_NAME", "STARTUP_HANDSHAKE_ENV", "Terminated",
+           "remove_stale_temp_files", "EXIT_TERMINATED"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: Exit code after SIGTERM: 128 + 15, what a shell reports for a process that SIGTERM ended.
+EXIT_TERMINATED = 128 + int(signal.SIGTERM)
 
 #: Highest set-point rate ``propose --rate`` accepts, Hz. Joint servo loops of robot controllers run at
 #: 1-10 kHz (hobby servos take 50-330 Hz, EtherCAT drives typically 1-8 kHz); a table faster than
@@ -142,7 +150,7 @@ safety: propose always clamps the set-point table, by default to the trial's own
   implausible limits or gaits are refused. Trials are sanity-checked when read.
 
 exit codes: 0 ok, 1 the data could not be fitted (or an internal error), 2 bad usage or input,
-  130 interrupted. --debug (before or after COMMAND) prints the traceback of a failure.
+  130 interrupted (143 on SIGTERM). --debug (before or after COMMAND) prints the traceback of a failure.
 """
 
 
@@ -277,13 +285,14 @@ def _cost_column(path, cost):
     return None
 
 
-def _read_trial(path, args):
-    """Read a trial and run the measurement sanity checks on it.
+def _read_trial(path, args, *, check: bool = True):
+    """Read a trial, apply ``--time-scale`` / ``--cost-scale`` / ``--length-scale``, and check it (:func:`_check_read`).
 
     Impossible data raises :class:`geogait.sanity.MeasurementError` (exit 2);
     the softer findings (angles that look like degrees, a joint that looks
-    like a cost, ...) are printed to stderr as warnings, once each, and the
-    command goes on.
+    like a cost, time that looks like milliseconds, a mirrored frame, ...)
+    are printed to stderr as warnings, once each, and the command goes on.
+    ``check=False`` only reads (the caller scales and checks, as ``fit`` does).
 
     Reading and checking run with NumPy's floating-point warnings off: an
     absurd cell (say 1e308) overflows the derivative of its column, and the
@@ -293,16 +302,60 @@ def _read_trial(path, args):
     """
     import numpy as np
 
-    from .sanity import MeasurementWarning, check_trajectory
-
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         traj = load_trial(path, cost=args.cost)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", MeasurementWarning)  # printed below, as the command's own lines
-            findings = check_trajectory(traj, warn=False)
-    for msg in findings or ():
-        print(f"geogait {args.command}: warning: {path}: {_short(str(msg))}", file=sys.stderr, flush=True)
+    if not check:
+        return traj
+    (traj,) = _scaled_units([traj], args, length=True)
+    _check_read([traj], path, args)
     return traj
+
+
+def _scaled_units(bouts, args, *, length: bool = False):
+    """The bouts with ``--time-scale`` (seconds per time unit) and ``--cost-scale`` applied, and with
+    ``length``, ``--length-scale`` (file length units per body length; a number) too."""
+    import dataclasses
+
+    import numpy as np
+
+    time_scale, cost_scale = getattr(args, "time_scale", None), getattr(args, "cost_scale", None)
+    for name, v in (("--time-scale", time_scale), ("--cost-scale", cost_scale)):
+        if v is not None:
+            _finite(name, v, low=0.0, what=" (a positive factor)")
+    scale = _length_scale(getattr(args, "length_scale", None)) if length else None
+    if scale in ("body", "none"):
+        raise InputError(f"--length-scale {scale} applies to midline files; give the file's length unit per body "
+                         "length as a number")
+    out = []
+    for b in bouts:
+        changes = {}
+        if time_scale is not None:
+            changes["t"] = np.asarray(b.t, dtype=float) * float(time_scale)
+        if cost_scale is not None and b.cost_rate is not None:
+            changes["cost_rate"] = np.asarray(b.cost_rate, dtype=float) * float(cost_scale)
+        if scale is not None:
+            changes["g"] = np.column_stack([b.g[:, :2] / scale, b.g[:, 2]])
+        out.append(dataclasses.replace(b, **changes) if changes else b)
+    return out
+
+
+def _check_read(bouts, path, args, *, midline: bool = False) -> None:
+    """The one recording check (:func:`geogait.sanity.check_recording`) of what a command read from ``path``.
+
+    Impossible data raises :class:`geogait.sanity.MeasurementError` (exit 2);
+    each soft finding (units, frames, degrees, ...) is printed once to stderr
+    as ``geogait CMD: warning: PATH: ...``, and the command goes on. Run with
+    NumPy's floating-point warnings off (an absurd cell is refused by name).
+    """
+    import numpy as np
+
+    from .sanity import MeasurementWarning, check_recording
+
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeasurementWarning)  # printed below, as the command's own lines
+        findings = check_recording(bouts, forward=True, midline=midline, warn=False)
+    for msg in findings:
+        print(f"geogait {args.command}: warning: {path}: {_short(str(msg))}", file=sys.stderr, flush=True)
 
 
 def _system(name: str, links: int):
@@ -320,8 +373,10 @@ def _check_bumps(where: str, n_bumps, low: int = 1) -> None:
     if isinstance(n_bumps, bool) or not isinstance(n_bumps, int) or not low <= n_bumps <= MAX_BUMPS:
         why = (f" (the bumps of the ellipse + bumps gait overlap {MIN_BUMPS}-fold, so each joint needs at least "
                f"{MIN_BUMPS})" if low == MIN_BUMPS else "")
+        shown = (f"an integer of {len(str(abs(n_bumps)))} digits" if isinstance(n_bumps, int)
+                 and abs(n_bumps) >= 10 ** 15 else _short(repr(n_bumps), 60))
         raise InputError(f"{where}: bumps per joint must be an integer from {low} to {MAX_BUMPS}{why}, "
-                         f"got {n_bumps!r}")
+                         f"got {shown}")
 
 
 def _read_params(path):
@@ -351,11 +406,12 @@ def _read_params(path):
     for key in ("shape_dim", "n_bumps"):
         v = desc.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
-            raise InputError(f"{path}: parametrization {key} must be a positive integer, got {_short(repr(v))}")
+            raise InputError(f"{path}: parametrization {key} must be a positive integer, got {_short(repr(v), 60)}")
+    if isinstance(desc.get("shape_dim"), int) and desc["shape_dim"] > 1000:
+        raise InputError(f"{path}: parametrization shape_dim is {_short(str(desc['shape_dim']), 20)}, not a robot's "
+                         "joint count")
     if isinstance(desc.get("n_bumps"), int):
         _check_bumps(str(path), desc["n_bumps"])
-    if isinstance(desc.get("shape_dim"), int) and desc["shape_dim"] > 1000:
-        raise InputError(f"{path}: parametrization shape_dim {desc['shape_dim']} is not a robot's joint count")
     try:
         par = parametrization_from_dict(desc)
     except (GeogaitError, ValueError, TypeError, KeyError) as exc:
@@ -365,7 +421,11 @@ def _read_params(path):
     if not isinstance(raw, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw):
         raise InputError(f"{path}: 'params' must be a list of numbers, got a JSON {_json_kind(raw)}"
                          + ("" if not isinstance(raw, list) else " with non-numbers in it"))
-    p = np.asarray(raw, dtype=float)
+    try:
+        p = np.asarray(raw, dtype=float)
+    except OverflowError:  # a JSON integer beyond the float range (10**400)
+        raise InputError(f"{path}: 'params' holds a number beyond the float range (about 1.8e308); restore the "
+                         "gait file or write a new one with propose or optimize") from None
     if p.shape != (par.n_params,):
         raise InputError(f"{path}: 'params' has {p.size} numbers; its parametrization ({type(par).__name__}, "
                          f"{par.shape_dim} joints) takes {par.n_params}")
@@ -497,6 +557,74 @@ def _read_lock(lock: Path):
         return None, None
 
 
+#: The name :func:`geogait.fileio.atomic_path` gives a temporary file: ``.<stem>-<12 hex digits>.tmp<suffix>``.
+TEMP_FILE_PATTERN = re.compile(r"\A\..*-[0-9a-f]{12}\.tmp(\.[^./\\]+)?\Z")
+#: Folder levels below an output folder searched for stale temporary files: the output folder, its stage
+#: folders (``before/``, ``after/`` of a coverage run) and their checkpoints' ``.trials/`` folders.
+TEMP_SEARCH_DEPTH = 3
+#: Most directory entries looked at in that search (a huge folder is not walked whole at every run).
+TEMP_SEARCH_ENTRIES = 100_000
+
+
+def remove_stale_temp_files(folder, *, before: float) -> list:
+    """Delete geogait's own temporary files in ``folder`` that are older than ``before``; returns their paths.
+
+    A write through :mod:`geogait.fileio` goes to a temporary file that is
+    renamed onto the target, or removed if the write fails or is interrupted;
+    only a hard kill (SIGKILL, a power cut) leaves one behind. The next run
+    that takes the folder's lock (:func:`output_lock`) calls this: no other
+    geogait run can be writing there then, so a temporary file last modified
+    before the lock was taken is stale. Only regular files whose names match
+    :data:`TEMP_FILE_PATTERN` are removed (never a symbolic link, never
+    another program's file), in ``folder`` and up to
+    :data:`TEMP_SEARCH_DEPTH` levels below it (looking at no more than
+    :data:`TEMP_SEARCH_ENTRIES` entries).
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The output folder.
+    before : float
+        A time (``time.time()`` seconds): files modified at or after it are kept.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+
+    Raises
+    ------
+    None
+        Files that cannot be read or removed are left alone.
+    """
+    import stat
+
+    removed, seen = [], 0
+    pending = [(Path(folder), 0)]
+    while pending and seen < TEMP_SEARCH_ENTRIES:
+        here, depth = pending.pop()
+        try:
+            entries = list(os.scandir(here))
+        except OSError:
+            continue
+        for entry in entries:
+            seen += 1
+            if seen > TEMP_SEARCH_ENTRIES:
+                break
+            try:
+                info = entry.stat(follow_symlinks=False)
+            except OSError:
+                continue
+            if stat.S_ISDIR(info.st_mode):
+                if depth + 1 <= TEMP_SEARCH_DEPTH:
+                    pending.append((Path(entry.path), depth + 1))
+            elif stat.S_ISREG(info.st_mode) and TEMP_FILE_PATTERN.match(entry.name) and info.st_mtime < before:
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
+                    removed.append(Path(entry.path))
+    return removed
+
+
 @contextlib.contextmanager
 def output_lock(folder, *, command: str = "geogait", note=None):
     """Hold ``folder/.geogait.lock`` while the block runs; :class:`OutputLocked` if another run holds it.
@@ -510,8 +638,12 @@ def output_lock(folder, *, command: str = "geogait", note=None):
     clear it if no run is really there. On leaving, the lock is removed if it
     is still ours, and the folder too if this call created it and it is empty. Two runs that both find the same stale lock at the same
     instant could both take it over (the unlink and the create are two
-    steps); a live lock is never taken.
+    steps); a live lock is never taken. Once the lock is taken, the
+    temporary files of earlier runs that were killed before they could
+    remove them are deleted (:func:`remove_stale_temp_files`), with a note.
     """
+    import time
+
     folder = Path(folder)
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
@@ -544,6 +676,15 @@ def output_lock(folder, *, command: str = "geogait", note=None):
         break
     else:  # pragma: no cover - three lost races in a row
         raise OutputLocked(f"{folder} is being taken by other geogait runs; try again or choose another --out")
+    try:
+        taken = os.stat(lock).st_mtime  # the file system's clock, as the temporary files' times
+    except OSError:  # pragma: no cover - the lock file vanished at once
+        taken = time.time()
+    stale = remove_stale_temp_files(folder, before=min(taken, time.time()))
+    if stale:
+        shown = ", ".join(p.name for p in stale[:3]) + (f" and {len(stale) - 3} more" if len(stale) > 3 else "")
+        note(f"removed {len(stale)} temporary file{'s' if len(stale) > 1 else ''} that an interrupted earlier run "
+             f"left in {folder} ({shown})")
     try:
         yield lock
     finally:
@@ -750,7 +891,6 @@ def _read_dataset(args, paths=None):
     import numpy as np
 
     from .recording import as_bouts, recording_from_csv
-    from .sanity import MeasurementWarning, check_trajectory
 
     if args.max_gap < 0:
         raise InputError(f"--max-gap must be a number of frames >= 0, got {args.max_gap}")
@@ -769,7 +909,7 @@ def _read_dataset(args, paths=None):
             if not Path(path).exists():
                 raise FileNotFoundError(f"no such file: {path}")
             if Path(path).suffix == ".npz" or Path(path).is_dir():
-                found = [_read_trial(path, args)]
+                found = [_read_trial(path, args, check=False)]  # checked below, with the others
                 if found[0].interpolated is not None:
                     notes.append(f"{path}: {int(found[0].interpolated.sum())} samples flagged as filled in")
             else:
@@ -792,12 +932,8 @@ def _read_dataset(args, paths=None):
                 raise InputError(f"{path} has the shape columns {list(names)} but {named[0]} has {list(named[1])}; "
                                  "the files of one data set must record the same joints in the same order")
             named = named or (path, tuple(names))
-        for b in found:
-            with np.errstate(over="ignore", invalid="ignore", divide="ignore"), warnings.catch_warnings():
-                warnings.simplefilter("ignore", MeasurementWarning)
-                findings = check_trajectory(b, warn=False)
-            for msg in findings or ():
-                print(f"geogait {args.command}: warning: {path}: {_short(str(msg))}", file=sys.stderr, flush=True)
+        found = _scaled_units(found, args)  # --time-scale, --cost-scale (the length scale is applied above)
+        _check_read(found, path, args, midline=_is_midline(path, args))
         bouts.extend(found)
     bouts = as_bouts(bouts, "geogait fit")  # same joints and channels in every file and bout
     bouts, dropped = _drop_short_bouts(bouts)
@@ -843,6 +979,18 @@ def _count_cycles(bouts) -> float:
     from .pipeline import spectral_cycles
 
     return float(spectral_cycles([b.r for b in bouts]))
+
+
+def _require_cycles(bouts, name: str, floor: float, lower: str = "") -> None:
+    """Refuse (exit 2) a data set whose shapes' spectra count fewer than ``floor`` cycles; ``fit`` and
+    ``propose`` both run it, so that a trial one refuses (e.g. with the heading read as a joint) the other
+    does too. ``lower`` names the option that lowers the floor, where there is one."""
+    counted = _count_cycles(bouts)
+    if counted < floor:
+        raise InputError(f"{name} holds about {counted:.1f} cycles ({sum(b.n_samples for b in bouts)} samples in "
+                         f"{len(bouts)} bout(s)); fitting needs at least {floor:g}: record more cycles{lower}; if "
+                         "the trial has more, check that its columns are what their names say (the heading read as "
+                         "a joint oscillates at no rhythm)")
 
 
 def _fit_phaser(args, bouts):
@@ -915,11 +1063,7 @@ def cmd_fit(args):
     bouts, reading = _read_dataset(args)
     name = ", ".join(str(d) for d in args.data)
     floor = PHASER_MIN_CYCLES if min_cycles is None else min_cycles
-    counted = _count_cycles(bouts)
-    if counted < floor:
-        raise InputError(f"{name} holds about {counted:.1f} cycles ({sum(b.n_samples for b in bouts)} samples in "
-                         f"{len(bouts)} bout(s)); fitting needs at least {floor:g}: record more cycles, or lower "
-                         "the floor with --min-cycles (at the cost of accuracy)")
+    _require_cycles(bouts, name, floor, ", or lower the floor with --min-cycles (at the cost of accuracy)")
     phaser = _fit_phaser(args, bouts)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -1018,6 +1162,11 @@ def _propose_limits(args, traj, n: int):
     need_trial = args.joint_limits is None or args.max_rate is None
     base = None
     if need_trial:
+        from .sanity import limits_trajectory
+
+        traj, why = limits_trajectory(traj)  # commanded set-points only if they agree with the measured shapes
+        if why:
+            print(f"geogait {args.command}: warning: {args.data}: {_short(why)}", file=sys.stderr, flush=True)
         # an absurd commanded set-point overflows its rate: the limits come out huge or infinite, and
         # check_plausible_limits refuses them with a message (not a NumPy RuntimeWarning)
         with np.errstate(over="ignore", invalid="ignore"):
@@ -1059,13 +1208,13 @@ def _propose_limits(args, traj, n: int):
 def cmd_propose(args):
     import numpy as np
 
-    from .hardware import check_plausible_gait, check_plausible_limits, setpoint_table, write_setpoint_table
+    from .hardware import (check_plausible_gait, check_plausible_limits, periodic_rows, setpoint_table,
+                           write_setpoint_table)
     from .objectives import PenalizedDisplacement
     from .optimize import GaitOptimizer
     from .parametrize import EllipseBumps
     from .pipeline import fit_models
     from .predict import model_phases
-    from .runners import RecordedTrialSource
 
     # every number first: a bad option is refused before the trial is read or anything is fitted
     if args.joint_limits is not None and len(args.joint_limits) not in (1, 2):
@@ -1082,7 +1231,10 @@ def cmd_propose(args):
     if args.period is not None:
         _check_table_size(args, args.period)
 
-    traj = _read_trial(args.data, args)
+    traj = _read_trial(args.data, args)  # scaled and checked as fit reads and checks its trials
+    from .phase import PHASER_MIN_CYCLES
+
+    _require_cycles([traj], str(args.data), PHASER_MIN_CYCLES)  # the floor fit applies: both refuse alike
     n = traj.r.shape[1]
     objective = make_objective(args.objective)
     if not isinstance(objective, PenalizedDisplacement) and traj.cost_rate is None:
@@ -1107,12 +1259,13 @@ def cmd_propose(args):
         phi = model_phases(256)
         p0 = par.fit(phi, gait.theta(phi))
         origin = "the gait as executed (estimated from the trial)"
-    cost = _cost_column(args.data, args.cost)
-    source = RecordedTrialSource([args.data], **({} if cost is None else {"cost": cost}))
+    source = _ReadTrialSource(traj)  # the trial as read, scaled and checked (not the file read again)
     opt = GaitOptimizer(source, par, objective, iterations=1, progress=False, threshold=args.threshold,
                         adaptive=False, backtrack=True)
     with _computing(f"could not propose a gait from {args.data}"):
         p1, rec = opt.step(p0, np.random.default_rng(0))
+    if rec.get("step_note"):  # the model's predicted gain was implausible: the step was shortened (issue 25)
+        print(f"geogait propose: warning: {args.data}: {rec['step_note']}", file=sys.stderr, flush=True)
     numbers = {k: rec[k] for k in ("measured_objective", "predicted_objective", "predicted_next", "step_size",
                                    "mahalanobis_limit", "cycles")}
     _require_finite(numbers, f"could not propose a gait from {args.data} (objective {args.objective})")
@@ -1124,16 +1277,23 @@ def cmd_propose(args):
     # the proposal must be one the clamp only trims (within the tolerances of check_plausible_gait, as
     # HardwareTrialSource demands before it sends anything): a runaway step is refused, not flattened
     check_plausible_gait(gait1, limits, period=period, where="the proposed gait")
-    t, raw = setpoint_table(gait1, period=period, rate=args.rate, cycles=args.table_cycles)
-    r = _periodic_clamp(raw, 1.0 / args.rate, limits)  # the table is played over and over: safe when repeated
+    # whole rows span exactly one period (periodic_rows: the played rate is rows / period, at least --rate), so
+    # the repeated table plays the proposed period, not one rounded up to whole rows of 1 / --rate (issue 25)
+    rows = periodic_rows(period, args.rate)
+    t, raw = setpoint_table(gait1, period=period, rate=args.rate, cycles=args.table_cycles, periodic=True)
+    r = _periodic_clamp(raw, period / rows, limits)  # the table is played over and over: safe when repeated
     clamped = int(np.count_nonzero(np.any(r != raw, axis=1)))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     limits_note = {**limits.to_dict(), "from": limits_origin, "clamped_setpoints": clamped,
                    "setpoints": int(len(t)), "periodic": True, "before_playing": BEFORE_PLAYING}
-    extra = dict(objective=args.objective, period_s=period, measured_objective=rec["measured_objective"],
+    table_note = {"rate_hz": rows / period, "requested_rate_hz": float(args.rate), "row_interval_s": period / rows,
+                  "rows_per_cycle": rows, "played_period_s": rows * (period / rows), "cycles": len(t) / rows}
+    extra = dict(objective=args.objective, period_s=period, table=table_note,
+                 measured_objective=rec["measured_objective"],
                  predicted_objective=rec["predicted_objective"], predicted_next=rec["predicted_next"],
-                 step_size=rec["step_size"], source=str(args.data), started_from=origin, limits=limits_note)
+                 step_size=rec["step_size"], source=str(args.data), started_from=origin, limits=limits_note,
+                 step_note=rec.get("step_note", ""))
     _require_finite(extra, f"could not propose a gait from {args.data}")
     write_setpoint_table(out / "setpoints.csv", t, r)
     _write_gait(out / "params.json", par, p1, **extra)
@@ -1141,8 +1301,22 @@ def cmd_propose(args):
            f"model {rec['predicted_objective']:.4g}; proposed gait predicted {rec['predicted_next']:.4g} "
            f"(step {rec['step_size']:.3g}; the full step reaches Mahalanobis distance {rec['mahalanobis_limit']:.3g})\n"
            f"  {limits.describe()} ({limits_origin}); {clamped} of {len(t)} set-points clamped\n"
-           f"  wrote {out / 'setpoints.csv'} ({len(t)} set-points at {args.rate:g} Hz, period {period:.4g} s) "
+           f"  wrote {out / 'setpoints.csv'} ({len(t)} set-points at {rows / period:.6g} Hz, {rows} per cycle "
+           f"of {period:.6g} s) "
            f"and {out / 'params.json'} (pass it as --params next time)", args.quiet)
+
+
+class _ReadTrialSource:
+    """A trial source that returns the trial ``propose`` has read, scaled and checked (a recorded trial
+    cannot be commanded: the gait given to :meth:`run` is ignored, as
+    :class:`geogait.runners.RecordedTrialSource` ignores it)."""
+
+    def __init__(self, trajectory):
+        self.trajectory = trajectory
+
+    def run(self, gait, cycles, rng):
+        """Return the trial (``gait``, ``cycles`` and ``rng`` are not used)."""
+        return self.trajectory
 
 
 def _periodic_clamp(raw, dt: float, limits, *, max_copies: int | None = None):
@@ -1379,34 +1553,76 @@ def _optimize_coverage(args, system, out: Path):
            + f"; wrote {png}, {out / 'optimize.json'}, {out / 'library.json'}", args.quiet)
 
 
+#: Longest plan ``plan --max-letters`` accepts (cycles): each letter is one search step over the words of
+#: --horizon letters (~1000 words for 3 gaits and 4 letters, well under a millisecond), so 10^5 letters stay
+#: within a minute, and no robot runs 10^5 cycles toward one goal without replanning.
+MAX_PLAN_LETTERS = 100_000
+#: Largest |theta| of ``plan --goal`` (radians): a heading is known modulo one turn, and a value beyond
+#: a hundred turns is a unit mistake (degrees times something) rather than a heading.
+MAX_GOAL_HEADING = 200 * math.pi
+
+
+def _check_output_file(option: str, out) -> Path:
+    """The output file ``out`` of ``option``, checked before the command computes anything.
+
+    Its folder must exist and be writable, and ``out`` must not be a folder, so
+    that a long computation never ends in "No such file or directory" naming
+    a temporary file. Returns ``out`` as a ``Path``; raises
+    :class:`~geogait.errors.InputError` naming the option and the fix.
+    """
+    out = Path(out)
+    folder = out.parent
+    if out.is_dir():
+        raise InputError(f"{option} {out} is a folder; give a file name (e.g. {out / 'plan.json'})")
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        raise InputError(f"{option} {out}: the folder {folder} {what}; create it first (mkdir -p {folder}) "
+                         f"or choose another {option}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {out}: the folder {folder} is not writable; choose another {option}")
+    return out
+
+
 def cmd_plan(args):
-    """``plan LIBRARY --goal X Y THETA``: the letters of a library that reach a distant pose."""
+    """``plan LIBRARY --goal X Y THETA``: the letters of a library that reach a distant pose.
+
+    The output file, the goal and the library are checked before the search:
+    a missing ``--out`` folder, a library of an unknown version and a goal
+    beyond the library's reach (:func:`geogait.coverage.check_goal_reach`:
+    further than ``--max-letters`` cycles of the library's longest motion per
+    cycle) are input faults (exit 2).
+    """
     import numpy as np
 
-    from .coverage import CoverageError, plan_word
-    from .fileio import read_json, write_json
+    from .coverage import CoverageError, check_goal_reach, plan_word, read_library
+    from .fileio import write_json
 
-    lib = read_json(args.library, what="library file")
-    if not (isinstance(lib, dict) and lib.get("format") == "geogait-library" and "nets" in lib):
-        raise InputError(f"{args.library} is not a geogait library file (written by `geogait optimize "
-                         "--objective coverage` as library.json)")
     if not all(math.isfinite(x) for x in args.goal):
         raise InputError(f"--goal must be three finite numbers x y theta, got {args.goal}")
+    if abs(args.goal[2]) > MAX_GOAL_HEADING:
+        raise InputError(f"--goal theta {args.goal[2]:.6g} rad is more than {MAX_GOAL_HEADING / (2 * math.pi):.0f} "
+                         "turns; give the goal heading in radians (within a turn)")
     if not 1 <= args.horizon <= 8:
         raise InputError(f"--horizon must be an integer from 1 to 8, got {args.horizon}")
+    if not 1 <= args.max_letters <= MAX_PLAN_LETTERS:
+        raise InputError(f"--max-letters must be an integer from 1 to {MAX_PLAN_LETTERS}, got {args.max_letters}")
+    out = _check_output_file("--out", args.out) if args.out else None
+    lib = read_library(args.library)
+    goal = np.asarray(args.goal, dtype=float)
     try:
-        nets = np.asarray(lib["nets"], dtype=float)
-        plan = plan_word(nets, np.asarray(args.goal, dtype=float), horizon=args.horizon)
-    except (CoverageError, TypeError, ValueError) as exc:
-        raise InputError(f"{args.library}: {exc}") from None
+        check_goal_reach(lib["nets"], goal, max_letters=args.max_letters)
+        plan = plan_word(lib["nets"], goal, horizon=args.horizon, max_letters=args.max_letters)
+    except CoverageError as exc:
+        raise InputError(f"{args.library}: {exc}" + (" (--max-letters)" if "longer plan" in str(exc) else ""))\
+            from None
     result = {"goal": list(args.goal), "letters": list(plan.letters), "labels": list(plan.labels),
               "reached": np.asarray(plan.reached).tolist(), "error": float(plan.error),
               "converged": bool(plan.converged), "message": plan.message}
-    if args.out:
-        write_json(args.out, result, indent=1, nonfinite="null")
+    if out is not None:
+        write_json(out, result, indent=1, nonfinite="null")
     print(f"{len(plan.letters)} cycles: {' '.join(plan.labels) or '(none)'}\nreaches "
           f"{np.round(np.asarray(plan.reached), 4).tolist()}, pose error {plan.error:.4f} ({plan.message})"
-          + (f"\nwrote {args.out}" if args.out else ""), flush=True)
+          + (f"\nwrote {out}" if out is not None else ""), flush=True)
 
 
 #: Grid points per axis that ``geometry`` accepts (the fields are evaluated at n^2 shapes).
@@ -1475,6 +1691,18 @@ def _add_csv_options(p):
                    "(any case, quotes and a byte-order mark ignored)")
 
 
+def _add_unit_options(p, *, length: bool = False):
+    """``--time-scale`` and ``--cost-scale`` (and with ``length``, ``--length-scale``): the units of a trial file."""
+    p.add_argument("--time-scale", type=float, default=None,
+                   help="seconds per time unit of the file (e.g. 0.001 for milliseconds; default: seconds)")
+    p.add_argument("--cost-scale", type=float, default=None,
+                   help="factor on the cost column (e.g. 0.001 for mW, to W; default: as recorded)")
+    if length:
+        p.add_argument("--length-scale", default=None,
+                       help="the file's length unit per body length, a number (x and y are divided by it; "
+                       "default: poses in body lengths)")
+
+
 def _add_output_options(p, default, what, *, quiet="print nothing on success"):
     p.add_argument("--out", default=default, help=f"{what} (default: %(default)s); locked by "
                    f"{LOCK_FILE_NAME} while the command runs")
@@ -1519,9 +1747,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_debug(parser, default=False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     objectives = "; ".join(f"{k}: {v[1]}" for k, v in _objective_table().items())
-    checked = ("The trial is checked when read: impossible data (jumps beyond a physical speed, absurd values, "
-               "a constant cost) is refused (exit 2); suspicious data (angles that look like degrees, a joint "
-               "column that looks like a cost) is reported on stderr as a warning.")
+    checked = ("The trial is checked when read, by the same check in fit and propose "
+               "(geogait.sanity.check_recording), commanded cmd_ columns included: impossible data (jumps beyond "
+               "a physical speed, absurd values, a one-sample heading glitch, a constant cost, fewer than 7 "
+               "cycles) is refused (exit 2); suspicious data (angles that look like degrees, a joint column that "
+               "looks like a cost, a period that suggests time in ms or minutes, poses not in body lengths, a "
+               "mirrored or rotated frame, a cost in other units) is reported on stderr as a warning naming the "
+               "fix (--time-scale, --length-scale, --cost-scale, ...).")
 
     p = sub.add_parser("demo", help="the main job: optimise the 3-link swimmer in simulation (under a minute)",
                        description="Optimise the gait of a noisy simulated 3-link Purcell swimmer from a "
@@ -1590,6 +1822,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--length-scale", default=None,
                    help="the files' length unit per body length (a number), or for midlines 'body' (default: "
                    "the median midline length) or 'none'")
+    _add_unit_options(p)
     g = p.add_argument_group("midline and keypoint files (--midline; .mat files always)")
     g.add_argument("--midline", action="store_true", help="DATA holds midline points (T frames x K points)")
     g.add_argument("--variable", default=None, help="MATLAB variable (dotted path, e.g. worm.posture.skeleton) "
@@ -1649,7 +1882,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"Mahalanobis step threshold, {MIN_THRESHOLD:g} to {MAX_THRESHOLD:g} "
                    "(default: %(default)s, the thesis's)")
     p.add_argument("--rate", type=float, default=50.0,
-                   help=f"set-point rate, Hz, at most {MAX_SETPOINT_RATE:g} (default: %(default)s)")
+                   help=f"set-point rate, Hz, at most {MAX_SETPOINT_RATE:g} (default: %(default)s); the rows are "
+                   "period / N apart with N = ceil(period x rate) per cycle, so that the repeated table plays the "
+                   "period exactly (the rate played is in params.json's table.rate_hz)")
     p.add_argument("--period", type=float, default=None, help="seconds per cycle (default: as recorded)")
     p.add_argument("--table-cycles", type=float, default=1.0, help="cycles in the table (default: %(default)s)")
     p.add_argument("--joint-limits", type=float, nargs="+", default=None, metavar="LIMIT",
@@ -1664,6 +1899,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate-factor", type=float, default=RATE_FACTOR,
                    help="multiple of the trial's peak joint speed for the default --max-rate "
                    "(default: %(default)s)")
+    _add_unit_options(p, length=True)
     _add_csv_options(p)
     _add_output_options(p, "geogait-out/next", "output folder")
     _add_debug(p)
@@ -1713,6 +1949,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal", type=float, nargs=3, required=True, metavar=("X", "Y", "THETA"),
                    help="goal pose in the start's body frame (body lengths, radians)")
     p.add_argument("--horizon", type=int, default=4, help="letters looked ahead (default: %(default)s)")
+    p.add_argument("--max-letters", type=int, default=500,
+                   help=f"longest plan, cycles, at most {MAX_PLAN_LETTERS} (default: %(default)s); a goal further "
+                   "than this many cycles of the library's longest motion per cycle is refused")
     p.add_argument("--out", default=None, help="also write the plan as JSON here")
     _add_debug(p)
     p.set_defaults(func=cmd_plan)
@@ -1769,6 +2008,61 @@ def _startup_handshake() -> None:
     os.close(rfd)
 
 
+#: Functions that read input files: a MemoryError or OverflowError raised under one of them comes from
+#: what a file declares (a crafted size, an absurd number), so it is an input fault (exit 2), not a
+#: computation that failed. geogait's readers by name, and the NumPy, SciPy and standard-library
+#: modules that parse npy/npz, MATLAB, zip, JSON and CSV files by the ends of their file names.
+_READER_FUNCTIONS = frozenset({
+    "read_json", "load_state", "load_npz", "from_csv", "load_trial", "_read_trial", "read_points", "read_modes",
+    "read_library", "load_models", "_read_params", "_read_goals", "_read_midline", "_read_midline_file",
+    "_read_dataset", "load_checkpoint", "_check_checkpoint", "_check_run_config", "read_bounded"})
+_READER_MODULES = (("numpy", "format.py"), ("numpy", "npyio.py"), ("numpy", "_npyio_impl.py"),
+                   ("scipy", "io"), ("", "zipfile.py"), ("json", "decoder.py"), ("", "csv.py"))
+#: Names of a reader's argument that hold the file read (for the message).
+_PATH_LOCALS = ("path", "file", "filename", "fname", "checkpoint", "run_file", "spec")
+
+
+def _input_fault(exc: BaseException):
+    """An :class:`InputError` for a MemoryError / OverflowError raised while a file was read, else None.
+
+    "Unable to allocate 713 TiB" while NumPy reads a member that declares 10^12
+    elements is the file's fault, not a computation that ran out of memory:
+    it is reported as bad input (exit 2) naming the file when the reader's
+    frame says which, never as exit 1.
+    """
+    if not isinstance(exc, (MemoryError, OverflowError)):
+        return None
+    reading, where = False, None
+    tb = exc.__traceback__
+    while tb is not None:
+        code = tb.tb_frame.f_code
+        parts = Path(code.co_filename).parts
+        if code.co_name in _READER_FUNCTIONS and "geogait" in parts:
+            reading = True
+            if where is None:
+                for name in _PATH_LOCALS:
+                    value = tb.tb_frame.f_locals.get(name)
+                    if isinstance(value, (str, os.PathLike)) and not isinstance(value, bool):
+                        where = os.fspath(value)
+                        break
+        elif any((not pkg or pkg in parts) and (code.co_filename.endswith(os.sep + end) or end in parts)
+                 for pkg, end in _READER_MODULES):
+            reading = True
+        tb = tb.tb_next
+    if not reading:
+        return None
+    what = f"reading {where}" if where else "reading the input"
+    if isinstance(exc, MemoryError):
+        text = f"{what} asks for more memory than this machine has ({_short(str(exc) or 'MemoryError', 200)})"
+        why = "the file declares an absurd size: it is crafted or damaged; check or re-create it"
+    else:
+        text = f"{what} met a number beyond the float range ({_short(str(exc), 200)})"
+        why = "the file holds an absurd value: it is crafted or damaged; check or re-create it"
+    err = InputError(f"{text}; {why}")
+    err.__cause__ = exc
+    return err
+
+
 def _classify(exc: BaseException):
     """``(exit code, label, expected)`` of an exception that ended a command."""
     failed = [CommandFailed, FloatingPointError, MemoryError]
@@ -1798,6 +2092,29 @@ def _describe(exc: BaseException) -> str:
     return _short(" ".join(text.split("\n\n")[:1]).strip())
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived while a command ran (exit code 143).
+
+    A subclass of ``KeyboardInterrupt``, so a termination unwinds like Ctrl-C:
+    an atomic write in progress removes its temporary file, the optimizer
+    keeps its checkpoint, a hardware trial stops sending and holds the robot,
+    and the output folder's lock is released. (Without a handler SIGTERM
+    ends the process at once and leaves those behind.)
+    """
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated(f"terminated by signal {signum}")
+
+
+def _install_sigterm():
+    """Turn SIGTERM into :class:`Terminated` while :func:`main` runs; returns the previous handler (or None)."""
+    try:
+        return signal.signal(signal.SIGTERM, _on_sigterm)
+    except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGTERM on this platform
+        return None
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit code (see the module docstring).
 
@@ -1806,10 +2123,12 @@ def main(argv=None) -> int:
     130 interrupted); an exception that is not one of the expected kinds is
     reported as an internal error with a pointer to ``--debug``, which prints
     the traceback too. Argument errors of argparse (and ``--help``) raise
-    ``SystemExit`` as usual.
+    ``SystemExit`` as usual. SIGTERM unwinds like Ctrl-C (:class:`Terminated`:
+    temporary files removed, checkpoint kept, lock released) and exits 143.
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     command, debug = None, "--debug" in argv
+    previous = _install_sigterm()
     try:
         _startup_handshake()
         parser = build_parser()
@@ -1824,14 +2143,16 @@ def main(argv=None) -> int:
             warnings.showwarning = _command_warning(args.command)
             args.func(args)
         return EXIT_OK
-    except KeyboardInterrupt:
-        print(f"geogait{' ' + command if command else ''}: interrupted"
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        print(f"geogait{' ' + command if command else ''}: {'terminated' if terminated else 'interrupted'}"
               + (" (the checkpoint is kept; rerun with --resume)" if command == "optimize" else ""),
               file=sys.stderr, flush=True)
-        return EXIT_INTERRUPTED
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
     except SystemExit:
         raise
     except Exception as exc:  # the one error path: classify, one message, the documented code
+        exc = _input_fault(exc) or exc  # out of memory or overflow while a file was read: the file's fault
         code, label, expected = _classify(exc)
         if debug:
             traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
@@ -1842,6 +2163,10 @@ def main(argv=None) -> int:
                 "" if debug else "; rerun with --debug for the traceback and report it")
         print(f"{name}: {label}: {msg}", file=sys.stderr, flush=True)
         return code
+    finally:
+        if previous is not None:
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

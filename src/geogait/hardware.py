@@ -120,10 +120,12 @@ __all__ = [
     "PLAUSIBLE_TURN_RATE",
     "MEASUREMENT_JUMP_ALLOWANCE",
     "MAX_IMPLAUSIBLE_IN_A_ROW",
+    "MAX_INVALID_IN_A_ROW",
     "MAX_RAMP_DURATION",
     "STATE_WAIT",
     "safety_clamp",
     "setpoint_table",
+    "periodic_rows",
     "write_setpoint_table",
     "ABORTED_SUFFIX",
 ]
@@ -150,6 +152,11 @@ MEASUREMENT_JUMP_ALLOWANCE = 0.05
 #: isolated glitches are dropped and counted; ten in a row (0.1 s at 100 Hz) mean the sensor
 #: or the robot is not doing what the checks assume, and the gait must not go on.
 MAX_IMPLAUSIBLE_IN_A_ROW = 10
+#: Unusable samples in a row (NaN or infinite values, or implausible ones) after which the trial is
+#: aborted (reason ``"invalid"``), the same limit as :data:`MAX_IMPLAUSIBLE_IN_A_ROW` for the same
+#: reason: a sensor that reports NaN ten times in a row has failed, and set-points must not go on
+#: blind (with ``timeout=None`` nothing else would stop them: all 101 of 101 were sent, issue 25).
+MAX_INVALID_IN_A_ROW = MAX_IMPLAUSIBLE_IN_A_ROW
 #: Longest pre-trial ramp, seconds of set-points. A ramp from the reported pose to the gait's
 #: start that would take longer means a wrong max_rate or a robot far from the gait; the
 #: trial is refused (nothing sent) rather than creeping for minutes.
@@ -241,6 +248,7 @@ class TrialAborted(GeogaitError, RuntimeError):
         blocked, for ``timeout`` seconds), ``"error"`` (a callback raised),
         ``"interrupted"`` (KeyboardInterrupt), ``"too few samples"``,
         ``"implausible"`` (too many implausible measurements in a row),
+        ``"invalid"`` (too many unusable measurements, NaN or infinite, in a row),
         ``"no state"`` (no valid joint angles before the trial: nothing was
         sent), ``"refused"`` (the pre-trial ramp would take longer than
         :data:`MAX_RAMP_DURATION`: nothing was sent) or ``"hung"`` (a
@@ -767,8 +775,42 @@ def safety_clamp(setpoints, dt: float, lower=None, upper=None, max_rate=None, st
     return y[:, 0] if one_d else y
 
 
+def periodic_rows(period: float, rate: float) -> int:
+    """Rows per cycle of a periodic set-point table: ``N = ceil(period * rate)`` (at least 2).
+
+    A table meant to be repeated must span a whole cycle in whole rows, or
+    each repetition stretches the cycle: rows ``1 / rate`` apart span
+    ``ceil(period * rate) / rate`` seconds, up to one row more than ``period``
+    (1.7 % at 1.2 s and 50 Hz). With ``N`` rows of ``period / N`` seconds the
+    table plays ``period`` exactly, at ``N / period`` Hz: never slower than
+    ``rate``, faster by less than one row per cycle, so each row's step under
+    a rate limit is never larger than at ``rate``.
+
+    Parameters
+    ----------
+    period : float
+        Seconds per cycle (positive, finite).
+    rate : float
+        The requested set-point rate, Hz (positive, finite).
+
+    Returns
+    -------
+    int
+        ``N``, the rows per cycle; the row interval is ``period / N``.
+
+    Raises
+    ------
+    InputError, InputTypeError
+        If ``period`` or ``rate`` is not a positive finite number (or not a number).
+    """
+    who = "periodic_rows"
+    period = _positive(who, "period", period)
+    rate = _positive(who, "rate", rate)
+    return max(2, int(math.ceil(period * rate * (1 - 1e-9))))
+
+
 def setpoint_table(gait, period: float, rate: float, cycles: float, *, joint_limits=None,
-                   max_rate=None, start=None) -> tuple[np.ndarray, np.ndarray]:
+                   max_rate=None, start=None, periodic: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The set-point stream of ``cycles`` cycles of ``gait``, sampled at ``rate``.
 
     Parameters
@@ -790,30 +832,53 @@ def setpoint_table(gait, period: float, rate: float, cycles: float, *, joint_lim
         played as it is. With ``start`` (the robot's joint angles before the
         table) the first set-point is also within ``max_rate / rate`` of
         ``start``.
+    periodic : bool
+        False (default): rows ``1 / rate`` apart covering
+        ``0 <= t <= cycles * period`` (a one-off stream, as
+        :class:`HardwareTrialSource` plays). True: a table to be repeated
+        cycle after cycle, which plays ``period`` exactly: ``N =``
+        :func:`periodic_rows` rows per cycle, ``period / N`` seconds apart
+        (the actual rate is ``N / period`` Hz, at least ``rate``), and
+        ``round(cycles * N)`` rows, without the closing row at
+        ``cycles * period`` (row 0 of the next repetition). The rate limit of
+        the clamp then applies per ``period / N`` seconds.
 
     Returns
     -------
     t : ndarray (K,)
-        ``k / rate`` seconds for ``k = 0 .. K-1``.
+        ``k / rate`` seconds (``periodic``: ``k * period / N``) for ``k = 0 .. K-1``.
     r : ndarray (K, n)
         Set-points, radians.
+
+    Raises
+    ------
+    InputError, InputTypeError
+        If ``period``, ``rate`` or ``cycles`` is not a positive finite number (or not a number).
+    ValueError
+        If the table would have fewer than two set-points.
     """
     who = "setpoint_table"
     period = _positive(who, "period", period)
     rate = _positive(who, "rate", rate)
     cycles = _positive(who, "cycles", cycles)
-    K = int(math.floor(cycles * period * rate + 1e-9)) + 1
+    if periodic:
+        rows = periodic_rows(period, rate)
+        dt = period / rows
+        K = int(round(cycles * rows))
+    else:
+        dt = 1.0 / rate
+        K = int(math.floor(cycles * period * rate + 1e-9)) + 1
     if K < 2:
         raise ValueError(f"{who}: cycles * period * rate = {cycles * period * rate:g} gives fewer than "
                          f"two set-points; raise the rate or the number of cycles")
-    t = np.arange(K) / rate
+    t = np.arange(K) * dt if periodic else np.arange(K) / rate
     r = _evaluate_gait(who, gait, 2 * np.pi * t / period)
     if isinstance(joint_limits, JointLimits) and max_rate is None:
         max_rate = joint_limits.max_rate
     if joint_limits is not None or max_rate is not None:
         lower, upper = _split_joint_limits(who, joint_limits)
         _limit_arrays(who, lower, upper, max_rate, r.shape[1], _LIMIT_NAMES)
-        r = safety_clamp(r, 1.0 / rate, lower, upper, max_rate, start=start)
+        r = safety_clamp(r, dt, lower, upper, max_rate, start=start)
     return t, r
 
 
@@ -939,6 +1004,8 @@ class _Samples:
         self.cost: list[float] = []  # NaN where a sample had no cost rate
         self.duplicates = self.invalid = self.implausible = 0
         self.implausible_run = 0  # implausible samples since the last accepted one
+        self.unusable_run = 0  # invalid (NaN/inf) or implausible samples since the last accepted one
+        self.last_invalid = ""
         self.last_bad = ""
         self.ref: tuple[np.ndarray, np.ndarray] | None = None  # (r, g) of the last accepted sample
         self.keep = True
@@ -1007,6 +1074,10 @@ class _Samples:
         t, g, r, c = self._parse(sample)
         if not (np.isfinite(t) and np.isfinite(g).all() and np.isfinite(r).all()) or np.isinf(c):
             self.invalid += 1
+            self.unusable_run += 1
+            bad = [name for name, ok in (("t", np.isfinite(t)), ("g", np.isfinite(g).all()),
+                                         ("r", np.isfinite(r).all()), ("cost_rate", not np.isinf(c))) if not ok]
+            self.last_invalid = f"{', '.join(bad)} not finite"
             return False
         if not t > self.last_t:
             self.duplicates += 1
@@ -1017,9 +1088,10 @@ class _Samples:
         if why:
             self.implausible += 1
             self.implausible_run += 1
+            self.unusable_run += 1
             self.last_bad = f"sample at t = {t:.6g}: {why}"
             return False
-        self.implausible_run = 0
+        self.implausible_run = self.unusable_run = 0
         self.last_t = t
         self.ref = (r, g)
         if self.keep:
@@ -1191,7 +1263,11 @@ class HardwareTrialSource:
     :data:`PLAUSIBLE_BODY_SPEED` or the heading faster than
     :data:`PLAUSIBLE_TURN_RATE` (each plus :data:`MEASUREMENT_JUMP_ALLOWANCE`
     for noise). :data:`MAX_IMPLAUSIBLE_IN_A_ROW` in a row abort the trial
-    (reason ``"implausible"``).
+    (reason ``"implausible"``). Samples with NaN or infinite values are
+    dropped and counted (``n_invalid``); :data:`MAX_INVALID_IN_A_ROW` unusable
+    samples in a row (invalid or implausible) abort the trial (reason
+    ``"invalid"``): sending stops, ``on_abort`` holds the robot and the data
+    is saved, with or without a ``timeout``.
     """
 
     def __init__(self, send_setpoint: Callable[[float, np.ndarray], None],
@@ -1366,6 +1442,11 @@ class HardwareTrialSource:
                 raise _Stop("implausible", f"{samples.implausible_run} implausible samples in a row "
                                            f"(last: {samples.last_bad}); check the sensors, units and "
                                            f"max_rate")
+            if samples.unusable_run >= MAX_INVALID_IN_A_ROW:
+                raise _Stop("invalid", f"{samples.unusable_run} unusable samples in a row from read_state "
+                                       f"(NaN or infinite values, or implausible; last invalid: "
+                                       f"{samples.last_invalid or 'none'}); sending stopped: the robot's "
+                                       f"feedback failed, check its sensors and read_state")
         return accepted
 
     def _joint_roles(self, who: str, n_u: int) -> np.ndarray:

@@ -60,6 +60,11 @@ missing-frame markers).
 Files are data, never code: npz/npy files are read with
 ``allow_pickle=False`` and MATLAB files with :func:`scipy.io.loadmat`
 (MATLAB v5/v6/v7 files; v7.3 files are HDF5 and are refused with a hint).
+Reads are bounded: before a file is loaded, the sizes it declares are
+checked by :func:`geogait.fileio.check_numpy_file` or
+:func:`geogait.fileio.check_matlab` (CSV: :func:`geogait.fileio.check_text_file`)
+against the read limit (256 MiB of data per file, environment variable
+``GEOGAIT_MAX_READ_MB``), so a decompression bomb is refused, not loaded.
 """
 
 from __future__ import annotations
@@ -68,12 +73,14 @@ import math
 import os
 import re
 import zipfile
+import zlib
 from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
 
 from .errors import InputError
+from .fileio import check_matlab, check_numpy_file, check_text_file
 
 __all__ = [
     "MidlineError",
@@ -95,6 +102,11 @@ MIN_POINTS = 3
 #: (2008, PLoS Comput. Biol. 4:e1000028) found that four "eigenworms" carry about 95 % of the
 #: variance of a crawling C. elegans' tangent angles.
 STEPHENS_N_MODES = 4
+#: Norms a mode (one row of a mode matrix) may have: eigenworms (Stephens et al. 2008) and principal
+#: modes have norm 1, and a mode amplitude is the tangent angles' size over the mode's norm, so a norm
+#: beyond 1e6 either way gives amplitudes of micro- or mega-radians: a unit mistake (issue 25: modes
+#: x 1e300 gave amplitudes of 1e-300, and the fit failed with "channel 0 does not oscillate").
+MODE_NORM_RANGE = (1e-6, 1e6)
 #: Where a Worm Tracker 2 features file (Yemini et al. 2013, Nature Methods 10:877; the MRC LMB
 #: single-worm database) keeps the skeleton: a struct with fields x and y of shape (49, T),
 #: microns, head first.
@@ -457,6 +469,12 @@ def _parse_modes(modes: Any, n_modes: Any, n_angles: int, shape: str, where: str
         )
     if not np.isfinite(E).all():
         raise MidlineError(f"{where}: modes has NaN or infinite entries; pass a finite mode matrix")
+    norms = np.sqrt(np.sum((E / max(1.0, float(np.abs(E).max()))) ** 2, axis=1)) * max(1.0, float(np.abs(E).max()))
+    odd = np.flatnonzero((norms < MODE_NORM_RANGE[0]) | (norms > MODE_NORM_RANGE[1]))
+    if odd.size:  # the amplitudes scale as 1 / norm: x 1e300 gave amplitudes of 1e-300 ("does not oscillate")
+        raise MidlineError(f"{where}: mode {int(odd[0]) + 1} has norm {norms[odd[0]]:.3g}, outside "
+                           f"{MODE_NORM_RANGE[0]:g}..{MODE_NORM_RANGE[1]:g} (eigenworms and principal modes have "
+                           "norm 1); the mode file is in absurd units: divide each mode by its norm")
     if n_modes is not None:
         if n_modes > E.shape[0]:
             raise MidlineError(
@@ -886,8 +904,11 @@ def read_points(path: str | os.PathLike, *, fmt: str | None = None, variable: st
     :class:`MidlineError` for a missing variable, key or column (listing
     what the file has), coordinates of the wrong shape or not numeric, too
     few points, bad time stamps or frame rate, and files that are not what
-    their format says (pickles are never loaded). ``OSError`` (a missing
-    file) propagates.
+    their format says (pickles are never loaded), and for files that
+    declare or decompress to more data than the read limit
+    (:func:`geogait.fileio.max_read_bytes`, environment variable
+    ``GEOGAIT_MAX_READ_MB``; CSV files larger than it). ``OSError`` (a
+    missing file) propagates.
     """
     path = os.fspath(path)
     where = f"read_points({path!r})"
@@ -1023,9 +1044,10 @@ def _read_points_npz(path: str, variable: str | None, x: str, y: str, time: str 
             f"{where}: not an .npz or .npy file (the file is {what}); save the points with "
             f"numpy.savez(path, points=points) (pickled data is never loaded)"
         )
+    check_numpy_file(path, where=where, error=MidlineError)  # declared sizes, before decompressing
     try:
         data = np.load(path, allow_pickle=False)
-    except (ValueError, EOFError, OSError, zipfile.BadZipFile) as exc:
+    except (ValueError, EOFError, OSError, zipfile.BadZipFile, zlib.error, NotImplementedError) as exc:
         raise MidlineError(
             f"{where}: cannot read the file as npz/npy ({_short(exc)}); geogait never unpickles "
             f"data: save plain numeric arrays with numpy.savez"
@@ -1041,7 +1063,7 @@ def _read_points_npz(path: str, variable: str | None, x: str, y: str, time: str 
         def member(key: str) -> np.ndarray:
             try:
                 return data[key]
-            except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+            except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError) as exc:
                 raise MidlineError(
                     f"{where}: the array {key!r} cannot be read ({_short(exc)}); it needs pickle "
                     f"or the file is corrupt: store plain numeric arrays"
@@ -1096,6 +1118,7 @@ def _load_mat(path: str, where: str, squeeze: bool = True) -> dict[str, Any]:
             f"{where}: this is a MATLAB v7.3 (HDF5) file, which scipy.io.loadmat cannot read; "
             f"save it in MATLAB with save(..., '-v7'), or export the points to CSV or npz"
         )
+    check_matlab(path, where=where, error=MidlineError)  # declared and decompressed sizes, with bounded memory
     try:
         return scipy.io.loadmat(path, squeeze_me=squeeze, struct_as_record=False)
     except Exception as exc:  # noqa: BLE001 - a parser of untrusted bytes fails in many ways
@@ -1208,7 +1231,9 @@ def read_modes(path: str | os.PathLike, variable: str | None = None, *, fmt: str
     refuses it otherwise. Pass the result as ``modes=`` to
     :func:`points_to_pose_shape`. Raises :class:`MidlineError` for a missing
     variable (listing what the file has), a non-numeric, non-finite or
-    non-2-D matrix, or a file that is not what its format says.
+    non-2-D matrix, a file that is not what its format says, or a file
+    holding more data than the read limit (``GEOGAIT_MAX_READ_MB``, see
+    :func:`geogait.fileio.max_read_bytes`).
     """
     path = os.fspath(path)
     where = f"read_modes({path!r})"
@@ -1235,6 +1260,7 @@ def read_modes(path: str | os.PathLike, variable: str | None = None, *, fmt: str
             head = fh.read(8)
         if not (head.startswith(_ZIP_MAGIC) or head.startswith(_NPY_MAGIC)):
             raise MidlineError(f"{where}: not an .npz or .npy file; save the modes with numpy.savez")
+        check_numpy_file(path, where=where, error=MidlineError)
         try:
             data = np.load(path, allow_pickle=False)
             if isinstance(data, np.ndarray):
@@ -1251,7 +1277,7 @@ def read_modes(path: str | os.PathLike, variable: str | None = None, *, fmt: str
                     if variable not in files:
                         raise MidlineError(f"{where}: no array {variable!r}; the file holds {_shown(files)}")
                     value = data[variable]
-        except (ValueError, EOFError, OSError, zipfile.BadZipFile) as exc:
+        except (ValueError, EOFError, OSError, zipfile.BadZipFile, zlib.error, NotImplementedError) as exc:
             if isinstance(exc, MidlineError):
                 raise
             raise MidlineError(
@@ -1259,6 +1285,7 @@ def read_modes(path: str | os.PathLike, variable: str | None = None, *, fmt: str
                 f"store a plain numeric array"
             ) from None
     else:
+        check_text_file(path, where=where, error=MidlineError)  # np.loadtxt reads the file whole
         try:
             value = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
         except ValueError as exc:

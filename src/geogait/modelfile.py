@@ -39,8 +39,8 @@ import numpy as np
 
 from .fileio import PICKLE_MAGIC, ZIP_MAGIC, FileFormatError, StateTypeError, load_state, save_state
 
-__all__ = ["save_models", "load_models", "readers", "MODEL_FILE_FORMAT", "MODEL_FILE_VERSION",
-           "MODEL_FILE_NAME"]
+__all__ = ["save_models", "load_models", "readers", "check_model_data", "MODEL_FILE_FORMAT", "MODEL_FILE_VERSION",
+           "MODEL_FILE_NAME", "MAX_STATE_MAGNITUDE", "MAX_STATE_INTEGER"]
 
 #: format tag of a model file (inside the state; the container is a geogait state file)
 MODEL_FILE_FORMAT = "geogait-models"
@@ -50,6 +50,23 @@ MODEL_FILE_VERSION = 1
 MODEL_FILE_NAME = "model.npz"
 
 _ENTRY_TYPES = ("none", "array", "group", "object", "list", "tuple", "dict", "value")
+
+#: Largest |value| a model file may hold in any array or number (issue 25, item 4). The geometry's
+#: standard error (``geogait.geometry.data``) multiplies four stored values (J S U J) and sums over
+#: the (k P)^2 coefficient pairs; with every factor at most 1e60 the products stay below 1e240,
+#: about 1e68 below float64's overflow at 1.8e308. No fitted quantity of a robot or an animal in any
+#: units comes near (a cost in nanowatts of a kilowatt robot is 1e12, squared 1e24), so a larger value
+#: is a tampered or corrupted file, not data.
+MAX_STATE_MAGNITUDE = 1e60
+#: Largest integer a model file may hold (counts, indices, orders, events): 2**31 - 1. Every count
+#: a fit produces is far below it (samples of a recording, cycles, phases); a larger one is crafted
+#: and would overflow the int32 index types of NumPy's and the platform's C code.
+MAX_STATE_INTEGER = 2**31 - 1
+#: Scalar entries that may be NaN: the gait estimate's ``n_cycles`` (unknown for an estimate built
+#: from a user's gait, :class:`geogait.gait.GaitEstimate`).
+_NONFINITE_SCALARS = frozenset({"n_cycles"})
+#: Integer entries with a bound of their own beyond :data:`MAX_STATE_INTEGER`, by key.
+_INTEGER_BOUNDS = {"order": "MAX_FOURIER_ORDER", "n_phases": "MAX_N_PHASES"}
 
 
 def readers() -> dict:
@@ -172,6 +189,7 @@ def load_models(path):
     unknown = sorted(set(stored) - set(known))
     if unknown:
         raise bad(f"has fields {unknown} this geogait does not know (written by a newer geogait?)")
+    check_model_data(stored, name)
     table = readers()
     kwargs = {}
     for field_name, f in known.items():
@@ -184,6 +202,116 @@ def load_models(path):
         return FittedModels(**kwargs)
     except (ValueError, TypeError) as exc:
         raise bad(f"holds inconsistent models ({exc})") from None
+
+
+def check_model_data(fields: dict, name: str = "model file") -> None:
+    """Check every number of a model file's stored fields as data, before any object is rebuilt.
+
+    Parameters
+    ----------
+    fields : dict
+        The ``"fields"`` entry of a model file's state (as :func:`geogait.fileio.load_state`
+        returns it): entries ``{"type": ..., "value"/"items": ...}`` of :func:`save_models`.
+    name : str
+        The file's name, for the messages.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    FileFormatError
+        Naming the file and the field (a dotted path such as
+        ``connection.fitted.coef_cov``) when an array holds complex values,
+        NaN or infinities (only the gait estimate's ``n_cycles`` may be NaN),
+        or a magnitude beyond :data:`MAX_STATE_MAGNITUDE`; when an integer is
+        beyond :data:`MAX_STATE_INTEGER`; or when an ``order`` or ``n_phases``
+        entry is not an integer within
+        :data:`geogait.models.local.MAX_FOURIER_ORDER` /
+        :data:`~geogait.models.local.MAX_N_PHASES`. Covariances are checked
+        further (symmetric, positive semi-definite) by the models' ``from_state``.
+    """
+    from .models import local
+
+    bounds = {"order": (0, local.MAX_FOURIER_ORDER), "n_phases": (3, local.MAX_N_PHASES)}
+    fix = "the file was altered or corrupted; re-run `geogait fit` to write a new model file"
+
+    def bad(path, reason):
+        return FileFormatError(f"model file {name!r}: field {path} {reason}; {fix}")
+
+    def number(value, path, key):
+        if isinstance(value, bool):
+            return
+        if key in bounds and value is not None:
+            low, high = bounds[key]
+            if not isinstance(value, int) or not low <= value <= high:
+                raise bad(path, f"must be an integer from {low} to {high} ({_INTEGER_BOUNDS[key]}), "
+                                f"got {_shown(value)}")
+        if isinstance(value, int):
+            if abs(value) > MAX_STATE_INTEGER:
+                raise bad(path, f"is the integer {_shown(value)}, beyond MAX_STATE_INTEGER = {MAX_STATE_INTEGER}")
+        elif isinstance(value, float):
+            if not np.isfinite(value):
+                if key not in _NONFINITE_SCALARS or not np.isnan(value):
+                    raise bad(path, f"is {value!r}; it must be finite")
+            elif abs(value) > MAX_STATE_MAGNITUDE:
+                raise bad(path, f"is {value:.6g}, beyond the plausible magnitude MAX_STATE_MAGNITUDE = "
+                                f"{MAX_STATE_MAGNITUDE:g}")
+
+    def array(value, path):
+        if value.dtype.kind == "c":
+            raise bad(path, "holds complex values; a model file holds real numbers only")
+        if value.dtype.kind == "f" and value.size:
+            finite = np.isfinite(value)
+            if not finite.all():
+                idx = np.unravel_index(int(np.argmin(finite)), value.shape)
+                raise bad(path, f"holds {float(value[idx])!r} at index {list(map(int, idx))}; it must be finite")
+            top = float(np.max(np.abs(value)))
+            if top > MAX_STATE_MAGNITUDE:
+                raise bad(path, f"holds a value of magnitude {top:.6g}, beyond the plausible "
+                                f"MAX_STATE_MAGNITUDE = {MAX_STATE_MAGNITUDE:g}")
+        elif value.dtype.kind in "iu" and value.size:
+            top = int(np.max(np.abs(value.astype(np.float64))))
+            if top > MAX_STATE_INTEGER:
+                raise bad(path, f"holds the integer {top}, beyond MAX_STATE_INTEGER = {MAX_STATE_INTEGER}")
+
+    def plain(value, path, key):
+        """A nested to_state() dict / list / array / scalar."""
+        if isinstance(value, np.ndarray):
+            array(value, path)
+        elif isinstance(value, dict):
+            for k, v in value.items():
+                plain(v, f"{path}.{k}", k)
+        elif isinstance(value, list):
+            for i, v in enumerate(value):
+                plain(v, f"{path}[{i}]", key)
+        elif isinstance(value, (int, float)) or value is None:
+            number(value, path, key)
+
+    def entry(e, path, key):
+        if not isinstance(e, dict):
+            return  # malformed entries are named by _decode
+        kind = e.get("type")
+        if kind in ("list", "tuple") and isinstance(e.get("items"), list):
+            for i, v in enumerate(e["items"]):
+                entry(v, f"{path}[{i}]", key)
+        elif kind == "dict" and isinstance(e.get("items"), dict):
+            for k, v in e["items"].items():
+                entry(v, f"{path}[{k!r}]", k)
+        elif kind in ("array", "object", "value", "group") and "value" in e:
+            plain(e["value"], path, key)
+
+    if not isinstance(fields, dict):
+        return
+    for field_name, e in fields.items():
+        entry(e, field_name, field_name)
+
+
+def _shown(value) -> str:
+    """``repr(value)``, shortened for a message (a crafted integer may have hundreds of digits)."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:20]}...({len(text)} characters)"
 
 
 def _decode(entry, table, bad, where):

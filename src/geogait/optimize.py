@@ -87,6 +87,7 @@ from .phase import PHASER_MIN_CYCLES
 from .pipeline import fit_models
 from .predict import model_phases, predict_cycle, predict_suds_cycle
 from .progress import get_reporter
+from .steps import (IMPLAUSIBLE_GAIN_FACTOR, IMPLAUSIBLE_GAIN_HALVINGS, plausible_gain)
 from .steps import (STEP_RULES, exact_distance, natural_step, parameter_metric, quasi_newton_step, shape_jacobian,
                     trust_region_step, whitening)
 from .trials import TrialData, pooled_models
@@ -144,6 +145,16 @@ DEFAULT_INITIAL_RADIUS = 4.0
 DEFAULT_MOMENTUM = 0.5
 #: 3: the run's trials are saved beside the checkpoint (``<checkpoint>.trials/``) for pooling.
 _CHECKPOINT_VERSION = 3
+#: Largest |parameter| a checkpoint's history may hold (issue 25, item 4). A gait parameter is an
+#: offset, an amplitude or a bump height in radians (bounded through the gait by
+#: :func:`geogait.hardware.check_plausible_gait`, |r| <= 4 pi) or a phase in radians, which moves by a
+#: fraction of a radian per step; 1e3 rad is about 160 turns of a phase, beyond any run's drift.
+MAX_CHECKPOINT_PARAMETER = 1e3
+#: Relative tolerance with which a saved trial, fitted again on resume, must reproduce the cycles and
+#: the measured objective its iteration recorded. The fits are deterministic (the same data give the
+#: same numbers, bit for bit, with one BLAS); 1e-6 allows for a different thread count of the BLAS
+#: while a trial file that was edited (converted to degrees, swapped with another) is off by far more.
+TRIAL_REPLAY_RTOL = 1e-6
 #: The options that make :class:`GaitOptimizer` follow the thesis's rule (§2.6.2) exactly: a
 #: fixed threshold, the plain gradient direction, each step from the newest trial alone.
 THESIS_RULE = {"adaptive": False, "momentum": 0.0, "pool": 0, "reject": False, "step_rule": "gradient",
@@ -404,7 +415,9 @@ class IterationRecord:
     ``n_pooled`` the number of trials whose samples entered the models of
     each gait (:mod:`geogait.trials`), ``model`` the automatic model choice
     (``model_choice=True``: the connection model chosen by held-out Gamma
-    and every candidate's score, :class:`~geogait.models.selection.ModelChoice`). Indexing by field name
+    and every candidate's score, :class:`~geogait.models.selection.ModelChoice`), ``step_note`` why the
+    proposed step was shortened (empty when it was not: a predicted gain beyond
+    :func:`~geogait.steps.plausible_gain`). Indexing by field name
     (``record["radius"]``) is supported (with ``get``, ``keys``, ``items``),
     as for the dicts of earlier versions.
     """
@@ -431,6 +444,7 @@ class IterationRecord:
     best: int = -1
     best_objective: float = float("nan")
     best_se: float = float("nan")
+    step_note: str = ""
 
     def __getitem__(self, key):
         if key not in self.__dataclass_fields__:
@@ -565,6 +579,89 @@ def _callback_style(callback) -> str:
     required = [p for p in params.values()
                 if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is p.empty]
     return "legacy" if len(required) >= 2 else "positional"
+
+
+#: How each field of a saved :class:`IterationRecord` is checked on resume (:func:`_check_record_fields`):
+#: ``finite`` a finite number, ``number`` a number or null (NaN written by strict JSON), ``bool``, ``int``,
+#: ``net`` a pose (a list of finite numbers), ``model`` a JSON object, ``note`` a string;
+#: per-gait fields (a list of K values for a library) are marked with ``gait_``.
+_RECORD_FIELD_TYPES = {
+    "measured_objective": "number", "measured_se": "number", "predicted_objective": "number",
+    "predicted_next": "number", "step_size": "gait_finite", "mahalanobis_limit": "gait_finite",
+    "gradient_norm": "gait_number", "phase_offset": "gait_finite", "regularised": "gait_bool",
+    "radius": "finite", "cycles": "finite", "measured_net": "gait_net", "measured_cost": "gait_number",
+    "cycles_used": "number", "wall_time_s": "number", "accepted": "bool", "incumbent": "int",
+    "n_pooled": "gait_int", "model": "gait_model", "best": "int", "best_objective": "number",
+    "best_se": "number", "step_note": "note",
+}
+
+
+def _check_record_fields(d, i: int, n_gaits: int, is_library: bool, where: str) -> None:
+    """Refuse a checkpoint's iteration record ``i`` (a JSON object) whose fields lack or have the wrong types.
+
+    Required fields (those without a default in :class:`IterationRecord`)
+    must be present; every field present must be of its type in
+    :data:`_RECORD_FIELD_TYPES` (``phase_offset: null`` is refused: an offset
+    is always a finite number). Raises :class:`CheckpointError` naming the file
+    and ``history.records[i].<field>``.
+    """
+    import math
+
+    if not isinstance(d, dict):
+        raise CheckpointError(f"{where} has a malformed iteration record history.records[{i}] "
+                              f"(a {type(d).__name__}, not a JSON object)")
+    required = [f.name for f in dataclasses.fields(IterationRecord)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    missing = [name for name in required if name not in d]
+    if missing:
+        raise CheckpointError(f"{where}: history.records[{i}] lacks {missing}; the checkpoint was altered or "
+                              "damaged: restore it, or start again in another --out")
+
+    def ok(kind, v):
+        if kind == "finite":
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if kind == "number":
+            return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isinf(v))
+        if kind == "bool":
+            return isinstance(v, bool)
+        if kind == "int":
+            return isinstance(v, int) and not isinstance(v, bool) and -1 <= v <= i
+        if kind == "net":
+            return (isinstance(v, list) and len(v) > 0
+                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v))
+        if kind == "model":
+            return isinstance(v, dict)
+        if kind == "note":
+            return isinstance(v, str)
+        return True
+
+    for name, kind in _RECORD_FIELD_TYPES.items():
+        if name not in d:
+            continue
+        v = d[name]
+        per_gait = kind.startswith("gait_")
+        base = kind[5:] if per_gait else kind
+        if per_gait and base == "int":
+            base = "count"
+        if per_gait:
+            values = v if is_library else [v]
+            good = ((not is_library or (isinstance(v, list) and len(v) == n_gaits))
+                    and all(_count_ok(x) if base == "count" else ok(base, x) for x in values))
+        else:
+            good = ok(base, v)
+        if not good:
+            shown = repr(v)
+            shown = shown if len(shown) <= 60 else shown[:57] + "..."
+            per = f" ({n_gaits} values, one per gait)" if per_gait and is_library else ""
+            expected = {"finite": "a finite number", "number": "a number or null", "bool": "true or false",
+                        "int": f"an iteration index from -1 to {i}", "net": "a pose (a list of finite numbers)",
+                        "model": "a JSON object", "note": "a string", "count": "a count >= 0"}[base]
+            raise CheckpointError(f"{where}: history.records[{i}].{name} is {shown}, not {expected}{per}; the "
+                                  "checkpoint was altered or damaged: restore it, or start again in another --out")
+
+
+def _count_ok(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool) and x >= 0
 
 
 @dataclass
@@ -806,8 +903,13 @@ class GaitOptimizer:
             regs.append(bool(reg))
             pooled.append(int(n_pooled))
             choices.append(choice)
+        base_cycles = min(len(t.lengths) for t in memory.rounds[base])
+        base_value, base_se = memory.measured[base], memory.measured_se[base]
         P_next, predicted, predicted_next, alphas, zs, grad_norms = self._propose(P_base, models, radius, prev_steps,
                                                                                   pooled)
+        P_next, predicted_next, alphas, zs, note = self._plausible_step(P_base, P_next, models, predicted,
+                                                                        predicted_next, alphas, zs,
+                                                                        (base_value, base_se, base_cycles))
         memory.last_step = P_next - P_base
         record = IterationRecord(
             measured_objective=measured, measured_se=measured_se, predicted_objective=predicted,
@@ -817,7 +919,8 @@ class GaitOptimizer:
             measured_net=self._per_gait([n.tolist() for n in mean_nets]),
             measured_cost=self._per_gait([float(c) for c in mean_lengths]),
             accepted=bool(accepted), incumbent=int(base), n_pooled=self._per_gait(pooled),
-            model=self._per_gait(choices), best=int(best), best_objective=float(best_value), best_se=float(best_se))
+            model=self._per_gait(choices), best=int(best), best_objective=float(best_value), best_se=float(best_se),
+            step_note=note)
         memory.last_record = record
         return (P_next[0] if not self.is_library else P_next), record
 
@@ -1005,6 +1108,44 @@ class GaitOptimizer:
         predicted_next = float(_finite_rows(self.library, np.concatenate([pr.net for pr in nxt])[None],
                                             np.concatenate([pr.cost for pr in nxt])[None])[0])
         return P_next, predicted, predicted_next, alphas, zs, grad_norms
+
+    def _plausible_step(self, P, P_next, models, predicted, predicted_next, alphas, zs, trial):
+        """Shorten a step whose predicted gain is beyond what the trial makes plausible (:func:`~geogait.steps.plausible_gain`).
+
+        ``trial`` is ``(measured, measured_se, cycles)`` of the round the step
+        starts from. The step ``P_next - P`` is halved up to
+        :data:`~geogait.steps.IMPLAUSIBLE_GAIN_HALVINGS` times until the models'
+        predicted gain is within the bound for the shortened step's Mahalanobis
+        distance (Z scales with the square of the step); if none is, the
+        shortest is taken. Returns ``(P_next, predicted_next, alphas, zs,
+        note)``; ``note`` is empty, and everything unchanged, when the full step
+        is plausible.
+        """
+        measured, measured_se, cycles = trial
+        z_full = float(max(zs)) if zs else 0.0
+        gain = predicted_next - predicted
+        if not np.isfinite(gain) or gain <= plausible_gain(measured, measured_se, cycles, z_full):
+            return P_next, predicted_next, alphas, zs, ""
+        fr = 0.5 ** np.arange(1, IMPLAUSIBLE_GAIN_HALVINGS + 1)
+        cand = P[None] + fr[:, None, None] * (P_next - P)[None]  # (F, K, P)
+        preds = [m.predict(cand[:, k]) for k, m in enumerate(models)]
+        nets = np.stack([pr.net for pr in preds], axis=1)
+        costs = np.stack([pr.cost for pr in preds], axis=1)
+        values = np.asarray(_finite_rows(self.library, nets, costs), dtype=float)
+        gains = values - predicted
+        limits = np.array([plausible_gain(measured, measured_se, cycles, z_full * f**2) for f in fr])
+        ok = np.flatnonzero(np.isfinite(gains) & (gains <= limits))
+        pick = int(ok[0]) if ok.size else len(fr) - 1
+        f = float(fr[pick])
+        scale = limits[0] / IMPLAUSIBLE_GAIN_FACTOR  # the trial's scale at the full step's Z
+        note = (f"the model predicted a gain of {gain:.4g} for the full step (Mahalanobis distance {z_full:.3g}), "
+                f"more than IMPLAUSIBLE_GAIN_FACTOR = {IMPLAUSIBLE_GAIN_FACTOR:g} times the trial's scale "
+                f"{scale:.3g} (the larger of |measured objective| {abs(measured):.3g} and sqrt(Z) times the "
+                f"single-cycle scatter {measured_se * np.sqrt(max(cycles, 1)):.3g}); the step was shortened to "
+                f"{f:g} of its length (predicted gain {gains[pick]:.4g}")
+        note += ")" if ok.size else ", still beyond the trial's scale: check the trial's units and frame)"
+        new_next = values[pick]
+        return (cand[pick], float(new_next), [a * f for a in alphas], [z * f**2 for z in zs], note)
 
     def _library_fraction(self, P, P_next, models, alphas, zs):
         """The fraction of the combined step ``P_next - P`` (:data:`LIBRARY_FRACTIONS`) the models predict best.
@@ -1240,7 +1381,10 @@ class GaitOptimizer:
                     raise CheckpointError(f"GaitOptimizer: checkpoint {self.checkpoint} needs the trial {path}, "
                                           "which is missing (the run pools its earlier trials); restore the "
                                           f"{self.trials_dir.name} directory beside the checkpoint, or start again")
-                trials.append(self._trial_data(P[k], Trajectory.load_npz(path), memory))
+                trajectory = Trajectory.load_npz(path)
+                self._check_saved_trial(trajectory, path, P[k], i, k, trials_so_far=memory.rounds)
+                trials.append(self._trial_data(P[k], trajectory, memory))
+            self._check_replay(trials, rec, i)
             memory.add(P, trials, rec["measured_objective"], rec["measured_se"])
             if rec.get("accepted", True):
                 memory.accepted.append(i)
@@ -1252,6 +1396,68 @@ class GaitOptimizer:
                                 - memory.params[memory.incumbent])
             memory.last_record = last
         return memory
+
+    def _check_saved_trial(self, trajectory, path, params, i: int, k: int, *, trials_so_far) -> None:
+        """Refuse a saved trial file that is not what iteration ``i`` of this run recorded for gait ``k``.
+
+        Checked before the trial is fitted again: its actuated joints are the
+        parametrization's (count) and the same as those of the run's earlier
+        trials of gait ``k`` (the actuated mask); it passes
+        :func:`geogait.sanity.check_trajectory` (a finding that a column looks
+        like degrees is refused too: the run wrote its trials in radians). Raises
+        :class:`CheckpointError` naming the file.
+        """
+        import warnings
+
+        from .sanity import MeasurementError, MeasurementWarning, check_trajectory
+
+        where = f"GaitOptimizer: checkpoint {self.checkpoint}: the saved trial {path}"
+        fix = ("the trial file was altered or belongs to another run: restore the "
+               f"{self.trials_dir.name} directory beside the checkpoint, or start again in another --out")
+        n_u = int(np.sum(trajectory.actuated_mask))
+        if n_u != self.parametrization.shape_dim:
+            raise CheckpointError(f"{where} has {n_u} actuated joints, but the run's gaits command "
+                                  f"{self.parametrization.shape_dim}; {fix}")
+        if trials_so_far:
+            first = trials_so_far[0][k].trajectory
+            if not np.array_equal(first.actuated_mask, trajectory.actuated_mask):
+                raise CheckpointError(f"{where} has actuated joints {np.flatnonzero(trajectory.actuated_mask).tolist()} "
+                                      f"of {trajectory.shape_dim}, but the run's first trial has "
+                                      f"{np.flatnonzero(first.actuated_mask).tolist()} of {first.shape_dim}; {fix}")
+        try:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", MeasurementWarning)
+                findings = check_trajectory(trajectory, warn=False)
+        except MeasurementError as exc:
+            raise CheckpointError(f"{where} does not pass the measurement checks ({exc}); {fix}") from None
+        degrees = [f for f in findings if "degree" in str(f).lower()]
+        if degrees:
+            raise CheckpointError(f"{where} looks converted to degrees ({degrees[0]}); {fix}")
+
+    def _check_replay(self, trials, rec, i: int) -> None:
+        """Refuse saved trials that, fitted again, do not give iteration ``i``'s recorded cycles and objective.
+
+        The fits are deterministic, so a resumed run refits its saved trials to
+        the very numbers it recorded (within :data:`TRIAL_REPLAY_RTOL`); a trial
+        file edited since (a column converted to degrees or scaled, a trial of
+        another run) does not. Raises :class:`CheckpointError` naming the field.
+        """
+        cycles = float(sum(t.trajectory.duration / t.fitted.gait.period for t in trials))
+        group = self.library.group
+        nets = np.stack([group.mean(t.nets, axis=0) for t in trials])
+        lengths = np.array([t.lengths.mean() for t in trials])
+        with np.errstate(all="ignore"):
+            measured = float(self.library(nets, lengths))
+        fix = (f"the saved trials in {self.trials_dir} were altered or belong to another run: restore them, or "
+               "start again in another --out")
+        for name, now, then in (("cycles", cycles, rec["cycles"]), ("measured_objective", measured,
+                                                                     rec["measured_objective"])):
+            then = float(then)
+            if not (np.isnan(now) and np.isnan(then)) and not np.isclose(now, then, rtol=TRIAL_REPLAY_RTOL,
+                                                                         atol=1e-12):
+                raise CheckpointError(f"GaitOptimizer: checkpoint {self.checkpoint}: the saved trials of iteration "
+                                      f"{i} give {name} {now:.9g} when fitted again, but history.records[{i}].{name} "
+                                      f"is {then:.9g}; {fix}")
 
     def _radius(self, previous, measured: float, measured_se: float = 0.0, *, reference=None) -> float:
         """Trust-region factor on the threshold, judged by the trial just measured.
@@ -1324,8 +1530,8 @@ class GaitOptimizer:
         state = self._load()
         rng = np.random.default_rng() if rng is None else rng
         try:
-            for q in state["history"]["params"]:
-                self._as_library_params(q)
+            for i, q in enumerate(state["history"]["params"]):
+                self._check_saved_params(self._as_library_params(q), i)
             rng_state = _restore_state(state["rng_state"], rng.bit_generator.state)
             np.random.Generator(type(rng.bit_generator)()).bit_generator.state = rng_state  # a dry run
             cycles = np.array([float(r["cycles"]) for r in state["history"]["records"]])
@@ -1339,11 +1545,43 @@ class GaitOptimizer:
                                   "restore it, or use another checkpoint path") from None
         return state["history"], rng_state
 
+    def _check_saved_params(self, P, i: int) -> None:
+        """Refuse iterate ``i`` (K, P) of a checkpoint beyond :data:`MAX_CHECKPOINT_PARAMETER` or plausibility.
+
+        Every gait of it must pass the check the optimizer applies before every
+        trial (:meth:`_check_gait`: :func:`~geogait.hardware.check_plausible_gait`
+        with ``limits``). Raises :class:`CheckpointError` naming the file and
+        ``history.params[i]`` (:meth:`load_checkpoint` adds the file).
+        """
+        from .hardware import PlausibilityError
+
+        field = f"history.params[{i}]"
+        top = float(np.max(np.abs(P))) if P.size else 0.0
+        if top > MAX_CHECKPOINT_PARAMETER:
+            j = int(np.argmax(np.abs(P).reshape(-1)))
+            raise CheckpointError(f"{field} holds the parameter {P.reshape(-1)[j]:.6g} (index {j}), beyond "
+                                  f"the plausible |parameter| <= MAX_CHECKPOINT_PARAMETER = "
+                                  f"{MAX_CHECKPOINT_PARAMETER:g} rad; the checkpoint was altered or damaged: restore "
+                                  "it, or start again in another --out")
+        for k in range(self.n_gaits):
+            try:
+                self._check_gait(self.parametrization.gait(P[k]), k)
+            except PlausibilityError as exc:
+                raise CheckpointError(f"{field} is not a gait this optimizer would run ({exc}); the "
+                                      "checkpoint was altered or damaged: restore it, or start again in another "
+                                      "--out") from None
+
     def _load(self):
         payload = read_json(self.checkpoint, what="GaitOptimizer checkpoint")
         where = f"GaitOptimizer: checkpoint {self.checkpoint}"
         if not isinstance(payload, dict) or "history" not in payload:
             raise CheckpointError(f"{where} is not a geogait checkpoint")
+        version = payload.get("version")
+        if (payload.get("format") == "geogait-checkpoint" and isinstance(version, int)
+                and not isinstance(version, bool) and version > _CHECKPOINT_VERSION):
+            raise CheckpointError(f"{where} has version {version}, which this geogait does not know (it reads "
+                                  f"checkpoint version {_CHECKPOINT_VERSION}); it was written by a newer geogait "
+                                  "or altered: resume it with the geogait that wrote it, or start again")
         if payload.get("format") != "geogait-checkpoint" or payload.get("version") != _CHECKPOINT_VERSION:
             raise CheckpointError(f"{where} has format {payload.get('format')!r} version {payload.get('version')!r}, "
                                   f"not geogait-checkpoint version {_CHECKPOINT_VERSION} (checkpoints of earlier "
@@ -1360,6 +1598,8 @@ class GaitOptimizer:
         if not (isinstance(history, dict) and isinstance(history.get("params"), list)
                 and isinstance(history.get("records"), list) and len(history["params"]) == len(history["records"]) + 1):
             raise CheckpointError(f"{where} has a malformed history (params and records do not match)")
+        for i, r in enumerate(history["records"]):
+            _check_record_fields(r, i, self.n_gaits, self.is_library, where)
         try:
             records = [IterationRecord.from_dict(r) for r in history["records"]]
         except (CheckpointError, TypeError) as exc:

@@ -252,7 +252,8 @@ def fit_models(trajectory, *, phaser: Phaser | None = None,
                connection: PhaseLocalModel | None = None,
                metric: PhaseLocalModel | None = None, models: dict | None = None,
                gait_options: dict | None = None, rdot=None, body_velocity=None,
-               min_cycles: float | None = None, keep=None, reuse_phase: FittedModels | None = None) -> FittedModels:
+               min_cycles: float | None = None, keep=None, reuse_phase: FittedModels | None = None,
+               check: bool = True) -> FittedModels:
     """Phase, gait and phase-local models from one trial of noisy cycles (or several bouts of one gait).
 
     ``phaser``, ``connection`` and ``metric`` are unfitted configured objects
@@ -288,12 +289,38 @@ def fit_models(trajectory, *, phaser: Phaser | None = None,
     ``body_velocity`` need a single trajectory. ``reuse_phase``, the fit of
     the same data, lends its Phaser and phases instead of fitting them again
     (the folds of :func:`geogait.validation.validate`).
+
+    ``check`` (default True) runs the one recording check of the package,
+    :func:`geogait.sanity.check_recording` through
+    :func:`geogait.sanity.ensure_checked`, on every bout it has not passed
+    before (the commands ``fit`` and ``propose`` check what they read, so
+    their trials are not checked twice): impossible data (a pose or joint
+    jump beyond physical limits, a one-sample heading glitch, a commanded
+    set-point beyond them, a constant cost) raises
+    :class:`~geogait.sanity.MeasurementError`; suspicious units or frames
+    (time in ms, a mirrored frame, a cost in other units, ...) warn a
+    :class:`~geogait.sanity.MeasurementWarning`. The direction-of-travel rule
+    for a forward-moving body is not applied here (optimisers and gait
+    libraries fit gaits that move sideways on purpose); the commands apply it.
+    ``check=False`` skips all of it (data the caller has judged).
+
+    Raises
+    ------
+    MeasurementError
+        For impossible data (``check=True``).
+    InputError
+        For bad arguments, or data too short to fit.
     """
     from .recording import Recording, as_bouts
 
     if not isinstance(trajectory, (Trajectory, Recording, list, tuple)):
         raise InputTypeError(f"fit_models: expected a Trajectory, got {type(trajectory).__name__}")
     bouts = as_bouts(trajectory)
+    if check:
+        from .sanity import ensure_checked
+
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # absurd cells are refused by name
+            ensure_checked(bouts)
     if len(bouts) > 1 and (models or rdot is not None or body_velocity is not None):
         raise InputError("fit_models: models=, rdot= and body_velocity= need a single trajectory, got "
                          f"{len(bouts)} bouts")

@@ -159,8 +159,20 @@ def split_into_bouts(t, r, g, cost_rate=None, *, max_gap: int = DEFAULT_MAX_GAP,
         flag = (np.zeros(b - a, dtype=bool) if interpolated is None
                 else np.asarray(interpolated[a:b], dtype=bool).copy())
         if miss.any():
-            for arr in (a_ for a_ in arrays if a_ is not None):
-                arr[miss] = CubicSpline(tb[ok], arr[ok], axis=0)(tb[miss])
+            for what, arr in zip(("joint angles", "pose (x, y, theta)", "cost rate", "commanded set-points"), arrays):
+                if arr is None:
+                    continue
+                try:  # an absurd finite value (1e308) overflows the spline's slopes: SciPy's "`dydx` must ..."
+                    with np.errstate(over="ignore", invalid="ignore"):
+                        arr[miss] = CubicSpline(tb[ok], arr[ok], axis=0)(tb[miss])
+                except ValueError:
+                    big = float(np.abs(arr[ok]).max())
+                    raise InputError(f"the {what} around the missing frames at t = {float(tb[miss][0]):.6g} s "
+                                     f"cannot be interpolated: they hold values up to {big:.3g}, too large for "
+                                     "a spline (an absurd cell?); fix or remove that value, or the gap") from None
+                if not np.all(np.isfinite(arr[miss])):
+                    raise InputError(f"the {what} filled into the missing frames at t = {float(tb[miss][0]):.6g} s "
+                                     "came out infinite: the values around the gap are absurdly large; fix them")
             for ga, gb_ in _runs(miss):
                 flag[max(0, ga - reach):gb_ + reach] = True
             for end in (slice(0, END_STENCIL), slice(b - a - END_STENCIL, b - a)):  # one-sided end formulas

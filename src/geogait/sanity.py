@@ -20,8 +20,13 @@ judges a trial physically, before it is fitted or used to command a robot:
     relative rotation), or that has drifted further from its start than
     ``2 pi + max_turn_rate * elapsed time`` allows (this catches an absurd
     ``theta`` such as 1e6 rad, which a wrapped step cannot see);
+  - a heading that steps out and straight back in one sample by more than
+    :data:`HEADING_SPIKE_FACTOR` times its usual steps (a glitch that the
+    unwrapping of a CSV heading folded back under the turn-rate limit);
   - a joint step faster than ``max_joint_rate`` (rad/s) between consecutive
-    samples, or a joint angle with ``|r| > max_angle``;
+    samples, or a joint angle with ``|r| > max_angle``; the commanded
+    set-points (``cmd_`` columns, ``Trajectory.commanded``) are judged by the
+    same rules;
   - a cost rate that is constant (all zero included): no cost model can be
     fitted to it; a cost whose time integral is negative (a locomotor cannot
     recover more energy than it spends over a trial: a flipped sign); a cost
@@ -37,6 +42,15 @@ judges a trial physically, before it is fitted or used to command a robot:
     unit warning instead of a jump error caused by the unit;
   - a joint column that looks like a cost rate (:func:`looks_like_cost`).
 
+:func:`check_plausibility` adds the units and frames of a whole recording
+(period, travel per cycle and per radian, the direction of travel against the
+heading, the cost's scale), and :func:`check_recording` is the one check
+every command and entry point that reads a recording runs (``geogait fit``,
+``geogait propose``, :func:`geogait.pipeline.fit_models` via
+:func:`ensure_checked`, trial files of ``optimize --resume``).
+:func:`limits_trajectory` decides whether a trial's commanded set-points may
+give a ``propose`` table's default limits.
+
 Every threshold is a named constant below with its reason; the keyword
 arguments of :func:`check_trajectory` override the physical limits (pass
 ``numpy.inf`` to switch one off).
@@ -46,6 +60,7 @@ from __future__ import annotations
 
 import math
 import warnings
+import weakref
 from typing import Any, Sequence
 
 import numpy as np
@@ -68,7 +83,23 @@ __all__ = [
     "COST_NEGATIVE_TOLERANCE",
     "RHYTHM_TOLERANCE",
     "COST_NAME_WORDS",
+    "HEADING_SPIKE_FACTOR",
+    "HEADING_SPIKE_MIN",
+    "PLAUSIBLE_PERIOD",
+    "PLAUSIBLE_CYCLE_TRAVEL",
+    "PLAUSIBLE_TRAVEL_PER_RADIAN",
+    "PLAUSIBLE_METRIC",
+    "FRAME_MIN_CYCLES",
+    "FRAME_CONSISTENCY",
+    "FRAME_MIN_TURN",
+    "FRAME_HANDEDNESS_MARGIN",
+    "COMMAND_RATE_TOLERANCE",
+    "COMMAND_RANGE_TOLERANCE",
     "check_trajectory",
+    "check_plausibility",
+    "check_recording",
+    "ensure_checked",
+    "limits_trajectory",
     "looks_like_degrees",
     "looks_like_cost",
 ]
@@ -137,6 +168,77 @@ COST_NEGATIVE_TOLERANCE = 0.05
 RHYTHM_TOLERANCE = 0.25
 #: Words that, found in a normalised column name, mark it as a cost rate.
 COST_NAME_WORDS = ("cost", "power", "energy", "watt")
+
+
+#: A heading that steps out by more than this many times the trial's 99th percentile turn per
+#: sample (:data:`ROBUST_QUANTILE`) and straight back at the next sample is a one-sample glitch. A
+#: body's heading is smooth at the sampling rate (it is the integral of a turn rate that changes over
+#: a cycle, i.e. over tens of samples); 10 x the largest 1 % of its steps, out and back, is no turn.
+#: It catches an absurd ``theta`` that unwrapping folded back into range (issue 25: theta x 1e5 at
+#: one sample became a 0.95 rad spike, under the turn-rate limit).
+HEADING_SPIKE_FACTOR = 10.0
+#: ... and by more than this many radians (so that a heading that hardly turns, whose steps are all
+#: noise, is not refused for its noise): 0.3 rad, about 17 degrees in one sample and back.
+HEADING_SPIKE_MIN = 0.3
+
+#: Plausible period of a gait cycle, seconds (low, high). Fast rhythmic locomotion: cockroaches
+#: run at about 25 strides/s and small fish beat their tails at 20-30 Hz, robots' servo-driven gaits
+#: stay below 10 Hz; 50 Hz (0.02 s) is beyond them (wing beats are flight, not a gait of geogait's
+#: models). Slow: C. elegans undulates at about 0.3-2 Hz, snails' pedal waves and slow robots take
+#: tens of seconds; 10 minutes per cycle (600 s) is beyond them. A 1 s gait logged in milliseconds
+#: has a "period" of 1000; a 1 s gait logged in minutes one of 0.017.
+PLAUSIBLE_PERIOD = (0.02, 600.0)
+#: Most plausible net travel per cycle, body lengths. Low-Reynolds swimmers travel about 0.1 body
+#: lengths per cycle (the 3-link swimmer's x-extremal gait: 0.11), undulators on a substrate up to
+#: about one wavelength (< 1 body length), galloping animals 2-5 body lengths per stride (a
+#: cheetah's 7 m stride at 1.3 m of body); 10 is beyond all of them: the poses are not in body
+#: lengths (cm or mm of a robot measured in metres of body, ...).
+PLAUSIBLE_CYCLE_TRAVEL = 10.0
+#: Most plausible net travel per radian of joint motion, body lengths per radian (the median over
+#: cycles of the net displacement over the summed joint path ``sum |dr|`` of that cycle). A joint that
+#: turns by 1 rad moves a point at distance L from it by L; the body frame sits in the middle of the
+#: body (the middle link, the centroid), at most half a body length from any joint, so one radian of
+#: shape change moves it by at most half a body length relative to the rest of the body, and by less
+#: against the ground (the simulated 3-link swimmer travels 0.010 body lengths per radian, the real worm
+#: trial 0.026). This is a heuristic: poses 10 times too large on a swimmer are not caught (50 are).
+PLAUSIBLE_TRAVEL_PER_RADIAN = 0.5
+#: Plausible implied metric ``sum(cost) / sum(|rdot|^2)`` (cost units per (rad/s)^2), a heuristic. The
+#: efficiency objectives set displacement in body lengths against the metric path length
+#: ``integral sqrt(rdot' M rdot) dt`` (eq. 2.9), and the straight objective's penalty 10 (y^2 + theta^2)
+#: is weighed against that efficiency, so their balance assumes the metric of a normalised body (unit
+#: length, drag of order 1 per unit length, thesis §2.5.2: link rotations cost L^3/12; the simulated
+#: 3-link swimmer's implied metric is 0.0098, a 5-link one's about 0.004). A metric more than 100 x
+#: beyond that on either side (1e-5 .. 1) is a cost in other units (mW instead of W, or an
+#: un-normalised power) and shifts the penalties' balance by sqrt(100) = 10.
+PLAUSIBLE_METRIC = (1e-5, 1.0)
+#: Fewest whole cycles (by the shapes' spectra) before the frame rules judge the direction of travel:
+#: with fewer, a consistent direction can arise by chance from the noise of a gait that hardly moves.
+#: Five, so that the real worm trial of ``../shared/data`` (about 8 undulations, 5 by the spectra of its
+#: principal modes) is judged.
+FRAME_MIN_CYCLES = 5
+#: Circular resultant length (0 .. 1) of the per-cycle travel directions, relative to the heading,
+#: above which they count as consistent (a gait that moves: the 3-link swimmer's 30 cycles give 0.99;
+#: five random directions exceed 0.8 with a probability of about 3 %, six of about 1.4 %, by simulation).
+FRAME_CONSISTENCY = 0.8
+#: Fewest radians the mean heading must turn across cycles before the handedness rule can tell a
+#: right- from a left-handed frame (both agree for a body that never turns).
+FRAME_MIN_TURN = 0.5
+#: How much more consistent the left-handed reading of the travel directions must be than the
+#: right-handed one (difference of resultant lengths) before the frame is called left-handed.
+FRAME_HANDEDNESS_MARGIN = 0.2
+#: Commanded set-points are used for the default limits of a ``propose`` table only if their peak
+#: rate is at most this multiple of the measured joints' peak rate. A servo follows its commands with
+#: some lag and overshoot and noise makes the measured rate the larger, so the commands' peak rate is
+#: normally at or below the measured one; commands 25 % faster than the joint ever moved are glitches
+#: (issue 25: one cell of cmd_r0 + 0.6 rad doubled it) or a servo that could not follow, and limits
+#: from them would let the table drive the joint faster than the trial showed it can go.
+COMMAND_RATE_TOLERANCE = 1.25
+#: ... and their range within the measured range widened on each side by this fraction of the measured
+#: span (at least :data:`COMMAND_RANGE_MIN`, radians).
+COMMAND_RANGE_TOLERANCE = 0.1
+#: Smallest range tolerance of :data:`COMMAND_RANGE_TOLERANCE`, radians (half of the 0.1 rad margin
+#: :data:`geogait.hardware.LIMIT_MARGIN` the limits add).
+COMMAND_RANGE_MIN = 0.05
 
 
 class MeasurementError(GeogaitError, ValueError):
@@ -386,7 +488,7 @@ def check_trajectory(trajectory, *, max_body_speed=PLAUSIBLE_BODY_SPEED,
         For impossible data, naming sample index, column and value of each
         finding (``.problems`` lists them all).
     """
-    from .trajectory import Trajectory  # local: trajectory must not depend on this module
+    from .trajectory import COMMANDED_PREFIX, Trajectory  # local: trajectory must not depend on this module
 
     if not isinstance(trajectory, Trajectory):
         raise InputTypeError(
@@ -472,6 +574,15 @@ def check_trajectory(trajectory, *, max_body_speed=PLAUSIBLE_BODY_SPEED,
                 f"its start after {float(t[k] - t[0]):.6g} s, more than a turn rate of "
                 f"{max_turn_rate:.6g} rad/s (max_turn_rate) allows; remove the glitch"
             )
+        spike = None if bad.size else _heading_spike(th)
+        if spike is not None:
+            k, jump, scale = spike
+            errors.append(
+                f"theta at sample {k} (t = {float(t[k]):.6g} s) jumps by {jump:+.6g} rad and straight back at "
+                f"the next sample, more than {HEADING_SPIKE_FACTOR:g} times the trial's 99th percentile turn "
+                f"per sample ({scale:.3g} rad) and {HEADING_SPIKE_MIN:g} rad: a one-sample heading glitch "
+                f"(an absurd theta the unwrapping folded back into range?); remove that sample"
+            )
     elif group.name == "SE3":
         R = g[:, :3, :3]
         rel = np.einsum("kji,kjl->kil", R[:-1], R[1:])
@@ -485,37 +596,15 @@ def check_trajectory(trajectory, *, max_body_speed=PLAUSIBLE_BODY_SPEED,
                 f"the plausible {max_turn_rate:.6g} (max_turn_rate); remove the glitch"
             )
 
-    # ---- joints ----------------------------------------------------------------------
+    # ---- joints, measured and commanded ----------------------------------------------
     r = np.asarray(trajectory.r, dtype=float)
-    for j in range(n):
-        col = r[:, j]
-        deg = looks_like_degrees(col)
-        unit, factor = ("deg", 180.0 / np.pi) if deg else ("rad", 1.0)
-        label = f"joint column {j} ({names[j]})"
-        if deg:
-            soft.append(
-                f"{label} looks like degrees (robust span {_span_text(col)}, more than two full "
-                f"turns in radians); convert it with numpy.deg2rad. It is judged in degrees "
-                f"here but fitted as given"
-            )
-        with np.errstate(over="ignore", invalid="ignore"):
-            big = np.flatnonzero(np.abs(col) > max_angle * factor)
-        if big.size:
-            k = int(big[0])
-            errors.append(
-                f"{label} at sample {k} (t = {float(t[k]):.6g} s) is {float(col[k]):.6g} {unit}, "
-                f"beyond the plausible |angle| of {max_angle * factor:.6g} {unit} (max_angle); "
-                f"remove the glitch or check the units"
-            )
-        k = _first_step_violation(np.diff(col), dt, max_joint_rate * factor)
-        if k is not None:
-            d = float(col[k + 1] - col[k])
-            errors.append(
-                f"{label} jumps from {float(col[k]):.6g} to {float(col[k + 1]):.6g} {unit} "
-                f"between samples {k} and {k + 1} (t = {float(t[k]):.6g} s), a rate of "
-                f"{_rate(d, dt[k]):.6g} {unit}/s beyond the plausible "
-                f"{max_joint_rate * factor:.6g} {unit}/s (max_joint_rate); remove the glitch"
-            )
+    _joint_findings(t, dt, r, [f"joint column {j} ({names[j]})" for j in range(n)], max_angle, max_joint_rate,
+                    errors, soft)
+    if trajectory.commanded is not None:  # the set-points are judged by the same rules as the joints
+        act = np.flatnonzero(np.asarray(trajectory.actuated_mask, dtype=bool))
+        u = np.asarray(trajectory.commanded, dtype=float)
+        _joint_findings(t, dt, u, [f"commanded column {i} ({COMMANDED_PREFIX}{names[j]})"
+                                   for i, j in enumerate(act)], max_angle, max_joint_rate, errors, soft)
 
     # ---- joints that look like a cost ------------------------------------------------
     if t.shape[0] >= 4:
@@ -576,6 +665,59 @@ def check_trajectory(trajectory, *, max_body_speed=PLAUSIBLE_BODY_SPEED,
     return soft
 
 
+def _joint_findings(t, dt, r, labels, max_angle, max_joint_rate, errors, soft) -> None:
+    """The joint rules of :func:`check_trajectory` on the columns of ``r`` (measured joints or set-points)."""
+    for j, label in enumerate(labels):
+        col = r[:, j]
+        deg = looks_like_degrees(col)
+        unit, factor = ("deg", 180.0 / np.pi) if deg else ("rad", 1.0)
+        if deg:
+            soft.append(
+                f"{label} looks like degrees (robust span {_span_text(col)}, more than two full "
+                f"turns in radians); convert it with numpy.deg2rad. It is judged in degrees "
+                f"here but fitted as given"
+            )
+        with np.errstate(over="ignore", invalid="ignore"):
+            big = np.flatnonzero(np.abs(col) > max_angle * factor)
+        if big.size:
+            k = int(big[0])
+            errors.append(
+                f"{label} at sample {k} (t = {float(t[k]):.6g} s) is {float(col[k]):.6g} {unit}, "
+                f"beyond the plausible |angle| of {max_angle * factor:.6g} {unit} (max_angle); "
+                f"remove the glitch or check the units"
+            )
+        k = _first_step_violation(np.diff(col), dt, max_joint_rate * factor)
+        if k is not None:
+            d = float(col[k + 1] - col[k])
+            errors.append(
+                f"{label} jumps from {float(col[k]):.6g} to {float(col[k + 1]):.6g} {unit} "
+                f"between samples {k} and {k + 1} (t = {float(t[k]):.6g} s), a rate of "
+                f"{_rate(d, dt[k]):.6g} {unit}/s beyond the plausible "
+                f"{max_joint_rate * factor:.6g} {unit}/s (max_joint_rate); remove the glitch"
+            )
+
+
+def _heading_spike(th: np.ndarray):
+    """First sample ``k`` whose heading steps out and straight back (see :data:`HEADING_SPIKE_FACTOR`), or None.
+
+    Returns ``(k, out_step, scale)``: the wrapped step into sample ``k`` and the
+    trial's 99th percentile of ``|step|`` it is compared with.
+    """
+    if th.shape[0] < 3:
+        return None
+    with np.errstate(over="ignore", invalid="ignore"):
+        step = np.mod(np.diff(th) + np.pi, 2.0 * np.pi) - np.pi
+    scale = float(np.quantile(np.abs(step), 1.0 - ROBUST_QUANTILE))
+    limit = max(HEADING_SPIKE_MIN, HEADING_SPIKE_FACTOR * scale)
+    out, back = step[:-1], step[1:]
+    with np.errstate(over="ignore", invalid="ignore"):
+        bad = np.flatnonzero((out * back < 0) & (np.minimum(np.abs(out), np.abs(back)) > limit))
+    if not bad.size:
+        return None
+    k = int(bad[0])
+    return k + 1, float(out[k]), scale
+
+
 #: A step of ``theta`` within this fraction of 360 is a wrap of an angle in degrees.
 _DEGREE_WRAP_TOLERANCE = 0.1
 
@@ -603,3 +745,379 @@ def _translation_names(group, d: int) -> tuple[str, ...]:
 def _span_text(a: np.ndarray) -> str:
     lo, hi = _robust_span(a)
     return f"{lo:.4g} to {hi:.4g}"
+
+
+# --------------------------------------------------------------------------
+# units and frames: plausibility of a whole recording
+# --------------------------------------------------------------------------
+
+def _cycles_of(trajectory):
+    """``(cycles, period)`` of one bout by its shapes' spectra (:func:`geogait.pipeline.spectral_cycles`)."""
+    from .pipeline import spectral_cycles  # local: the pipeline imports this module's checks
+
+    r = np.asarray(trajectory.r, dtype=float)
+    if r.shape[0] < 8 or not np.any(np.std(r, axis=0) > 0):
+        return 0, math.nan
+    cycles = int(spectral_cycles([r]))
+    return cycles, (float(trajectory.duration) / cycles if cycles > 0 else math.nan)
+
+
+def _per_cycle(trajectory, cycles: int, period: float):
+    """Per whole cycle of an SE(2) bout: net displacement (2,), mean heading, summed joint path."""
+    t = np.asarray(trajectory.t, dtype=float)
+    g = np.asarray(trajectory.g, dtype=float)
+    r = np.asarray(trajectory.r, dtype=float)
+    edges = t[0] + period * np.arange(cycles + 1)
+    x, y = np.interp(edges, t, g[:, 0]), np.interp(edges, t, g[:, 1])
+    cut = np.searchsorted(t, edges)
+    path = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(r, axis=0), axis=1))])
+    out = []
+    for k in range(cycles):
+        a, b = int(cut[k]), int(min(cut[k + 1], t.shape[0] - 1))
+        if b - a < 2:
+            continue
+        h = float(np.angle(np.mean(np.exp(1j * g[a:b + 1, 2]))))
+        out.append((np.array([x[k + 1] - x[k], y[k + 1] - y[k]]), h, float(path[b] - path[a])))
+    return out
+
+
+def check_plausibility(data, *, forward: bool = True, midline: bool = False) -> list[str]:
+    """Units and frames of a recording that look wrong: a list of messages, each naming the fix.
+
+    These are heuristics (each message says what it assumed); none raises for
+    the data (use :func:`check_trajectory` for impossible values). The cycles
+    are counted by the shapes' spectra (:func:`geogait.pipeline.spectral_cycles`),
+    per bout; bouts of fewer than two cycles are not judged.
+
+    * **Time units**: a period outside :data:`PLAUSIBLE_PERIOD` (time in
+      milliseconds, or in minutes).
+    * **Length units** (SE(2)): a median net travel per cycle above
+      :data:`PLAUSIBLE_CYCLE_TRAVEL` body lengths, or above
+      :data:`PLAUSIBLE_TRAVEL_PER_RADIAN` body lengths per radian of joint
+      motion.
+    * **Frames** (SE(2), at least :data:`FRAME_MIN_CYCLES` cycles): per cycle,
+      the direction of the net displacement against the mean heading. If, as
+      the heading turns across cycles (by at least :data:`FRAME_MIN_TURN`),
+      the direction of travel turns the opposite way (the sum of the two
+      angles is consistent, :data:`FRAME_CONSISTENCY`, their difference is
+      not), the frame is left-handed (y negated, or x and y swapped). With
+      ``forward`` (the body is meant to move forward), a consistent offset
+      near +-90 degrees (x and y swapped, or theta offset by 90 degrees) or
+      near 180 degrees (moving backwards: heading reversed, or a midline's
+      points tail-first) is reported too.
+    * **Cost units**: an implied metric ``sum(cost) / sum(|rdot|^2)`` outside
+      :data:`PLAUSIBLE_METRIC`.
+
+    Parameters
+    ----------
+    data : Trajectory, Recording or sequence of Trajectory
+        One trial, or the bouts of one data set.
+    forward : bool
+        Whether the body is meant to move forward along its heading, so that
+        a consistent sideways or backwards travel is reported (default True;
+        an optimiser or a gait library that moves sideways on purpose passes
+        False).
+    midline : bool
+        The poses come from midline points (the messages name the midline
+        options: ``--fps``, ``--forward``).
+
+    Returns
+    -------
+    list of str
+        The findings (empty for plausible data).
+
+    Raises
+    ------
+    InputError
+        If ``data`` is not a trajectory or bouts of one data set.
+    """
+    from .recording import as_bouts  # local: recording imports the trajectory module
+
+    bouts = as_bouts(data, "check_plausibility")
+    found: list[str] = []
+    time_fix = ("give --fps with the frame rate, or --time-scale with the seconds per time unit of the file"
+                if midline else "multiply t by the seconds per time unit (geogait fit/propose --time-scale)")
+    counted = [(b, *_cycles_of(b)) for b in bouts]
+    judged = [(b, c, p) for b, c, p in counted if c >= 2 and math.isfinite(p) and p > 0]
+    if not judged:
+        return found
+    duration = sum(float(b.duration) for b, _, _ in judged)
+    cycles = sum(c for _, c, _ in judged)
+    period = duration / cycles
+    low, high = PLAUSIBLE_PERIOD
+    if period > high:
+        found.append(f"the gait's period is about {period:.4g} s ({cycles} cycles in {duration:.4g} time units), "
+                     f"slower than any gait ({low:g} to {high:g} s, PLAUSIBLE_PERIOD): is time in milliseconds? "
+                     f"{time_fix}, e.g. 0.001 for ms")
+    elif period < low:
+        found.append(f"the gait's period is about {period:.4g} s ({cycles} cycles in {duration:.4g} time units), "
+                     f"faster than any gait ({low:g} to {high:g} s, PLAUSIBLE_PERIOD): is time in minutes? "
+                     f"{time_fix}, e.g. 60 for minutes")
+    if bouts[0].group.name == "SE2":
+        stats = [s for b, c, p in judged for s in _per_cycle(b, c, p)]
+        if stats:
+            travel = np.array([float(np.hypot(*d)) for d, _, _ in stats])
+            path = np.array([jp for _, _, jp in stats])
+            length_fix = ("--length-scale with the file's length units per body length (default for midlines: "
+                          "body)" if midline else "divide x and y by the body length in the file's units "
+                          "(geogait fit/propose --length-scale)")
+            per_cycle = float(np.median(travel))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                per_radian = float(np.median(np.where(path > 0, travel / np.where(path > 0, path, 1.0), np.inf)))
+            if per_cycle > PLAUSIBLE_CYCLE_TRAVEL:
+                found.append(f"the body travels {per_cycle:.4g} body lengths per cycle (median over {len(stats)} "
+                             f"cycles), more than any gait ({PLAUSIBLE_CYCLE_TRAVEL:g}, PLAUSIBLE_CYCLE_TRAVEL): are "
+                             f"the poses in body lengths? {length_fix}")
+            elif per_radian > PLAUSIBLE_TRAVEL_PER_RADIAN:
+                found.append(f"the body travels {per_radian:.4g} body lengths per radian of joint motion (median "
+                             f"over {len(stats)} cycles), more than a body's own shape change can move it "
+                             f"({PLAUSIBLE_TRAVEL_PER_RADIAN:g}, PLAUSIBLE_TRAVEL_PER_RADIAN): are the poses in "
+                             f"body lengths? {length_fix}")
+            found.extend(_frame_findings(stats, forward, midline))
+    cost = [b.cost_rate for b, _, _ in judged]
+    if low <= period <= high and all(c is not None for c in cost):  # rdot in wrong time units: no metric
+        c = np.concatenate([np.asarray(x, dtype=float) for x in cost])
+        v2 = np.concatenate([np.sum(np.asarray(b.rdot, dtype=float) ** 2, axis=1) for b, _, _ in judged])
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            metric = float(np.sum(c) / np.sum(v2))
+        lo_m, hi_m = PLAUSIBLE_METRIC
+        if math.isfinite(metric) and metric > 0 and not lo_m <= metric <= hi_m:
+            found.append(f"the cost's scale disagrees with the shape velocities: the implied metric "
+                         f"sum(cost)/sum(|rdot|^2) is {metric:.3g}, outside {lo_m:g} to {hi_m:g} "
+                         f"(PLAUSIBLE_METRIC, a heuristic for a normalised body; the efficiency objectives weigh "
+                         f"sqrt(cost) against body lengths): is the cost in other units (mW instead of W)? "
+                         f"multiply the cost by a scale (geogait fit/propose --cost-scale, e.g. 0.001 for mW)")
+    return found
+
+
+def _frame_findings(stats, forward: bool, midline: bool) -> list[str]:
+    """The frame rules of :func:`check_plausibility` on per-cycle ``(displacement, heading, path)``."""
+    if len(stats) < FRAME_MIN_CYCLES:
+        return []
+    d = np.array([s[0] for s in stats])
+    h = np.array([s[1] for s in stats])
+    psi = np.arctan2(d[:, 1], d[:, 0])
+    moving = np.hypot(d[:, 0], d[:, 1]) > 0
+    if moving.sum() < FRAME_MIN_CYCLES:
+        return []
+    psi, h = psi[moving], h[moving]
+    right = np.mean(np.exp(1j * (psi - h)))  # constant for a right-handed frame: travel turns with the heading
+    left = np.mean(np.exp(1j * (psi + h)))  # constant for a mirrored frame: travel turns against it
+    turn = float(np.ptp(np.unwrap(h)))
+    n = int(moving.sum())
+    if turn >= FRAME_MIN_TURN and abs(left) >= FRAME_CONSISTENCY and abs(left) > abs(right) + FRAME_HANDEDNESS_MARGIN:
+        fix = ("the points' x and y look swapped or one axis mirrored: swap them back or negate one" if midline
+               else "negate y, or swap x and y back")
+        return [f"the direction of travel turns opposite to the heading across {n} cycles (the heading turns by "
+                f"{turn:.3g} rad; travel and heading agree as a mirror image, consistency {abs(left):.2f} against "
+                f"{abs(right):.2f}): the frame looks left-handed (y negated, or x and y swapped); {fix}"]
+    if not forward or abs(right) < FRAME_CONSISTENCY:
+        return []
+    offset = float(np.degrees(np.angle(right)))
+    if 45.0 < abs(offset) < 135.0:
+        return [f"the body travels at {offset:+.0f} degrees to its heading (median over {n} cycles, consistency "
+                f"{abs(right):.2f}); for a body that moves forward they agree: x and y swapped, or theta offset by "
+                f"{'+' if offset < 0 else '-'}90 degrees? swap x and y, or "
+                f"{'add' if offset < 0 else 'subtract'} pi/2 to theta (if the gait really moves sideways, ignore "
+                f"this)"]
+    if abs(offset) >= 135.0:
+        fix = ("the points look tail-first: give --forward last" if midline
+               else "the heading looks reversed: add pi to theta")
+        return [f"the body travels backwards, at {offset:+.0f} degrees to its heading (median over {n} cycles, "
+                f"consistency {abs(right):.2f}); {fix} (if the gait really swims backwards, ignore this)"]
+    return []
+
+
+def _time_hint(bouts, midline: bool) -> str:
+    """A note for a refusal when the bouts' period is implausibly short (time in minutes?), else ''."""
+    found = [m for m in check_plausibility(bouts, midline=midline) if m.startswith("the gait's period")]
+    return f" (and {found[0]})" if found else ""
+
+
+# -- one check for every reader ----------------------------------------------
+
+#: Trajectories :func:`check_recording` has passed, by ``id`` (the values are the objects themselves, held
+#: weakly, so an id reused by a new object is not mistaken for a checked one). A memo, not a setting:
+#: :func:`ensure_checked` skips what is in it, so a trial the CLI checked is not checked again in the fit.
+_CHECKED = weakref.WeakValueDictionary()
+
+
+def check_recording(data, *, forward: bool = True, midline: bool = False, warn: bool = True, **limits) -> list[str]:
+    """The one sanity check of a recording, run by every command and entry point that reads one.
+
+    ``geogait fit`` and ``geogait propose`` (every file they read),
+    :func:`geogait.pipeline.fit_models` (so the Python propose path,
+    ``GaitOptimizer(...).step`` on a :class:`~geogait.runners.RecordedTrialSource`,
+    too; via :func:`ensure_checked`) and trial files read on ``optimize
+    --resume`` run it. Per bout, :func:`check_trajectory` (measured joints,
+    commanded set-points, poses, heading, cost); then, over the whole data
+    set, :func:`check_plausibility` (units and frames).
+
+    Parameters
+    ----------
+    data : Trajectory, Recording or sequence of Trajectory
+        One trial or the bouts of one data set.
+    forward : bool
+        The body is meant to move forward (:func:`check_plausibility`).
+    midline : bool
+        The poses come from midline points (the fixes named differ).
+    warn : bool
+        Issue each finding as a :class:`MeasurementWarning` (default True);
+        the CLI passes False and prints them as its own lines.
+    **limits
+        ``max_body_speed``, ``max_joint_rate``, ``max_angle``,
+        ``max_turn_rate``, ``shape_names``: passed to :func:`check_trajectory`.
+
+    Returns
+    -------
+    list of str
+        The soft findings, each once, in order (empty for clean data).
+
+    Raises
+    ------
+    MeasurementError
+        For impossible data in any bout (the message names the bout when
+        there are several).
+    InputError
+        If ``data`` is not a trajectory or bouts of one data set.
+    """
+    from .recording import as_bouts
+
+    bouts = as_bouts(data, "check_recording")
+    found: list[str] = []
+    for i, b in enumerate(bouts):
+        try:
+            soft = check_trajectory(b, warn=False, **limits)
+        except MeasurementError as exc:
+            hint = _time_hint(bouts, midline)  # rates beyond every limit: often time in minutes, not a glitch
+            if len(bouts) == 1 and not hint:
+                raise
+            where = f"bout {i} of {len(bouts)}: " if len(bouts) > 1 else ""
+            raise MeasurementError(f"{where}{exc}{hint}", exc.problems) from None
+        found.extend(soft)
+    found.extend(check_plausibility(bouts, forward=forward, midline=midline))
+    unique = list(dict.fromkeys(found))
+    for b in bouts:
+        _CHECKED[id(b)] = b
+    if warn:
+        for msg in unique:
+            warnings.warn(msg, MeasurementWarning, stacklevel=2)
+    return unique
+
+
+def ensure_checked(data, *, forward: bool = False) -> list[str]:
+    """:func:`check_recording` on the bouts of ``data`` it has not passed yet (warning each finding).
+
+    The entry point of :func:`geogait.pipeline.fit_models`: a trial checked
+    once (by the CLI, or an earlier fit) is not checked again, so folds and
+    refits cost nothing and warn once. ``forward`` defaults to False here
+    (optimisers and gait libraries fit gaits that move sideways or backwards
+    on purpose); the commands judge the direction of travel themselves.
+
+    Parameters
+    ----------
+    data : Trajectory, Recording or sequence of Trajectory
+        One trial or the bouts of one data set.
+    forward : bool
+        As in :func:`check_plausibility` (default False).
+
+    Returns
+    -------
+    list of str
+        The findings of the bouts checked now (empty if all were checked).
+
+    Raises
+    ------
+    MeasurementError
+        For impossible data.
+    """
+    from .recording import as_bouts
+
+    bouts = as_bouts(data, "fit_models")
+    todo = [b for b in bouts if _CHECKED.get(id(b)) is not b]
+    if not todo:
+        return []
+    found = check_recording(todo, forward=forward, warn=False)
+    for msg in found:
+        warnings.warn(msg, MeasurementWarning, stacklevel=3)
+    return found
+
+
+def limits_trajectory(trajectory, *, rate_tolerance: float = COMMAND_RATE_TOLERANCE,
+                      range_tolerance: float = COMMAND_RANGE_TOLERANCE):
+    """The trial to derive a ``propose`` table's default limits from, and why the commands were not used.
+
+    :func:`geogait.hardware.limits_from_trajectory` takes the limits from the
+    commanded set-points when a trial has them. They are used only if they
+    pass the joint rules of :func:`check_trajectory` and agree with the
+    measured actuated joints: per joint, the commands' peak rate at most
+    ``rate_tolerance`` times the measured peak rate, and their range within
+    the measured range widened by ``range_tolerance`` times its span (at
+    least :data:`COMMAND_RANGE_MIN` rad) on each side. Otherwise the trial is
+    returned without its commands (the measured shapes give the limits) with
+    the reason, which the caller warns.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The recorded trial.
+    rate_tolerance : float
+        :data:`COMMAND_RATE_TOLERANCE` by default.
+    range_tolerance : float
+        :data:`COMMAND_RANGE_TOLERANCE` by default.
+
+    Returns
+    -------
+    (Trajectory, str or None)
+        The trial (unchanged, or without ``commanded``) and the reason the
+        commands were set aside (None: they were not, or there are none).
+
+    Raises
+    ------
+    InputTypeError
+        If ``trajectory`` is not a Trajectory.
+    """
+    import dataclasses
+
+    from .trajectory import COMMANDED_PREFIX, Trajectory
+
+    if not isinstance(trajectory, Trajectory):
+        raise InputTypeError(f"limits_trajectory: trajectory must be a geogait Trajectory, got "
+                             f"{type(trajectory).__name__}")
+    rate_tolerance = _limit(rate_tolerance, "rate_tolerance")
+    range_tolerance = _limit(range_tolerance, "range_tolerance")
+    if trajectory.commanded is None:
+        return trajectory, None
+    act = np.flatnonzero(np.asarray(trajectory.actuated_mask, dtype=bool))
+    u = np.asarray(trajectory.commanded, dtype=float)
+    m = np.asarray(trajectory.r, dtype=float)[:, act]
+    t = np.asarray(trajectory.t, dtype=float)
+    reason = None
+    errors: list[str] = []
+    _joint_findings(t, np.diff(t), u, [f"{COMMANDED_PREFIX}r{j}" for j in act], MEASURED_MAX_ANGLE,
+                    MEASURED_MAX_JOINT_RATE, errors, [])
+    if errors:
+        reason = f"they fail the sanity check ({errors[0]})"
+    else:
+        with np.errstate(over="ignore", invalid="ignore"):
+            u_rate = np.abs(np.asarray(trajectory.differentiation.derivative(t, u), dtype=float)).max(axis=0)
+            m_rate = np.abs(np.asarray(trajectory.rdot, dtype=float)[:, act]).max(axis=0)
+        lo, hi = m.min(axis=0), m.max(axis=0)
+        tol = np.maximum(COMMAND_RANGE_MIN, range_tolerance * (hi - lo))
+        for i, j in enumerate(act):
+            name = f"{COMMANDED_PREFIX}r{j}"
+            if not u_rate[i] <= rate_tolerance * m_rate[i]:
+                reason = (f"{name} peaks at {u_rate[i]:.4g} rad/s, more than {rate_tolerance:g} x the measured "
+                          f"joint's {m_rate[i]:.4g} rad/s (COMMAND_RATE_TOLERANCE)")
+                break
+            if not (u[:, i].min() >= lo[i] - tol[i] and u[:, i].max() <= hi[i] + tol[i]):
+                reason = (f"{name} spans {u[:, i].min():.4g} to {u[:, i].max():.4g} rad, beyond the measured "
+                          f"joint's {lo[i]:.4g} to {hi[i]:.4g} rad by more than {tol[i]:.3g} rad "
+                          f"(COMMAND_RANGE_TOLERANCE)")
+                break
+    if reason is None:
+        return trajectory, None
+    return dataclasses.replace(trajectory, commanded=None), (
+        f"the commanded set-points disagree with the measured shapes: {reason}; the default limits are taken "
+        f"from the measured joints instead (fix or drop the {COMMANDED_PREFIX} columns, or give --joint-limits "
+        f"and --max-rate)")

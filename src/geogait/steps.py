@@ -35,7 +35,8 @@ import numpy as np
 from .gait import mahalanobis_distance
 
 __all__ = ["STEP_RULES", "shape_jacobian", "parameter_metric", "whitening", "natural_step",
-           "trust_region_step", "quasi_newton_step", "TR_INNER_ITERATIONS", "TR_LINE_FRACTIONS", "METRIC_RCOND"]
+           "trust_region_step", "quasi_newton_step", "TR_INNER_ITERATIONS", "TR_LINE_FRACTIONS", "METRIC_RCOND",
+           "plausible_gain", "IMPLAUSIBLE_GAIN_FACTOR", "IMPLAUSIBLE_GAIN_HALVINGS"]
 
 STEP_RULES = ("gradient", "natural", "trust_region", "quasi_newton", "auto")
 #: L-BFGS iterations of the ``"quasi_newton"`` subproblem (early stopping keeps its first steps gradient-like).
@@ -49,6 +50,22 @@ TR_LINE_FRACTIONS = (1.0, 0.7, 0.5, 0.35, 0.25, 0.125, 0.0625)
 #: Eigenvalues of the parameter metric below this fraction of the largest are its null space
 #: (parameter directions that do not change the gait, e.g. an offset and the sum of the bumps).
 METRIC_RCOND = 1e-9
+#: A step's predicted gain is implausible beyond this many times the trial's own scale of the
+#: objective (:func:`plausible_gain`; issue 25, item 3). Over a step of Mahalanobis distance Z the
+#: gait moves by about sqrt(Z) of the trial's noise (Z is a mean squared distance, eq. 2.22), and one
+#: noise's worth of gait change moves the objective by about the scatter of single cycles, so a model
+#: that is right to first order predicts a gain of order sqrt(Z) times that scatter (or of order the
+#: objective itself when its level, not the noise, sets the scale). Normal runs predict up to about
+#: 15 times that (the seeded Purcell runs of tests/test_optimize.py, test_experiments_opt.py and
+#: test_pooling_steps.py; the largest are first steps from the reciprocal gait, whose objective is
+#: below its noise); 100 leaves a margin of about seven, and refuses gains of 100 times the trial's
+#: scale, as a model fitted on data in wrong units or frames predicts (a gain of 1.84 on a measured
+#: -0.014, issue 25, item 4).
+IMPLAUSIBLE_GAIN_FACTOR = 100.0
+#: Halvings of a step whose predicted gain is implausible (:meth:`geogait.optimize.GaitOptimizer.step`):
+#: after four, Z is at most 1/256 of the limit (0.15 for the default 9.5 x 4), inside the trial's own
+#: noise, where the data sampled the model directly.
+IMPLAUSIBLE_GAIN_HALVINGS = 4
 
 
 def shape_jacobian(shapes, p0, step: float) -> np.ndarray:
@@ -160,3 +177,44 @@ def exact_distance(shapes, p0, dp, precision) -> float:
     """Eq. 2.22's Z between the gaits ``p0 + dp`` and ``p0`` (``shapes(p (B, P)) -> (B, N, n)``)."""
     s = shapes(np.stack([p0 + dp, p0]))
     return float(mahalanobis_distance(s[0] - s[1], precision))
+
+
+def plausible_gain(measured: float, measured_se: float, cycles: float, z: float, *,
+                   factor: float = IMPLAUSIBLE_GAIN_FACTOR) -> float:
+    """The largest gain of the objective a step of Mahalanobis distance ``z`` may claim from a trial.
+
+    ``factor * max(|measured|, sqrt(max(z, 1)) * measured_se * sqrt(cycles))``:
+    the scatter of single cycles' objective (the standard error of the
+    trial's mean times the square root of its cycles), times the noise
+    multiples the step moves the gait by (``sqrt(Z)``, at least one), or the
+    objective's own level if that is larger (see :data:`IMPLAUSIBLE_GAIN_FACTOR`).
+
+    Parameters
+    ----------
+    measured : float
+        The trial's measured objective.
+    measured_se : float
+        Its standard error (batch means).
+    cycles : float
+        Cycles of the trial the objective was measured on.
+    z : float
+        The step's Mahalanobis distance (eq. 2.22).
+    factor : float
+        :data:`IMPLAUSIBLE_GAIN_FACTOR`.
+
+    Returns
+    -------
+    float
+        The bound; ``inf`` when the trial gives no scale to judge by (a
+        non-finite measurement, or zero objective and zero noise).
+
+    Raises
+    ------
+    None
+    """
+    values = (measured, measured_se, cycles, z)
+    if not all(np.isfinite(v) for v in values):
+        return float("inf")
+    noise = abs(float(measured_se)) * np.sqrt(max(float(cycles), 1.0))
+    scale = max(abs(float(measured)), np.sqrt(max(float(z), 1.0)) * noise)
+    return float(factor * scale) if scale > 0 else float("inf")

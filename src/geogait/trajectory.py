@@ -125,7 +125,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from .errors import GeogaitError
-from .fileio import atomic_writer
+from .fileio import atomic_writer, check_numpy_file, check_text_file
 from .groups import SE2, GroupError, GroupTypeError, LieGroup, Translations, get_group
 
 __all__ = [
@@ -1023,13 +1023,36 @@ class Trajectory:
         ``differentiation`` overrides the stored method (needed for custom
         strategies, which are not in :data:`DIFFERENTIATION_METHODS`).
         Version-1 files (written before groups existed) are read as SE(2)
-        trials without ``commanded`` / ``actuated``.
+        trials without ``commanded`` / ``actuated``. The sizes the archive's
+        members declare are checked against the read limit
+        (:func:`geogait.fileio.max_read_bytes`, environment variable
+        ``GEOGAIT_MAX_READ_MB``) before anything is decompressed.
+
+        Parameters
+        ----------
+        path : path-like
+            The ``.npz`` file.
+        differentiation : str or Differentiation, optional
+            Overrides the stored differentiation method.
+
+        Returns
+        -------
+        Trajectory
+            The trial as it was saved.
+
+        Raises
+        ------
+        TrajectoryError
+            The file is not a trial written by :meth:`save_npz`, is corrupt or
+            crafted, or declares more data than the read limit (a
+            decompression bomb).
         """
         where = f"Trajectory.load_npz({os.fspath(path)!r})"
         _check_npz_signature(path, where)
+        check_numpy_file(path, where=where, error=TrajectoryError)  # declared sizes, before decompressing
         try:
             data = np.load(path, allow_pickle=False)
-        except (ValueError, EOFError, zipfile.BadZipFile) as exc:
+        except (ValueError, EOFError, zipfile.BadZipFile, NotImplementedError) as exc:  # an unknown zip version
             raise TrajectoryError(
                 f"{where}: not an .npz archive written by Trajectory.save_npz "
                 f"({_short(exc)}); write the file with Trajectory.save_npz"
@@ -1191,6 +1214,9 @@ class Trajectory:
         field sizes (:data:`MAX_CSV_LINE_CHARS`,
         :data:`MAX_CSV_FIELD_CHARS`): quoted fields cannot span lines, so a
         stray quote is reported as ``line N, column C: unbalanced quote``.
+        A file larger than the read limit (:func:`geogait.fileio.max_read_bytes`,
+        256 MiB unless ``GEOGAIT_MAX_READ_MB`` says otherwise) is refused
+        before it is read.
         Raises :class:`TrajectoryError` for every malformed file (an
         unbalanced quote, bytes that are not UTF-8, a NUL byte, an overlong
         line or field, a missing or ambiguous column, a line with the wrong
@@ -1466,7 +1492,7 @@ def _npz_member(data: Any, key: str, where: str) -> np.ndarray:
             f"{where}: the array {key!r} is not a readable .npy member ({_short(exc)}); the "
             f"file is corrupt: write it again with Trajectory.save_npz"
         ) from None
-    except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+    except (OSError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError) as exc:
         raise TrajectoryError(
             f"{where}: the array {key!r} cannot be read ({_short(exc)}); the file is corrupt "
             f"or truncated: write it again with Trajectory.save_npz"
@@ -1601,9 +1627,10 @@ def _read_csv(path: str | os.PathLike, delimiter: str, where: str
     Each physical line is parsed on its own (numeric CSV has no multi-line
     fields), so a stray quote cannot swallow the rest of the file: it is
     reported as ``line N, column C: unbalanced quote``. Lines and fields are
-    bounded (:data:`MAX_CSV_LINE_CHARS`, :data:`MAX_CSV_FIELD_CHARS`); bytes
-    that are not UTF-8 are reported with their line and column; messages
-    quote at most 80 characters of a line.
+    bounded (:data:`MAX_CSV_LINE_CHARS`, :data:`MAX_CSV_FIELD_CHARS`), and
+    so is the file (:func:`geogait.fileio.check_text_file`: every row is
+    kept); bytes that are not UTF-8 are reported with their line and column;
+    messages quote at most 80 characters of a line.
     """
     if not isinstance(delimiter, str) or len(delimiter) != 1 or delimiter in '"\r\n':
         raise TrajectoryError(
@@ -1614,6 +1641,8 @@ def _read_csv(path: str | os.PathLike, delimiter: str, where: str
     rows: list[list[str]] = []
     lines: list[int] = []
     # OSError (a missing file, a directory) propagates as it is, like open()'s
+    if os.path.isfile(path):  # every row is kept: the file may not exceed the read limit (GEOGAIT_MAX_READ_MB)
+        check_text_file(path, where=where, error=TrajectoryError)
     with open(path, encoding="utf-8-sig", errors="surrogateescape", newline=None) as fh:
         number = 0
         while True:

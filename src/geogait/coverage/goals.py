@@ -33,6 +33,11 @@ HARDWARE_ROTATIONS = (-np.pi / 2, -np.pi / 4, 0.0, np.pi / 4, np.pi / 2)
 #: Half-width of the zero-rotation slab of :func:`wedge_goals` (Fig. 3.2 B "thin wedge"): pi/8 rad,
 #: an eighth of the rotation range of the §3.6.1 grid (our choice; the thesis draws it, giving no number).
 WEDGE_HALF_ROTATION = np.pi / 8
+#: Farthest coverage goal, body lengths from the start: coverage scores words of at most
+#: ``cli.MAX_WORDS_LENGTH`` = 8 cycles, and the thesis's goals lie within 1 body length (§3.6.1) of
+#: gaits that move well under one body length per cycle; a goal 1000 body lengths away is a unit
+#: mistake (millimetres for body lengths), and 1e300 overflowed the distances (NumPy warnings, issue 25).
+MAX_GOAL_DISTANCE = 1000.0
 
 
 @dataclass(frozen=True)
@@ -62,6 +67,9 @@ class GoalSet:
         try:
             goals = np.asarray(spec["goals"], dtype=float)
             weights = np.asarray(spec["weights"], dtype=float)
+        except OverflowError:  # a JSON integer beyond the float range, e.g. 10**400
+            raise CoverageError("a goal or weight is a number beyond the float range (about 1.8e308); goals are "
+                                "poses in body lengths and radians") from None
         except (KeyError, TypeError, ValueError) as exc:
             raise CoverageError(f"a goal set needs 'goals' (a list of poses, all of one shape) and 'weights' "
                                 f"(a list of numbers) ({type(exc).__name__}: {exc})") from None
@@ -119,11 +127,23 @@ def lateral_goals(n: int = 5, *, reach: float = 1.0, side: str = "right") -> Goa
     return GoalSet(g, np.ones(len(g)), name=f"lateral-{side}")
 
 
+def _translation_norm(group, g) -> np.ndarray:
+    """How far each goal (G, *pose) translates, in body lengths (SE(2): x, y; SE(3): the matrix's last column)."""
+    with np.errstate(over="ignore"):
+        if group.name == "SE2":
+            return np.hypot(g[:, 0], g[:, 1])
+        if group.name == "SE3":
+            return np.linalg.norm(g[:, :3, 3], axis=-1)
+        return np.linalg.norm(g.reshape(len(g), -1), axis=-1)
+
+
 def custom_goals(goals, weights=None, *, group=SE2, name: str = "custom", _raw: bool = False):
     """User-given goal poses (G, *pose) and weights (G,) (default equal), checked; a :class:`GoalSet`.
 
-    Weights must be finite, non-negative and not all zero; poses must be
-    valid poses of ``group`` (finite; SE(3) rotations orthonormal).
+    Weights must be finite, non-negative and not all zero (with a finite
+    sum); poses must be valid poses of ``group`` (finite; SE(3) rotations
+    orthonormal) within :data:`MAX_GOAL_DISTANCE` body lengths of the start.
+    Raises :class:`CoverageError` otherwise.
     """
     group = get_group(group)
     try:
@@ -135,11 +155,19 @@ def custom_goals(goals, weights=None, *, group=SE2, name: str = "custom", _raw: 
                             f"got an array of shape {g.shape}")
     if not np.all(np.isfinite(g)):
         raise CoverageError("coverage goals: every goal must be finite")
+    far = _translation_norm(group, g)
+    if far.max() > MAX_GOAL_DISTANCE:
+        i = int(np.argmax(far))
+        raise CoverageError(f"coverage goals: goal {i} is {far[i]:.4g} body lengths from the start, beyond "
+                            f"MAX_GOAL_DISTANCE = {MAX_GOAL_DISTANCE:g} (coverage scores words of a few cycles); "
+                            "goals are in body lengths: check the units")
     try:
         w = np.ones(len(g)) if weights is None else np.asarray(weights, dtype=float)
     except (TypeError, ValueError):
         raise CoverageError(f"coverage goals: weights must be numbers, got {weights!r}") from None
-    if w.shape != (len(g),) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+    with np.errstate(over="ignore"):
+        total = float(w.sum()) if w.shape == (len(g),) else 0.0
+    if w.shape != (len(g),) or not np.all(np.isfinite(w)) or np.any(w < 0) or not 0 < total < np.inf:
         raise CoverageError(f"coverage goals: weights must be {len(g)} finite non-negative numbers with a "
                             f"positive sum, got shape {w.shape}")
     if _raw:

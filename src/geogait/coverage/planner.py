@@ -62,7 +62,7 @@ from ..groups import DEFAULT_ROTATION_WEIGHT, SE2, GroupError, LieGroup, get_gro
 from ..lie import wrap_angle
 from .cost import CoverageError, library_letters, reduced_words
 
-__all__ = ["Plan", "plan_word", "MAX_WORDS", "SWITCH_RADIUS"]
+__all__ = ["Plan", "plan_word", "plan_reach", "check_goal_reach", "MAX_WORDS", "SWITCH_RADIUS"]
 
 #: Most candidate words (``sum_l (2K)^l`` over lengths 1..H) a planner may precompute.
 MAX_WORDS = 2_000_000
@@ -292,6 +292,95 @@ def _polish_length(n_words: int, lengths: np.ndarray) -> int:
         if n_words * int(np.count_nonzero(lengths <= l)) <= _POLISH_PAIRS:
             return l
     return 0
+
+
+def plan_reach(nets, max_letters: int, group=SE2) -> float:
+    """The farthest translation any plan of at most ``max_letters`` letters of the library can reach.
+
+    A product of letters translates the body by the sum of the letters'
+    translations, each rotated by the heading before it, so by the triangle
+    inequality no word of ``L`` letters ends further than ``L`` times the
+    largest translation of one letter (a letter and its inverse translate
+    equally far). The bound is exact for a library with a straight gait.
+
+    Parameters
+    ----------
+    nets : array (K, *pose)
+        The net motion per cycle of each gait (poses of ``group``).
+    max_letters : int
+        The longest plan (letters, i.e. cycles).
+    group : LieGroup or name
+        ``SE2`` (default), ``SE3`` or a group of translations.
+
+    Returns
+    -------
+    float
+        ``max_letters * max_i |translation of g_i|``, in the units of the
+        nets' translations (body lengths).
+
+    Raises
+    ------
+    CoverageError
+        For nets of the wrong shape or non-finite, or a negative ``max_letters``.
+    """
+    group = get_group(group)
+    nets = _check_nets(group, nets)
+    if not _is_int(max_letters) or max_letters < 0:
+        raise CoverageError(f"plan_reach: max_letters must be a non-negative integer, got {max_letters!r}")
+    step = _translation_gap(group, nets, group.identity())
+    return float(int(max_letters) * float(np.max(step)))
+
+
+def check_goal_reach(nets, goal, *, max_letters: int = 500, start=None, group=SE2) -> None:
+    """Refuse a goal that no plan of at most ``max_letters`` letters can reach (see :func:`plan_reach`).
+
+    :func:`plan_word` would search its ``max_letters`` letters and return the
+    best prefix, which for a goal far beyond reach (say 10^6 body lengths for
+    a library moving 0.3 per cycle) is a long search and an empty or useless
+    plan; a caller that wants the goal reached checks it first.
+
+    Parameters
+    ----------
+    nets : array (K, *pose)
+        The net motion per cycle of each gait.
+    goal : array (*pose)
+        The goal pose.
+    max_letters : int
+        The longest plan allowed (default 500, as :func:`plan_word`).
+    start : array (*pose), optional
+        The start pose (default the identity).
+    group : LieGroup or name
+        ``SE2`` (default), ``SE3`` or a group of translations.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    CoverageError
+        If the goal's translation from the start exceeds the reach of
+        ``max_letters`` letters; the message gives the distance, the largest
+        motion per cycle, the reach, and how many letters would be needed.
+        Also for malformed nets, goal or start.
+    """
+    group = get_group(group)
+    nets = _check_nets(group, nets)
+    goal = _check_pose(group, goal, "goal")
+    start = group.identity() if start is None else _check_pose(group, start, "start")
+    reach = plan_reach(nets, max_letters, group)
+    with np.errstate(over="ignore", invalid="ignore"):
+        gap = float(_translation_gap(group, start, goal))
+    if not math.isfinite(gap) or gap > reach:
+        step = reach / max_letters if max_letters else float(np.max(_translation_gap(group, nets, group.identity())))
+        cycles = gap / step if step > 0 else math.inf
+        need = ("no number of cycles reaches it" if not math.isfinite(cycles) else
+                f"it would take at least {math.ceil(cycles):,} cycles" if cycles < 1e9 else
+                f"it would take at least {cycles:.3g} cycles")
+        raise CoverageError(
+            f"the goal is {gap:.4g} body lengths from the start, but the library's gaits move at most "
+            f"{step:.4g} body lengths per cycle, so a plan of at most {max_letters} cycles reaches at most "
+            f"{reach:.4g} body lengths ({need}); give a nearer goal (a waypoint) or allow a longer plan")
 
 
 def plan_word(nets, goal, *, start=None, group=SE2, horizon: int = 4, max_letters: int = 500,

@@ -24,6 +24,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import InputError, InputTypeError, NotFittedError
+from ..fileio import FileFormatError, state_array
 from ..fourier import FourierSeries
 from ..gait import phase_grid
 from ..groups import SE2, get_group
@@ -32,7 +33,8 @@ from .quality import PhaseAverageModel
 from ._local import LocalFitInfo, ModelFitError, neighbourhoods, smooth_over_phase, solve_local
 
 __all__ = ["PhaseLocalModel", "OUTPUT_CHANNELS", "register_output", "MODEL_KINDS", "register_model",
-           "model_from_state", "gait_acceleration"]
+           "model_from_state", "gait_acceleration", "check_covariances", "MAX_FOURIER_ORDER", "MAX_N_PHASES",
+           "COVARIANCE_RTOL"]
 
 #: Default number of phases at which the local regressions are solved (§2.4.2).
 DEFAULT_N_PHASES = 48
@@ -44,6 +46,23 @@ DEFAULT_MIN_SAMPLES_FACTOR = 3.0
 #: Half-width of the phase window of a neighbourhood: a quarter cycle either side keeps a gait that
 #: passes near itself from mixing distant parts of the cycle.
 DEFAULT_PHASE_WINDOW = np.pi / 2
+#: Largest Fourier order a model file may declare (issue 25, item 4). A series of order K needs at
+#: least 2K + 1 independent samples per cycle to be determined; the recordings geogait models have
+#: about 100 samples per cycle (thesis §2.6, eq. 2.18), so K <= 50 is what data can determine, and the
+#: defaults are 8 to 12. 1000 leaves a factor of 20 for densely sampled recordings, while an order
+#: such as 1e308 (a crafted file) is refused before anything allocates 2K + 1 coefficients per value.
+MAX_FOURIER_ORDER = 1000
+#: Most phases a model file may declare for its local regressions (issue 25, item 4). Each phase
+#: needs ``min_samples_factor`` (3) samples per unknown in its neighbourhood; the default is 48 phases
+#: and the thesis's trials hold a few thousand samples, so more than 4096 phases cannot each have
+#: their own data.
+MAX_N_PHASES = 4096
+#: Relative tolerance of the symmetry and positive-semi-definiteness checks of stored covariances:
+#: an entry may differ from its transpose, and an eigenvalue may fall below zero, by this fraction of
+#: the matrix's largest |eigenvalue|. Rounding in ``(V / w) @ V.T`` (the OLS covariance of
+#: :func:`~geogait.models._local.solve_local`) is about P * 2.2e-16 of that (P <= a few hundred
+#: unknowns), so 1e-8 leaves a wide margin; a negated or tampered matrix is off by order 1.
+COVARIANCE_RTOL = 1e-8
 
 
 # --------------------------------------------------------------------------
@@ -411,27 +430,61 @@ class PhaseLocalModel:
 
     @classmethod
     def from_state(cls, state: dict) -> "PhaseLocalModel":
-        """Rebuild a model written by :meth:`to_state`; the arrays are checked, never executed."""
+        """Rebuild a model written by :meth:`to_state`; the arrays are checked as data, never executed.
+
+        Parameters
+        ----------
+        state : dict
+            What :meth:`to_state` returned (read back from a model file).
+
+        Returns
+        -------
+        PhaseLocalModel
+            The model, fitted if the state holds a fit.
+
+        Raises
+        ------
+        FileFormatError
+            When the state does not fit its kind: the configuration's ``order``
+            or ``n_phases`` is not an integer within :data:`MAX_FOURIER_ORDER`
+            / :data:`MAX_N_PHASES`, an array is complex, non-finite or of a
+            shape that does not fit the design, the coefficient series is not of
+            the order the configuration gives, or a stored covariance is not
+            symmetric positive semi-definite (:func:`check_covariances`). The
+            message names the entry (e.g. ``'fitted.coef_cov'``).
+        """
         from ..gait import GaitEstimate  # the gait estimate is part of a fitted model's state
 
+        what = f"{cls.__name__}.from_state"
         if not isinstance(state, dict) or state.get("kind") != cls.kind:
-            raise InputError(f"{cls.__name__}.from_state: not a {cls.kind} state")
-        model = cls(**cls._init_args(state["config"]))
+            raise InputError(f"{what}: not a {cls.kind} state")
+        config = state["config"]
+        _check_config_integers(config, what)
+        model = cls(**cls._init_args(config))
         fitted = state.get("fitted")
         if fitted is None:
             return model
         blocks = tuple(block_from_dict(b) for b in fitted["blocks"])
-        n = int(fitted["shape_dim"])
+        n = fitted["shape_dim"]
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_N_PHASES:
+            raise FileFormatError(f"{what}: 'fitted.shape_dim' must be a positive integer number of shape "
+                                  f"variables, got {n!r}")
+        n = int(n)
         P = sum(b.n_columns(n) for b in blocks)
-        local = np.asarray(fitted["local"], dtype=float)
+        local = _real_array(fitted, "local", what, ndim=3)
         names = [str(s) for s in fitted["output_names"]]
-        if local.ndim != 3 or local.shape[0] != model.n_phases or local.shape[2] != P or local.shape[1] != len(names):
-            raise InputError(f"{cls.__name__}.from_state: coefficients of shape {local.shape} do not fit "
+        if local.shape[0] != model.n_phases or local.shape[2] != P or local.shape[1] != len(names):
+            raise InputError(f"{what}: coefficients of shape {local.shape} do not fit "
                              f"{model.n_phases} phases, {len(names)} outputs and {P} unknowns")
-        series = FourierSeries(np.asarray(fitted["series_coef"], dtype=float))
+        series = FourierSeries(_real_array(fitted, "series_coef", what, ndim=2))
         if series.dim != local.shape[1] * P:
-            raise InputError(f"{cls.__name__}.from_state: the coefficient series has {series.dim} values, "
+            raise InputError(f"{what}: the coefficient series has {series.dim} values, "
                              f"expected {local.shape[1] * P}")
+        order = min(model.order, (model.n_phases - 1) // 2)  # what fit_arrays smooths with (smooth_over_phase)
+        if series.order != order:
+            raise FileFormatError(f"{what}: the coefficient series ('fitted.series_coef') is of order "
+                                  f"{series.order}, but 'config.order' {model.order} and 'config.n_phases' "
+                                  f"{model.n_phases} give order {order}; the file was altered, re-fit the model")
         i = fitted["info"]
         model.blocks_, model.shape_dim = blocks, n
         model.gait_ = GaitEstimate.from_state(fitted["gait"])
@@ -446,15 +499,103 @@ class PhaseLocalModel:
         model.beta_, model.series_ = local, series
         model.coef_cov_ = model.resid_cov_ = None
         if fitted.get("coef_cov") is not None and fitted.get("resid_cov") is not None:
-            U = np.asarray(fitted["coef_cov"], dtype=float)
-            S = np.asarray(fitted["resid_cov"], dtype=float)
+            U = _real_array(fitted, "coef_cov", what, ndim=3)
+            S = _real_array(fitted, "resid_cov", what, ndim=3)
             k = local.shape[1]
             if U.shape != (model.n_phases, P, P) or S.shape != (model.n_phases, k, k):
-                raise InputError(f"{cls.__name__}.from_state: coefficient covariances of shapes {U.shape}, "
+                raise InputError(f"{what}: coefficient covariances of shapes {U.shape}, "
                                  f"{S.shape} do not fit {model.n_phases} phases, {k} outputs, {P} unknowns")
+            check_covariances(U, name="fitted.coef_cov", what=what)
+            check_covariances(S, name="fitted.resid_cov", what=what)
             model.coef_cov_, model.resid_cov_ = U, S
         model._restore_extra(fitted.get("extra") or {})
         return model
+
+
+def _check_config_integers(config, what: str) -> None:
+    """Refuse a stored configuration whose ``order`` or ``n_phases`` is not an integer within its bound."""
+    if not isinstance(config, dict):
+        raise FileFormatError(f"{what}: 'config' must be a dict, got {type(config).__name__}")
+    for key, low, high, bound in (("order", 0, MAX_FOURIER_ORDER, "MAX_FOURIER_ORDER"),
+                                  ("n_phases", 3, MAX_N_PHASES, "MAX_N_PHASES")):
+        value = config.get(key)
+        if value is None and key == "order":
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
+            raise FileFormatError(f"{what}: 'config.{key}' must be an integer from {low} to {high} ({bound}), "
+                                  f"got {value!r}"[:300] + "; the file was altered or corrupted, re-fit the model")
+
+
+def _real_array(fitted: dict, key: str, what: str, *, ndim: int) -> np.ndarray:
+    """``fitted[key]`` as a finite real float array of ``ndim`` dimensions, else :class:`FileFormatError`."""
+    value = fitted.get(key)
+    if not isinstance(value, np.ndarray):
+        raise FileFormatError(f"{what}: 'fitted.{key}' must be an array, got {type(value).__name__}")
+    if value.dtype.kind == "c":
+        raise FileFormatError(f"{what}: 'fitted.{key}' holds complex values; a model stores real numbers only "
+                              "(the file was altered or corrupted; re-fit the model)")
+    return state_array(fitted, key, what=f"{what}: 'fitted'", kind="f", ndim=ndim)
+
+
+def check_covariances(C, *, name: str, what: str, rtol: float = COVARIANCE_RTOL) -> None:
+    """Refuse a stack of covariance matrices that are not real, finite, symmetric and positive semi-definite.
+
+    Parameters
+    ----------
+    C : ndarray (..., m, m)
+        The matrices (one per phase, say).
+    name : str
+        The entry's name for the message (e.g. ``"fitted.coef_cov"``).
+    what : str
+        Who reads it, for the message (e.g. ``"StokesConnectionModel.from_state"``).
+    rtol : float
+        Tolerance of both checks relative to each matrix's largest
+        |eigenvalue| (:data:`COVARIANCE_RTOL`).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    FileFormatError
+        Naming the entry, the first bad matrix's index and what is wrong:
+        complex, NaN or infinite entries, a matrix that is not square or not
+        symmetric within ``rtol``, or an eigenvalue below ``-rtol`` times the
+        largest |eigenvalue|.
+    """
+    C = np.asarray(C)
+    fix = "the file was altered or corrupted; re-fit the model"
+    if C.dtype.kind == "c":
+        raise FileFormatError(f"{what}: '{name}' holds complex values; a covariance is real ({fix})")
+    if C.dtype.kind not in "fiu":
+        raise FileFormatError(f"{what}: '{name}' has dtype {C.dtype}; a covariance is a real float array ({fix})")
+    C = C.astype(float)
+    if C.ndim < 2 or C.shape[-1] != C.shape[-2]:
+        raise FileFormatError(f"{what}: '{name}' has shape {C.shape}; covariances are square matrices ({fix})")
+    flat = C.reshape((-1,) + C.shape[-2:])
+    finite = np.all(np.isfinite(flat), axis=(1, 2))
+    if not finite.all():
+        raise FileFormatError(f"{what}: '{name}' holds NaN or infinite values (matrix {int(np.argmin(finite))}); "
+                              f"a covariance is finite ({fix})")
+    if flat.size == 0:
+        return
+    # scale each matrix before the checks: no overflow for absurd but finite values
+    scale = np.max(np.abs(flat), axis=(1, 2))
+    unit = flat / np.where(scale > 0, scale, 1.0)[:, None, None]
+    asym = np.max(np.abs(unit - np.swapaxes(unit, 1, 2)), axis=(1, 2))
+    if np.any(asym > rtol):
+        m = int(np.argmax(asym))
+        raise FileFormatError(f"{what}: '{name}' matrix {m} is not symmetric (entries differ from their "
+                              f"transpose by {asym[m]:.3g} of the largest entry); a covariance is symmetric ({fix})")
+    w = np.linalg.eigvalsh(0.5 * (unit + np.swapaxes(unit, 1, 2)))  # (B, m), ascending
+    top = np.max(np.abs(w), axis=1)
+    low = w[:, 0] < -rtol * top
+    if np.any(low):
+        m = int(np.argmax(low))
+        raise FileFormatError(f"{what}: '{name}' matrix {m} is not positive semi-definite (smallest eigenvalue "
+                              f"{w[m, 0] * scale[m]:.3g} against a largest |eigenvalue| of {top[m] * scale[m]:.3g}); "
+                              f"a covariance has no negative variances ({fix})")
 
 
 #: Model kinds a model file may name, by :attr:`PhaseLocalModel.kind` (a whitelist; see :func:`model_from_state`).

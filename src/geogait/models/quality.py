@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import InputError, NotFittedError
 from ..fourier import FourierSeries
+from ..fileio import state_array
 
 __all__ = ["gamma_abs", "gamma_rms", "gamma_delta", "PhaseAverageModel"]
 
@@ -89,7 +90,8 @@ class PhaseAverageModel:
             raise InputError(f"{cls.__name__}.from_state: not a {cls.kind} state")
         model = cls(**state["config"])
         if state.get("fitted") is not None:
-            model.series_ = FourierSeries(np.asarray(state["fitted"]["coef"], dtype=float))
+            model.series_ = FourierSeries(state_array(state["fitted"], "coef", what=f"{cls.__name__}.from_state: "
+                                                      "'fitted'", kind="f", ndim=2))
             model.scalar_ = bool(state["fitted"]["scalar"])
             if model.series_.order != model.order:
                 raise InputError(f"{cls.__name__}.from_state: series of order {model.series_.order}, "
