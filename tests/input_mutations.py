@@ -49,7 +49,6 @@ import struct
 import sys
 import tempfile
 import time
-import zipfile
 import zlib
 from pathlib import Path
 
@@ -138,10 +137,56 @@ def _npy_header(shape, descr="<f8") -> bytes:
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
-def _zip_entry(key: str) -> zipfile.ZipInfo:
-    info = zipfile.ZipInfo(key + ".npy", date_time=_ZIP_TIME)
-    info.compress_type = zipfile.ZIP_DEFLATED
-    return info
+#: Bytes of zeros deflated once and repeated in a bomb's stream (see :func:`_deflate_zeros`).
+_ZERO_BLOCK = 1 << 24
+
+
+def _deflate_zeros(prefix: bytes, n_zeros: int, checksum) -> tuple[bytes, int]:
+    """A raw deflate stream of ``prefix`` then ``n_zeros`` zero bytes, and ``checksum`` of its data.
+
+    The zeros are compressed one block at a time with a full flush, which ends
+    each block on a byte boundary with no reference to what came before, so the
+    compressed block can be repeated as often as needed: a valid stream of any
+    length for the cost of compressing one block (the checksum still runs over
+    every byte: crc32 for zip, adler32 for zlib).
+    """
+    comp = zlib.compressobj(9, zlib.DEFLATED, -15)
+    parts = [comp.compress(prefix) + comp.flush(zlib.Z_FULL_FLUSH)]
+    value = checksum(prefix, 0 if checksum is zlib.crc32 else 1)
+    k, rest = divmod(n_zeros, _ZERO_BLOCK)
+    if k:
+        zeros = bytes(_ZERO_BLOCK)
+        block = comp.compress(zeros) + comp.flush(zlib.Z_FULL_FLUSH)
+        parts.append(block * k)
+        for _ in range(k):
+            value = checksum(zeros, value)
+    parts.append(comp.compress(bytes(rest)) + comp.flush())
+    return b"".join(parts), checksum(bytes(rest), value)
+
+
+def _write_zip(path, entries) -> None:
+    """A zip of ``(name, deflated, crc32, uncompressed size)`` entries (each under 4 GiB, no zip64)."""
+    local, central, offset = [], [], 0
+    dos_time, dos_date = 0, (_ZIP_TIME[0] - 1980) << 9 | _ZIP_TIME[1] << 5 | _ZIP_TIME[2]
+    for name, comp, crc, size in entries:
+        raw = name.encode()
+        fields = struct.pack("<HHHHHIIIHH", 20, 0, 8, dos_time, dos_date, crc, len(comp), size, len(raw), 0)
+        local.append(b"PK\x03\x04" + fields + raw)
+        central.append(b"PK\x01\x02" + struct.pack("<H", 20) + fields + struct.pack("<HHHII", 0, 0, 0, 0, offset)
+                       + raw)
+        offset += len(local[-1]) + len(comp)
+    cd = b"".join(central)
+    end = b"PK\x05\x06" + struct.pack("<HHHHIIH", 0, 0, len(entries), len(entries), len(cd), offset, 0)
+    with open(path, "wb") as fh:
+        for head, (_, comp, _, _) in zip(local, entries):
+            fh.write(head)
+            fh.write(comp)
+        fh.write(cd + end)
+
+
+def _zip_member(key: str, data: bytes) -> tuple:
+    comp = zlib.compressobj(9, zlib.DEFLATED, -15)
+    return key + ".npy", comp.compress(data) + comp.flush(), zlib.crc32(data), len(data)
 
 
 def write_npz(path, members: dict, *, bomb: tuple | None = None, raw: dict | None = None) -> None:
@@ -154,7 +199,7 @@ def write_npz(path, members: dict, *, bomb: tuple | None = None, raw: dict | Non
         Stored with :func:`numpy.lib.format.write_array` (object arrays as pickles).
     bomb : tuple, optional
         ``(key, shape)`` or ``(key, shape, descr)``: a member of that many zero bytes behind a valid
-        header, streamed through the compressor (never held in memory).
+        header, a valid deflate stream with its true crc32 (never held in memory uncompressed).
     raw : dict of str to bytes, optional
         Members given as their .npy bytes (e.g. a crafted header with little data).
 
@@ -162,22 +207,15 @@ def write_npz(path, members: dict, *, bomb: tuple | None = None, raw: dict | Non
     -------
     None
     """
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=9) as zf:
-        for key, arr in members.items():
-            zf.writestr(_zip_entry(key), _npy_bytes(np.asarray(arr)))
-        for key, data in (raw or {}).items():
-            zf.writestr(_zip_entry(key), data)
-        if bomb is not None:
-            key, shape, descr = (*bomb, "<f8") if len(bomb) == 2 else bomb
-            itemsize = np.dtype(descr).itemsize
-            total = int(np.prod(shape)) * itemsize
-            with zf.open(_zip_entry(key), "w", force_zip64=True) as f:
-                f.write(_npy_header(shape, descr))
-                chunk = bytes(1 << 24)
-                while total > 0:
-                    n = min(total, len(chunk))
-                    f.write(chunk[:n])
-                    total -= n
+    entries = [_zip_member(key, _npy_bytes(np.asarray(arr))) for key, arr in members.items()]
+    entries += [_zip_member(key, data) for key, data in (raw or {}).items()]
+    if bomb is not None:
+        key, shape, descr = (*bomb, "<f8") if len(bomb) == 2 else bomb
+        header = _npy_header(shape, descr)
+        total = int(np.prod(shape)) * np.dtype(descr).itemsize
+        comp, crc = _deflate_zeros(header, total, zlib.crc32)
+        entries.append((key + ".npy", comp, crc, len(header) + total))
+    _write_zip(path, entries)
 
 
 def _read_npz(path) -> dict:
@@ -224,16 +262,8 @@ def write_mat_bomb(path, name: str, dims, *, fill_bytes: int | None = None) -> N
     """
     n_bytes = int(np.prod(dims)) * 8
     prefix, _ = _mat_matrix_prefix(name, dims, n_bytes)
-    comp = zlib.compressobj(9)
-    parts = [comp.compress(prefix)]
-    chunk = bytes(1 << 24)
-    left = n_bytes if fill_bytes is None else fill_bytes
-    while left > 0:
-        n = min(left, len(chunk))
-        parts.append(comp.compress(chunk[:n]))
-        left -= n
-    parts.append(comp.flush())
-    data = b"".join(parts)
+    body, adler = _deflate_zeros(prefix, n_bytes if fill_bytes is None else fill_bytes, zlib.adler32)
+    data = b"\x78\xda" + body + struct.pack(">I", adler)  # a zlib stream: header, raw deflate, adler32
     with open(path, "wb") as fh:
         fh.write(_mat_header() + struct.pack("<II", 15, len(data)) + data)
 

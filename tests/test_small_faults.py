@@ -4,7 +4,8 @@ plan: a missing --out folder, a goal beyond the library's reach, a library of an
 the exit code of input faults (a declared 1e12-element member, modes x 1e300); messages of other
 libraries (SciPy's "`dydx` must contain only finite values", Python's 4300-digit limit, NumPy
 overflow); temporary files left by interrupted runs; a hardware trial whose feedback is NaN; the
-period a propose table plays.
+period a propose table plays. Then the fuzz findings on coverage goals and libraries: a goal heading of
+1e308 rad, library gaits of 1e308, 1e17 or -50, and a byte-order mark on a JSON file.
 """
 
 from __future__ import annotations
@@ -393,3 +394,122 @@ def test_propose_records_the_period_and_rate_it_plays(tmp_path, capsys):
     repeated = np.tile(table[:, 1:], (3, 1))  # still safe when repeated (the periodic clamp, at the rows' interval)
     lim = spec["limits"]
     assert np.abs(np.diff(repeated, axis=0)).max() <= max(lim["max_rate"]) * period / n * (1 + 1e-9)
+
+
+# -- 8. coverage goals and libraries the fuzz benchmark found accepted (benchmarks/fuzz_inputs.py) ---------
+def _valid_library(path, gaits=None, **changes):
+    """A library as ``optimize --objective coverage`` writes it: base-point gaits (§3.7 sines) with their nets."""
+    from geogait.coverage.study import library_parametrization, sine_start
+    from geogait.parametrize import parametrization_to_dict
+
+    par = library_parametrization(3)
+    q, _ = sine_start(par, len(NETS), np.random.default_rng(0))
+    lib = {"format": "geogait-library", "version": 1, "group": "SE2", "parametrization": parametrization_to_dict(par),
+           "gaits": q.tolist() if gaits is None else gaits, "nets": NETS, "true_nets": NETS, **changes}
+    path.write_text(json.dumps({k: v for k, v in lib.items() if v is not None}))
+    return path, q
+
+
+@pytest.mark.parametrize("theta", [1e308, -1e17, 700.0])
+def test_a_goal_heading_beyond_the_bound_is_refused(tmp_path, capsys, monkeypatch, theta):
+    """Before (fuzz case coverage:793990322): a goal file with a heading of 1e308 rad ran `optimize --objective
+    coverage` to exit 0 (x or y of 1e308 were refused, theta was not). Now: exit 2 naming the goal and the bound,
+    before the optimisation; the bound is the one `plan --goal` applies."""
+    with pytest.raises(CoverageError, match=r"goal 1 .*heading .*MAX_GOAL_HEADING"):
+        GoalSet.from_dict({"goals": [[0.1, 0.0, 0.0], [0.1, 0.0, theta]], "weights": [1.0, 1.0]})
+    goals = tmp_path / "goals.json"
+    goals.write_text(json.dumps({"goals": [[0.1, 0.0, 0.0], [0.0, 0.1, theta]]}))
+    monkeypatch.setattr("geogait.coverage.study.optimize_library", lambda *a, **k: pytest.fail("optimised"))
+    assert main(["optimize", "--objective", "coverage", "--goals", str(goals), "--out", str(tmp_path / "cov"),
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err
+    _no_traceback(err)
+    assert "goals.json" in err and "heading" in err and "radians" in err, err
+    assert main(["plan", str(_library(tmp_path / "lib.json")), "--goal", "0", "0", str(abs(theta))]) == 2
+    plan_err = capsys.readouterr().err
+    assert "heading" in plan_err and "MAX_GOAL_HEADING" in plan_err and "MAX_GOAL_HEADING" in err  # one bound
+
+
+def test_goal_headings_within_the_bound_are_kept():
+    from geogait.coverage.goals import MAX_GOAL_HEADING
+
+    g = GoalSet.from_dict({"goals": [[0.1, 0.0, 3 * np.pi], [0.0, 0.0, -MAX_GOAL_HEADING]], "weights": [1, 1]})
+    assert g.goals[:, 2].tolist() == [3 * np.pi, -MAX_GOAL_HEADING]
+
+
+@pytest.mark.parametrize("value", [1e308, 1e17, -50.0])
+def test_library_gaits_are_checked_as_data(tmp_path, capsys, value):
+    """Before (fuzz case coverage:2147031839): `plan` accepted a library whose gaits held 1e308, 1e17 or -50
+    (exit 0). Now the gaits must be gaits the optimizer would run: exit 2 naming the file, gait and field."""
+    path, q = _valid_library(tmp_path / "lib.json")
+    gaits = q.copy()
+    gaits[1, 4] = value
+    path, _ = _valid_library(tmp_path / "lib.json", gaits=gaits.tolist())
+    with pytest.raises(FileFormatError, match=r"lib\.json.*gait 2.*gaits\[1\]"):
+        read_library(path)
+    assert main(["plan", str(path), "--goal", "1", "0", "0"]) == 2
+    err = capsys.readouterr().err
+    _no_traceback(err)
+    assert "lib.json" in err and "gaits[1]" in err, err
+
+
+def test_a_library_the_optimizer_writes_is_read_with_its_gaits(tmp_path):
+    path, q = _valid_library(tmp_path / "lib.json")
+    lib = read_library(path)
+    assert lib["gaits"].shape == q.shape and np.array_equal(lib["gaits"], q)
+    assert np.array_equal(lib["nets"], np.array(NETS))
+
+
+#: Changes to a valid library (``_valid_library``), each a function of the number Q of free parameters of
+#: its gaits, and what the refusal names.
+_LIBRARY_FAULTS = {
+    "unknown type": (lambda Q: {"parametrization": {"type": "NoSuchGaits", "shape_dim": 3}}, "parametrization"),
+    "1e9 bumps": (lambda Q: {"parametrization": {"type": "BasePointBumps", "shape_dim": 3, "n_bumps": 10 ** 9}},
+                  "n_bumps"),
+    "1e6 joints": (lambda Q: {"parametrization": {"type": "BasePointBumps", "shape_dim": 10 ** 6, "n_bumps": 18}},
+                   "shape_dim"),
+    "not an object": (lambda Q: {"parametrization": [1, 2]}, "parametrization"),
+    "gaits alone": (lambda Q: {"parametrization": "drop"}, "parametrization"),
+    "parametrization alone": (lambda Q: {"gaits": "drop"}, "gaits"),
+    "short gaits": (lambda Q: {"gaits": [[0.0] * 5] * 3}, r"gaits\[0\]\) has 5 numbers.* takes {Q}"),
+    "two gaits, three nets": (lambda Q: {"gaits": [[0.0] * Q] * 2}, "3 nets"),
+    "text": (lambda Q: {"gaits": "abc"}, "gaits"),
+    "a text entry": (lambda Q: {"gaits": [[0.0] * (Q - 1) + ["x"]] * 3}, "gaits"),
+    "beyond the float range": (lambda Q: {"gaits": [[0.0] * (Q - 1) + [10 ** 400]] * 3}, "float range"),
+    "true_nets absurd": (lambda Q: {"true_nets": [[1e300, 0.0, 0.0]] * 3}, "true_nets"),
+}
+
+
+@pytest.mark.parametrize("fault", sorted(_LIBRARY_FAULTS))
+def test_library_parametrization_and_gaits_are_checked(tmp_path, fault):
+    path, q = _valid_library(tmp_path / "lib.json")
+    make, match = _LIBRARY_FAULTS[fault]
+    lib = json.loads(path.read_text())
+    for key, value in make(q.shape[1]).items():
+        if value == "drop":
+            lib.pop(key)
+        else:
+            lib[key] = value
+    path.write_text(json.dumps(lib))
+    with pytest.raises(FileFormatError, match=match.replace("{Q}", str(q.shape[1]))):
+        read_library(path)
+
+
+@pytest.mark.parametrize("what", ["library", "goals"])
+def test_a_byte_order_mark_is_accepted_in_json_files(tmp_path, capsys, what):
+    """Before: a UTF-8 byte-order mark on library.json or a goal file was refused ("Unexpected UTF-8 BOM"),
+    while the CSV readers accept one. Now JSON files are read as utf-8-sig."""
+    from geogait.fileio import read_json
+
+    if what == "library":
+        path, _ = _valid_library(tmp_path / "lib.json")
+        path.write_text("\ufeff" + path.read_text(), encoding="utf-8")
+        assert path.read_bytes()[:3] == b"\xef\xbb\xbf"
+        assert read_json(path)["format"] == "geogait-library"
+        assert main(["plan", str(path), "--goal", "0.6", "0", "0.2"]) == 0
+        assert "cycles" in capsys.readouterr().out
+    else:
+        path = tmp_path / "goals.json"
+        path.write_text("\ufeff" + json.dumps({"goals": [[0.1, 0.0, 0.0]], "weights": [1.0]}), encoding="utf-8")
+        goals = cli._read_goals(str(path))
+        assert goals.goals.tolist() == [[0.1, 0.0, 0.0]] and goals.name == "goals"

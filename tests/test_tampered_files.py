@@ -89,6 +89,34 @@ TAMPERED_MODELS = {
 
 TAMPERED_MODELS["asymmetric_covariance"] = (CONN + ("fitted", "coef_cov"), _asymmetric, "coef_cov")
 
+METRIC = ("fields", "metric", "value")
+
+
+def _raise_variance(a):
+    """A residual variance raised (still a valid covariance, but not the one the fit's residuals give)."""
+    a = a.copy()
+    a[..., 0, -1] += 1.0 + np.abs(a).max()
+    return a
+
+
+# found by benchmarks/fuzz_inputs.py (issue 25, item 4): accepted by `geometry` with exit 0 before
+TAMPERED_MODELS.update({
+    "metric_order_null": (METRIC + ("config", "order"), lambda v: None, "config.order"),  # model:2063596744
+    "metric_residual_variance_raised": (METRIC + ("fitted", "resid_cov"), _raise_variance,
+                                        "resid_cov"),  # model:3300367012
+    "gait_covariance_negated": (("fields", "gait", "value", "covariance", "coef"), lambda a: -np.abs(a) - 1.0,
+                                "covariance.coef"),  # model:1096478541
+    "model_gait_covariance_negated": (CONN + ("fitted", "gait", "covariance", "coef"), lambda a: -a,
+                                      "covariance.coef"),  # model:1300743184
+    "residual_rms_one_row_short": (METRIC + ("fitted", "info", "residual_rms"), lambda a: a[:-1],
+                                   "info.residual_rms"),  # model:4049694908
+    "n_samples_one_row_short": (CONN + ("fitted", "info", "n_samples"), lambda a: a[:-1], "info.n_samples"),
+    "rank_beyond_the_unknowns": (CONN + ("fitted", "info", "rank"), lambda a: a + 100, "info.rank"),
+    "velocity_baseline_one_column_short": (("fields", "velocity_baseline", "value", "fitted", "coef"),
+                                           lambda a: a[:, :-1], "velocity_baseline"),
+    "channels_beyond_the_joints": (("fields", "channels", "value"), lambda a: a + 5, "channels"),
+})
+
 
 @pytest.mark.parametrize("case", sorted(TAMPERED_MODELS))
 def test_a_tampered_model_file_is_refused_by_geometry_naming_the_field(model_state, tmp_path, capsys, case):
@@ -116,11 +144,17 @@ def test_the_valid_model_file_still_loads_and_geometry_runs_without_warnings(mod
 
 
 def test_large_but_accepted_values_give_finite_geometry_without_warnings(model_state, tmp_path, capsys):
-    """Values just under MAX_STATE_MAGNITUDE must not overflow in the geometry's products."""
+    """Values just under MAX_STATE_MAGNITUDE must not overflow in the geometry's products.
+
+    The residual RMS is scaled with the residual covariance (its square root), as a fit of data of that
+    scale would store it (the two are checked against each other)."""
     _, state = model_state
     big = copy.deepcopy(state)
-    for key in ("local", "coef_cov", "resid_cov"):
+    for key in ("local", "coef_cov"):
         _set(big, CONN + ("fitted", key), lambda a: a * (1e59 / np.abs(a).max()))
+    factor = 1e59 / np.abs(state["fields"]["connection"]["value"]["fitted"]["resid_cov"]).max()
+    _set(big, CONN + ("fitted", "resid_cov"), lambda a: a * factor)
+    _set(big, CONN + ("fitted", "info", "residual_rms"), lambda a: a * np.sqrt(factor))
     target = tmp_path / "big.npz"
     save_state(target, big)
     code, err = _run(["geometry", str(target), "--out", str(tmp_path / "out"), "--quiet"], capsys)
@@ -185,7 +219,43 @@ def _version_99(payload):
     payload["version"] = 99
 
 
+def _record(field, fn):
+    def edit(payload):
+        rec = payload["history"]["records"][0]
+        rec[field] = fn(rec[field])
+    return edit
+
+
+def _scaled_net(net):
+    return [2.0 * net[0] + 0.01] + net[1:]
+
+
 TAMPERED_CHECKPOINTS = {
+    # found by benchmarks/fuzz_inputs.py (issue 25, item 4): resumed with exit 0 before
+    "step_size_1e300": (_record("step_size", lambda v: 1e300), "history.records[0].step_size"),  # 3134769140
+    "mahalanobis_limit_1e300": (_record("mahalanobis_limit", lambda v: 1e300),
+                                "history.records[0].mahalanobis_limit"),  # checkpoint:1279469263
+    "mahalanobis_limit_negative": (_record("mahalanobis_limit", lambda v: -1.0),
+                                   "history.records[0].mahalanobis_limit"),  # checkpoint:3325534709
+    # every other numeric field of IterationRecord has its rule too
+    "mahalanobis_limit_beyond_radius": (_record("mahalanobis_limit", lambda v: 1e3),
+                                        "history.records[0].mahalanobis_limit"),
+    "radius_beyond_max_radius": (_record("radius", lambda v: 1e3), "history.records[0].radius"),
+    "measured_se_negative": (_record("measured_se", lambda v: -1.0), "history.records[0].measured_se"),
+    "measured_se_edited": (_record("measured_se", lambda v: 3.0 * v), "history.records[0].measured_se"),
+    "predicted_next_1e300": (_record("predicted_next", lambda v: 1e300), "history.records[0].predicted_next"),
+    "gradient_norm_negative": (_record("gradient_norm", lambda v: -1.0), "history.records[0].gradient_norm"),
+    "phase_offset_shifted": (_record("phase_offset", lambda v: v + 1.0), "history.records[0].phase_offset"),
+    "phase_offset_1e6": (_record("phase_offset", lambda v: 1e6), "history.records[0].phase_offset"),
+    "measured_net_edited": (_record("measured_net", _scaled_net), "history.records[0].measured_net"),
+    "measured_net_one_short": (_record("measured_net", lambda v: v[:-1]), "history.records[0].measured_net"),
+    "measured_cost_negative": (_record("measured_cost", lambda v: -v), "history.records[0].measured_cost"),
+    "cycles_used_edited": (_record("cycles_used", lambda v: v + 100.0), "history.records[0].cycles_used"),
+    "wall_time_negative": (_record("wall_time_s", lambda v: -5.0), "history.records[0].wall_time_s"),
+    "best_objective_edited": (_record("best_objective", lambda v: v + 1.0), "history.records[0].best_objective"),
+    "best_se_negative": (_record("best_se", lambda v: -1.0), "history.records[0].best_se"),
+    "n_pooled_beyond_the_trials": (_record("n_pooled", lambda v: 5), "history.records[0].n_pooled"),
+    "step_note_huge": (_record("step_note", lambda v: "x" * 10_000), "history.records[0].step_note"),
     "params_50": (_params(50.0), "history.params[0]"),
     "amplitude_50": (_params(50.0, index=2), "history.params[0]"),  # one amplitude (EllipseBumps: c, a, ...)
     "params_1e6": (_params(1e6), "history.params[0]"),
@@ -204,6 +274,31 @@ def test_a_tampered_checkpoint_is_refused_on_resume_naming_the_field(finished_ru
     assert code == 2, err
     assert "checkpoint.json" in err and field in err, err
     assert "Traceback" not in err and "internal error" not in err
+    assert len(json.loads((out / "checkpoint.json").read_text())["history"]["records"]) == 1  # nothing ran
+
+
+def test_every_numeric_record_field_has_a_range_rule():
+    """Each field of IterationRecord that holds numbers is range-checked on resume (issue 25, item 4)."""
+    from dataclasses import fields
+
+    from geogait.optimize import _RECORD_FIELD_RANGES, _RECORD_FIELD_TYPES, IterationRecord
+
+    kinds = {"finite", "number", "net", "gait_finite", "gait_number", "gait_net"}
+    numeric = {f.name for f in fields(IterationRecord) if _RECORD_FIELD_TYPES[f.name] in kinds}
+    assert numeric - set(_RECORD_FIELD_RANGES) == set()
+    assert set(_RECORD_FIELD_TYPES) == {f.name for f in fields(IterationRecord)}
+
+
+def test_a_run_configuration_of_an_unknown_version_is_refused_on_resume(finished_run, tmp_path, capsys):
+    """checkpoint:332208895: run.json with version 99 resumed with exit 0."""
+    out = _copy_run(finished_run, tmp_path)
+    run_file = out / "run.json"
+    payload = json.loads(run_file.read_text())
+    payload["version"] = 99
+    run_file.write_text(json.dumps(payload))
+    code, err = _run(OPTIMIZE + ["--iterations", "2", "--out", str(out), "--resume"], capsys)
+    assert code == 2, err
+    assert "run.json" in err and "version 99" in err and "versions 1 to 1" in err, err
     assert len(json.loads((out / "checkpoint.json").read_text())["history"]["records"]) == 1  # nothing ran
 
 

@@ -728,6 +728,11 @@ def _check_run_config(run_file: Path, mine: dict) -> None:
     if not (isinstance(saved, dict) and saved.get("format") == RUN_FORMAT and isinstance(saved.get("config"), dict)):
         raise InputError(f"{run_file} is not a geogait run configuration (a JSON object with format "
                          f"{RUN_FORMAT!r} and 'config'); it may be damaged: start again in another --out")
+    version = saved.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or not 1 <= version <= RUN_VERSION:
+        raise InputError(f"{run_file} has run-configuration version {_short(repr(version), 40)}; this geogait "
+                         f"reads versions 1 to {RUN_VERSION} (written by a newer geogait, or altered): resume it "
+                         "with the geogait that wrote it, or start again in another --out")
     cfg = saved["config"]
     diffs = []
     for key in RUN_KEYS + tuple(k for k in COVERAGE_RUN_KEYS if k in mine):
@@ -1557,9 +1562,6 @@ def _optimize_coverage(args, system, out: Path):
 #: --horizon letters (~1000 words for 3 gaits and 4 letters, well under a millisecond), so 10^5 letters stay
 #: within a minute, and no robot runs 10^5 cycles toward one goal without replanning.
 MAX_PLAN_LETTERS = 100_000
-#: Largest |theta| of ``plan --goal`` (radians): a heading is known modulo one turn, and a value beyond
-#: a hundred turns is a unit mistake (degrees times something) rather than a heading.
-MAX_GOAL_HEADING = 200 * math.pi
 
 
 def _check_output_file(option: str, out) -> Path:
@@ -1587,7 +1589,9 @@ def cmd_plan(args):
     """``plan LIBRARY --goal X Y THETA``: the letters of a library that reach a distant pose.
 
     The output file, the goal and the library are checked before the search:
-    a missing ``--out`` folder, a library of an unknown version and a goal
+    a missing ``--out`` folder, a library of an unknown version or with
+    implausible nets or gaits (:func:`geogait.coverage.read_library`), a goal
+    heading beyond :data:`geogait.coverage.goals.MAX_GOAL_HEADING` and a goal
     beyond the library's reach (:func:`geogait.coverage.check_goal_reach`:
     further than ``--max-letters`` cycles of the library's longest motion per
     cycle) are input faults (exit 2).
@@ -1595,13 +1599,14 @@ def cmd_plan(args):
     import numpy as np
 
     from .coverage import CoverageError, check_goal_reach, plan_word, read_library
+    from .coverage.goals import MAX_GOAL_HEADING  # the bound of goal files too (one bound for both)
     from .fileio import write_json
 
     if not all(math.isfinite(x) for x in args.goal):
         raise InputError(f"--goal must be three finite numbers x y theta, got {args.goal}")
     if abs(args.goal[2]) > MAX_GOAL_HEADING:
         raise InputError(f"--goal theta {args.goal[2]:.6g} rad is more than {MAX_GOAL_HEADING / (2 * math.pi):.0f} "
-                         "turns; give the goal heading in radians (within a turn)")
+                         "turns (MAX_GOAL_HEADING); give the goal heading in radians (within a turn)")
     if not 1 <= args.horizon <= 8:
         raise InputError(f"--horizon must be an integer from 1 to 8, got {args.horizon}")
     if not 1 <= args.max_letters <= MAX_PLAN_LETTERS:

@@ -255,7 +255,8 @@ def read_json(path, *, what: str = "JSON file"):
     NaN and Infinity literals are refused (not strict JSON). A file nested
     too deeply for the parser (``RecursionError``) or too large to hold in
     memory (``MemoryError``) is a corrupt file too: no geogait file is
-    either. A missing file raises ``FileNotFoundError`` as usual.
+    either. A UTF-8 byte-order mark at the start is skipped. A missing file
+    raises ``FileNotFoundError`` as usual.
 
     Parameters
     ----------
@@ -280,7 +281,8 @@ def read_json(path, *, what: str = "JSON file"):
     try:
         with open(path, "rb") as fh:
             raw = fh.read()
-        return json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
+        # utf-8-sig: a byte-order mark (some Windows editors write one) is skipped, as the CSV readers do
+        return json.loads(raw.decode("utf-8-sig"), parse_constant=_refuse_constant)
     except RecursionError:
         raise FileFormatError(f"{what} {path!r} is corrupt or crafted (JSON nested too deeply to read); "
                               "restore or re-create it") from None

@@ -152,6 +152,13 @@ DEFAULT_N_BINS = 32
 DEFAULT_COV_ORDER = 2
 #: Default relative eigenvalue floor of C(phi), times the mean of trace(C_m)/n.
 DEFAULT_FLOOR = 1e-3
+#: How far below zero the smallest eigenvalue of a stored estimate's cycle-average noise covariance
+#: (the constant term of its Fourier series) may fall, as a fraction of its largest |eigenvalue|
+#: (:meth:`GaitEstimate.from_state`; issue 25, item 4). That average is the count-weighted mean of the
+#: bins' sample covariances, which are positive semi-definite, up to the harmonics the weighted fit
+#: mixes into it (bin counts differ by a few percent); fitted gaits of the Purcell swimmers have the
+#: ratio between +0.02 and +0.8, while a negated or tampered covariance has it near -1.
+GAIT_COVARIANCE_RTOL = 0.05
 #: Default length of the taper of the HAC variance estimate, in cycles.
 DEFAULT_BANDWIDTH = 4.0
 #: Default number of phases of the quadrature of eq. 2.22 and of alignment.
@@ -444,8 +451,9 @@ class GaitEstimate:
 
         The series are rebuilt with :meth:`FourierSeries.from_state` and the
         whole is re-validated by the constructor (matching dimensions,
-        positive period, non-negative floor); ``n_cycles`` may be NaN
-        (unknown).
+        positive period, non-negative floor), and the noise covariance as data
+        (:meth:`_check_covariance_data`: its cycle average positive
+        semi-definite); ``n_cycles`` may be NaN (unknown).
         """
         what = "GaitEstimate.from_state"
         check_kind(state, "GaitEstimate")
@@ -454,12 +462,39 @@ class GaitEstimate:
         order = state_value(state, "order", int, what=what)
         n_cycles = state_value(state, "n_cycles", float, what=what, finite=False)
         try:
-            return cls(**series, period=state_value(state, "period", float, what=what), order=order,
-                       filter_weight=state_array(state, "filter_weight", what=what, ndim=2),
-                       covariance_floor=state_value(state, "covariance_floor", float, what=what),
-                       n_cycles=n_cycles)
+            estimate = cls(**series, period=state_value(state, "period", float, what=what), order=order,
+                           filter_weight=state_array(state, "filter_weight", what=what, ndim=2),
+                           covariance_floor=state_value(state, "covariance_floor", float, what=what),
+                           n_cycles=n_cycles)
         except (GaitError, GaitTypeError) as exc:
             raise FileFormatError(f"{what}: inconsistent estimate: {exc}") from None
+        estimate._check_covariance_data(what)
+        return estimate
+
+    def _check_covariance_data(self, what: str) -> None:
+        """Refuse a stored noise covariance whose cycle average is not positive semi-definite.
+
+        :meth:`covariance_at` clips eigenvalues at :attr:`covariance_floor`, so
+        a negated covariance series would silently become ``floor * I``; as data
+        the average over the cycle (the series' constant term) must be PSD
+        within :data:`GAIT_COVARIANCE_RTOL`. Raises :class:`FileFormatError`
+        naming ``covariance.coef``.
+        """
+        n = self.shape_dim
+        iu = np.triu_indices(n)
+        mean = np.zeros((n, n))
+        mean[iu] = self.covariance.coef[0]
+        mean[iu[1], iu[0]] = self.covariance.coef[0]
+        top = float(np.max(np.abs(mean)))
+        if top == 0:
+            return  # noise-free data: the floor is all there is
+        w = np.linalg.eigvalsh(mean / top)
+        if w[0] < -GAIT_COVARIANCE_RTOL * np.max(np.abs(w)):
+            raise FileFormatError(
+                f"{what}: the gait's noise covariance ('covariance.coef') averages over the cycle to a matrix with "
+                f"the negative eigenvalue {w[0] * top:.3g} (largest |eigenvalue| {np.max(np.abs(w)) * top:.3g}): a "
+                "negative variance along the gait; a covariance is positive semi-definite (GAIT_COVARIANCE_RTOL = "
+                f"{GAIT_COVARIANCE_RTOL:g}); the file was altered or corrupted, re-fit the model")
 
     # -- phase changes ------------------------------------------------------
     def shifted(self, offset: float) -> "GaitEstimate":

@@ -199,9 +199,56 @@ def load_models(path):
             continue
         kwargs[field_name] = _decode(stored[field_name], table, bad, field_name)
     try:
-        return FittedModels(**kwargs)
+        fitted = FittedModels(**kwargs)
     except (ValueError, TypeError) as exc:
         raise bad(f"holds inconsistent models ({exc})") from None
+    _check_sizes(fitted, bad)
+    return fitted
+
+
+def _check_sizes(fitted, bad) -> None:
+    """Refuse a model file whose top-level arrays do not fit the sizes its models imply (issue 25, item 4).
+
+    ``channels`` are the Phaser's ``n_channels`` distinct shape indices below
+    the gait's ``shape_dim``; ``phase`` is one phase per training sample (a
+    1-D array); ``actuated``, when stored, is a mask of ``shape_dim`` booleans;
+    the phase-average baselines average as many values as the connection and
+    metric models predict; every model's gait estimate has the gait's
+    ``shape_dim``. Raises
+    :class:`FileFormatError` (``bad`` adds the file) naming the field.
+    """
+    n = fitted.gait.shape_dim
+    channels = np.asarray(fitted.channels)
+    n_channels = getattr(fitted.phaser, "n_channels", None)
+    if (channels.ndim != 1 or channels.dtype.kind not in "iu" or (n_channels is not None and channels.size != n_channels)
+            or channels.size == 0 or np.unique(channels).size != channels.size
+            or np.any(channels < 0) or np.any(channels >= n)):
+        raise bad(f"field channels holds {_shown(channels.tolist())}, not the Phaser's {n_channels} distinct shape "
+                  f"indices from 0 to {n - 1} (shape (n_channels,) integers); the file was altered or corrupted, "
+                  "re-run `geogait fit`")
+    phase = np.asarray(fitted.phase)
+    if phase.ndim != 1 or phase.dtype.kind != "f" or phase.size == 0:
+        raise bad(f"field phase has shape {phase.shape} of dtype {phase.dtype}, not one phase per training sample "
+                  "(a 1-D float array); the file was altered or corrupted, re-run `geogait fit`")
+    if fitted.actuated is not None:
+        act = np.asarray(fitted.actuated)
+        if act.dtype.kind != "b" or act.shape != (n,):
+            raise bad(f"field actuated has shape {act.shape} of dtype {act.dtype}, not a mask of the gait's {n} "
+                      "joints (booleans); the file was altered or corrupted, re-run `geogait fit`")
+    for name, baseline, model in (("velocity_baseline", fitted.velocity_baseline, fitted.connection),
+                                  ("cost_baseline", fitted.cost_baseline, fitted.metric)):
+        series, beta = getattr(baseline, "series_", None), getattr(model, "beta_", None)
+        if series is not None and beta is not None and series.dim != beta.shape[1]:
+            raise bad(f"field {name} is a phase average of {series.dim} values, but the "
+                      f"{'connection' if name == 'velocity_baseline' else 'metric'} model predicts {beta.shape[1]}; "
+                      "the file was altered or corrupted, re-run `geogait fit`")
+    models = [("connection", fitted.connection), ("metric", fitted.metric)]
+    models += [(f"extra[{k!r}]", m) for k, m in (fitted.extra or {}).items()]
+    for name, model in models:
+        gait = getattr(model, "gait_", None)
+        if gait is not None and getattr(gait, "shape_dim", n) != n:
+            raise bad(f"field {name} has a gait estimate of {gait.shape_dim} joints, but the gait has {n}; the "
+                      "file was altered or corrupted, re-run `geogait fit`")
 
 
 def check_model_data(fields: dict, name: str = "model file") -> None:

@@ -150,6 +150,21 @@ _CHECKPOINT_VERSION = 3
 #: :func:`geogait.hardware.check_plausible_gait`, |r| <= 4 pi) or a phase in radians, which moves by a
 #: fraction of a radian per step; 1e3 rad is about 160 turns of a phase, beyond any run's drift.
 MAX_CHECKPOINT_PARAMETER = 1e3
+#: Largest step ``alpha`` along a direction that :func:`mahalanobis_step` searches: a direction along
+#: which Z(alpha) stays below the threshold up to here does not move the gait (StepSearchError). The
+#: other step rules record ``|dp|``, at most 2 MAX_CHECKPOINT_PARAMETER sqrt(P), far below it; so a
+#: record's ``step_size`` beyond it was not written by the optimizer.
+MAX_STEP_ALPHA = 1e12
+#: Largest |value| of a checkpoint record's objective-like numbers (objectives, predictions, standard
+#: errors, gradient norms, costs, net motions, cycles, seconds; issue 25, item 4). On resume they enter
+#: squares and products of two (the radius rule's hypot of standard errors, predicted over measured
+#: gains, the report's log-scale plots); below 1e100 those stay far from float64's overflow at 1.8e308
+#: (1e300 printed "overflow encountered in exp"), while the numbers of any real run, in body lengths,
+#: radians, seconds and the objective's units, are smaller by dozens of orders of magnitude.
+MAX_RECORD_MAGNITUDE = 1e100
+#: Longest ``step_note`` of a checkpoint record (characters): a note is one sentence of a few hundred
+#: characters (:meth:`GaitOptimizer._plausible_step`), never a chunk of a file.
+MAX_STEP_NOTE_CHARS = 2000
 #: Relative tolerance with which a saved trial, fitted again on resume, must reproduce the cycles and
 #: the measured objective its iteration recorded. The fits are deterministic (the same data give the
 #: same numbers, bit for bit, with one BLAS); 1e-6 allows for a different thread count of the BLAS
@@ -337,7 +352,7 @@ def mahalanobis_step(parametrization, p0, direction, gait_estimate, *, offset: f
     lo = 0.0
     while Z(hi) < threshold:
         lo, hi = hi, 2 * hi
-        if hi > 1e12:
+        if hi > MAX_STEP_ALPHA:
             raise StepSearchError("mahalanobis_step: Z(alpha) does not reach the threshold along this direction")
     for _ in range(max_halvings):
         z = Z(hi)
@@ -595,15 +610,77 @@ _RECORD_FIELD_TYPES = {
     "best_se": "number", "step_note": "note",
 }
 
+#: The plausible range of each numeric field of a saved record, ``(low, high, low_open, what)``, checked on
+#: resume after its type (issue 25, item 4); null (NaN) passes where the type allows it (``_M`` is
+#: :data:`MAX_RECORD_MAGNITUDE`). Beyond these, :meth:`GaitOptimizer._restore_memory` checks the
+#: fields that the saved trials determine against those trials fitted again (``measured_objective``,
+#: ``measured_se``, ``cycles``, ``measured_net``, ``measured_cost``, ``phase_offset``, ``best_objective``,
+#: ``best_se``, ``cycles_used``), :meth:`GaitOptimizer._check_record_bounds` the fields that the run's
+#: settings bound (``radius`` within ``min_radius`` to ``max_radius``, ``mahalanobis_limit`` within the
+#: record's radius times the threshold), and the integer fields are iteration indices (``incumbent``,
+#: ``best``: -1 to i) and trial counts (``n_pooled``: 0 to i + 1 trials so far).
+_M = MAX_RECORD_MAGNITUDE
+_RECORD_FIELD_RANGES = {
+    "measured_objective": (-_M, _M, False, "an objective value"),
+    "measured_se": (0, _M, False, "a standard error"),
+    "predicted_objective": (-_M, _M, False, "an objective value"),
+    "predicted_next": (-_M, _M, False, "an objective value"),
+    "step_size": (0, MAX_STEP_ALPHA, False, "a step length"),
+    "mahalanobis_limit": (0, _M, False, "a Mahalanobis distance"),
+    "gradient_norm": (0, _M, False, "a gradient norm"),
+    "phase_offset": (-MAX_CHECKPOINT_PARAMETER, MAX_CHECKPOINT_PARAMETER, False,
+                     "a phase offset in radians"),
+    "radius": (0, _M, True, "a trust radius"),
+    "cycles": (0, _M, True, "a number of cycles"),
+    "measured_net": (-_M, _M, False, "a net motion per cycle"),
+    "measured_cost": (0, _M, False, "a metric length per cycle"),
+    "cycles_used": (0, _M, False, "a number of cycles"),
+    "wall_time_s": (0, _M, False, "a time in seconds"),
+    "best_objective": (-_M, _M, False, "an objective value"),
+    "best_se": (0, _M, False, "a standard error"),
+}
+
+
+def _record_error(where: str, i: int, name: str, v, expected: str) -> CheckpointError:
+    """The one message for a record field that fails its check (the value shortened)."""
+    shown = repr(v)
+    shown = shown if len(shown) <= 60 else shown[:57] + "..."
+    return CheckpointError(f"{where}: history.records[{i}].{name} is {shown}, not {expected}; the checkpoint was "
+                           "altered or damaged: restore it, or start again in another --out")
+
 
 def _check_record_fields(d, i: int, n_gaits: int, is_library: bool, where: str) -> None:
-    """Refuse a checkpoint's iteration record ``i`` (a JSON object) whose fields lack or have the wrong types.
+    """Refuse a checkpoint's iteration record ``i`` whose fields lack, have the wrong types or implausible values.
 
-    Required fields (those without a default in :class:`IterationRecord`)
-    must be present; every field present must be of its type in
-    :data:`_RECORD_FIELD_TYPES` (``phase_offset: null`` is refused: an offset
-    is always a finite number). Raises :class:`CheckpointError` naming the file
-    and ``history.records[i].<field>``.
+    Parameters
+    ----------
+    d : dict
+        The record as read from the checkpoint's JSON.
+    i : int
+        Its index in ``history.records`` (0-based).
+    n_gaits : int
+        Gaits of the run (per-gait fields of a library hold one value each).
+    is_library : bool
+        Whether per-gait fields are lists (a library) or single values.
+    where : str
+        The checkpoint, for the message.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    CheckpointError
+        Naming the file and ``history.records[i].<field>`` when a required
+        field (one without a default in :class:`IterationRecord`) is missing,
+        a field is not of its type in :data:`_RECORD_FIELD_TYPES`
+        (``phase_offset: null`` is refused: an offset is always a finite
+        number), a number is outside its range in
+        :data:`_RECORD_FIELD_RANGES` (magnitudes within
+        :data:`MAX_RECORD_MAGNITUDE`), an iteration index is not between -1
+        and ``i``, ``n_pooled`` exceeds the ``i + 1`` trials so far, or
+        ``step_note`` is longer than :data:`MAX_STEP_NOTE_CHARS`.
     """
     import math
 
@@ -617,24 +694,38 @@ def _check_record_fields(d, i: int, n_gaits: int, is_library: bool, where: str) 
         raise CheckpointError(f"{where}: history.records[{i}] lacks {missing}; the checkpoint was altered or "
                               "damaged: restore it, or start again in another --out")
 
+    def is_number(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
     def ok(kind, v):
         if kind == "finite":
-            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            return is_number(v) and math.isfinite(v)
         if kind == "number":
-            return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isinf(v))
+            return v is None or (is_number(v) and not math.isinf(v))
         if kind == "bool":
             return isinstance(v, bool)
         if kind == "int":
             return isinstance(v, int) and not isinstance(v, bool) and -1 <= v <= i
         if kind == "net":
-            return (isinstance(v, list) and len(v) > 0
-                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v))
+            return isinstance(v, list) and len(v) > 0 and all(is_number(x) and math.isfinite(x) for x in v)
         if kind == "model":
             return isinstance(v, dict)
         if kind == "note":
-            return isinstance(v, str)
+            return isinstance(v, str) and len(v) <= MAX_STEP_NOTE_CHARS
+        if kind == "count":
+            return _count_ok(v) and v <= i + 1
         return True
 
+    def in_range(name, x):
+        low, high, low_open, _ = _RECORD_FIELD_RANGES[name]
+        items = x if isinstance(x, list) else [x]  # a pose's components
+        return all(y is None or math.isnan(y) or ((y > low if low_open else y >= low) and y <= high) for y in items)
+
+    expected = {"finite": "a finite number", "number": "a number or null", "bool": "true or false",
+                "int": f"an iteration index from -1 to {i}", "net": "a pose (a list of finite numbers)",
+                "model": "a JSON object", "note": f"a string of at most MAX_STEP_NOTE_CHARS = {MAX_STEP_NOTE_CHARS} "
+                                                  "characters",
+                "count": f"a count of trials from 0 to {i + 1} (the trials so far)"}
     for name, kind in _RECORD_FIELD_TYPES.items():
         if name not in d:
             continue
@@ -643,21 +734,19 @@ def _check_record_fields(d, i: int, n_gaits: int, is_library: bool, where: str) 
         base = kind[5:] if per_gait else kind
         if per_gait and base == "int":
             base = "count"
-        if per_gait:
-            values = v if is_library else [v]
-            good = ((not is_library or (isinstance(v, list) and len(v) == n_gaits))
-                    and all(_count_ok(x) if base == "count" else ok(base, x) for x in values))
-        else:
-            good = ok(base, v)
-        if not good:
-            shown = repr(v)
-            shown = shown if len(shown) <= 60 else shown[:57] + "..."
-            per = f" ({n_gaits} values, one per gait)" if per_gait and is_library else ""
-            expected = {"finite": "a finite number", "number": "a number or null", "bool": "true or false",
-                        "int": f"an iteration index from -1 to {i}", "net": "a pose (a list of finite numbers)",
-                        "model": "a JSON object", "note": "a string", "count": "a count >= 0"}[base]
-            raise CheckpointError(f"{where}: history.records[{i}].{name} is {shown}, not {expected}{per}; the "
-                                  "checkpoint was altered or damaged: restore it, or start again in another --out")
+        values = (v if is_library else [v]) if per_gait else [v]
+        per = f" ({n_gaits} values, one per gait)" if per_gait and is_library else ""
+        if per_gait and is_library and not (isinstance(v, list) and len(v) == n_gaits):
+            raise _record_error(where, i, name, v, expected[base] + per)
+        if not all(ok(base, x) for x in values):
+            raise _record_error(where, i, name, v, expected[base] + per)
+        if name in _RECORD_FIELD_RANGES and not all(in_range(name, x) for x in values):
+            low, high, low_open, noun = _RECORD_FIELD_RANGES[name]
+            bound = {MAX_RECORD_MAGNITUDE: "MAX_RECORD_MAGNITUDE", MAX_STEP_ALPHA: "MAX_STEP_ALPHA",
+                     MAX_CHECKPOINT_PARAMETER: "MAX_CHECKPOINT_PARAMETER"}[high]
+            span = (f"above {low:g} and at most {bound} = {high:g}" if low_open
+                    else f"from {low:g} to {bound} = {high:g}")
+            raise _record_error(where, i, name, v, f"{noun} {span}{per}")
 
 
 def _count_ok(x) -> bool:
@@ -1367,11 +1456,18 @@ class GaitOptimizer:
             trial.trajectory.save_npz(self._trial_path(iteration, k))
 
     def _restore_memory(self, history) -> RunMemory:
-        """Rebuild a run's memory from its checkpoint and saved trials (the fits are deterministic)."""
+        """Rebuild a run's memory from its checkpoint and saved trials (the fits are deterministic).
+
+        Each iteration's trials are checked (:meth:`_check_saved_trial`) and
+        fitted again, and the record's fields that they determine must come out
+        as recorded (:meth:`_check_replay`, :meth:`_check_replay_memory`);
+        otherwise :class:`CheckpointError` names the field.
+        """
         from .trajectory import Trajectory
 
         memory = RunMemory()
         records = history["records"]
+        total_cycles = 0.0
         for i, rec in enumerate(records):
             P = self._as_library_params(history["params"][i])
             trials = []
@@ -1388,6 +1484,8 @@ class GaitOptimizer:
             memory.add(P, trials, rec["measured_objective"], rec["measured_se"])
             if rec.get("accepted", True):
                 memory.accepted.append(i)
+            total_cycles += float(rec["cycles"])
+            self._check_replay_memory(memory, rec, i, total_cycles)
         if records:
             last = records[-1]
             inc = int(last.get("incumbent", len(records) - 1))
@@ -1435,12 +1533,15 @@ class GaitOptimizer:
             raise CheckpointError(f"{where} looks converted to degrees ({degrees[0]}); {fix}")
 
     def _check_replay(self, trials, rec, i: int) -> None:
-        """Refuse saved trials that, fitted again, do not give iteration ``i``'s recorded cycles and objective.
+        """Refuse saved trials that, fitted again, do not give what iteration ``i`` recorded of them.
 
         The fits are deterministic, so a resumed run refits its saved trials to
-        the very numbers it recorded (within :data:`TRIAL_REPLAY_RTOL`); a trial
-        file edited since (a column converted to degrees or scaled, a trial of
-        another run) does not. Raises :class:`CheckpointError` naming the field.
+        the very numbers it recorded (within :data:`TRIAL_REPLAY_RTOL`): the
+        cycles, the measured objective and its standard error, each gait's mean
+        net motion and metric length per cycle. A trial file edited since (a
+        column converted to degrees or scaled, a trial of another run), or a
+        record edited since, does not. Raises :class:`CheckpointError` naming
+        the field ``history.records[i].<field>``.
         """
         cycles = float(sum(t.trajectory.duration / t.fitted.gait.period for t in trials))
         group = self.library.group
@@ -1448,16 +1549,90 @@ class GaitOptimizer:
         lengths = np.array([t.lengths.mean() for t in trials])
         with np.errstate(all="ignore"):
             measured = float(self.library(nets, lengths))
-        fix = (f"the saved trials in {self.trials_dir} were altered or belong to another run: restore them, or "
-               "start again in another --out")
-        for name, now, then in (("cycles", cycles, rec["cycles"]), ("measured_objective", measured,
-                                                                     rec["measured_objective"])):
-            then = float(then)
-            if not (np.isnan(now) and np.isnan(then)) and not np.isclose(now, then, rtol=TRIAL_REPLAY_RTOL,
-                                                                         atol=1e-12):
+            measured_se = _library_standard_error(self.library, [t.nets for t in trials],
+                                                  [t.lengths for t in trials])
+        fix = (f"the saved trials in {self.trials_dir} were altered or belong to another run, or the record was "
+               "altered: restore them, or start again in another --out")
+        one = (lambda a: a) if self.is_library else (lambda a: a[0])
+        scale = abs(measured) if np.isfinite(measured) else 0.0
+        for name, now, then, atol in (
+                ("cycles", cycles, rec["cycles"], 1e-12),
+                ("measured_objective", measured, rec["measured_objective"], 1e-12),
+                ("measured_se", measured_se, rec["measured_se"], 1e-12 + TRIAL_REPLAY_RTOL * scale),
+                ("measured_net", one(nets), rec["measured_net"], TRIAL_REPLAY_RTOL * float(np.max(np.abs(nets)))),
+                ("measured_cost", one(lengths), rec["measured_cost"], 1e-12)):
+            now = np.asarray(now, dtype=float)
+            try:
+                then = np.asarray(then, dtype=float)
+            except (TypeError, ValueError):  # ragged lists of a library's poses
+                then = np.array([np.nan])
+            if then.shape != now.shape:
+                raise CheckpointError(f"GaitOptimizer: checkpoint {self.checkpoint}: history.records[{i}].{name} "
+                                      f"has shape {then.shape}, but the saved trials of iteration {i} give "
+                                      f"{now.shape} ({'one value per gait' if self.is_library else 'a pose'} of "
+                                      f"the group {group.name}); the checkpoint was altered or damaged: restore it, "
+                                      "or start again in another --out")
+            if not np.allclose(now, then, rtol=TRIAL_REPLAY_RTOL, atol=max(atol, 1e-12), equal_nan=True):
+                shown = lambda a: f"{float(a):.9g}" if a.ndim == 0 else str(np.round(a, 9).tolist())
                 raise CheckpointError(f"GaitOptimizer: checkpoint {self.checkpoint}: the saved trials of iteration "
-                                      f"{i} give {name} {now:.9g} when fitted again, but history.records[{i}].{name} "
-                                      f"is {then:.9g}; {fix}")
+                                      f"{i} give {name} {shown(now)} when fitted again, but "
+                                      f"history.records[{i}].{name} is {shown(then)}; {fix}")
+
+    def _check_replay_memory(self, memory, rec, i: int, total_cycles: float) -> None:
+        """Refuse record ``i``'s fields that the run's memory, rebuilt up to iteration ``i``, determines otherwise.
+
+        ``phase_offset`` is the offset of the incumbent's trial of each gait,
+        ``best_objective`` and ``best_se`` the pooled estimate
+        (:meth:`_estimate`) of the round ``best``, and ``cycles_used`` the
+        cycles of iterations 0 to ``i``; each must be what the run recorded
+        (within :data:`TRIAL_REPLAY_RTOL`). Raises :class:`CheckpointError`
+        naming ``history.records[i].<field>``.
+        """
+        checks = []
+        inc = int(rec["incumbent"])
+        if 0 <= inc <= i:
+            offsets = [float(t.offset) for t in memory.rounds[inc]]
+            checks.append(("phase_offset", offsets if self.is_library else offsets[0], 1e-9))
+        best = int(rec["best"])
+        if 0 <= best <= i:
+            value, se = self._estimate(memory, best)
+            checks += [("best_objective", value, 1e-12), ("best_se", se, 1e-12 + TRIAL_REPLAY_RTOL * abs(value))]
+        checks.append(("cycles_used", total_cycles, 1e-9))
+        for name, now, atol in checks:
+            then = np.asarray(rec[name], dtype=float)
+            now = np.asarray(now, dtype=float)
+            if name == "cycles_used" and np.isnan(then):
+                continue  # not recorded (a record of GaitOptimizer.step, not of run)
+            if then.shape != now.shape or not np.allclose(now, then, rtol=TRIAL_REPLAY_RTOL, atol=atol,
+                                                          equal_nan=True):
+                raise CheckpointError(f"GaitOptimizer: checkpoint {self.checkpoint}: history.records[{i}].{name} is "
+                                      f"{np.round(then, 9).tolist()}, but the saved trials of iterations 0 to {i} "
+                                      f"give {np.round(now, 9).tolist()}; the checkpoint or its trials were altered: "
+                                      "restore them, or start again in another --out")
+
+    def _check_record_bounds(self, d, i: int, where: str) -> None:
+        """Refuse record ``i``'s ``radius`` and ``mahalanobis_limit`` beyond what this optimizer's settings allow.
+
+        The adaptive radius stays between ``min_radius`` and ``max_radius``
+        (1 without adaptation), and each gait's step reaches a Mahalanobis
+        distance of at most the record's radius times ``threshold``, within the
+        bisection's ``rtol`` (:func:`mahalanobis_step`,
+        :meth:`_metric_step`; shortened steps reach less). Called after
+        :func:`_check_record_fields` (the types are right). Raises
+        :class:`CheckpointError` naming the file and the field.
+        """
+        slack = 1 + 1e-9
+        low, high = min(self.min_radius, 1.0), max(self.max_radius, 1.0)
+        radius = float(d["radius"])
+        if not low / slack <= radius <= high * slack:
+            raise _record_error(where, i, "radius", d["radius"], f"a trust radius from min_radius = {low:g} to "
+                                                                  f"max_radius = {high:g} of this optimizer")
+        top = radius * self.threshold * (1 + self.rtol) * slack
+        limits = d["mahalanobis_limit"] if self.is_library else [d["mahalanobis_limit"]]
+        if any(z > top for z in limits):
+            raise _record_error(where, i, "mahalanobis_limit", d["mahalanobis_limit"],
+                                f"a Mahalanobis distance from 0 to the record's radius {radius:g} times the "
+                                f"threshold {self.threshold:g} (within rtol {self.rtol:g}): at most {top:.6g}")
 
     def _radius(self, previous, measured: float, measured_se: float = 0.0, *, reference=None) -> float:
         """Trust-region factor on the threshold, judged by the trial just measured.
@@ -1521,7 +1696,8 @@ class GaitOptimizer:
 
         Everything is validated before the run touches it: the format, the
         run's configuration (objective, parametrization, number of gaits), the
-        records, every iterate's shape and finiteness, and the random state
+        records (every field's type and plausible range, :func:`_check_record_fields`
+        and :meth:`_check_record_bounds`), every iterate's shape and finiteness, and the random state
         against ``rng``'s bit generator (default PCG64). A damaged, crafted or
         foreign file raises :class:`CheckpointError` (or
         :class:`~geogait.fileio.FileFormatError` for broken JSON) naming it.
@@ -1600,6 +1776,7 @@ class GaitOptimizer:
             raise CheckpointError(f"{where} has a malformed history (params and records do not match)")
         for i, r in enumerate(history["records"]):
             _check_record_fields(r, i, self.n_gaits, self.is_library, where)
+            self._check_record_bounds(r, i, where)
         try:
             records = [IterationRecord.from_dict(r) for r in history["records"]]
         except (CheckpointError, TypeError) as exc:

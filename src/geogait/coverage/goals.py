@@ -21,7 +21,7 @@ import numpy as np
 from ..groups import SE2, get_group
 from .cost import CoverageError
 
-__all__ = ["GoalSet", "GOAL_DESIGNS", "grid_goals", "hardware_grid_goals", "wedge_goals", "lateral_goals",
+__all__ = ["GoalSet", "GOAL_DESIGNS", "MAX_GOAL_DISTANCE", "MAX_GOAL_HEADING", "grid_goals", "hardware_grid_goals", "wedge_goals", "lateral_goals",
            "custom_goals", "goal_design"]
 
 #: The translation values of §3.6.1 (eqs. 3.7–3.8), body lengths.
@@ -38,6 +38,12 @@ WEDGE_HALF_ROTATION = np.pi / 8
 #: gaits that move well under one body length per cycle; a goal 1000 body lengths away is a unit
 #: mistake (millimetres for body lengths), and 1e300 overflowed the distances (NumPy warnings, issue 25).
 MAX_GOAL_DISTANCE = 1000.0
+#: Largest |theta| of an SE(2) goal, radians: of a goal file or ``plan --goal`` (the one bound of both).
+#: A heading is known modulo one turn (the group distance wraps it, thesis eq. 3.2 via the log map) and the
+#: thesis's goals lie within half a turn (§3.6.1, ±pi); a hundred turns (200 pi) leaves room for headings
+#: written unwrapped, while a larger value is a unit mistake (degrees, or degrees times something) or a
+#: damaged file (1e308 rad was accepted, issue 25).
+MAX_GOAL_HEADING = 200 * np.pi
 
 
 @dataclass(frozen=True)
@@ -142,8 +148,32 @@ def custom_goals(goals, weights=None, *, group=SE2, name: str = "custom", _raw: 
 
     Weights must be finite, non-negative and not all zero (with a finite
     sum); poses must be valid poses of ``group`` (finite; SE(3) rotations
-    orthonormal) within :data:`MAX_GOAL_DISTANCE` body lengths of the start.
-    Raises :class:`CoverageError` otherwise.
+    orthonormal) within :data:`MAX_GOAL_DISTANCE` body lengths of the start
+    and, on SE(2), with headings within :data:`MAX_GOAL_HEADING` radians.
+
+    Parameters
+    ----------
+    goals : array_like (G, *pose)
+        The goal poses (body frame of the start; body lengths and radians).
+    weights : array_like (G,), optional
+        Their weights (default all 1).
+    group : LieGroup or str
+        The group of the poses (default SE(2)).
+    name : str
+        The name of the goal set.
+
+    Returns
+    -------
+    GoalSet
+        The checked goals and weights.
+
+    Raises
+    ------
+    CoverageError
+        For poses that are not finite poses of ``group``, too far from the
+        start, with a heading beyond :data:`MAX_GOAL_HEADING`, or weights that
+        are not finite non-negative numbers with a positive sum; the message
+        names the goal and the bound.
     """
     group = get_group(group)
     try:
@@ -161,6 +191,13 @@ def custom_goals(goals, weights=None, *, group=SE2, name: str = "custom", _raw: 
         raise CoverageError(f"coverage goals: goal {i} is {far[i]:.4g} body lengths from the start, beyond "
                             f"MAX_GOAL_DISTANCE = {MAX_GOAL_DISTANCE:g} (coverage scores words of a few cycles); "
                             "goals are in body lengths: check the units")
+    if group.name == "SE2":
+        turn = np.abs(g[:, 2])
+        if turn.max() > MAX_GOAL_HEADING:
+            i = int(np.argmax(turn))
+            raise CoverageError(f"coverage goals: goal {i} has the heading {g[i, 2]:.6g} rad, beyond "
+                                f"MAX_GOAL_HEADING = {MAX_GOAL_HEADING:.6g} rad (100 turns); headings are in "
+                                "radians (within a turn): check the units (degrees?)")
     try:
         w = np.ones(len(g)) if weights is None else np.asarray(weights, dtype=float)
     except (TypeError, ValueError):

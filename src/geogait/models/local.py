@@ -63,6 +63,11 @@ MAX_N_PHASES = 4096
 #: :func:`~geogait.models._local.solve_local`) is about P * 2.2e-16 of that (P <= a few hundred
 #: unknowns), so 1e-8 leaves a wide margin; a negated or tampered matrix is off by order 1.
 COVARIANCE_RTOL = 1e-8
+#: Relative tolerance between a stored residual variance and the one its residual RMS gives
+#: (:func:`_check_residual_variances`): both come from the same residuals, in sums of a few hundred
+#: squares (rounding about 1e-13 relative), so 1e-6 allows for any BLAS while an edited value is off by
+#: order 1.
+RESIDUAL_RELATION_RTOL = 1e-6
 
 
 # --------------------------------------------------------------------------
@@ -485,13 +490,9 @@ class PhaseLocalModel:
             raise FileFormatError(f"{what}: the coefficient series ('fitted.series_coef') is of order "
                                   f"{series.order}, but 'config.order' {model.order} and 'config.n_phases' "
                                   f"{model.n_phases} give order {order}; the file was altered, re-fit the model")
-        i = fitted["info"]
         model.blocks_, model.shape_dim = blocks, n
         model.gait_ = GaitEstimate.from_state(fitted["gait"])
-        model.info_ = LocalFitInfo(phases=np.asarray(i["phases"], dtype=float), n_samples=np.asarray(i["n_samples"]),
-                                   radius=np.asarray(i["radius"], dtype=float), rank=np.asarray(i["rank"]),
-                                   n_unknowns=int(i["n_unknowns"]),
-                                   residual_rms=np.asarray(i["residual_rms"], dtype=float))
+        model.info_ = _info_from_state(fitted.get("info"), model.n_phases, local.shape[1], P, what)
         model.scalar_output_ = bool(fitted["scalar_output"])
         model.group_ = get_group(fitted.get("group", SE2))
         model.output_names_ = names
@@ -507,9 +508,92 @@ class PhaseLocalModel:
                                  f"{S.shape} do not fit {model.n_phases} phases, {k} outputs, {P} unknowns")
             check_covariances(U, name="fitted.coef_cov", what=what)
             check_covariances(S, name="fitted.resid_cov", what=what)
+            _check_residual_variances(S, model.info_, what)
             model.coef_cov_, model.resid_cov_ = U, S
         model._restore_extra(fitted.get("extra") or {})
         return model
+
+
+def _info_from_state(info, M: int, k: int, P: int, what: str) -> LocalFitInfo:
+    """The fit's diagnostics of a model file, each array checked against the sizes the configuration implies.
+
+    Parameters
+    ----------
+    info : dict
+        The state's ``fitted.info``.
+    M, k, P : int
+        Phases (``config.n_phases``), outputs and unknowns (from the stored
+        design) of the model.
+    what : str
+        Who reads it, for the message.
+
+    Returns
+    -------
+    LocalFitInfo
+
+    Raises
+    ------
+    FileFormatError
+        Naming ``fitted.info.<entry>`` when an entry is missing or not an array
+        of its shape (``phases``, ``n_samples``, ``radius``, ``rank`` (M,),
+        ``residual_rms`` (M, k)), ``n_unknowns`` is not P, the phases are not
+        the model's grid, or a count, radius, rank or RMS is out of its range
+        (``n_samples`` integers >= 1, ``rank`` integers 0 to P, ``radius`` and
+        ``residual_rms`` >= 0).
+    """
+    fix = "the file was altered or corrupted; re-fit the model"
+    if not isinstance(info, dict):
+        raise FileFormatError(f"{what}: 'fitted.info' must be a dict, got {type(info).__name__} ({fix})")
+    shapes = {"phases": (M,), "n_samples": (M,), "radius": (M,), "rank": (M,), "residual_rms": (M, k)}
+    arrays = {}
+    for key, shape in shapes.items():
+        value = info.get(key)
+        if not isinstance(value, np.ndarray) or value.dtype.kind not in "fiu" or value.shape != shape:
+            got = (f"shape {value.shape} of dtype {value.dtype}" if isinstance(value, np.ndarray)
+                   else type(value).__name__)
+            raise FileFormatError(f"{what}: 'fitted.info.{key}' must be an array of shape {shape} ({M} phases"
+                                  f"{f', {k} outputs' if len(shape) == 2 else ''}), got {got} ({fix})")
+        arrays[key] = value
+    n_unknowns = info.get("n_unknowns")
+    if isinstance(n_unknowns, bool) or not isinstance(n_unknowns, (int, np.integer)) or n_unknowns != P:
+        raise FileFormatError(f"{what}: 'fitted.info.n_unknowns' is {n_unknowns!r}, but the stored design has "
+                              f"{P} unknowns ({fix})")
+    if not np.allclose(arrays["phases"], phase_grid(M), rtol=0.0, atol=1e-9):
+        raise FileFormatError(f"{what}: 'fitted.info.phases' are not the {M} model phases 2 pi m / {M} ({fix})")
+    counts, rank = arrays["n_samples"], arrays["rank"]
+    rules = (("n_samples", counts.dtype.kind in "iu" and bool(np.all(counts >= 1)), "sample counts >= 1 (integers)"),
+             ("rank", rank.dtype.kind in "iu" and bool(np.all((rank >= 0) & (rank <= P))),
+              f"ranks from 0 to {P} (integers)"),
+             ("radius", bool(np.all(arrays["radius"] >= 0)), "radii >= 0"),
+             ("residual_rms", bool(np.all(arrays["residual_rms"] >= 0)), "RMS values >= 0"))
+    for key, good, rule in rules:
+        if not good:
+            raise FileFormatError(f"{what}: 'fitted.info.{key}' must hold {rule} ({fix})")
+    return LocalFitInfo(phases=arrays["phases"].astype(float), n_samples=counts, radius=arrays["radius"].astype(float),
+                        rank=rank, n_unknowns=int(n_unknowns), residual_rms=arrays["residual_rms"].astype(float))
+
+
+def _check_residual_variances(S, info: LocalFitInfo, what: str) -> None:
+    """Refuse residual covariances whose variances disagree with the fit's residual RMS.
+
+    :func:`~geogait.models._local.solve_local` stores both from the same
+    residuals: ``S[m, a, a] = N_m rms[m, a]^2 / max(N_m - P, 1)`` with
+    ``N_m`` the samples of phase m. A residual covariance edited since (a
+    variance raised, a matrix scaled) breaks that, by far more than the
+    rounding :data:`COVARIANCE_RTOL` allows. Raises
+    :class:`~geogait.fileio.FileFormatError` naming ``fitted.resid_cov``.
+    """
+    N = info.n_samples.astype(float)[:, None]
+    expected = N * info.residual_rms**2 / np.maximum(N - info.n_unknowns, 1.0)
+    stored = np.diagonal(S, axis1=1, axis2=2)
+    scale = np.maximum(np.max(np.abs(expected), axis=0), np.max(np.abs(stored), axis=0))  # per output
+    bad = np.abs(stored - expected) > RESIDUAL_RELATION_RTOL * np.maximum(np.abs(expected), 1e-12 * scale)
+    if np.any(bad):
+        m, a = (int(x) for x in np.argwhere(bad)[0])
+        raise FileFormatError(f"{what}: 'fitted.resid_cov' matrix {m} has the variance {stored[m, a]:.6g} for output "
+                              f"{a}, but the fit's residual RMS ('fitted.info.residual_rms' {info.residual_rms[m, a]:.6g}"
+                              f" over {int(info.n_samples[m])} samples, {info.n_unknowns} unknowns) gives "
+                              f"{expected[m, a]:.6g}; the file was altered or corrupted, re-fit the model")
 
 
 def _check_config_integers(config, what: str) -> None:
@@ -518,9 +602,7 @@ def _check_config_integers(config, what: str) -> None:
         raise FileFormatError(f"{what}: 'config' must be a dict, got {type(config).__name__}")
     for key, low, high, bound in (("order", 0, MAX_FOURIER_ORDER, "MAX_FOURIER_ORDER"),
                                   ("n_phases", 3, MAX_N_PHASES, "MAX_N_PHASES")):
-        value = config.get(key)
-        if value is None and key == "order":
-            continue
+        value = config.get(key)  # None too: to_state always writes the order it fitted with (an integer)
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
             raise FileFormatError(f"{what}: 'config.{key}' must be an integer from {low} to {high} ({bound}), "
                                   f"got {value!r}"[:300] + "; the file was altered or corrupted, re-fit the model")
