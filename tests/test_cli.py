@@ -120,6 +120,8 @@ def test_every_readme_command_runs(chain, tmp_path):
         assert argv[0] == "geogait"
         if argv[1] == "reproduce":
             argv = [a if a != "full" else "quick" for a in argv]  # full sizes belong to benchmarks, not tests
+        if argv[1] == "demo" and "--iterations" not in argv:
+            argv += ["--iterations", "3"]  # the full demo's figures are test_demo_improves_the_true_efficiency's
         res = subprocess.run([sys.executable, "-m", "geogait", *argv[1:]], cwd=tmp_path,
                              capture_output=True, text=True, timeout=300)
         assert res.returncode == 0, f"{cmd}\n{res.stderr[-2000:]}"

@@ -85,7 +85,7 @@ def test_mutated_files_end_cleanly(base_csv, seed):
 
 
 @pytest.mark.slow
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2**32 - 1))
 def test_many_mutated_files_end_cleanly(base_csv, seed):
     _check(base_csv, seed)

@@ -102,15 +102,57 @@ def test_heading_glitch_folded_back_by_unwrapping_is_refused_by_the_python_fit(c
         fit_models(folded)
 
 
-def test_heading_and_joint_swapped_is_refused_by_fit_and_by_propose(clean, tmp_path, capsys):
+def test_heading_and_joint_swapped_is_named_by_fit_and_by_propose(clean, tmp_path, capsys):
+    """Both commands say the same: the theta column has lost the direction of travel (fit refused the
+    swap on its cycle count, propose wrote a table; the count now ignores a joint's slow trend)."""
     g, r = clean.g.copy(), clean.r.copy()
     g[:, 2], r[:, 0] = clean.r[:, 0], clean.g[:, 2]
     path = tmp_path / "swap.csv"
     Trajectory(clean.t, r, g, clean.cost_rate).to_csv(path)
     for command in ("fit", "propose"):
         code, err = run(capsys, [command, str(path), "--out", str(tmp_path / command), "--quiet"])
-        assert code == 2, (command, err)
-        assert "about 1.0 cycles" in err and "columns are what their names say" in err, (command, err)
+        assert code == 0, (command, err)
+        assert "is the theta column the body's heading?" in err and "swapped" in err, (command, err)
+
+
+def test_a_slowly_steered_swimmer_is_counted_by_its_strides(tmp_path, capsys):
+    """A joint's slow steering offset (one slow wave per record) is not the gait: fit and propose count
+    the strides (the floor counted 1 cycle and refused the trial)."""
+    from geogait.pipeline import TREND_CYCLES, spectral_cycles
+
+    t = np.arange(4000) * 0.01  # 40 cycles of 1 s
+    phase = 2 * np.pi * t
+    steer = 0.3 * np.sin(2 * np.pi * t / t[-1])
+    r = np.column_stack([0.5 * np.sin(phase - k) + (steer if k == 0 else 0.0) for k in range(3)])
+    r[:, 0] = 0.05 * np.sin(phase) + steer  # a joint that mostly steers
+    assert spectral_cycles([r]) == 1  # the trend wins the plain count
+    assert spectral_cycles([r], slowest=TREND_CYCLES) == 40
+    traj = SimulatedTrialSource(PurcellSwimmer(3), period=1.0, samples_per_cycle=100).run(
+        purcell_x_extremal_gait(), 40, np.random.default_rng(3))
+    rr = traj.r.copy()
+    rr[:, 0] += 0.6 * np.sin(2 * np.pi * (traj.t - traj.t[0]) / (traj.t[-1] - traj.t[0]))
+    path = tmp_path / "steer.csv"
+    Trajectory(traj.t, rr, traj.g, traj.cost_rate).to_csv(path)
+    code, err = run(capsys, ["propose", str(path), "--out", str(tmp_path / "p"), "--quiet"])
+    assert code == 0 and "cycles" not in err, err
+
+
+@pytest.mark.parametrize("time_constant, max_rate", [(0.1, None), (0.02, 6.0)])
+def test_the_commands_of_a_lagging_or_rate_limited_servo_give_the_limits(time_constant, max_rate):
+    """A servo that lags (or cannot follow) differs from its commands as a whole: the commands are what
+    the robot was asked to do, and they give the limits (setting them aside shrank each next gait)."""
+    from geogait.systems import KinematicPlant, ServoPlant
+
+    plant = ServoPlant(KinematicPlant(PurcellSwimmer(3)), time_constant=time_constant, max_rate=max_rate)
+    trial = SimulatedTrialSource(plant, period=1.0, samples_per_cycle=100).run(
+        purcell_x_extremal_gait(), 30, np.random.default_rng(0))
+    assert np.all(np.ptp(trial.commanded, axis=0) > np.ptp(trial.r, axis=0) + 0.05)  # the servo lags behind
+    kept, why = limits_trajectory(trial)
+    assert why is None and kept.commanded is not None
+    u = trial.commanded.copy()
+    u[700, 1] += 0.6  # and a glitch in them is still found
+    _, why = limits_trajectory(mutate(trial, commanded=u))
+    assert why is not None and "cmd_r1" in why and "sample 700" in why, why
 
 
 # ---------------------------------------------------------------- finding 3: commanded columns
@@ -137,7 +179,7 @@ def test_propose_warns_and_keeps_the_limits_of_the_measured_shapes(clean, tmp_pa
         mutate(clean, commanded=u).to_csv(path)
         code, err = run(capsys, ["propose", str(path), "--out", str(tmp_path / name), "--quiet"])
         assert code == 0, err
-        assert ("commanded set-points disagree" in err) == (name == "glitch"), err
+        assert ("commanded set-points are not used" in err) == (name == "glitch"), err
         limits[name] = json.loads((tmp_path / name / "params.json").read_text())["limits"]
     np.testing.assert_allclose(limits["glitch"]["max_rate"], limits["clean"]["max_rate"], rtol=0.05)
     np.testing.assert_allclose(limits["glitch"]["upper"], limits["clean"]["upper"], atol=0.01)
@@ -262,3 +304,15 @@ def test_midline_times_in_milliseconds_warn_naming_fps():
     rec = _worm_midline()
     (msg,) = findings(_worm(rec.points, rec.times() * 1000.0), midline=True)
     assert "milliseconds" in msg and "--fps" in msg, msg
+
+
+def test_a_body_that_moves_sideways_on_purpose_can_say_so(tmp_path, capsys):
+    """The three-branch swimmer has no front: its travel at an angle to the heading is no frame mistake,
+    and --travel any says so (the warning names the option)."""
+    path = tmp_path / "tb.csv"
+    assert main(["simulate", "--system", "three-branch", "--seed", "1", "--cycles", "30", "--out", str(path),
+                 "--quiet"]) == 0
+    code, err = run(capsys, ["fit", str(path), "--out", str(tmp_path / "f"), "--quiet"])
+    assert code == 0 and "degrees to its heading" in err and "--travel any" in err, err
+    code, err = run(capsys, ["fit", str(path), "--out", str(tmp_path / "g"), "--quiet", "--travel", "any"])
+    assert code == 0 and "heading" not in err, err

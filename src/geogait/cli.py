@@ -42,8 +42,8 @@ reading, the same check in ``fit`` and ``propose`` (impossible data: exit 2;
 suspicious data, such as angles that look like degrees, time that looks like
 milliseconds or a mirrored frame: a warning on stderr naming the fix, e.g.
 ``--time-scale``, ``--length-scale``, ``--cost-scale``). ``propose`` takes its
-default limits from the ``cmd_`` columns only if they agree with the measured
-shapes (:func:`geogait.sanity.limits_trajectory`). No output file holds NaN: a number that
+default limits from the ``cmd_`` columns only if they pass the same checks and
+hold no isolated glitch (:func:`geogait.sanity.limits_trajectory`). No output file holds NaN: a number that
 could not be computed is exit 1.
 
 Every file the commands write goes through :mod:`geogait.fileio` (atomic:
@@ -353,7 +353,8 @@ def _check_read(bouts, path, args, *, midline: bool = False) -> None:
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", MeasurementWarning)  # printed below, as the command's own lines
-        findings = check_recording(bouts, forward=True, midline=midline, warn=False)
+        findings = check_recording(bouts, forward=getattr(args, "travel", "forward") == "forward",
+                                   midline=midline, warn=False)
     for msg in findings:
         print(f"geogait {args.command}: warning: {path}: {_short(str(msg))}", file=sys.stderr, flush=True)
 
@@ -981,9 +982,9 @@ def _command_warning(command: str):
 
 def _count_cycles(bouts) -> float:
     """Cycles in a data set by its shapes' spectra (:func:`geogait.pipeline.spectral_cycles`), for refusals."""
-    from .pipeline import spectral_cycles
+    from .pipeline import TREND_CYCLES, spectral_cycles
 
-    return float(spectral_cycles([b.r for b in bouts]))
+    return float(spectral_cycles([b.r for b in bouts], slowest=TREND_CYCLES))
 
 
 def _require_cycles(bouts, name: str, floor: float, lower: str = "") -> None:
@@ -1169,7 +1170,7 @@ def _propose_limits(args, traj, n: int):
     if need_trial:
         from .sanity import limits_trajectory
 
-        traj, why = limits_trajectory(traj)  # commanded set-points only if they agree with the measured shapes
+        traj, why = limits_trajectory(traj)  # commanded set-points only if they hold no glitch
         if why:
             print(f"geogait {args.command}: warning: {args.data}: {_short(why)}", file=sys.stderr, flush=True)
         # an absurd commanded set-point overflows its rate: the limits come out huge or infinite, and
@@ -1697,11 +1698,16 @@ def _add_csv_options(p):
 
 
 def _add_unit_options(p, *, length: bool = False):
-    """``--time-scale`` and ``--cost-scale`` (and with ``length``, ``--length-scale``): the units of a trial file."""
+    """``--time-scale``, ``--cost-scale`` and ``--travel`` (and with ``length``, ``--length-scale``): the units
+    and the direction of travel of a trial file."""
     p.add_argument("--time-scale", type=float, default=None,
                    help="seconds per time unit of the file (e.g. 0.001 for milliseconds; default: seconds)")
     p.add_argument("--cost-scale", type=float, default=None,
                    help="factor on the cost column (e.g. 0.001 for mW, to W; default: as recorded)")
+    p.add_argument("--travel", choices=("forward", "any"), default="forward",
+                   help="how the body moves: 'forward' (default) warns when it travels sideways or backwards "
+                   "to its heading (a rotated frame or a tail-first midline); 'any' for bodies that move "
+                   "sideways on purpose (no front, a sidewinder)")
     if length:
         p.add_argument("--length-scale", default=None,
                        help="the file's length unit per body length, a number (x and y are divided by it; "

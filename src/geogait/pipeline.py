@@ -101,12 +101,23 @@ class FittedModels:
         return xi, cost
 
 
-def spectral_cycles(rs, channels=None) -> int:
+#: Spectral peaks below this many cycles per record are a joint's trend (a steering offset, a drift), not
+#: the gait, where a count of cycles is checked against a floor (the commands' floors, the units checks of
+#: geogait.sanity): a slowly steered swimmer's record was counted as 1 cycle.
+TREND_CYCLES = 3
+
+
+def spectral_cycles(rs, channels=None, *, slowest: int = 1) -> int:
     """Cycles a record holds as its shapes' spectra count them, before any phase estimate exists.
 
     Per bout (``rs``: one (T, n) array or a list of them), the lowest of the
     ``channels``' dominant frequencies in cycles per record (default: the
-    :func:`oscillating_channels` of all bouts), summed over bouts.
+    :func:`oscillating_channels` of all bouts), summed over bouts. Only
+    frequencies of at least ``slowest`` cycles per record compete: with
+    ``slowest=3`` a slow steering offset or a drift of one joint (a peak at 1
+    or 2 cycles per record) is not taken for the gait; a record that really
+    holds fewer cycles is then counted at 3 or more, which floors of several
+    cycles refuse all the same.
     """
     bouts = [np.asarray(x, dtype=float) for x in (rs if isinstance(rs, list) else [rs])]
     if channels is None:
@@ -114,7 +125,8 @@ def spectral_cycles(rs, channels=None) -> int:
     total = 0
     for b in bouts:
         spectra = np.abs(np.fft.rfft(b[:, channels] - b[:, channels].mean(axis=0), axis=0))
-        total += int(np.min(np.argmax(spectra[1:], axis=0) + 1)) if spectra.shape[0] > 1 else 0
+        if spectra.shape[0] > slowest:
+            total += int(np.min(np.argmax(spectra[slowest:], axis=0) + slowest))
     return total
 
 

@@ -93,8 +93,10 @@ __all__ = [
     "FRAME_CONSISTENCY",
     "FRAME_MIN_TURN",
     "FRAME_HANDEDNESS_MARGIN",
-    "COMMAND_RATE_TOLERANCE",
-    "COMMAND_RANGE_TOLERANCE",
+    "FRAME_LOST_TURN",
+    "FRAME_LOST_SHARE",
+    "COMMAND_GLITCH_FACTOR",
+    "COMMAND_GLITCH_MIN",
     "check_trajectory",
     "check_plausibility",
     "check_recording",
@@ -226,19 +228,21 @@ FRAME_MIN_TURN = 0.5
 #: How much more consistent the left-handed reading of the travel directions must be than the
 #: right-handed one (difference of resultant lengths) before the frame is called left-handed.
 FRAME_HANDEDNESS_MARGIN = 0.2
-#: Commanded set-points are used for the default limits of a ``propose`` table only if their peak
-#: rate is at most this multiple of the measured joints' peak rate. A servo follows its commands with
-#: some lag and overshoot and noise makes the measured rate the larger, so the commands' peak rate is
-#: normally at or below the measured one; commands 25 % faster than the joint ever moved are glitches
-#: (issue 25: one cell of cmd_r0 + 0.6 rad doubled it) or a servo that could not follow, and limits
-#: from them would let the table drive the joint faster than the trial showed it can go.
-COMMAND_RATE_TOLERANCE = 1.25
-#: ... and their range within the measured range widened on each side by this fraction of the measured
-#: span (at least :data:`COMMAND_RANGE_MIN`, radians).
-COMMAND_RANGE_TOLERANCE = 0.1
-#: Smallest range tolerance of :data:`COMMAND_RANGE_TOLERANCE`, radians (half of the 0.1 rad margin
-#: :data:`geogait.hardware.LIMIT_MARGIN` the limits add).
-COMMAND_RANGE_MIN = 0.05
+#: The heading has lost the direction of travel (theta is not the heading: a joint in its column) when
+#: the travel direction turns by at least this much (radians) from the first to the last third of the
+#: cycles ...
+FRAME_LOST_TURN = 1.0
+#: ... while the heading turns by less than this share of it (a body's heading turns with its travel).
+FRAME_LOST_SHARE = 0.25
+#: A commanded set-point is an isolated glitch (and the commands are not used for a ``propose``
+#: table's default limits) when it stands further from the median of its 5-sample neighbourhood than
+#: this many times the column's typical second difference. A 5-sample median keeps smooth curves,
+#: steps and staircases (a held set-point) to within their curvature, so smooth or stepped commands
+#: stay below 1 and white set-point noise below about 5; issue 25's glitch (one cell + 0.6 rad, which
+#: doubled the default rate limit) stands at about 250 at 100 samples per cycle and at 10 at 20.
+COMMAND_GLITCH_FACTOR = 10.0
+#: ... and by at least this much, radians (below it a glitch cannot loosen the 0.1 rad limit margin much).
+COMMAND_GLITCH_MIN = 0.01
 
 
 class MeasurementError(GeogaitError, ValueError):
@@ -753,12 +757,12 @@ def _span_text(a: np.ndarray) -> str:
 
 def _cycles_of(trajectory):
     """``(cycles, period)`` of one bout by its shapes' spectra (:func:`geogait.pipeline.spectral_cycles`)."""
-    from .pipeline import spectral_cycles  # local: the pipeline imports this module's checks
+    from .pipeline import TREND_CYCLES, spectral_cycles  # local: the pipeline imports this module's checks
 
     r = np.asarray(trajectory.r, dtype=float)
     if r.shape[0] < 8 or not np.any(np.std(r, axis=0) > 0):
         return 0, math.nan
-    cycles = int(spectral_cycles([r]))
+    cycles = int(spectral_cycles([r], slowest=TREND_CYCLES))
     return cycles, (float(trajectory.duration) / cycles if cycles > 0 else math.nan)
 
 
@@ -911,6 +915,17 @@ def _frame_findings(stats, forward: bool, midline: bool) -> list[str]:
         return [f"the direction of travel turns opposite to the heading across {n} cycles (the heading turns by "
                 f"{turn:.3g} rad; travel and heading agree as a mirror image, consistency {abs(left):.2f} against "
                 f"{abs(right):.2f}): the frame looks left-handed (y negated, or x and y swapped); {fix}"]
+    third = max(1, n // 3)
+    first, last = np.mean(np.exp(1j * psi[:third])), np.mean(np.exp(1j * psi[-third:]))
+    travel_turn = float(np.angle(last * np.conj(first)))
+    heading_turn = float(np.angle(np.mean(np.exp(1j * h[-third:])) * np.conj(np.mean(np.exp(1j * h[:third])))))
+    # a body that goes somewhere, not noise: each third holds FRAME_MIN_CYCLES consistent travel directions
+    steady = third >= FRAME_MIN_CYCLES and min(abs(first), abs(last)) >= FRAME_CONSISTENCY
+    if steady and abs(travel_turn) >= FRAME_LOST_TURN and abs(heading_turn) < FRAME_LOST_SHARE * abs(travel_turn):
+        return [f"the direction of travel turns by {travel_turn:+.3g} rad from the first to the last third of the "
+                f"{n} cycles while the heading turns by only {heading_turn:+.3g} rad: is the theta column the "
+                f"body's heading? (a joint angle in the theta column, or theta and a joint swapped); fix the "
+                f"columns"]
     if not forward or abs(right) < FRAME_CONSISTENCY:
         return []
     offset = float(np.degrees(np.angle(right)))
@@ -918,13 +933,13 @@ def _frame_findings(stats, forward: bool, midline: bool) -> list[str]:
         return [f"the body travels at {offset:+.0f} degrees to its heading (median over {n} cycles, consistency "
                 f"{abs(right):.2f}); for a body that moves forward they agree: x and y swapped, or theta offset by "
                 f"{'+' if offset < 0 else '-'}90 degrees? swap x and y, or "
-                f"{'add' if offset < 0 else 'subtract'} pi/2 to theta (if the gait really moves sideways, ignore "
-                f"this)"]
+                f"{'add' if offset < 0 else 'subtract'} pi/2 to theta (if the gait really moves sideways, pass "
+                f"--travel any)"]
     if abs(offset) >= 135.0:
         fix = ("the points look tail-first: give --forward last" if midline
                else "the heading looks reversed: add pi to theta")
         return [f"the body travels backwards, at {offset:+.0f} degrees to its heading (median over {n} cycles, "
-                f"consistency {abs(right):.2f}); {fix} (if the gait really swims backwards, ignore this)"]
+                f"consistency {abs(right):.2f}); {fix} (if the gait really swims backwards, pass --travel any)"]
     return []
 
 
@@ -1043,28 +1058,26 @@ def ensure_checked(data, *, forward: bool = False) -> list[str]:
     return found
 
 
-def limits_trajectory(trajectory, *, rate_tolerance: float = COMMAND_RATE_TOLERANCE,
-                      range_tolerance: float = COMMAND_RANGE_TOLERANCE):
+def limits_trajectory(trajectory, *, glitch_factor: float = COMMAND_GLITCH_FACTOR):
     """The trial to derive a ``propose`` table's default limits from, and why the commands were not used.
 
     :func:`geogait.hardware.limits_from_trajectory` takes the limits from the
     commanded set-points when a trial has them. They are used only if they
-    pass the joint rules of :func:`check_trajectory` and agree with the
-    measured actuated joints: per joint, the commands' peak rate at most
-    ``rate_tolerance`` times the measured peak rate, and their range within
-    the measured range widened by ``range_tolerance`` times its span (at
-    least :data:`COMMAND_RANGE_MIN` rad) on each side. Otherwise the trial is
-    returned without its commands (the measured shapes give the limits) with
-    the reason, which the caller warns.
+    pass the joint rules of :func:`check_trajectory` and hold no isolated
+    glitch: no set-point further than ``glitch_factor`` times the column's
+    median absolute second difference (and :data:`COMMAND_GLITCH_MIN`) from
+    the median of its 5-sample neighbourhood. Commands that differ from the
+    measured joints as a whole (a servo that lags, saturates or is rate
+    limited) are kept: they are what the robot was asked to do. Otherwise the
+    trial is returned without its commands (the measured shapes give the
+    limits) with the reason, which the caller warns.
 
     Parameters
     ----------
     trajectory : Trajectory
         The recorded trial.
-    rate_tolerance : float
-        :data:`COMMAND_RATE_TOLERANCE` by default.
-    range_tolerance : float
-        :data:`COMMAND_RANGE_TOLERANCE` by default.
+    glitch_factor : float
+        :data:`COMMAND_GLITCH_FACTOR` by default.
 
     Returns
     -------
@@ -1084,13 +1097,11 @@ def limits_trajectory(trajectory, *, rate_tolerance: float = COMMAND_RATE_TOLERA
     if not isinstance(trajectory, Trajectory):
         raise InputTypeError(f"limits_trajectory: trajectory must be a geogait Trajectory, got "
                              f"{type(trajectory).__name__}")
-    rate_tolerance = _limit(rate_tolerance, "rate_tolerance")
-    range_tolerance = _limit(range_tolerance, "range_tolerance")
+    glitch_factor = _limit(glitch_factor, "glitch_factor")
     if trajectory.commanded is None:
         return trajectory, None
     act = np.flatnonzero(np.asarray(trajectory.actuated_mask, dtype=bool))
     u = np.asarray(trajectory.commanded, dtype=float)
-    m = np.asarray(trajectory.r, dtype=float)[:, act]
     t = np.asarray(trajectory.t, dtype=float)
     reason = None
     errors: list[str] = []
@@ -1098,26 +1109,20 @@ def limits_trajectory(trajectory, *, rate_tolerance: float = COMMAND_RATE_TOLERA
                     MEASURED_MAX_JOINT_RATE, errors, [])
     if errors:
         reason = f"they fail the sanity check ({errors[0]})"
-    else:
+    elif u.shape[0] >= 5:
         with np.errstate(over="ignore", invalid="ignore"):
-            u_rate = np.abs(np.asarray(trajectory.differentiation.derivative(t, u), dtype=float)).max(axis=0)
-            m_rate = np.abs(np.asarray(trajectory.rdot, dtype=float)[:, act]).max(axis=0)
-        lo, hi = m.min(axis=0), m.max(axis=0)
-        tol = np.maximum(COMMAND_RANGE_MIN, range_tolerance * (hi - lo))
-        for i, j in enumerate(act):
-            name = f"{COMMANDED_PREFIX}r{j}"
-            if not u_rate[i] <= rate_tolerance * m_rate[i]:
-                reason = (f"{name} peaks at {u_rate[i]:.4g} rad/s, more than {rate_tolerance:g} x the measured "
-                          f"joint's {m_rate[i]:.4g} rad/s (COMMAND_RATE_TOLERANCE)")
-                break
-            if not (u[:, i].min() >= lo[i] - tol[i] and u[:, i].max() <= hi[i] + tol[i]):
-                reason = (f"{name} spans {u[:, i].min():.4g} to {u[:, i].max():.4g} rad, beyond the measured "
-                          f"joint's {lo[i]:.4g} to {hi[i]:.4g} rad by more than {tol[i]:.3g} rad "
-                          f"(COMMAND_RANGE_TOLERANCE)")
-                break
+            padded = np.pad(u, ((2, 2), (0, 0)), mode="reflect", reflect_type="odd")  # ends continue their trend
+            window = np.lib.stride_tricks.sliding_window_view(padded, 5, axis=0)  # (T, n, 5)
+            off = np.abs(u - np.median(window, axis=-1))
+            scale = np.median(np.abs(np.diff(u, 2, axis=0)), axis=0)
+        bad = off > np.maximum(glitch_factor * scale, COMMAND_GLITCH_MIN)
+        if bad.any():
+            i = int(np.flatnonzero(bad.any(axis=0))[0])
+            k = int(np.argmax(np.where(bad[:, i], off[:, i], -np.inf)))
+            reason = (f"{COMMANDED_PREFIX}r{act[i]} has an isolated glitch at sample {k} (t = {t[k]:.6g} s), "
+                      f"{off[k, i]:.3g} rad off its neighbours (COMMAND_GLITCH_FACTOR)")
     if reason is None:
         return trajectory, None
     return dataclasses.replace(trajectory, commanded=None), (
-        f"the commanded set-points disagree with the measured shapes: {reason}; the default limits are taken "
-        f"from the measured joints instead (fix or drop the {COMMANDED_PREFIX} columns, or give --joint-limits "
-        f"and --max-rate)")
+        f"the commanded set-points are not used for the default limits: {reason}; they are taken from the "
+        f"measured joints instead (repair the {COMMANDED_PREFIX} column, or give --joint-limits and --max-rate)")
