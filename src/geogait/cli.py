@@ -987,16 +987,18 @@ def _count_cycles(bouts) -> float:
     return float(spectral_cycles([b.r for b in bouts], slowest=TREND_CYCLES))
 
 
-def _require_cycles(bouts, name: str, floor: float, lower: str = "") -> None:
+def _require_cycles(bouts, name: str, floor: float, lower: str = "", *, midline: bool = False) -> None:
     """Refuse (exit 2) a data set whose shapes' spectra count fewer than ``floor`` cycles; ``fit`` and
-    ``propose`` both run it, so that a trial one refuses (e.g. with the heading read as a joint) the other
-    does too. ``lower`` names the option that lowers the floor, where there is one."""
+    ``propose`` both run it, so that a trial one refuses the other does too. ``lower`` names the option
+    that lowers the floor, where there is one; ``midline`` (shapes computed from points) leaves out the
+    hint about mislabelled columns."""
     counted = _count_cycles(bouts)
     if counted < floor:
+        hint = ("" if midline else "; if the trial has more, check that its columns are what their names say "
+                "(a joint column that drifts instead of oscillating is counted by its drift)")
         raise InputError(f"{name} holds about {counted:.1f} cycles ({sum(b.n_samples for b in bouts)} samples in "
-                         f"{len(bouts)} bout(s)); fitting needs at least {floor:g}: record more cycles{lower}; if "
-                         "the trial has more, check that its columns are what their names say (the heading read as "
-                         "a joint oscillates at no rhythm)")
+                         f"{len(bouts)} bout(s)); fitting needs at least {floor:g}: record more cycles{lower}"
+                         f"{hint}")
 
 
 def _fit_phaser(args, bouts):
@@ -1069,7 +1071,8 @@ def cmd_fit(args):
     bouts, reading = _read_dataset(args)
     name = ", ".join(str(d) for d in args.data)
     floor = PHASER_MIN_CYCLES if min_cycles is None else min_cycles
-    _require_cycles(bouts, name, floor, ", or lower the floor with --min-cycles (at the cost of accuracy)")
+    _require_cycles(bouts, name, floor, ", or lower the floor with --min-cycles (at the cost of accuracy)",
+                    midline=any(_is_midline(d, args) for d in args.data))
     phaser = _fit_phaser(args, bouts)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
