@@ -951,8 +951,6 @@ def _read_dataset(args, paths=None):
 def _drop_short_bouts(bouts):
     """Leave out bouts shorter than the phase estimator can phase (:data:`geogait.phase.SHORT_RECORD_PERIODS`
     periods of the longest bout's rhythm); returns ``(bouts, note)``."""
-    import numpy as np
-
     from .phase import SHORT_RECORD_PERIODS
 
     if len(bouts) < 2:
@@ -1903,7 +1901,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--table-cycles", type=float, default=1.0, help="cycles in the table (default: %(default)s)")
     p.add_argument("--joint-limits", type=float, nargs="+", default=None, metavar="LIMIT",
                    help="joint limits of the table, radians: L for (-L, L), or LOW HIGH, for every joint "
-                   f"(default: each joint's range in the trial +- --limit-margin)")
+                   "(default: each joint's range in the trial +- --limit-margin)")
     p.add_argument("--max-rate", type=float, default=None,
                    help="largest joint speed of the table, rad/s, for every joint (default: --rate-factor "
                    "times each joint's peak speed in the trial)")
