@@ -118,7 +118,7 @@ def test_heading_and_joint_swapped_is_named_by_fit_and_by_propose(clean, tmp_pat
 def test_a_slowly_steered_swimmer_is_counted_by_its_strides(tmp_path, capsys):
     """A joint's slow steering offset (one slow wave per record) is not the gait: fit and propose count
     the strides (the floor counted 1 cycle and refused the trial)."""
-    from geogait.pipeline import TREND_CYCLES, spectral_cycles
+    from geogait.spectra import TREND_CYCLES, spectral_cycles
 
     t = np.arange(4000) * 0.01  # 40 cycles of 1 s
     phase = 2 * np.pi * t

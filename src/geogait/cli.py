@@ -979,8 +979,8 @@ def _command_warning(command: str):
 
 
 def _count_cycles(bouts) -> float:
-    """Cycles in a data set by its shapes' spectra (:func:`geogait.pipeline.spectral_cycles`), for refusals."""
-    from .pipeline import TREND_CYCLES, spectral_cycles
+    """Cycles in a data set by its shapes' spectra (:func:`geogait.spectra.spectral_cycles`), for refusals."""
+    from .spectra import TREND_CYCLES, spectral_cycles
 
     return float(spectral_cycles([b.r for b in bouts], slowest=TREND_CYCLES))
 
@@ -1004,7 +1004,7 @@ def _fit_phaser(args, bouts):
     import numpy as np
 
     from .phase import Phaser
-    from .pipeline import oscillating_channels
+    from .spectra import oscillating_channels
 
     if args.section_channel is None and args.expected_period is None:
         return None

@@ -82,7 +82,7 @@ from .gait import mahalanobis_distance
 from .measure import measure_cycles
 from .models import ModelFitError
 from .objectives import Efficiency, LibraryObjective, Objective, as_library
-from .parametrize import GaitParametrization, parametrization_to_dict
+from .parametrize import MAX_CHECKPOINT_PARAMETER, GaitParametrization, parametrization_to_dict
 from .phase import PHASER_MIN_CYCLES
 from .pipeline import fit_models
 from .predict import model_phases, predict_cycle, predict_suds_cycle
@@ -145,11 +145,6 @@ DEFAULT_INITIAL_RADIUS = 4.0
 DEFAULT_MOMENTUM = 0.5
 #: 3: the run's trials are saved beside the checkpoint (``<checkpoint>.trials/``) for pooling.
 _CHECKPOINT_VERSION = 3
-#: Largest |parameter| a checkpoint's history may hold (issue 25, item 4). A gait parameter is an
-#: offset, an amplitude or a bump height in radians (bounded through the gait by
-#: :func:`geogait.hardware.check_plausible_gait`, |r| <= 4 pi) or a phase in radians, which moves by a
-#: fraction of a radian per step; 1e3 rad is about 160 turns of a phase, beyond any run's drift.
-MAX_CHECKPOINT_PARAMETER = 1e3
 #: Largest step ``alpha`` along a direction that :func:`mahalanobis_step` searches: a direction along
 #: which Z(alpha) stays below the threshold up to here does not move the gait (StepSearchError). The
 #: other step rules record ``|dp|``, at most 2 MAX_CHECKPOINT_PARAMETER sqrt(P), far below it; so a

@@ -37,13 +37,19 @@ import numpy as np
 from .errors import GeogaitError
 from .trajectory import TrajectoryError, joint_mask
 
+#: Largest |parameter| a stored gait (a checkpoint's history, a library's gaits) may hold (issue 25,
+#: item 4). A gait parameter is an offset, an amplitude or a bump height in radians (bounded through the
+#: gait by :func:`geogait.hardware.check_plausible_gait`, |r| <= 4 pi) or a phase in radians, which
+#: moves by a fraction of a radian per step; 1e3 rad is about 160 turns of a phase, beyond any run's drift.
+MAX_CHECKPOINT_PARAMETER = 1e3
+
 
 class ParametrizationError(GeogaitError, ValueError):
     """A parameter mask, a locked joint or a parametrization description is not valid."""
 
 __all__ = ["parametrization_to_dict", "parametrization_from_dict", "GaitParametrization", "EllipseBumps",
            "BasePointBumps", "FourierStroke", "MaskedParametrization", "ParametrizationError", "lock_joint",
-           "drop_joint", "largest_amplitude_joint", "bump_basis"]
+           "drop_joint", "largest_amplitude_joint", "bump_basis", "MAX_CHECKPOINT_PARAMETER"]
 
 
 #: Bump bases kept for reuse: the optimizer samples every candidate on the same phase grid, and

@@ -756,8 +756,8 @@ def _span_text(a: np.ndarray) -> str:
 # --------------------------------------------------------------------------
 
 def _cycles_of(trajectory):
-    """``(cycles, period)`` of one bout by its shapes' spectra (:func:`geogait.pipeline.spectral_cycles`)."""
-    from .pipeline import TREND_CYCLES, spectral_cycles  # local: the pipeline imports this module's checks
+    """``(cycles, period)`` of one bout by its shapes' spectra (:func:`geogait.spectra.spectral_cycles`)."""
+    from .spectra import TREND_CYCLES, spectral_cycles
 
     r = np.asarray(trajectory.r, dtype=float)
     if r.shape[0] < 8 or not np.any(np.std(r, axis=0) > 0):
@@ -790,7 +790,7 @@ def check_plausibility(data, *, forward: bool = True, midline: bool = False) -> 
 
     These are heuristics (each message says what it assumed); none raises for
     the data (use :func:`check_trajectory` for impossible values). The cycles
-    are counted by the shapes' spectra (:func:`geogait.pipeline.spectral_cycles`),
+    are counted by the shapes' spectra (:func:`geogait.spectra.spectral_cycles`),
     per bout; bouts of fewer than two cycles are not judged.
 
     * **Time units**: a period outside :data:`PLAUSIBLE_PERIOD` (time in

@@ -18,7 +18,7 @@ parameter vectors), are optional (``plan`` needs only the nets) but go
 together, and are checked as the optimizer checks a gait before its trial:
 a valid description of at most :data:`MAX_LIBRARY_SHAPE_DIM` joints and
 :data:`MAX_LIBRARY_BUMPS` bumps, one finite parameter vector per net, each
-parameter within :data:`geogait.optimize.MAX_CHECKPOINT_PARAMETER`, and each
+parameter within :data:`geogait.parametrize.MAX_CHECKPOINT_PARAMETER`, and each
 gait within the plausibility bounds of
 :func:`geogait.hardware.check_plausible_gait` at :data:`LIBRARY_GAIT_PERIOD`.
 Every refusal is a :class:`~geogait.fileio.FileFormatError` (an input fault:
@@ -221,14 +221,13 @@ def _check_gaits(name: str, lib: dict, n_gaits: int) -> np.ndarray:
         description is not valid (:func:`~geogait.parametrize.parametrization_from_dict`)
         or too large, the gaits are not K lists of P numbers, or a gait is one
         the optimizer would not run: a parameter beyond
-        :data:`geogait.optimize.MAX_CHECKPOINT_PARAMETER`, or a gait beyond the
+        :data:`geogait.parametrize.MAX_CHECKPOINT_PARAMETER`, or a gait beyond the
         plausibility bounds of :func:`geogait.hardware.check_plausible_gait`
         at :data:`LIBRARY_GAIT_PERIOD`. The message names the gait and the field.
     """
     from ..errors import GeogaitError
     from ..hardware import check_plausible_gait
-    from ..optimize import MAX_CHECKPOINT_PARAMETER
-    from ..parametrize import parametrization_from_dict
+    from ..parametrize import MAX_CHECKPOINT_PARAMETER, parametrization_from_dict
 
     fix = "restore the file or re-create it with `geogait optimize --objective coverage`"
     for have, lack in (("gaits", "parametrization"), ("parametrization", "gaits")):
