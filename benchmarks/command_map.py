@@ -1,4 +1,4 @@
-"""Benchmark: learning the commanded -> executed gait map (issue 12, item 2; :mod:`geogait.command_map`).
+"""Benchmark: learning the commanded -> executed gait map (issue 12, item 2; :mod:`geogait.optimize.command_map`).
 
 Run: ``python benchmarks/command_map.py`` (seeds 0-4, about two minutes on one core) or
 ``python benchmarks/command_map.py --quick`` (seeds 0-1, about 40 s). Prints the figures and
@@ -9,7 +9,7 @@ Set-up: the 3-link Purcell swimmer (2 actuated joints) behind
 the noisy driver of eq. 2.18 at the thesis values (alpha = 0.05, eta = 0.025, 100 samples per
 cycle, period 2 pi), the gaits sampled on the optimizer's grid of N = 128 commanded phases. Unless
 a section says otherwise the trial's phase is the driver's (so phase estimation is kept out) and
-the pair comes from :func:`geogait.command_map.observed_pair`. The servo's exact response at the
+the pair comes from :func:`geogait.optimize.command_map.observed_pair`. The servo's exact response at the
 harmonics, as the plant samples it, is the discrete one ``(1 - a) / (1 - a exp(-i w h))``,
 ``a = exp(-h / tau)``, ``h = period / 100``: the continuous ``1 / (1 + i w tau)`` times the
 half-sample advance of the plant's hold convention (set-point ``u_{k+1}`` held over the interval
@@ -58,11 +58,11 @@ import numpy as np
 from _results import save
 from scipy.signal import csd, welch
 
-from geogait.command_map import CommandMap, harmonics, observed_pair
-from geogait.fourier import FourierSeries
-from geogait.gait import phase_grid
-from geogait.parametrize import EllipseBumps
-from geogait.pipeline import fit_models
+from geogait.optimize.command_map import CommandMap, harmonics, observed_pair
+from geogait.phase.fourier import FourierSeries
+from geogait.phase.gait import phase_grid
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.models.fitting import fit_models
 from geogait.systems import (KinematicPlant, NoisyGaitDriver, PurcellSwimmer, ServoPlant, purcell_x_extremal_gait,
                              reciprocal_gait, serpenoid_gait)
 

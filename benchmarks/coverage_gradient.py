@@ -6,7 +6,7 @@ on 2 cores) or ``--quick`` (4-link, seeds 0-1). Prints the figures and writes
 
 h_k takes, for every goal, the minimum over words; it is piecewise smooth in the gaits' net motions.
 The optimizer differentiates it by central differences through the nets
-(:func:`geogait.optimize.chain_gradient`), which at a point gives the gradient of every goal's
+(:func:`geogait.optimize.optimizer.chain_gradient`), which at a point gives the gradient of every goal's
 nearest word (a subgradient). The alternative is a soft minimum ``-t log sum exp(-d / t)``
 (smooth everywhere, every nearby word pulls). Each variant runs :func:`geogait.coverage.study.
 optimize_library` on the §3.6.1 goals from the §3.7 sines (30 cycles a trial, the thesis noise) and

@@ -30,8 +30,8 @@ from _results import save, timings  # noqa: E402
 
 from geogait.coverage import CoverageObjective, grid_goals  # noqa: E402
 from geogait.coverage.study import COVERAGE_RULE, library_parametrization, sine_start  # noqa: E402
-from geogait.optimize import GaitOptimizer  # noqa: E402
-from geogait.runners import SimulatedTrialSource  # noqa: E402
+from geogait.optimize.optimizer import GaitOptimizer  # noqa: E402
+from geogait.sources.runners import SimulatedTrialSource  # noqa: E402
 from geogait.systems import PurcellSwimmer  # noqa: E402
 
 

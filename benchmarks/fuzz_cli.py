@@ -67,7 +67,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
-    from geogait.cli import main as geogait_main
+    from geogait.cli.app import main as geogait_main
 
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "base.csv"

@@ -282,7 +282,7 @@ def main(argv=None) -> dict:
     if unknown:
         parser.error(f"unknown surfaces {unknown}; choose from {','.join(SURFACES)}")
     csv_cases = 4 * args.cases if args.csv_cases is None else args.csv_cases
-    import geogait.cli  # noqa: F401 - imported once, before the cases are forked
+    import geogait.cli.app  # noqa: F401 - imported once, before the cases are forked
 
     results = run(surfaces, args.cases, csv_cases, args.jobs, args.timeout, args.seed, cap)
     results = {"command": COMMAND + " " + " ".join(argv if argv is not None else sys.argv[1:]),

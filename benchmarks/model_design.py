@@ -18,7 +18,7 @@ Held-out errors are RMS over the samples of a separate 30-cycle trial, per
 body-velocity component ``(v_x, v_y, omega)`` (body lengths per time
 unit, rad per time unit), of ``fitted.connection.predict(fitted.phase_of(test),
 test.r, test.rdot)`` against ``test.body_velocity`` (the prediction of
-:func:`geogait.pipeline.score_models`; phases of the test trial come from
+:func:`geogait.models.fitting.score_models`; phases of the test trial come from
 the training Phaser), where ``fitted = fit_models(train,
 connection=StokesConnectionModel(...))``.
 
@@ -58,7 +58,7 @@ connection=StokesConnectionModel(...))``.
    difference is reported) on the default models fitted to a 30-cycle
    9-link trial, for 528 candidate gaits x 128 phases x 8 shapes (the size
    of what the optimizer's gradient evaluates), with one phase grid shared by
-   the candidates as :func:`geogait.predict.predict_cycle` passes it. The time of
+   the candidates as :func:`geogait.optimize.predict.predict_cycle` passes it. The time of
    ``coefficients(phase)`` (Fourier evaluation and unpacking into named
    tensors, part of the structured path) is reported beside it, and the
    larger designs (quadratic connection; metric with its dM/dr block) are
@@ -85,9 +85,9 @@ from _results import save, timings
 import scipy
 
 from geogait.models import ModelFitError, PhaseLocalModel, StokesConnectionModel, StokesMetricModel
-from geogait.gait import KnownGait
+from geogait.phase.gait import KnownGait
 from geogait.models.reference import connection_derivative
-from geogait.pipeline import fit_models
+from geogait.models.fitting import fit_models
 from geogait.systems import (NoisyGaitDriver, PurcellSwimmer, purcell_x_extremal_gait, serpenoid_gait, simulate,
                              simulate_gait)
 
@@ -362,7 +362,7 @@ def prediction_speed(repeats: int, seed: int = 0) -> dict:
     rich = fit_models(train, connection=StokesConnectionModel(quadratic=True),
                       metric=StokesMetricModel(derivative=True, ridge=1e-6))
     rng = np.random.default_rng(seed)
-    # as geogait.predict.predict_cycle calls it: one phase grid (N,), shared by every candidate (B, N, n)
+    # as geogait.optimize.predict.predict_cycle calls it: one phase grid (N,), shared by every candidate (B, N, n)
     phase = np.linspace(0, 2 * np.pi, N_PHASES_EVAL, endpoint=False)
     n = system.shape_dim
     # candidate gaits: the fitted gait with random offsets (the timing does not depend on their size)

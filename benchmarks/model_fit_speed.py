@@ -7,7 +7,7 @@ unknowns per phase and component (8 shape variables, first-order model of
 eq. 2.13). The trial is the 9-link Purcell swimmer driven along the
 serpenoid gait ``serpenoid_gait(8, 0.6, 1.0)`` by the noisy driver of
 eq. 2.18 (thesis values). Phases and the gait estimate come once, outside
-the timing, from :func:`geogait.pipeline.fit_models`; the timed work is
+the timing, from :func:`geogait.models.fitting.fit_models`; the timed work is
 ``StokesConnectionModel().fit(trajectory, phase, gait)`` and
 ``StokesMetricModel().fit(trajectory, phase, gait)`` (neighbourhoods, the
 local least-squares solves at every phase and the Fourier smoothing over
@@ -32,7 +32,7 @@ from _results import save, timings
 import scipy
 
 from geogait.models import StokesConnectionModel, StokesMetricModel
-from geogait.pipeline import fit_models
+from geogait.models.fitting import fit_models
 from geogait.systems import PurcellSwimmer, purcell_x_extremal_gait, serpenoid_gait, simulate_gait
 
 CYCLES, SAMPLES_PER_CYCLE, REPEATS, SEED = 30, 100, 9, 0

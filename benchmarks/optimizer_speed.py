@@ -23,11 +23,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 from _results import save, timings
 
-from geogait.objectives import Efficiency
-from geogait.optimize import ModelObjective, finite_difference_gradient, mahalanobis_step
-from geogait.parametrize import EllipseBumps
-from geogait.pipeline import fit_models
-from geogait.runners import SimulatedTrialSource
+from geogait.optimize.objectives import Efficiency
+from geogait.optimize.optimizer import ModelObjective, finite_difference_gradient, mahalanobis_step
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.models.fitting import fit_models
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import PurcellSwimmer
 
 REPEATS = 5

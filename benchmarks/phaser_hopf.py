@@ -18,10 +18,10 @@ the true asymptotic phase is the polar angle ``arg z`` of the noise-free state
 Estimators, each scored by the circular RMS of (estimate - truth - best constant offset), radians:
 
 * ``paper``: :func:`paper_phase`, the algorithm of Revzen & Guckenheimer, Phys. Rev. E 78:051907
-  (2008) as the paper describes it, written here independently of :mod:`geogait.phase`;
+  (2008) as the paper describes it, written here independently of :mod:`geogait.phase.phaser`;
 * ``before``: ``Phaser(adaptive_highpass=False)`` (the full high-pass gain on every channel);
 * ``after``: ``Phaser()`` (the default: the high-pass floor of
-  :func:`geogait.phase._slow_band_floor`);
+  :func:`geogait.phase.phaser._slow_band_floor`);
 * ``no_highpass``: ``Phaser(highpass=None)``, which isolates what the high-pass costs (the
   diagnosis: on these records ``before`` minus ``no_highpass`` is the whole gap to the paper).
 
@@ -53,7 +53,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _results import save  # noqa: E402
 
 from geogait.experiments.fig2_2 import circular_rms, hopf_true_phase, simulate_hopf  # noqa: E402
-from geogait.phase import Phaser  # noqa: E402
+from geogait.phase.phaser import Phaser  # noqa: E402
 
 TWO_PI = 2.0 * np.pi
 #: order of the paper-algorithm corrections (the same as Phaser's default, for a like-for-like comparison)

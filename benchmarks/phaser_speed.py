@@ -23,7 +23,7 @@ import numpy as np
 from _results import save, timings
 import scipy
 
-from geogait.phase import Phaser
+from geogait.phase.phaser import Phaser
 from geogait.systems import NoisyGaitDriver, serpenoid_gait
 
 CYCLES, SAMPLES_PER_CYCLE, N_JOINTS, REPEATS = 30, 100, 8, 15

@@ -24,7 +24,7 @@ parameters) unless a method says otherwise, the noisy robot of eq. 2.18
 (``eta = 0.025``, ``alpha = 0.05``, 100 samples per cycle), start
 ``par.reciprocal(joints, 1.0)`` (3-link joints (0, 1); 9-link one pair per
 seed from ``JOINTS_9``, the same start for every method within a seed).
-Every method maximises :class:`~geogait.objectives.StraightEfficiency`
+Every method maximises :class:`~geogait.optimize.objectives.StraightEfficiency`
 ``g_x / s - 10 (y^2 + theta^2)`` as *measured* on the noisy robot. The
 score is the plain efficiency ``g_x / s`` of each method's currently
 recommended gait on the *true* (noiseless) plant as a fraction of the
@@ -41,7 +41,7 @@ Methods (one row each; "geogait rows" are geogait and its variants, the
 others are baselines):
 
 geogait
-    :class:`~geogait.optimize.GaitOptimizer` (its defaults; 30 cycles per
+    :class:`~geogait.optimize.optimizer.GaitOptimizer` (its defaults; 30 cycles per
     trial, ``--geogait-budget`` 900 cycles). Recommended gait after k
     trials: row k of ``result.incumbents`` (the gait the optimizer would
     recommend), or of ``result.params`` (its iterates) for an optimizer
@@ -93,7 +93,7 @@ Robot-style measurement of a candidate: the driver starts half a sample
 before commanded phase 0 and runs until the commanded phase completes the
 requested number of cycles; cycles are cut at the commanded phase's
 multiples of 2 pi (the robot's controller knows its own phase, so no Phaser
-is needed) and :func:`geogait.measure.per_cycle_motion` gives each cycle's
+is needed) and :func:`geogait.data.measure.per_cycle_motion` gives each cycle's
 net motion and metric length ``int sqrt(power) dt``; the measured objective
 is that of the mean net motion and mean length, exactly as the optimizer
 measures its trials. Every candidate starts with the driver's offset drawn
@@ -118,7 +118,7 @@ measurement is a third start-up transient (at the servo oracle's gait a
 noise-free one reads a straight objective of 0.047 instead of 0.108). Its
 oracle is on the *executed* gait: L-BFGS-B over commanded 30-bump gaits,
 each scored by the straight efficiency of the servo's noise-free periodic
-steady state for it (:func:`geogait.oracle.optimize_servo_oracle`, the
+steady state for it (:func:`geogait.optimize.oracle.optimize_servo_oracle`, the
 set-points streamed at 100 per cycle as the driver does), from the
 reference stroke, the reciprocal start and a serpenoid; cached as
 ``oracle_straight_servo_<n>link_30bumps.json`` with the servo's
@@ -227,13 +227,13 @@ import numpy as np
 
 from geogait.experiments import _optim
 from geogait.experiments._common import _to_jsonable
-from geogait.measure import per_cycle_motion
-from geogait.objectives import StraightEfficiency
-from geogait.optimize import THESIS_RULE, GaitOptimizer
-from geogait.oracle import SERVO_SAMPLES_PER_CYCLE, SERVO_SUBSTEPS, optimize_servo_oracle, servo_cycle_motion
-from geogait.phase import PHASER_MIN_CYCLES
-from geogait.predict import model_phases
-from geogait.runners import SimulatedTrialSource
+from geogait.data.measure import per_cycle_motion
+from geogait.optimize.objectives import StraightEfficiency
+from geogait.optimize.optimizer import THESIS_RULE, GaitOptimizer
+from geogait.optimize.oracle import SERVO_SAMPLES_PER_CYCLE, SERVO_SUBSTEPS, optimize_servo_oracle, servo_cycle_motion
+from geogait.phase.phaser import PHASER_MIN_CYCLES
+from geogait.optimize.predict import model_phases
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import KinematicPlant, NoisyGaitDriver, PurcellSwimmer, ServoPlant, simulate
 from geogait.systems.driver import DEFAULT_PERIOD
 from geogait.systems.plants import servo_periodic_steady_state
@@ -838,7 +838,7 @@ def load_or_compute_servo_oracle(n_links: int, oracle_dir: Path, extra_starts=()
                                  maxiter: int = 300) -> tuple[dict, str]:
     """Best straight efficiency of a commanded 30-bump gait executed through the servo (cached).
 
-    L-BFGS-B on the executed steady state (:func:`geogait.oracle.optimize_servo_oracle`) from the
+    L-BFGS-B on the executed steady state (:func:`geogait.optimize.oracle.optimize_servo_oracle`) from the
     kinematic oracle's gait (the reference stroke), the reciprocal start, a serpenoid and ``extra_starts``.
     """
     path = Path(oracle_dir) / f"oracle_straight_servo_{n_links}link_30bumps.json"

@@ -3,7 +3,7 @@
 Run: ``python3 benchmarks/speed.py`` (about 15 s on one core; ``--quick``
 for 2 instead of 9 repeats, ``--repeats N`` to choose). Prints tables and writes ``benchmarks/results/speed.json``.
 
-Stages, as :meth:`geogait.optimize.GaitOptimizer.step` runs them:
+Stages, as :meth:`geogait.optimize.optimizer.GaitOptimizer.step` runs them:
 
 simulate
     one trial of 30 noisy cycles (eq. 2.18, eta = 0.025, alpha = 0.05,
@@ -12,13 +12,13 @@ simulate
     (``SimulatedTrialSource(...).run(gait, 30, rng)``). Robot time on a robot.
 phase
     Phaser fit on the oscillating channels and the phase of every sample
-    (what :func:`geogait.pipeline.fit_models` does first, via ``_fit_phaser``).
+    (what :func:`geogait.models.fitting.fit_models` does first, via ``_fit_phaser``).
     The whole ``fit_models`` call is timed too (``fit_models_whole`` in the
     JSON, printed beside ``phase + fit``) as a check that the two pieces
     cover it.
 fit
     the rest of ``fit_models`` on those phases: gait extraction
-    (:func:`geogait.gait.extract_gait`), the Stokes connection and metric
+    (:func:`geogait.phase.gait.extract_gait`), the Stokes connection and metric
     fits (``fit_arrays``) and the two phase-average baselines.
 align
     the commanded-minus-estimated phase offset (``fitted.gait.aligned_to(gait)``).
@@ -57,13 +57,13 @@ import numpy as np
 from _results import save, timings
 import scipy
 
-from geogait.gait import extract_gait
+from geogait.phase.gait import extract_gait
 from geogait.models import PhaseAverageModel, StokesConnectionModel, StokesMetricModel
-from geogait.objectives import Efficiency
-from geogait.optimize import ModelObjective, finite_difference_gradient, mahalanobis_step
-from geogait.parametrize import EllipseBumps
-from geogait.pipeline import FittedModels, _fit_phaser, fit_models
-from geogait.runners import SimulatedTrialSource
+from geogait.optimize.objectives import Efficiency
+from geogait.optimize.optimizer import ModelObjective, finite_difference_gradient, mahalanobis_step
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.models.fitting import FittedModels, _fit_phaser, fit_models
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import PurcellSwimmer
 
 LINKS, PHASES, BUMPS = (3, 5, 9), (64, 128, 256), (10, 30, 60)

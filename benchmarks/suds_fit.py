@@ -12,7 +12,7 @@ with k = 5, 100 samples per cycle at 0.5 Hz) is simulated once; then, from its p
 2. for comparison, the linear model in ``(delta, deltadot_u)`` and the general second-order model of
    §4.1.4.1 in ``(delta, deltadot_u)`` (66 unknowns), with the same options;
 3. the optimiser's prediction of one candidate cycle through the fitted model
-   (:func:`~geogait.predict.predict_suds_cycle`, 128 phases, the periodic passive solve) for a batch of
+   (:func:`~geogait.optimize.predict.predict_suds_cycle`, 128 phases, the periodic passive solve) for a batch of
    1 and of 20 candidates (the central differences of a 10-parameter gait).
 """
 
@@ -34,10 +34,10 @@ from _results import save, timings  # noqa: E402
 from geogait.experiments.fig4_1 import LIBRARY_OPTIONS, MODEL_OPTIONS  # noqa: E402
 from geogait.models import PhaseLocalModel, StokesConnectionModel, StokesMetricModel, SUDSModel  # noqa: E402
 from geogait.models.suds import general_second_order_blocks, linear_blocks, n_unknowns, suds_blocks  # noqa: E402
-from geogait.parametrize import FourierStroke  # noqa: E402
-from geogait.pipeline import fit_models  # noqa: E402
-from geogait.predict import model_phases, predict_suds_cycle  # noqa: E402
-from geogait.runners import SimulatedTrialSource  # noqa: E402
+from geogait.optimize.parametrize import FourierStroke  # noqa: E402
+from geogait.models.fitting import fit_models  # noqa: E402
+from geogait.optimize.predict import model_phases, predict_suds_cycle  # noqa: E402
+from geogait.sources.runners import SimulatedTrialSource  # noqa: E402
 from geogait.systems.suds import purcell9_passive_case  # noqa: E402
 
 TARGET_S = 0.3

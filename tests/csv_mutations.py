@@ -129,7 +129,7 @@ def run_cli_case(text: str, workdir) -> dict:
     import json
     from pathlib import Path
 
-    from geogait.cli import main
+    from geogait.cli.app import main
 
     workdir = Path(workdir)
     data = workdir / "trial.csv"

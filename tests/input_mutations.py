@@ -295,7 +295,7 @@ def write_mat_huge_dims(path, name: str, dims, data: bytes = bytes(64)) -> None:
 # --------------------------------------------------------------------------
 
 def _cli(argv):
-    from geogait.cli import main
+    from geogait.cli.app import main
 
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()) as err:
         code = main(list(argv))
@@ -306,7 +306,7 @@ def _cli(argv):
 def _swimmer_midline(csv_path):
     """World-frame link end points (T, 10, 2), head first, and times of a simulated 9-link swimmer."""
     from geogait.systems import PurcellSwimmer
-    from geogait.trajectory import Trajectory
+    from geogait.data.trajectory import Trajectory
 
     tr = Trajectory.from_csv(csv_path)
     ends = PurcellSwimmer(MIDLINE_LINKS).link_endpoints(tr.r)  # body frame, (T, N, 2 ends, 2)
@@ -1250,7 +1250,7 @@ def run_case(case: Case, timeout: float | None = None) -> dict:
         printed), ``nonfinite`` (non-finite output fields after exit 0),
         ``stderr`` (its last 300 characters) and ``seconds``.
     """
-    from geogait.cli import main
+    from geogait.cli.app import main
 
     rec = {"exit": None, "exits": [], "escaped": None, "traceback": False, "internal": False, "foreign": False,
            "memory_error": False, "nonfinite": [], "stderr": ""}

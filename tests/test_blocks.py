@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 from geogait.errors import NotFittedError
-from geogait.fourier import FourierSeries
-from geogait.gait import KnownGait
+from geogait.phase.fourier import FourierSeries
+from geogait.phase.gait import KnownGait
 from geogait.models import (PhaseLocalModel, StokesConnectionModel, StokesMetricModel, model_from_state,
                             stokes_connection_blocks)
 from geogait.models.blocks import (Constant, Delta, DeltaDDot, DeltaDot, DeltaDotDelta, RegressorBlock,
                                    SymDeltaDelta, SymDeltaDotDeltaDot, block_from_dict)
-from geogait.pipeline import fit_models, score_models
-from geogait.predict import predict_cycle
+from geogait.models.fitting import fit_models, score_models
+from geogait.optimize.predict import predict_cycle
 from geogait.systems import PurcellSwimmer, purcell_x_extremal_gait, simulate_gait
-from geogait.trajectory import Trajectory
+from geogait.data.trajectory import Trajectory
 
 
 def _known_gait(n=2, sd=0.1):
@@ -169,9 +169,9 @@ def test_a_model_is_fitted_and_scored_on_a_1d_swimmer():
 
 @pytest.mark.slow
 def test_the_optimizer_steps_a_1d_swimmer_and_refuses_a_mismatched_objective():
-    from geogait.objectives import Efficiency
-    from geogait.optimize import GaitOptimizer
-    from geogait.parametrize import EllipseBumps
+    from geogait.optimize.objectives import Efficiency
+    from geogait.optimize.optimizer import GaitOptimizer
+    from geogait.optimize.parametrize import EllipseBumps
 
     class Replay:
         def __init__(self, trajectory):
@@ -194,7 +194,7 @@ def test_the_optimizer_steps_a_1d_swimmer_and_refuses_a_mismatched_objective():
 
 
 def test_a_crafted_model_state_is_refused_with_a_file_format_error():
-    from geogait.fileio import FileFormatError
+    from geogait.data.fileio import FileFormatError
 
     traj = simulate_gait(PurcellSwimmer(3), purcell_x_extremal_gait(), 15, np.random.default_rng(1)).trajectory()
     state = fit_models(traj).connection.to_state()

@@ -20,14 +20,14 @@ import numpy as np
 import pytest
 import scipy.io
 
-from geogait.cli import main
+from geogait.cli.app import main
 from geogait.errors import InputError
-from geogait.fileio import (
+from geogait.data.fileio import (
     DEFAULT_MAX_READ_MB, MAX_COMPRESSION_RATIO, MAX_READ_ENV, FileFormatError, check_archive, check_matlab,
     check_npy, check_numpy_file, load_state, max_read_bytes, read_json, save_state,
 )
-from geogait.midline import MidlineError, read_modes, read_points
-from geogait.trajectory import Trajectory, TrajectoryError
+from geogait.data.midline import MidlineError, read_modes, read_points
+from geogait.data.trajectory import Trajectory, TrajectoryError
 
 MiB = 2**20
 GiB = 2**30
@@ -479,8 +479,8 @@ def test_unsupported_or_corrupt_compression_is_a_clear_refusal_not_a_traceback(t
 
 @pytest.fixture(scope="module")
 def model_file(tmp_path_factory):
-    from geogait.modelfile import save_models
-    from geogait.pipeline import fit_models
+    from geogait.models.modelfile import save_models
+    from geogait.models.fitting import fit_models
     from geogait.systems import PurcellSwimmer, purcell_x_extremal_gait, simulate_gait
 
     traj = simulate_gait(PurcellSwimmer(3), purcell_x_extremal_gait(), 8, np.random.default_rng(0)).trajectory()
@@ -503,13 +503,13 @@ def test_geometry_refuses_a_model_file_bomb_with_exit_2(tmp_path, model_file, mo
     err = capsys.readouterr().err
     assert f"'{name}'" in err and "2.0 GiB" in err and MAX_READ_ENV in err
     with pytest.raises(FileFormatError, match="model file"):
-        from geogait.modelfile import load_models
+        from geogait.models.modelfile import load_models
 
         load_models(path)
 
 
 def test_model_and_state_files_load_under_a_low_cap(tmp_path, model_file, monkeypatch):
-    from geogait.modelfile import load_models
+    from geogait.models.modelfile import load_models
 
     monkeypatch.setenv(MAX_READ_ENV, "1")
     assert load_models(model_file).connection is not None

@@ -11,14 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from geogait.cli import build_parser, load_trial, main
-from geogait.hardware import safety_clamp
-from geogait.measure import per_cycle_motion
-from geogait.parametrize import parametrization_from_dict
-from geogait.modelfile import load_models
-from geogait.pipeline import score_models
+from geogait.cli.app import build_parser, load_trial, main
+from geogait.sources.hardware.source import safety_clamp
+from geogait.data.measure import per_cycle_motion
+from geogait.optimize.parametrize import parametrization_from_dict
+from geogait.models.modelfile import load_models
+from geogait.models.fitting import score_models
 from geogait.systems import NoisyGaitDriver, PurcellSwimmer, cycle_motion, purcell_x_extremal_gait, simulate
-from geogait.predict import model_phases
+from geogait.optimize.predict import model_phases
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -213,7 +213,7 @@ def test_simulate_fit_propose_loop(tmp_path, capsys):
 @pytest.mark.slow
 def test_proposed_gait_is_better_on_the_true_swimmer(tmp_path):
     """One offline step from a recorded trial of a poor gait improves its true (noiseless) objective."""
-    from geogait.objectives import StraightEfficiency
+    from geogait.optimize.objectives import StraightEfficiency
 
     trial = tmp_path / "poor.npz"
     assert main(["simulate", "--gait", "reciprocal", "--amplitude", "0.8", "--out", str(trial), "--quiet"]) == 0
@@ -252,7 +252,7 @@ def test_exit_codes(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
     # a readable trial with no rhythm in it: valid input the computation cannot use -> 1
     # (noise small enough to be physically possible: since issue 11 unit noise at 100 Hz, joints
-    # moving at over 100 rad/s, is refused when read, exit 2, by geogait.sanity)
+    # moving at over 100 rad/s, is refused when read, exit 2, by geogait.data.sanity)
     rng = np.random.default_rng(0)
     t = np.arange(2000) * 0.01
     noise = tmp_path / "noise.csv"
@@ -313,7 +313,7 @@ def test_per_cycle_motion_ignores_phase_dither():
 @pytest.mark.slow
 def test_fit_writes_a_pickle_free_model_that_reproduces_the_fit(tmp_path):
     """``geogait fit`` writes model.npz (no pickle, nothing half-written) that predicts like a fresh fit."""
-    from geogait.pipeline import fit_models
+    from geogait.models.fitting import fit_models
 
     trial, other = tmp_path / "trial.npz", tmp_path / "other.npz"
     assert main(["simulate", "--out", str(trial), "--cycles", "15", "--seed", "4", "--quiet"]) == 0

@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from geogait.cli import main
+from geogait.cli.app import main
 from geogait.coverage import CoverageObjective, grid_goals
-from geogait.groups import SE2
+from geogait.lie.groups import SE2
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from csv_mutations import MUTATIONS, mutate, run_cli_case
-from geogait.cli import main
+from geogait.cli.app import main
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def _assert_clean(r, context):
 def test_an_internal_error_is_not_a_clean_exit(base_csv, monkeypatch):
     """The fuzz check tells the catch-all "internal error" (exit 1) from a clean exit 1: an unexpected
     exception inside a command is flagged, even when stderr is longer than the 300 characters kept."""
-    import geogait.cli as cli
+    import geogait.cli.app as cli
 
     def broken(args):
         raise KeyError("x" * 1000)  # an unexpected exception, with a long message

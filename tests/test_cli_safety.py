@@ -1,7 +1,7 @@
 """The command line under bad input and faults (issue 11): safe set-point tables, clean refusals, no NaN
 outputs, checked resumes, a lock on the output folder, one error path, exit 130 on SIGINT at start-up.
 
-Each test is one class of fault, driven through ``geogait.cli.main`` in-process, or through a real
+Each test is one class of fault, driven through ``geogait.cli.app.main`` in-process, or through a real
 ``python -m geogait`` process where the exit code or the absence of a traceback needs one.
 """
 
@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import geogait.cli as cli
-from geogait.cli import LOCK_FILE_NAME, MAX_SETPOINT_RATE, MAX_TABLE_SETPOINTS, OutputLocked, main, output_lock
-from geogait.hardware import LIMIT_MARGIN, RATE_FACTOR, limits_from_trajectory
-from geogait.parametrize import EllipseBumps, parametrization_to_dict
+import geogait.cli.app as cli
+from geogait.cli.app import LOCK_FILE_NAME, MAX_SETPOINT_RATE, MAX_TABLE_SETPOINTS, OutputLocked, main, output_lock
+from geogait.sources.hardware.source import LIMIT_MARGIN, RATE_FACTOR, limits_from_trajectory
+from geogait.optimize.parametrize import EllipseBumps, parametrization_to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Guards against a hung child only (never what an assertion depends on).
@@ -86,8 +86,8 @@ WRAP_MAX_RATE, WRAP_RATE = 6.0, 40.0
 
 def _one_pass_table(trial, out):
     """The table the one-pass clamp (hardware.setpoint_table with the limits) makes of the proposal in ``out``."""
-    from geogait.hardware import setpoint_table
-    from geogait.parametrize import parametrization_from_dict
+    from geogait.sources.hardware.source import setpoint_table
+    from geogait.optimize.parametrize import parametrization_from_dict
 
     spec = json.loads((out / "params.json").read_text())
     par = parametrization_from_dict(spec["parametrization"])
@@ -121,7 +121,7 @@ def test_the_table_is_safe_when_repeated(trial, tmp_path, capsys):
 def test_the_periodic_clamp_is_the_clamp_of_repeated_copies():
     """_periodic_clamp keeps the last of k copies clamped in a row (without holding them): the same numbers
     as safety_clamp over np.tile(raw, k), on a table that needs several copies to settle."""
-    from geogait.hardware import JointLimits, safety_clamp
+    from geogait.sources.hardware.source import JointLimits, safety_clamp
 
     raw = np.column_stack([np.linspace(0.0, 1.0, 20), np.sin(np.linspace(0, 2 * np.pi, 20))])
     limits = JointLimits(lower=[-0.9, -0.8], upper=[0.9, 0.8], max_rate=[0.03, 0.5])
@@ -140,7 +140,7 @@ def test_a_table_that_never_settles_is_refused(trial, tmp_path, capsys, monkeypa
     """A table the limiter cannot make periodic within the copies allowed is refused (exit 2), with a
     message, and nothing is written."""
     from geogait.errors import InputError
-    from geogait.hardware import JointLimits
+    from geogait.sources.hardware.source import JointLimits
 
     raw = np.linspace(0.0, 1.0, 20)[:, None]  # a ramp 10 times faster than the rate limit: settles slowly
     with pytest.raises(InputError, match="cannot be made safe to repeat.*joint 0"):
@@ -266,7 +266,7 @@ def test_a_fit_that_gives_nan_is_exit_1_and_writes_nothing(trial, tmp_path, caps
     """A non-finite Gamma (the data could not be fitted) was written as null with exit 0."""
     import dataclasses
 
-    import geogait.validation as validation
+    import geogait.models.validation as validation
 
     real = validation.validate
 
@@ -284,7 +284,7 @@ def test_a_fit_that_gives_nan_is_exit_1_and_writes_nothing(trial, tmp_path, caps
 
 @pytest.mark.slow
 def test_a_proposal_with_a_nan_number_is_exit_1_and_writes_nothing(trial, tmp_path, capsys, monkeypatch):
-    from geogait.optimize import GaitOptimizer
+    from geogait.optimize.optimizer import GaitOptimizer
 
     real = GaitOptimizer.step
 
@@ -302,7 +302,7 @@ def test_a_proposal_with_a_nan_number_is_exit_1_and_writes_nothing(trial, tmp_pa
 
 @pytest.mark.slow
 def test_an_objective_returning_nan_is_reported_as_such(trial, tmp_path, capsys, monkeypatch):
-    from geogait.objectives import PenalizedDisplacement
+    from geogait.optimize.objectives import PenalizedDisplacement
 
     class NanObjective(PenalizedDisplacement):
         def __call__(self, net, length):

@@ -1,4 +1,4 @@
-"""The commanded -> executed gait map (geogait.command_map; issue 12, item 2).
+"""The commanded -> executed gait map (geogait.optimize.command_map; issue 12, item 2).
 
 Exact checks: a synthetic pure delay on the gait grid (posterior formula), a delay of whole samples in
 the time series, a known FIR filter against scipy.signal.freqz, the identity bit for bit. Physics: the
@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from scipy.signal import freqz, lfilter
 
-from geogait.command_map import (PRIOR_STD, CommandMap, _interpolate_gait, fir_response, harmonics, observed_pair,
+from geogait.optimize.command_map import (PRIOR_STD, CommandMap, _interpolate_gait, fir_response, harmonics, observed_pair,
                                  phase_derivative)
 from geogait.errors import InputError, InputTypeError
-from geogait.fileio import FileFormatError, load_state, save_state
-from geogait.fourier import FourierSeries
-from geogait.gait import phase_grid
-from geogait.parametrize import EllipseBumps
+from geogait.data.fileio import FileFormatError, load_state, save_state
+from geogait.phase.fourier import FourierSeries
+from geogait.phase.gait import phase_grid
+from geogait.optimize.parametrize import EllipseBumps
 from geogait.systems import (KinematicPlant, NoisyGaitDriver, PurcellSwimmer, ServoPlant, purcell_x_extremal_gait,
                              reciprocal_gait)
 

@@ -7,8 +7,8 @@ import pytest
 from scipy.linalg import expm, logm
 
 from geogait.coverage import CoverageObjective, coverage_cost, library_words
-from geogait.groups import SE2, SE3, Translations
-from geogait.objectives import objective_from_dict
+from geogait.lie.groups import SE2, SE3, Translations
+from geogait.optimize.objectives import objective_from_dict
 
 
 def _se3_random(rng, n, scale=0.5):

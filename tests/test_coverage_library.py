@@ -9,9 +9,9 @@ import pytest
 from geogait.coverage import (CoverageError, CoverageObjective, GoalSet, coverage_cost, custom_goals, goal_design,
                               grid_goals, hardware_grid_goals, lateral_goals, library_words, reduced_words,
                               wedge_goals)
-from geogait.groups import SE2, SE3
-from geogait.optimize import chain_gradient, finite_difference_gradient
-from geogait.parametrize import BasePointBumps, EllipseBumps, drop_joint, largest_amplitude_joint
+from geogait.lie.groups import SE2, SE3
+from geogait.optimize.optimizer import chain_gradient, finite_difference_gradient
+from geogait.optimize.parametrize import BasePointBumps, EllipseBumps, drop_joint, largest_amplitude_joint
 from geogait.systems import LockedJointSystem, PurcellSwimmer, gait_motion
 
 from test_coverage import _brute_force, _random
@@ -188,8 +188,8 @@ def test_largest_amplitude_joint():
 def test_figure_eight_trials_are_phased_with_the_fundamental():
     """A joint at twice the gait's frequency bent the largest-swing Phaser (6.9 or 59.8 cycles of 30);
     the spectra-checked candidates recover the 30 cycles."""
-    from geogait.pipeline import fit_models
-    from geogait.runners import SimulatedTrialSource
+    from geogait.models.fitting import fit_models
+    from geogait.sources.runners import SimulatedTrialSource
 
     src = SimulatedTrialSource(PurcellSwimmer(4), record_cost=False)
     gait = lambda phi: np.column_stack([np.sin(phi), 0.5 * np.sin(2 * phi), 0.2 * np.sin(2 * phi)])
@@ -220,7 +220,7 @@ def test_library_optimisation_improves_coverage_and_the_locked_three_link_cannot
 class _TwoGaitsOneTarget:
     """A coupled library objective: the two gaits' x motions should add up to 1 (each alone wants all of it)."""
 
-    from geogait.objectives import LibraryObjective as _Base
+    from geogait.optimize.objectives import LibraryObjective as _Base
 
     class Objective(_Base):
         name = kind = "sum_to_one"
@@ -246,7 +246,7 @@ class _LinearModel:
 
 def test_a_coupled_library_takes_the_fraction_of_its_combined_step_the_model_prefers():
     """Each gait stepping alone to x = 1 overshoots together (x = 2); half of both steps is exact."""
-    from geogait.optimize import LIBRARY_FRACTIONS, GaitOptimizer
+    from geogait.optimize.optimizer import LIBRARY_FRACTIONS, GaitOptimizer
 
     opt = object.__new__(GaitOptimizer)  # only the library step is exercised
     opt.library = _TwoGaitsOneTarget.Objective()
@@ -262,7 +262,7 @@ def test_a_coupled_library_takes_the_fraction_of_its_combined_step_the_model_pre
 
 
 def test_simulated_trials_without_the_cost_channel():
-    from geogait.runners import SimulatedTrialSource
+    from geogait.sources.runners import SimulatedTrialSource
     from geogait.systems import purcell_x_extremal_gait
 
     with_cost = SimulatedTrialSource(PurcellSwimmer(3)).run(purcell_x_extremal_gait(), 8, np.random.default_rng(0))

@@ -33,7 +33,7 @@ def test_fig3_6_quick_scallop_after_locking_and_planner(study):
 def test_fig3_7_quick_locked_state_is_the_locked_robot_running_the_library(tmp_path):
     """The 'joint locked' horizon: the best pre-locking gaits, joint removed, on the locked robot (recomputed)."""
     from geogait.coverage.study import library_parametrization, true_library_nets
-    from geogait.parametrize import drop_joint
+    from geogait.optimize.parametrize import drop_joint
     from geogait.systems import LockedJointSystem, PurcellSwimmer
 
     res = run_experiment("fig3_7", "quick", out_dir=tmp_path)

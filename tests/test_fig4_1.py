@@ -12,7 +12,7 @@ from geogait.experiments import EXPERIMENTS
 from geogait.experiments import fig4_1
 from geogait.experiments._common import _to_jsonable
 from geogait.models import n_unknowns
-from geogait.runners import SimulatedTrialSource
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems.suds import SUDS_SYSTEMS
 
 

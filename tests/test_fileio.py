@@ -1,4 +1,4 @@
-"""geogait.fileio: atomic writes, strict JSON, and pickle-free state files that crafted input cannot abuse."""
+"""geogait.data.fileio: atomic writes, strict JSON, and pickle-free state files that crafted input cannot abuse."""
 
 import io
 import json
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from geogait.errors import GeogaitError
-from geogait.fileio import (
+from geogait.data.fileio import (
     FileFormatError,
     StateTypeError,
     atomic_path,

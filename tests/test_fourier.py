@@ -62,7 +62,7 @@ def test_fit_errors():
 
 
 def test_state_round_trip_through_a_file_is_bit_identical(tmp_path):
-    from geogait.fileio import load_state, save_state
+    from geogait.data.fileio import load_state, save_state
 
     rng = np.random.default_rng(5)
     f = _random_series(rng, order=5, dim=3)
@@ -76,7 +76,7 @@ def test_state_round_trip_through_a_file_is_bit_identical(tmp_path):
 
 def test_from_state_refuses_malformed_states():
     from geogait.errors import GeogaitError
-    from geogait.fileio import FileFormatError
+    from geogait.data.fileio import FileFormatError
 
     good = np.zeros((5, 2))
     for state, match in [({"kind": "Phaser", "coef": good}, "kind 'Phaser'"),
@@ -93,7 +93,7 @@ def test_from_state_refuses_malformed_states():
 
 def test_errors_are_geogait_errors_and_value_errors():
     from geogait.errors import GeogaitError
-    from geogait.fourier import FourierError
+    from geogait.phase.fourier import FourierError
 
     with pytest.raises(FourierError) as exc:
         FourierSeries(np.zeros((2, 1)))

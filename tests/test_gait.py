@@ -21,7 +21,7 @@ from scipy.integrate import quad
 from scipy.signal import lfilter
 
 from geogait import FourierSeries, differentiate, fourier_basis
-from geogait.gait import (DEFAULT_ORDER, GaitEstimate, _hac_variance, extract_gait,
+from geogait.phase.gait import (DEFAULT_ORDER, GaitEstimate, _hac_variance, extract_gait,
                           phase_grid, phase_offset)
 from geogait.systems import NoisyGaitDriver, purcell_x_extremal_gait, serpenoid_gait
 
@@ -529,7 +529,7 @@ def test_every_parameter_is_documented():
 # -- the one Mahalanobis distance, the state protocol, errors -----------------------------------
 
 def test_mahalanobis_distance_matches_an_explicit_loop_and_is_what_the_estimate_uses(serp_estimate):
-    from geogait.gait import mahalanobis_distance
+    from geogait.phase.gait import mahalanobis_distance
 
     est = serp_estimate
     rng = np.random.default_rng(3)
@@ -553,7 +553,7 @@ def test_mahalanobis_distance_matches_an_explicit_loop_and_is_what_the_estimate_
 
 
 def test_mahalanobis_distance_rejects_mismatched_shapes():
-    from geogait.gait import GaitError, mahalanobis_distance
+    from geogait.phase.gait import GaitError, mahalanobis_distance
 
     with pytest.raises(GaitError, match=r"precision must have shape \(\.\.\., 8, 2, 2\)"):
         mahalanobis_distance(np.zeros((8, 2)), np.zeros((8, 3, 3)))
@@ -562,7 +562,7 @@ def test_mahalanobis_distance_rejects_mismatched_shapes():
 
 
 def test_gait_estimate_round_trip_through_a_file_is_bit_identical(serp_estimate, tmp_path):
-    from geogait.fileio import load_state, save_state
+    from geogait.data.fileio import load_state, save_state
 
     est = serp_estimate
     save_state(tmp_path / "gait.npz", est.to_state())
@@ -580,7 +580,7 @@ def test_gait_estimate_round_trip_through_a_file_is_bit_identical(serp_estimate,
 
 
 def test_gait_estimate_from_state_refuses_malformed_states(serp_estimate):
-    from geogait.fileio import FileFormatError
+    from geogait.data.fileio import FileFormatError
 
     good = serp_estimate.to_state()
     nan_cycles = GaitEstimate.from_state({**good, "n_cycles": float("nan")})  # unknown cycle count is allowed
@@ -598,7 +598,7 @@ def test_gait_estimate_from_state_refuses_malformed_states(serp_estimate):
 
 def test_gait_errors_are_geogait_errors_and_the_cycle_rule_is_named(small_record):
     from geogait.errors import GeogaitError
-    from geogait.gait import GAIT_MIN_CYCLES, GaitError, GaitTypeError
+    from geogait.phase.gait import GAIT_MIN_CYCLES, GaitError, GaitTypeError
 
     assert GAIT_MIN_CYCLES == 3.0
     rec = small_record

@@ -5,17 +5,17 @@ import json
 import numpy as np
 import pytest
 
-from geogait.cli import main
-from geogait.gait import KnownGait
+from geogait.cli.app import main
+from geogait.phase.gait import KnownGait
 from geogait.geometry import (ReframedSystem, ShapeSlice, connection_jacobian, curvature, enclosed_integral,
                               extremal_gait, minimum_perturbation_frame, reframe_fields, slice_fields)
 from geogait.geometry.data import model_curvature
 from geogait.geometry.extremal import ExtremalGaitError, grid_integral, zero_level_loop
 from geogait.geometry.study import best_start_motion
-from geogait.groups import R1, SE2, SE3
-from geogait.lie import se2_log
+from geogait.lie.groups import R1, SE2, SE3
+from geogait.lie.core import se2_log
 from geogait.models import StokesConnectionModel
-from geogait.parametrize import FourierStroke, parametrization_from_dict, parametrization_to_dict
+from geogait.optimize.parametrize import FourierStroke, parametrization_from_dict, parametrization_to_dict
 from geogait.systems import (NoisyGaitDriver, PaddleBoat, PurcellSwimmer, ThreeBranchSwimmer, TwoSliderSwimmer,
                              cycle_motion, purcell_x_extremal_gait, simulate)
 
@@ -170,7 +170,7 @@ def test_extremal_gait_and_curvature_integral_on_the_3_link_swimmer(purcell_mp):
 
 
 def test_efficient_fourier_stroke_reaches_the_reference_efficiency():
-    from geogait.oracle import optimize_oracle
+    from geogait.optimize.oracle import optimize_oracle
 
     sw = PurcellSwimmer(3)
     par = FourierStroke(2, 5)
@@ -273,8 +273,8 @@ def test_data_driven_curvature_bands_are_calibrated_over_trials():
 
 @pytest.mark.slow
 def test_model_curvature_survives_the_model_file_and_the_cli(tmp_path):
-    from geogait.modelfile import load_models, save_models
-    from geogait.pipeline import fit_models
+    from geogait.models.modelfile import load_models, save_models
+    from geogait.models.fitting import fit_models
 
     sw, gait = PurcellSwimmer(3), purcell_x_extremal_gait()
     rec = NoisyGaitDriver(gait).sample(20, np.random.default_rng(3))

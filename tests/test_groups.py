@@ -1,10 +1,10 @@
-"""Tests for geogait.groups: the Lie-group interface and its SE(2), SE(3), R^k implementations.
+"""Tests for geogait.lie.groups: the Lie-group interface and its SE(2), SE(3), R^k implementations.
 
 Property tests (hypothesis) draw batch shapes (including empty and 0-d
 batches) and twists whose components are exactly zero, tiny (1e-12..1e-5) or
 generic, so the Taylor branches near the identity are exercised. Checks are
 the group axioms, exp/log round trips, the adjoint identity, left invariance
-of the distance, agreement of SE(2) with geogait.lie (bit for bit) and of
+of the distance, agreement of SE(2) with geogait.lie.core (bit for bit) and of
 SE(3) with independent computations (scipy.linalg.expm of the 4x4 hat matrix,
 scipy's RigidTransform).
 """
@@ -20,9 +20,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import array_shapes, arrays
 from scipy.spatial.transform import RigidTransform, Rotation
 
-from geogait import lie
+from geogait.lie import core as lie
 from geogait.errors import GeogaitError
-from geogait.groups import (
+from geogait.lie.groups import (
     DEFAULT_ROTATION_WEIGHT,
     R1,
     SE2,
@@ -280,7 +280,7 @@ def test_product_axis_errors(G):
 
 
 # ---------------------------------------------------------------------------
-# SE(2): the group object is geogait.lie, bit for bit
+# SE(2): the group object is geogait.lie.core, bit for bit
 # ---------------------------------------------------------------------------
 
 @FAST

@@ -1,4 +1,4 @@
-"""geogait.hardware: the safety clamp, set-point tables, and HardwareTrialSource against stand-in robots.
+"""geogait.sources.hardware.source: the safety clamp, set-point tables, and HardwareTrialSource against stand-in robots.
 
 No test here reads the wall clock: every trial runs on a :class:`FakeClock` whose ``sleep``
 advances simulated time, injected through ``HardwareTrialSource(clock=, sleep=)``. Two stand-ins:
@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 from fake_clock import FakeClock
 
-from geogait.hardware import (
+from geogait.sources.hardware.source import (
     ABORTED_SUFFIX,
     HardwareTrialSource,
     PlausibilityError,
@@ -35,10 +35,10 @@ from geogait.hardware import (
     setpoint_table,
     write_setpoint_table,
 )
-from geogait.lie import se2_compose, se2_exp, se2_inverse
-from geogait.parametrize import EllipseBumps
+from geogait.lie.core import se2_compose, se2_exp, se2_inverse
+from geogait.optimize.parametrize import EllipseBumps
 from geogait.systems import PurcellSwimmer, gait_motion
-from geogait.trajectory import Trajectory, TrajectoryError
+from geogait.data.trajectory import Trajectory, TrajectoryError
 
 PERIOD, RATE, CYCLES = 0.5, 100.0, 4
 LIMIT, MAX_RATE = 1.5, 20.0  # rad, rad/s; the test gait peaks at 0.8 rad and 10 rad/s

@@ -1,4 +1,4 @@
-"""geogait.hardware, issue 11: plausibility bounds, the pre-trial ramp, the watchdog, fallback saves,
+"""geogait.sources.hardware.source, issue 11: plausibility bounds, the pre-trial ramp, the watchdog, fallback saves,
 measurement sanity checks, and a property test that no sent set-point is unsafe.
 
 No test reads the wall clock: trials run on a :class:`FakeClock` whose ``sleep`` advances simulated
@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from fake_clock import FakeClock
 
 from geogait.errors import GeogaitError, InputError
-from geogait.hardware import (
+from geogait.sources.hardware.source import (
     GAIT_LIMIT_TOLERANCE,
     LIMIT_MARGIN,
     PLAUSIBLE_ANGLE,
@@ -36,7 +36,7 @@ from geogait.hardware import (
     limits_from_trajectory,
     setpoint_table,
 )
-from geogait.trajectory import Trajectory
+from geogait.data.trajectory import Trajectory
 
 PERIOD, RATE = 0.5, 100.0
 LIMIT, MAX_RATE = 1.2, 10.0  # rad, rad/s
@@ -227,7 +227,7 @@ def test_robot_outside_its_limits_is_refused_or_brought_back_within_the_limits_a
 
 def test_without_a_rate_limit_the_ramp_still_moves_slowly(tmp_path):
     """Review of issue 11: with max_rate=None there was no ramp, and a robot 1 rad from gait(0) jumped."""
-    from geogait.hardware import UNLIMITED_RAMP_RATE
+    from geogait.sources.hardware.source import UNLIMITED_RAMP_RATE
 
     clk = FakeClock()
     robot = Robot(clk, (1.0, 0.4))

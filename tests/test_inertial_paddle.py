@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from geogait.gait import extract_gait
+from geogait.phase.gait import extract_gait
 from geogait.models import PerturbedStokesModel, model_from_state
 from geogait.systems import InertialPaddleBoat, KinematicPlant, NoisyGaitDriver, PaddleBoat
 from geogait.systems.plants import PlantError

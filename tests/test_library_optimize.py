@@ -7,10 +7,10 @@ import pytest
 from scipy.optimize import OptimizeResult
 
 from geogait.coverage import CoverageObjective
-from geogait.objectives import StraightEfficiency, SumOverGaits
-from geogait.optimize import CheckpointError, GaitOptimizer, IterationRecord, OptimizationResult
-from geogait.parametrize import EllipseBumps
-from geogait.runners import SimulatedTrialSource
+from geogait.optimize.objectives import StraightEfficiency, SumOverGaits
+from geogait.optimize.optimizer import CheckpointError, GaitOptimizer, IterationRecord, OptimizationResult
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import PurcellSwimmer
 
 

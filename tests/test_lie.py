@@ -1,4 +1,4 @@
-"""Tests for geogait.lie (SE(2)/SE(3) exp, log, products, adjoint, distance).
+"""Tests for geogait.lie.core (SE(2)/SE(3) exp, log, products, adjoint, distance).
 
 Property-based tests draw random batch shapes (including empty and 0-d
 batches) and deliberately sample rotations at exactly zero, at 1e-12..1e-5 rad,
@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import array_shapes, arrays
 from scipy.spatial.transform import RigidTransform
 
-from geogait import lie
-from geogait.lie import (
+from geogait.lie import core as lie
+from geogait.lie.core import (
     se2_adjoint,
     se2_compose,
     se2_cumprod,

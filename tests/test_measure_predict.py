@@ -1,7 +1,7 @@
-"""Tests for geogait.measure and geogait.predict on SE(2), R^1 and SE(3).
+"""Tests for geogait.data.measure and geogait.optimize.predict on SE(2), R^1 and SE(3).
 
 Each test has an independent answer: the exact reconstruction formula of
-DESIGN.md §2 for SE(2) (computed here from geogait.lie, the pre-group code
+DESIGN.md §2 for SE(2) (computed here from geogait.lie.core, the pre-group code
 path), closed-form net motions for a constant-twist SE(3) motion and for a
 1-D swimmer whose connection integrates to the enclosed area of its gait.
 """
@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from geogait.errors import GeogaitError
-from geogait.groups import R1, SE2, SE3
-from geogait.lie import se2_compose, se2_exp, se2_inverse, se2_product
-from geogait.measure import CycleRecord, measure_cycles, per_cycle_motion
-from geogait.predict import PredictionError, model_phases, predict_cycle
-from geogait.trajectory import Trajectory
+from geogait.lie.groups import R1, SE2, SE3
+from geogait.lie.core import se2_compose, se2_exp, se2_inverse, se2_product
+from geogait.data.measure import CycleRecord, measure_cycles, per_cycle_motion
+from geogait.optimize.predict import PredictionError, model_phases, predict_cycle
+from geogait.data.trajectory import Trajectory
 
 
 class LinearConnection:

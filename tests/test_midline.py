@@ -1,4 +1,4 @@
-"""Tests for geogait.midline: poses and shapes from midline points, and the midline file readers."""
+"""Tests for geogait.data.midline: poses and shapes from midline points, and the midline file readers."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 import scipy.io
 
 from geogait.errors import GeogaitError, InputError
-from geogait.lie import se2_compose
-from geogait.midline import (
+from geogait.lie.core import se2_compose
+from geogait.data.midline import (
     MIN_POINTS,
     MidlineError,
     points_to_pose_shape,

@@ -7,17 +7,17 @@ import numpy as np
 import pytest
 
 from geogait.errors import InputError
-from geogait.fourier import FourierSeries
-from geogait.gait import extract_gait
+from geogait.phase.fourier import FourierSeries
+from geogait.phase.gait import extract_gait
 from geogait.models import (ModelChoice, ModelFitError, PhaseAverageModel, PhaseLocalModel, StokesConnectionModel,
                             StokesMetricModel, choose_model, cycles_from_phase, default_candidates,
                             register_candidate)
 from geogait.models import selection
 from geogait.models.blocks import Constant, Delta, DeltaDDot, DeltaDot
-from geogait.pipeline import fit_models
-from geogait.runners import SimulatedTrialSource
+from geogait.models.fitting import fit_models
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import NoisyGaitDriver, PurcellSwimmer, purcell_x_extremal_gait, serpenoid_gait
-from geogait.trajectory import differentiate
+from geogait.data.trajectory import differentiate
 
 
 @pytest.fixture(scope="module")

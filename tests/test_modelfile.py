@@ -9,11 +9,11 @@ import zipfile
 import numpy as np
 import pytest
 
-from geogait.fileio import FileFormatError, StateTypeError, load_state, save_state
-from geogait.modelfile import MODEL_FILE_NAME, load_models, readers, save_models
-from geogait.pipeline import FittedModels, fit_models
+from geogait.data.fileio import FileFormatError, StateTypeError, load_state, save_state
+from geogait.models.modelfile import MODEL_FILE_NAME, load_models, readers, save_models
+from geogait.models.fitting import FittedModels, fit_models
 from geogait.systems import PurcellSwimmer, purcell_x_extremal_gait, simulate_gait
-from geogait.trajectory import Trajectory
+from geogait.data.trajectory import Trajectory
 
 
 class MakesMarker:

@@ -5,7 +5,7 @@ import sys
 
 import numpy as np
 import pytest
-from geogait.gait import KnownGait
+from geogait.phase.gait import KnownGait
 
 from geogait.models import (
     ModelFitError,
@@ -171,7 +171,7 @@ def test_fit_errors_are_explicit():
     with pytest.raises(ModelFitError, match="phases"):
         StokesConnectionModel().fit(sim.trajectory(), rec.phase, known)
     tr = sim.trajectory()
-    from geogait.trajectory import Trajectory
+    from geogait.data.trajectory import Trajectory
 
     with pytest.raises(ValueError, match="cost_rate"):
         StokesMetricModel().fit(Trajectory(t=tr.t, r=tr.r, g=tr.g), rec.phase, known)
@@ -183,9 +183,9 @@ def test_fit_errors_are_explicit():
 
 @pytest.mark.slow
 def test_estimation_side_never_imports_simulators():
-    estimation = ["geogait", "geogait.models", "geogait.models.stokes", "geogait.trajectory", "geogait.fourier",
-                  "geogait.phase", "geogait.gait", "geogait.pipeline", "geogait.predict", "geogait.optimize",
-                  "geogait.objectives", "geogait.parametrize", "geogait.measure", "geogait.runners"]
+    estimation = ["geogait", "geogait.models", "geogait.models.stokes", "geogait.data.trajectory", "geogait.phase.fourier",
+                  "geogait.phase.phaser", "geogait.phase.gait", "geogait.models.fitting", "geogait.optimize.predict", "geogait.optimize.optimizer",
+                  "geogait.optimize.objectives", "geogait.optimize.parametrize", "geogait.data.measure", "geogait.sources.runners"]
     code = ("import sys, importlib\n"
             f"for m in {estimation!r}: importlib.import_module(m)\n"
             "bad = [m for m in sys.modules if m.startswith('geogait.systems') or m == 'geogait.models.reference']\n"

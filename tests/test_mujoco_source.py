@@ -8,14 +8,14 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from geogait.errors import GeogaitError, InputError  # noqa: E402
-from geogait.hardware import PlausibilityError, SetpointClampWarning  # noqa: E402
-from geogait.lie import se2_compose, se2_inverse, wrap_angle  # noqa: E402
-from geogait.mujoco_source import (MuJoCoNotInstalledError, MuJoCoSimulationError,  # noqa: E402
+from geogait.sources.hardware.source import PlausibilityError, SetpointClampWarning  # noqa: E402
+from geogait.lie.core import se2_compose, se2_inverse, wrap_angle  # noqa: E402
+from geogait.sources.mujoco import (MuJoCoNotInstalledError, MuJoCoSimulationError,  # noqa: E402
                                    MuJoCoTrialSource)
-from geogait.runners import TrialSource  # noqa: E402
+from geogait.sources.runners import TrialSource  # noqa: E402
 from geogait.systems import NoisyGaitDriver, noisy_setpoints, serpenoid_gait  # noqa: E402
 from geogait.systems.driver import THESIS_ALPHA, THESIS_ETA  # noqa: E402
-from geogait.trajectory import Trajectory  # noqa: E402
+from geogait.data.trajectory import Trajectory  # noqa: E402
 
 N_LINKS = 5
 SEG = 1.0 / N_LINKS

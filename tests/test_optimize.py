@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from geogait.objectives import (
+from geogait.optimize.objectives import (
     CustomObjective,
     Efficiency,
     PenalizedDisplacement,
@@ -13,12 +13,12 @@ from geogait.objectives import (
     forward_objective,
     snake_objective,
 )
-from geogait.optimize import GaitOptimizer, ModelObjective, finite_difference_gradient, mahalanobis_step
-from geogait.oracle import optimize_oracle, true_objective
-from geogait.parametrize import EllipseBumps
-from geogait.pipeline import fit_models
-from geogait.predict import model_phases, predict_cycle
-from geogait.runners import SimulatedTrialSource
+from geogait.optimize.optimizer import GaitOptimizer, ModelObjective, finite_difference_gradient, mahalanobis_step
+from geogait.optimize.oracle import optimize_oracle, true_objective
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.models.fitting import fit_models
+from geogait.optimize.predict import model_phases, predict_cycle
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import PurcellSwimmer, cycle_motion, gait_motion, purcell_x_extremal_gait
 
 
@@ -201,7 +201,7 @@ def test_optimizer_validation(tmp_path):
 
 
 def test_adaptive_radius_follows_the_trust_region_rule(tmp_path):
-    from geogait.optimize import RADIUS_GROW, RADIUS_SHRINK
+    from geogait.optimize.optimizer import RADIUS_GROW, RADIUS_SHRINK
 
     opt, _ = _optimizer(tmp_path, 3, max_radius=2.0)
     prev = lambda radius: {"measured_objective": 0.10, "predicted_objective": 0.10, "predicted_next": 0.11,
@@ -227,7 +227,7 @@ def test_noise_aware_radius_judges_steps_against_the_trials_noise(tmp_path):
             "predicted_next": 0.101, "radius": 0.5}
     # a predicted gain of 0.001 under noise sigma ~0.004: the trial cannot judge it, so the radius grows
     # whatever was measured, unless the shortfall is significant (> 2 sigma)
-    from geogait.optimize import RADIUS_GROW, RADIUS_SHRINK
+    from geogait.optimize.optimizer import RADIUS_GROW, RADIUS_SHRINK
 
     assert opt._radius(prev, 0.098, 0.003) == pytest.approx(0.5 * RADIUS_GROW)
     assert classic._radius(prev, 0.098, 0.003) == pytest.approx(0.5 / RADIUS_SHRINK)
@@ -240,7 +240,7 @@ def test_noise_aware_radius_judges_steps_against_the_trials_noise(tmp_path):
 
 def test_batch_standard_error_matches_the_spread_of_trial_means():
     """Over many simulated trials of independent cycles, the batch-means SE matches the scatter of the means."""
-    from geogait.optimize import _batch_standard_error
+    from geogait.optimize.optimizer import _batch_standard_error
 
     rng = np.random.default_rng(1)
     obj = forward_objective()
@@ -281,7 +281,7 @@ def test_checkpoint_with_other_bit_generators(tmp_path):
 @pytest.mark.slow
 def test_rank_deficient_trial_is_refitted_with_a_ridge(tmp_path, monkeypatch):
     """A ModelFitError from the default models triggers one refit with ridge models; configured models re-raise."""
-    import geogait.optimize as optmod
+    import geogait.optimize.optimizer as optmod
     from geogait.models import ModelFitError
 
     calls = []

@@ -6,11 +6,11 @@ import threading
 import numpy as np
 import pytest
 
-from geogait.fileio import FileFormatError
-from geogait.objectives import CustomObjective, StraightEfficiency
-from geogait.optimize import CheckpointError, GaitOptimizer, NonFiniteStepError, TrialTimeoutError
-from geogait.parametrize import EllipseBumps
-from geogait.runners import SimulatedTrialSource
+from geogait.data.fileio import FileFormatError
+from geogait.optimize.objectives import CustomObjective, StraightEfficiency
+from geogait.optimize.optimizer import CheckpointError, GaitOptimizer, NonFiniteStepError, TrialTimeoutError
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import PurcellSwimmer
 
 PAR = EllipseBumps(2, 10)
@@ -85,7 +85,7 @@ def test_an_objective_that_returns_nan_is_named_as_the_culprit():
 
 
 def test_an_implausible_or_out_of_limits_gait_is_refused_before_its_trial():
-    from geogait.hardware import JointLimits, PlausibilityError
+    from geogait.sources.hardware.source import JointLimits, PlausibilityError
 
     class Recorder:
         calls = 0

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import geogait.systems as systems
-from geogait.fourier import FourierSeries
-from geogait.lie import se2_compose, se2_inverse
+from geogait.phase.fourier import FourierSeries
+from geogait.lie.core import se2_compose, se2_inverse
 from geogait.systems import PaddleBoat, cycle_motion, gait_motion, simulate
 from geogait.systems.paddle import PADDLE_DRAG_RATIO
 

@@ -1,4 +1,4 @@
-"""Tests for geogait.parametrize (thesis eqs. 2.19-2.21 and 3.10-3.12).
+"""Tests for geogait.optimize.parametrize (thesis eqs. 2.19-2.21 and 3.10-3.12).
 
 The reference implementations here are written independently of the module:
 scalar loops over batch entries, joints, phases and bumps, with the periodic
@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from geogait.parametrize import BasePointBumps, EllipseBumps, GaitParametrization, bump_basis
+from geogait.optimize.parametrize import BasePointBumps, EllipseBumps, GaitParametrization, bump_basis
 
 TWO_PI = 2 * math.pi
 
@@ -481,7 +481,7 @@ def test_constructor_rejects_bad_overlap(cls, overlap):
 
 
 def test_ellipse_bumps_fit_recovers_a_gait():
-    from geogait.parametrize import EllipseBumps
+    from geogait.optimize.parametrize import EllipseBumps
 
     par = EllipseBumps(3, 12)
     phi = np.linspace(0, 2 * np.pi, 240, endpoint=False)
@@ -498,7 +498,7 @@ def test_ellipse_bumps_fit_recovers_a_gait():
 
 
 def test_parametrization_description_round_trip():
-    from geogait.parametrize import BasePointBumps, EllipseBumps, parametrization_from_dict, parametrization_to_dict
+    from geogait.optimize.parametrize import BasePointBumps, EllipseBumps, parametrization_from_dict, parametrization_to_dict
 
     for par in (EllipseBumps(4, 7, overlap=1.5), BasePointBumps(2, 9)):
         again = parametrization_from_dict(parametrization_to_dict(par))
@@ -514,7 +514,7 @@ def test_parametrization_description_round_trip():
 # Parameter masks and locked joints (thesis §3.8)
 # ----------------------------------------------------------------------------------------------
 
-from geogait.parametrize import (  # noqa: E402
+from geogait.optimize.parametrize import (  # noqa: E402
     MaskedParametrization,
     ParametrizationError,
     lock_joint,
@@ -575,7 +575,7 @@ def test_masked_parametrization_is_the_base_at_the_expanded_parameters(par):
 
 def test_gradient_of_a_masked_objective_is_the_base_gradient_on_the_free_parameters():
     """Finite differences through the mask agree with the base's on the free coordinates."""
-    from geogait.optimize import finite_difference_gradient
+    from geogait.optimize.optimizer import finite_difference_gradient
 
     par = EllipseBumps(2, 5)
     rng = np.random.default_rng(2)
@@ -642,7 +642,7 @@ def test_mask_input_is_checked():
 
 
 def test_bump_basis_cache_returns_the_same_values_read_only():
-    from geogait.parametrize import _bump_basis, bump_basis
+    from geogait.optimize.parametrize import _bump_basis, bump_basis
 
     phi = np.linspace(0, 2 * np.pi, 128, endpoint=False)
     a = bump_basis(phi, 12)

@@ -1,12 +1,12 @@
-"""Periodic passive responses (geogait.periodic, PassiveJointPlant.periodic_response) and GaitEstimate.restrict."""
+"""Periodic passive responses (geogait.phase.periodic, PassiveJointPlant.periodic_response) and GaitEstimate.restrict."""
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from geogait.gait import GaitError
-from geogait.periodic import PeriodicSolveError, periodic_linear_response, periodic_response
-from geogait.predict import model_phases
+from geogait.phase.gait import GaitError
+from geogait.phase.periodic import PeriodicSolveError, periodic_linear_response, periodic_response
+from geogait.optimize.predict import model_phases
 from geogait.systems.plants import PassiveJointPlant
 from geogait.systems.suds import purcell3_passive_case, pushmepullyou_case
 
@@ -121,7 +121,7 @@ def test_plant_periodic_response_refuses_bad_input():
 
 
 def test_gait_restrict_is_the_marginal_of_the_selected_joints():
-    from geogait.gait import extract_gait
+    from geogait.phase.gait import extract_gait
 
     rng = np.random.default_rng(3)
     t = np.linspace(0, 20 * 2 * np.pi, 4001)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from geogait.experiments.fig2_2 import circular_rms, hopf_true_phase, simulate_hopf
-from geogait.phase import Phaser, PhaserError
+from geogait.phase.phaser import Phaser, PhaserError
 from geogait.systems import NoisyGaitDriver, purcell_x_extremal_gait, serpenoid_gait
 
 TWO_PI = 2 * np.pi
@@ -385,7 +385,7 @@ def test_bad_container():
 # -- state protocol, errors, the minimum-cycles rule ----------------------------------------------
 
 def test_fitted_phaser_round_trip_through_a_file_is_bit_identical(hopf_fit, tmp_path):
-    from geogait.fileio import load_state, save_state
+    from geogait.data.fileio import load_state, save_state
 
     phaser, trials, _ = hopf_fit
     save_state(tmp_path / "phaser.npz", phaser.to_state())
@@ -402,7 +402,7 @@ def test_fitted_phaser_round_trip_through_a_file_is_bit_identical(hopf_fit, tmp_
 
 
 def test_unfitted_phaser_round_trip_keeps_the_configuration(tmp_path):
-    from geogait.fileio import load_state, save_state
+    from geogait.data.fileio import load_state, save_state
     from geogait.errors import NotFittedError
 
     phaser = Phaser(order=6, section_channel=1, section_direction="down", section_level=0.25, lowpass=None,
@@ -415,7 +415,7 @@ def test_unfitted_phaser_round_trip_keeps_the_configuration(tmp_path):
 
 
 def test_phaser_from_state_refuses_malformed_states(hopf_fit):
-    from geogait.fileio import FileFormatError
+    from geogait.data.fileio import FileFormatError
 
     good = hopf_fit[0].to_state()
     cases = [
@@ -437,7 +437,7 @@ def test_phaser_from_state_refuses_malformed_states(hopf_fit):
 
 def test_not_fitted_is_the_shared_error_and_a_phaser_error():
     from geogait.errors import GeogaitError, NotFittedError
-    from geogait.phase import PhaserNotFittedError
+    from geogait.phase.phaser import PhaserNotFittedError
 
     with pytest.raises(PhaserNotFittedError) as exc:
         Phaser().channel_phases(np.zeros((100, 2)))
@@ -446,7 +446,7 @@ def test_not_fitted_is_the_shared_error_and_a_phaser_error():
 
 
 def test_min_cycles_default_is_the_public_constant(clean_trial):
-    from geogait.phase import PHASER_MIN_CYCLES
+    from geogait.phase.phaser import PHASER_MIN_CYCLES
 
     assert Phaser().min_cycles == PHASER_MIN_CYCLES == 7
     cycle = int(round(Phaser().fit(clean_trial).samples_per_cycle))

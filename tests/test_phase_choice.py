@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from geogait.experiments.fig2_2 import circular_rms
-from geogait.phase import (FundamentalReport, PhaseHarmonicWarning, PhasePeriodWarning, Phaser, PhaserError,
+from geogait.phase.phaser import (FundamentalReport, PhaseHarmonicWarning, PhasePeriodWarning, Phaser, PhaserError,
                            fundamental_check)
 from geogait.systems import NoisyGaitDriver, purcell_x_extremal_gait, serpenoid_gait
 
@@ -126,7 +126,7 @@ def test_fit_fundamental_phases_once_per_stride(seed, section, hip_noise):
 
 
 def test_expected_period_alone_phases_by_stride_and_round_trips(tmp_path):
-    from geogait.fileio import load_state, save_state
+    from geogait.data.fileio import load_state, save_state
 
     x, stride = biped(3)
     with warnings.catch_warnings():
@@ -236,7 +236,7 @@ def test_a_joint_only_at_twice_the_rate_does_not_bend_the_fundamental_fit():
     to 24-25 of 30 cycles when it was kept)."""
     import warnings
 
-    from geogait.runners import SimulatedTrialSource
+    from geogait.sources.runners import SimulatedTrialSource
     from geogait.systems import PurcellSwimmer
 
     src = SimulatedTrialSource(PurcellSwimmer(4), record_cost=False)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from geogait.pipeline import fit_models, oscillating_channels, score_models
+from geogait.models.fitting import fit_models, oscillating_channels, score_models
 from geogait.systems import (
     NoisyGaitDriver,
     PurcellSwimmer,
@@ -79,7 +79,7 @@ def test_fit_models_rejects_non_trajectories():
 
 def test_a_weak_irregular_channel_is_dropped_rather_than_failing_the_trial():
     """A joint that swings enough to pass the first threshold but winds irregularly."""
-    from geogait.trajectory import Trajectory
+    from geogait.data.trajectory import Trajectory
 
     sw = PurcellSwimmer(3)
     tr = simulate_gait(sw, purcell_x_extremal_gait(), 30, np.random.default_rng(0)).trajectory()

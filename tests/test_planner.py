@@ -21,7 +21,7 @@ import scipy.linalg
 from geogait.coverage.cost import CoverageError
 from geogait.coverage import planner
 from geogait.coverage.planner import MAX_WORDS, Plan, plan_word
-from geogait.groups import R1, SE3
+from geogait.lie.groups import R1, SE3
 
 RW = 1.0 / math.pi
 

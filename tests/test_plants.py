@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geogait.groups import R1
-from geogait.runners import SimulatedTrialSource
+from geogait.lie.groups import R1
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import (
     InertialPlant,
     KinematicPlant,
@@ -26,7 +26,7 @@ from geogait.systems import (
     purcell_x_extremal_gait,
     simulate,
 )
-from geogait.trajectory import Trajectory
+from geogait.data.trajectory import Trajectory
 
 
 

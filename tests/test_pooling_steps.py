@@ -5,14 +5,14 @@ import pytest
 
 from geogait.errors import InputError
 from geogait.models import StokesConnectionModel
-from geogait.objectives import Efficiency
-from geogait.optimize import THESIS_RULE, CheckpointError, GaitOptimizer, RunMemory
-from geogait.parametrize import EllipseBumps
-from geogait.pipeline import fit_models
-from geogait.runners import SimulatedTrialSource
-from geogait.steps import natural_step, parameter_metric, trust_region_step, whitening
+from geogait.optimize.objectives import Efficiency
+from geogait.optimize.optimizer import THESIS_RULE, CheckpointError, GaitOptimizer, RunMemory
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.models.fitting import fit_models
+from geogait.sources.runners import SimulatedTrialSource
+from geogait.optimize.steps import natural_step, parameter_metric, trust_region_step, whitening
 from geogait.systems import PurcellSwimmer
-from geogait.trials import POOL_MIN_WEIGHT, gait_distance, pool_weights, pooled_models
+from geogait.optimize.trials import POOL_MIN_WEIGHT, gait_distance, pool_weights, pooled_models
 
 
 @pytest.fixture(scope="module")
@@ -140,9 +140,9 @@ def test_trust_region_step_stops_at_an_interior_maximum_and_respects_the_region(
 
 
 def test_parameter_metric_is_the_mahalanobis_distance_of_a_small_step():
-    from geogait.gait import mahalanobis_distance
-    from geogait.predict import model_phases
-    from geogait.steps import shape_jacobian
+    from geogait.phase.gait import mahalanobis_distance
+    from geogait.optimize.predict import model_phases
+    from geogait.optimize.steps import shape_jacobian
 
     par = EllipseBumps(2, 6)
     p0 = par.pack(a=[1.0, 0.8], phase=[0.0, 1.0], u=np.full((2, 6), 0.05))
@@ -168,7 +168,7 @@ class SabotagedSource:
         self.n += 1
         traj = self.inner.run(gait, cycles, rng)
         if self.n == self.bad:
-            from geogait.trajectory import Trajectory
+            from geogait.data.trajectory import Trajectory
 
             traj = Trajectory(traj.t, traj.r, traj.g, traj.cost_rate * 10.0, group=traj.group)
         return traj
@@ -239,7 +239,7 @@ def test_run_memory_counts_rounds():
 def test_candidates_are_evaluated_at_the_gait_the_servo_will_execute():
     """Behind a first-order servo (tau = 0.1 period) the learned map predicts a candidate's executed gait
     (the servo's noise-free periodic steady state, computed independently) far better than the command does."""
-    from geogait.optimize import GaitModel
+    from geogait.optimize.optimizer import GaitModel
     from geogait.systems import KinematicPlant, ServoPlant
     from geogait.systems.plants import servo_periodic_steady_state
 
@@ -271,7 +271,7 @@ def test_candidates_are_evaluated_at_the_gait_the_servo_will_execute():
 
 @pytest.mark.slow
 def test_an_ideal_plant_learns_the_identity_and_changes_nothing():
-    from geogait.optimize import GaitModel
+    from geogait.optimize.optimizer import GaitModel
 
     par = EllipseBumps(2, 6)
     opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), par, iterations=1, cycles=10, progress=False)

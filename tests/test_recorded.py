@@ -1,4 +1,4 @@
-"""geogait.runners.RecordedTrialSource: trials replayed from CSV and npz files, and one offline step."""
+"""geogait.sources.runners.RecordedTrialSource: trials replayed from CSV and npz files, and one offline step."""
 
 from __future__ import annotations
 
@@ -7,13 +7,13 @@ import csv
 import numpy as np
 import pytest
 
-from geogait.objectives import StraightEfficiency
-from geogait.optimize import GaitOptimizer
-from geogait.oracle import true_objective
-from geogait.parametrize import EllipseBumps
-from geogait.runners import RecordedTrialSource, RecordedTrialsExhausted, SimulatedTrialSource, TrialSource
+from geogait.optimize.objectives import StraightEfficiency
+from geogait.optimize.optimizer import GaitOptimizer
+from geogait.optimize.oracle import true_objective
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.sources.runners import RecordedTrialSource, RecordedTrialsExhausted, SimulatedTrialSource, TrialSource
 from geogait.systems import PurcellSwimmer
-from geogait.trajectory import SavitzkyGolay, Trajectory
+from geogait.data.trajectory import SavitzkyGolay, Trajectory
 
 
 def make_trial(seed, n=2, T=50):
@@ -149,7 +149,8 @@ def test_recorded_trials_pass_through_setpoints_and_joint_roles(tmp_path):
 
 
 def test_aborted_suffix_is_one_public_constant(tmp_path):
-    from geogait import hardware, runners
+    import geogait.sources.hardware.source as hardware
+    import geogait.sources.runners as runners
 
     assert runners.ABORTED_SUFFIX is hardware.ABORTED_SUFFIX
     make_trial(0).save_npz(tmp_path / "trial_0.npz")

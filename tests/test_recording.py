@@ -7,14 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from geogait.cli import main
+from geogait.cli.app import main
 from geogait.errors import InputError
-from geogait.pipeline import fit_models, join_phases
-from geogait.recording import Recording, recording_from_csv, split_into_bouts
-from geogait.runners import SimulatedTrialSource
+from geogait.models.fitting import fit_models, join_phases
+from geogait.data.recording import Recording, recording_from_csv, split_into_bouts
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import PurcellSwimmer
-from geogait.trajectory import Trajectory
-from geogait.validation import cycle_folds, validate
+from geogait.data.trajectory import Trajectory
+from geogait.models.validation import cycle_folds, validate
 
 WORM = Path(__file__).resolve().parents[2] / "shared" / "data" / "wt2_cb4853_short"
 needs_worm = pytest.mark.skipif(not (WORM / "short_worm_features.mat").exists(), reason="the worm recording is absent")
@@ -337,7 +337,7 @@ def test_joined_bouts_count_their_own_cycles_not_the_joins(trial):
 
 def test_filled_samples_are_not_scored_on_a_held_out_trial(trial):
     """score_models scores the measured samples only: junk in the flagged samples changes nothing."""
-    from geogait.pipeline import score_models
+    from geogait.models.fitting import score_models
 
     fitted = fit_models(trial.slice(0, 800))
     test = trial.slice(800, None)
@@ -354,7 +354,7 @@ def test_filled_samples_are_not_scored_on_a_held_out_trial(trial):
 
 
 def test_a_wider_differentiator_flags_more_neighbours_and_old_flags_are_kept(trial, tmp_path):
-    from geogait.trajectory import SavitzkyGolay
+    from geogait.data.trajectory import SavitzkyGolay
 
     miss = np.zeros(trial.n_samples, dtype=bool)
     miss[400:405] = True

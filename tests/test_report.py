@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from geogait.lie import se2_compose
-from geogait.report import body_path, shape_projection
+from geogait.lie.core import se2_compose
+from geogait.viz.report import body_path, shape_projection
 
 
 def test_body_path_composes_each_cycles_motion_in_its_start_frame():
@@ -39,7 +39,7 @@ def test_shape_projection_of_a_planar_gait_keeps_its_geometry():
 def test_body_path_on_other_groups():
     """On R^1 the path is the running sum of the cycles' displacements; on SE(3) a screw's repeated steps
     climb its axis: k steps of a twist are exp(k xi)."""
-    from geogait.groups import SE3, Translations
+    from geogait.lie.groups import SE3, Translations
 
     g = body_path(np.array([[0.1], [-0.3]]), [2, 1], Translations(1))
     np.testing.assert_allclose(g[:, 0], [0.0, 0.1, 0.2, -0.1], atol=1e-15)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from geogait.experiments import _optim
-from geogait.objectives import StraightEfficiency
+from geogait.optimize.objectives import StraightEfficiency
 from geogait.systems import PurcellSwimmer
 
 PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "sample_efficiency.py"
@@ -78,10 +78,10 @@ def test_cycles_to_reach_and_step_values(bench):
 
 # -- the servo test plant, its oracle and the new methods (issue 12) --------------------------------
 
-from geogait.measure import per_cycle_motion  # noqa: E402
-from geogait.oracle import (optimize_oracle, optimize_servo_oracle, servo_cycle_motion,  # noqa: E402
+from geogait.data.measure import per_cycle_motion  # noqa: E402
+from geogait.optimize.oracle import (optimize_oracle, optimize_servo_oracle, servo_cycle_motion,  # noqa: E402
                             servo_true_objective, true_objective)
-from geogait.parametrize import EllipseBumps  # noqa: E402
+from geogait.optimize.parametrize import EllipseBumps  # noqa: E402
 from geogait.systems import KinematicPlant, ServoPlant, cycle_motion  # noqa: E402
 from geogait.systems.plants import PlantError, servo_periodic_steady_state  # noqa: E402
 
@@ -184,7 +184,7 @@ def test_variant_option_parsing(bench):
     rows = {name: (family, fields) for name, family, fields in bench.geogait_rows(
         {"geogait_cycles": [30.0], "methods": ["geogait", "thesis"], "variants": args.variants})}
     assert rows["ell"] == ("geogait", {"cycles": 10, "n_bumps": 0, "options": {"momentum": 0.0}})
-    from geogait.optimize import THESIS_RULE
+    from geogait.optimize.optimizer import THESIS_RULE
     assert rows["thesis"] == ("baseline", {"cycles": 30.0, "n_bumps": 30, "options": dict(THESIS_RULE)})
     for bad in ('x={"no_such_option": 1}', 'x=[1]', 'x={"cycles": 3}', "geogait={}", "x"):
         with pytest.raises(SystemExit):
@@ -266,7 +266,7 @@ def test_free_lead_in_lets_the_servo_settle_before_a_measurement(bench):
     _, eff0, _ = bench.robot_measure(system, par, p, 3, rng, StraightEfficiency(), eta=0.0, plant=servo)
     assert abs(eff0 - steady) > 0.1 * steady  # without it, the start-up transient is a third of the data
     # the optimizer's trials get the same lead-in, cut from what it sees, and are charged what is left
-    from geogait.runners import SimulatedTrialSource
+    from geogait.sources.runners import SimulatedTrialSource
     source = bench.ChargingSource(SimulatedTrialSource(servo, eta=0.0), settle=2)
     tr = source.run(par.gait(p), 7, np.random.default_rng(1))
     assert tr.t[0] == pytest.approx(2 * source.period) and source.charged == [pytest.approx(7.0)]

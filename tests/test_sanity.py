@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from geogait.errors import GeogaitError, InputError, InputTypeError
-from geogait.groups import SE3, Translations
-from geogait.sanity import (MEASURED_MAX_ANGLE, PLAUSIBLE_BODY_SPEED, MEASURED_MAX_JOINT_RATE, MeasurementError,
+from geogait.lie.groups import SE3, Translations
+from geogait.data.sanity import (MEASURED_MAX_ANGLE, PLAUSIBLE_BODY_SPEED, MEASURED_MAX_JOINT_RATE, MeasurementError,
                             MeasurementWarning, check_trajectory, looks_like_cost, looks_like_degrees)
 from geogait.systems import (PurcellSwimmer, purcell_x_extremal_gait, reciprocal_gait, serpenoid_gait,
                              simulate_gait)
-from geogait.trajectory import Trajectory
+from geogait.data.trajectory import Trajectory
 
 
 @pytest.fixture(scope="module")

@@ -27,13 +27,13 @@ from numpy.lib import format as npf
 
 from fake_clock import FakeClock
 
-from geogait import cli
-from geogait.cli import main
+import geogait.cli.app as cli
+from geogait.cli.app import main
 from geogait.coverage import CoverageError, GoalSet, check_goal_reach, plan_reach, read_library
-from geogait.fileio import FileFormatError, atomic_path
-from geogait.hardware import (MAX_INVALID_IN_A_ROW, HardwareTrialSource, TrialAborted, periodic_rows,
+from geogait.data.fileio import FileFormatError, atomic_path
+from geogait.sources.hardware.source import (MAX_INVALID_IN_A_ROW, HardwareTrialSource, TrialAborted, periodic_rows,
                               setpoint_table)
-from geogait.parametrize import EllipseBumps
+from geogait.optimize.parametrize import EllipseBumps
 
 ROOT = Path(__file__).resolve().parents[1]
 #: A small library: forward 0.3 with a slight turn, and two arcs (the test suite's "car").
@@ -126,7 +126,7 @@ def test_the_library_the_optimizer_writes_is_version_1():
     """The writer and the reader agree (``cli._optimize_coverage`` writes the format tag and version 1)."""
     from geogait.coverage import LIBRARY_FORMAT, LIBRARY_VERSION
 
-    src = (ROOT / "src" / "geogait" / "cli.py").read_text()
+    src = "".join(f.read_text() for f in sorted((ROOT / "src" / "geogait" / "cli").glob("*.py")))
     assert f'"format": "{LIBRARY_FORMAT}", "version": {LIBRARY_VERSION}' in src
 
 
@@ -149,7 +149,7 @@ def _bomb_npz(path, n=10 ** 12):
 def test_out_of_memory_while_reading_a_file_is_bad_input(tmp_path, capsys, monkeypatch):
     """Before: "failed: out of memory ... Unable to allocate 7.28 TiB" with exit 1 (the bounded readers of
     Part A refuse such a member first; the CLI's mapping must not turn one that slips through into exit 1)."""
-    from geogait.trajectory import Trajectory
+    from geogait.data.trajectory import Trajectory
 
     bomb = _bomb_npz(tmp_path / "bomb.npz")
     monkeypatch.setattr(Trajectory, "load_npz", staticmethod(lambda path: np.load(path)["t"]))  # unbounded
@@ -170,7 +170,7 @@ def test_out_of_memory_in_a_computation_stays_exit_1():
 def test_modes_of_absurd_size_are_refused_as_input():
     """Before: modes x 1e300 gave mode amplitudes of 1e-300, and the fit failed with "channel 0 does not
     oscillate" (exit 1). Now the mode matrix is refused (MidlineError, exit 2 through fit)."""
-    from geogait.midline import MidlineError, points_to_pose_shape
+    from geogait.data.midline import MidlineError, points_to_pose_shape
 
     T, K = 60, 9
     s = np.linspace(0, 1, K)
@@ -196,7 +196,7 @@ def test_a_number_of_thousands_of_digits_is_a_broken_file(tmp_path, capsys):
 
 def test_an_integer_beyond_the_float_range_in_a_gait_file_is_bad_input(tmp_path, capsys):
     """Before: "internal error: OverflowError: int too large to convert to float" (exit 1)."""
-    from geogait.parametrize import parametrization_to_dict
+    from geogait.optimize.parametrize import parametrization_to_dict
 
     par = EllipseBumps(2, 4)
     text = json.dumps({"parametrization": parametrization_to_dict(par), "params": [0.5] * par.n_params})
@@ -215,7 +215,7 @@ def test_an_integer_beyond_the_float_range_in_a_gait_file_is_bad_input(tmp_path,
 def test_a_gap_beside_an_absurd_value_is_named_not_a_scipy_message():
     """Before: "`dydx` must contain only finite values." (SciPy's CubicSpline on overflowing slopes)."""
     from geogait.errors import InputError
-    from geogait.recording import split_into_bouts
+    from geogait.data.recording import split_into_bouts
 
     t = np.arange(200) * 0.01
     r = np.column_stack([np.sin(2 * np.pi * t), np.cos(2 * np.pi * t)])
@@ -400,7 +400,7 @@ def test_propose_records_the_period_and_rate_it_plays(tmp_path, capsys):
 def _valid_library(path, gaits=None, **changes):
     """A library as ``optimize --objective coverage`` writes it: base-point gaits (§3.7 sines) with their nets."""
     from geogait.coverage.study import library_parametrization, sine_start
-    from geogait.parametrize import parametrization_to_dict
+    from geogait.optimize.parametrize import parametrization_to_dict
 
     par = library_parametrization(3)
     q, _ = sine_start(par, len(NETS), np.random.default_rng(0))
@@ -499,7 +499,7 @@ def test_library_parametrization_and_gaits_are_checked(tmp_path, fault):
 def test_a_byte_order_mark_is_accepted_in_json_files(tmp_path, capsys, what):
     """Before: a UTF-8 byte-order mark on library.json or a goal file was refused ("Unexpected UTF-8 BOM"),
     while the CSV readers accept one. Now JSON files are read as utf-8-sig."""
-    from geogait.fileio import read_json
+    from geogait.data.fileio import read_json
 
     if what == "library":
         path, _ = _valid_library(tmp_path / "lib.json")

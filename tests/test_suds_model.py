@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 
 from geogait.errors import InputError
-from geogait.gait import phase_grid
+from geogait.phase.gait import phase_grid
 from geogait.models import (MODEL_KINDS, PhaseAverageModel, PhaseLocalModel, SUDSModel, fit_template,
                             gamma_abs, gamma_by_output, gamma_split, general_first_order_blocks,
                             general_second_order_blocks, linear_blocks, model_from_state, n_unknowns,
                             suds_blocks, suds_torques, suds_unknowns, true_affine_map)
 from geogait.models.blocks import Constant, Delta, DeltaDot, DeltaDotDelta
-from geogait.pipeline import fit_models, load_models, save_models
+from geogait.models.fitting import fit_models, load_models, save_models
 from geogait.systems import NoisyGaitDriver
 from geogait.systems.suds import SUDS_SYSTEMS
 

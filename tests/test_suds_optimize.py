@@ -6,17 +6,17 @@ import numpy as np
 import pytest
 
 from geogait.experiments.suds_gaits import PERIOD, case_setup
-from geogait.gait import mahalanobis_distance
-from geogait.measure import measure_cycles
+from geogait.phase.gait import mahalanobis_distance
+from geogait.data.measure import measure_cycles
 from geogait.models import StokesConnectionModel, StokesMetricModel, SUDSModel
-from geogait.objectives import Efficiency
-from geogait.optimize import SUDS_MODEL, GaitModel, GaitOptimizer
-from geogait.oracle import passive_cycle_motion, passive_true_objective
-from geogait.pipeline import fit_models
-from geogait.predict import model_phases, predict_suds_cycle
-from geogait.runners import SimulatedTrialSource
+from geogait.optimize.objectives import Efficiency
+from geogait.optimize.optimizer import SUDS_MODEL, GaitModel, GaitOptimizer
+from geogait.optimize.oracle import passive_cycle_motion, passive_true_objective
+from geogait.models.fitting import fit_models
+from geogait.optimize.predict import model_phases, predict_suds_cycle
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import NoisyGaitDriver
-from geogait.trials import TrialData, pooled_models
+from geogait.optimize.trials import TrialData, pooled_models
 
 RIDGE = 1e-6
 
@@ -106,7 +106,7 @@ def test_models_of_a_passive_plant_command_the_actuated_joints(three_link):
 
 @pytest.mark.slow
 def test_pooled_models_refit_the_suds_model_on_every_pooled_trial(three_link):
-    """Pooling (geogait.trials) refits the extra models too: the pooled SUDS model is the weighted fit of the
+    """Pooling (geogait.optimize.trials) refits the extra models too: the pooled SUDS model is the weighted fit of the
     concatenated samples, recomputed here independently."""
     plant, par, p0, rec = three_link
     driver = NoisyGaitDriver(par.gait(p0), period=PERIOD)
@@ -126,7 +126,7 @@ def test_pooled_models_refit_the_suds_model_on_every_pooled_trial(three_link):
     r = np.concatenate([t.trajectory.r for t in trials])
     rdot = np.concatenate([t.trajectory.rdot for t in trials])
     y = np.concatenate([pooled.output_data(t.trajectory)[0] for t in trials])
-    from geogait.trials import pool_weights
+    from geogait.optimize.trials import pool_weights
 
     w = np.concatenate([np.full(t.trajectory.t.size, wt) for t, wt in pool_weights(trials, base, pool=5, scale=9.5)])
     direct = SUDSModel(ridge=RIDGE).fit_arrays(phase, r, rdot, y, base.fitted.gait, actuated=[1],
@@ -187,7 +187,7 @@ def test_suds_gaits_quick_experiment_is_consistent_with_its_oracle(tmp_path):
 def test_a_suds_model_whose_passive_joints_do_not_settle_repeats_the_gait(monkeypatch):
     """When the fitted passive dynamics do not settle on the gait run (predict_suds_cycle gives NaN), no step
     is taken: the next trial repeats the gait (its data pool into the models), and the record says so."""
-    import geogait.optimize as optimize
+    import geogait.optimize.optimizer as optimize
 
     real = optimize.predict_suds_cycle
 
@@ -208,8 +208,8 @@ def test_a_suds_model_whose_passive_joints_do_not_settle_repeats_the_gait(monkey
 
 
 def test_finite_rows_scores_only_the_candidates_with_finite_predictions():
-    from geogait.objectives import as_library
-    from geogait.optimize import _finite_rows
+    from geogait.optimize.objectives import as_library
+    from geogait.optimize.optimizer import _finite_rows
 
     lib = as_library(Efficiency())
     nets = np.array([[[0.2, 0.0, 0.0]], [[np.nan, 0.0, 0.0]], [[0.1, 0.0, 0.0]]])

@@ -15,8 +15,8 @@ import pytest
 from numpy.polynomial.legendre import leggauss
 from scipy.integrate import quad
 
-from geogait.groups import R1, SE2
-from geogait.runners import SimulatedTrialSource
+from geogait.lie.groups import R1, SE2
+from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import (LinkedDragSwimmer, LockedJointSystem, NoisyGaitDriver, PassiveJointPlant,
                              PurcellSwimmer, simulate)
 from geogait.systems.suds import (

@@ -260,7 +260,7 @@ def test_cycle_motion_batched_over_candidates():
 
 def test_poses_from_steps_on_se2_and_on_a_translation_group():
     """The chord reconstruction is the product of exponentials in whichever group the body moves on."""
-    from geogait.lie import se2_compose, se2_exp
+    from geogait.lie.core import se2_compose, se2_exp
     from geogait.systems import poses_from_steps
 
     rng = np.random.default_rng(4)
@@ -270,7 +270,7 @@ def test_poses_from_steps_on_se2_and_on_a_translation_group():
     for s in steps:  # an independent, step-by-step composition
         ref.append(se2_compose(ref[-1], se2_exp(s)))
     np.testing.assert_allclose(g, np.array(ref), atol=1e-12)
-    from geogait.groups import SE2, Translations
+    from geogait.lie.groups import SE2, Translations
 
     np.testing.assert_array_equal(poses_from_steps(steps, group=SE2), poses_from_steps(steps))
     R2 = Translations(2)
@@ -281,7 +281,7 @@ def test_poses_from_steps_on_se2_and_on_a_translation_group():
 
 def test_simulation_keeps_the_group_of_the_system_or_of_the_call():
     """simulate() reconstructs poses on the system's group (or the one given) and records trials on it."""
-    from geogait.groups import R1, SE2
+    from geogait.lie.groups import R1, SE2
     from geogait.systems import StokesianSystem
 
     class Slider(StokesianSystem):

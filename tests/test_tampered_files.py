@@ -16,18 +16,18 @@ import warnings
 import numpy as np
 import pytest
 
-from geogait.cli import main
-from geogait.fileio import FileFormatError, load_state, save_state
-from geogait.modelfile import MODEL_FILE_NAME, load_models, save_models
+from geogait.cli.app import main
+from geogait.data.fileio import FileFormatError, load_state, save_state
+from geogait.models.modelfile import MODEL_FILE_NAME, load_models, save_models
 from geogait.models.local import check_covariances
-from geogait.objectives import CustomObjective, StraightEfficiency
-from geogait.optimize import GaitOptimizer
-from geogait.parametrize import EllipseBumps
-from geogait.pipeline import fit_models
-from geogait.runners import SimulatedTrialSource
-from geogait.steps import IMPLAUSIBLE_GAIN_FACTOR, plausible_gain
+from geogait.optimize.objectives import CustomObjective, StraightEfficiency
+from geogait.optimize.optimizer import GaitOptimizer
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.models.fitting import fit_models
+from geogait.sources.runners import SimulatedTrialSource
+from geogait.optimize.steps import IMPLAUSIBLE_GAIN_FACTOR, plausible_gain
 from geogait.systems import PurcellSwimmer, purcell_x_extremal_gait, simulate_gait
-from geogait.trajectory import Trajectory
+from geogait.data.trajectory import Trajectory
 
 CONN = ("fields", "connection", "value")
 
@@ -281,7 +281,7 @@ def test_every_numeric_record_field_has_a_range_rule():
     """Each field of IterationRecord that holds numbers is range-checked on resume (issue 25, item 4)."""
     from dataclasses import fields
 
-    from geogait.optimize import _RECORD_FIELD_RANGES, _RECORD_FIELD_TYPES, IterationRecord
+    from geogait.optimize.optimizer import _RECORD_FIELD_RANGES, _RECORD_FIELD_TYPES, IterationRecord
 
     kinds = {"finite", "number", "net", "gait_finite", "gait_number", "gait_net"}
     numeric = {f.name for f in fields(IterationRecord) if _RECORD_FIELD_TYPES[f.name] in kinds}

@@ -1,4 +1,4 @@
-"""Tests for geogait.trajectory: differentiation, body velocities, validation, I/O."""
+"""Tests for geogait.data.trajectory: differentiation, body velocities, validation, I/O."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from geogait.lie import se2_compose, se2_exp
-from geogait.trajectory import (
+from geogait.lie.core import se2_compose, se2_exp
+from geogait.data.trajectory import (
     MIN_SAMPLES,
     CentralDifference,
     SavitzkyGolay,
@@ -398,9 +398,9 @@ def test_csv_time_and_length_errors(tmp_path):
 # ================================================================ groups, rddot, roles
 # (issue 10: Trajectory on any group, second derivatives, commanded set-points)
 
-from geogait.groups import R1, SE2, SE3, Translations  # noqa: E402
-from geogait.lie import se2_inverse, se2_log  # noqa: E402
-from geogait.trajectory import COMMANDED_PREFIX, Differentiation  # noqa: E402
+from geogait.lie.groups import R1, SE2, SE3, Translations  # noqa: E402
+from geogait.lie.core import se2_inverse, se2_log  # noqa: E402
+from geogait.data.trajectory import COMMANDED_PREFIX, Differentiation  # noqa: E402
 
 
 def three_point_reference(t, y):
@@ -761,7 +761,7 @@ def test_construction_time_not_much_slower_with_lazy_rddot():
 
 
 def test_joint_mask_parses_masks_and_indices_with_clear_errors():
-    from geogait.trajectory import joint_mask
+    from geogait.data.trajectory import joint_mask
 
     np.testing.assert_array_equal(joint_mask(None, 3), [True, True, True])
     np.testing.assert_array_equal(joint_mask([True, False, True], 3), [True, False, True])
@@ -786,7 +786,7 @@ def test_joint_mask_parses_masks_and_indices_with_clear_errors():
 
 
 def test_check_uniform_step_returns_the_step_or_names_the_first_bad_one():
-    from geogait.trajectory import check_uniform_step
+    from geogait.data.trajectory import check_uniform_step
 
     t = 0.1 * np.arange(50)
     assert check_uniform_step(t, 1e-9, "here") == pytest.approx(0.1, rel=1e-14)
@@ -898,7 +898,7 @@ def test_csv_bounded_fields_and_lines(tmp_path):
     with pytest.raises(TrajectoryError, match=r"line 5, column 2 \('x'\): a field of 300 characters") as info:
         Trajectory.from_csv(write(tmp_path, "\n".join(lines) + "\n"))
     assert len(str(info.value)) < 400
-    from geogait.trajectory import MAX_CSV_LINE_CHARS
+    from geogait.data.trajectory import MAX_CSV_LINE_CHARS
     p = tmp_path / "long.csv"
     p.write_text("t,x,y,theta,r0\n" + "9" * (MAX_CSV_LINE_CHARS + 10) + "\n")
     with pytest.raises(TrajectoryError, match=r"line 2 is longer than") as info:
@@ -1039,6 +1039,6 @@ def test_csv_absurd_finite_cells_are_accepted_for_sanity_to_judge(tmp_path):
     lines[5] = ",".join(cells)
     back = Trajectory.from_csv(write(tmp_path, "\n".join(lines) + "\n"))
     assert back.g[4, 1] == 9.2e299 and back.r[4, 0] == 1e6
-    from geogait.sanity import MeasurementError, check_trajectory
+    from geogait.data.sanity import MeasurementError, check_trajectory
     with pytest.raises(MeasurementError, match="sample 4"):
         check_trajectory(back)

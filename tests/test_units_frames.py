@@ -14,14 +14,14 @@ import warnings
 import numpy as np
 import pytest
 
-from geogait.cli import main
-from geogait.hardware import limits_from_trajectory
-from geogait.pipeline import fit_models
-from geogait.runners import SimulatedTrialSource
-from geogait.sanity import (PLAUSIBLE_PERIOD, MeasurementError, MeasurementWarning, check_recording,
+from geogait.cli.app import main
+from geogait.sources.hardware.source import limits_from_trajectory
+from geogait.models.fitting import fit_models
+from geogait.sources.runners import SimulatedTrialSource
+from geogait.data.sanity import (PLAUSIBLE_PERIOD, MeasurementError, MeasurementWarning, check_recording,
                             limits_trajectory)
 from geogait.systems import PurcellSwimmer, purcell_x_extremal_gait
-from geogait.trajectory import Trajectory
+from geogait.data.trajectory import Trajectory
 
 
 @pytest.fixture(scope="module")
@@ -118,7 +118,7 @@ def test_heading_and_joint_swapped_is_named_by_fit_and_by_propose(clean, tmp_pat
 def test_a_slowly_steered_swimmer_is_counted_by_its_strides(tmp_path, capsys):
     """A joint's slow steering offset (one slow wave per record) is not the gait: fit and propose count
     the strides (the floor counted 1 cycle and refused the trial)."""
-    from geogait.spectra import TREND_CYCLES, spectral_cycles
+    from geogait.data.spectra import TREND_CYCLES, spectral_cycles
 
     t = np.arange(4000) * 0.01  # 40 cycles of 1 s
     phase = 2 * np.pi * t
@@ -275,7 +275,7 @@ def test_a_gait_that_hardly_moves_is_not_judged_for_its_frame():
 def _worm_midline():
     import os
 
-    from geogait.midline import read_points
+    from geogait.data.midline import read_points
 
     path = "/work/shared/data/wt2_cb4853_short/short_worm_features.mat"
     if not os.path.exists(path):
@@ -284,7 +284,7 @@ def _worm_midline():
 
 
 def _worm(points, t):
-    from geogait.recording import recording_from_midline
+    from geogait.data.recording import recording_from_midline
 
     return recording_from_midline(points, t=t, modes="pca", n_modes=4, length_scale="body", toward="first")
 

@@ -3,7 +3,7 @@
 import sys
 
 try:
-    from .cli import main
+    from geogait.cli.app import main
 except KeyboardInterrupt:
     print("geogait: interrupted", file=sys.stderr)
     sys.exit(130)

@@ -19,7 +19,7 @@ import os
 import sys
 from typing import Protocol, runtime_checkable
 
-from .errors import InputTypeError
+from geogait.errors import InputTypeError
 
 __all__ = ["ProgressReporter", "NoProgress", "LineProgress", "BarProgress", "get_reporter"]
 

@@ -6,10 +6,10 @@
 * :mod:`.library` — library files (``library.json``) read back and checked.
 """
 
-from .cost import CoverageError, CoverageObjective, coverage_cost, library_letters, library_words, reduced_words
-from .planner import Plan, check_goal_reach, plan_reach, plan_word
-from .library import LIBRARY_FORMAT, LIBRARY_VERSION, read_library
-from .goals import (GOAL_DESIGNS, GoalSet, custom_goals, goal_design, grid_goals, hardware_grid_goals,
+from geogait.coverage.cost import CoverageError, CoverageObjective, coverage_cost, library_letters, library_words, reduced_words
+from geogait.coverage.planner import Plan, check_goal_reach, plan_reach, plan_word
+from geogait.coverage.library import LIBRARY_FORMAT, LIBRARY_VERSION, read_library
+from geogait.coverage.goals import (GOAL_DESIGNS, GoalSet, custom_goals, goal_design, grid_goals, hardware_grid_goals,
                     lateral_goals, wedge_goals)
 
 __all__ = ["CoverageError", "CoverageObjective", "coverage_cost", "library_letters", "library_words", "reduced_words",

@@ -13,17 +13,17 @@ group), the coverage cost of the words of at most ``k`` letters is
 with the left-invariant distance ``d(g, h) = |W log(g^-1 h)|`` of §3.3
 (rotations weighted by ``rotation_weight``: half a turn, pi, weighs like one
 body length by default). It is the same on any group (SE(2), SE(3), R^k).
-:class:`CoverageObjective` is ``-h_k`` as a :class:`~geogait.objectives.LibraryObjective`.
+:class:`CoverageObjective` is ``-h_k`` as a :class:`~geogait.optimize.objectives.LibraryObjective`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..errors import GeogaitError
-from ..groups import DEFAULT_ROTATION_WEIGHT, SE2, get_group
-from ..lie import checked_weight
-from ..objectives import LibraryObjective
+from geogait.errors import GeogaitError
+from geogait.lie.groups import DEFAULT_ROTATION_WEIGHT, SE2, get_group
+from geogait.lie.core import checked_weight
+from geogait.optimize.objectives import LibraryObjective
 
 __all__ = ["CoverageError", "library_letters", "library_words", "reduced_words", "coverage_cost",
            "CoverageObjective"]

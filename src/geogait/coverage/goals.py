@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..groups import SE2, get_group
-from .cost import CoverageError
+from geogait.lie.groups import SE2, get_group
+from geogait.coverage.cost import CoverageError
 
 __all__ = ["GoalSet", "GOAL_DESIGNS", "MAX_GOAL_DISTANCE", "MAX_GOAL_HEADING", "grid_goals", "hardware_grid_goals", "wedge_goals", "lateral_goals",
            "custom_goals", "goal_design"]

@@ -13,15 +13,15 @@ layout is refused rather than misread), and that ``nets`` is a (K, 3) list of
 finite numbers of a plausible size (:data:`PLAUSIBLE_NET_PER_CYCLE`,
 :data:`PLAUSIBLE_TURN_PER_CYCLE`), as is ``true_nets`` when present. The
 gaits themselves, ``parametrization`` (a description for
-:func:`~geogait.parametrize.parametrization_from_dict`) and ``gaits`` (K
+:func:`~geogait.optimize.parametrize.parametrization_from_dict`) and ``gaits`` (K
 parameter vectors), are optional (``plan`` needs only the nets) but go
 together, and are checked as the optimizer checks a gait before its trial:
 a valid description of at most :data:`MAX_LIBRARY_SHAPE_DIM` joints and
 :data:`MAX_LIBRARY_BUMPS` bumps, one finite parameter vector per net, each
-parameter within :data:`geogait.parametrize.MAX_CHECKPOINT_PARAMETER`, and each
+parameter within :data:`geogait.optimize.parametrize.MAX_CHECKPOINT_PARAMETER`, and each
 gait within the plausibility bounds of
-:func:`geogait.hardware.check_plausible_gait` at :data:`LIBRARY_GAIT_PERIOD`.
-Every refusal is a :class:`~geogait.fileio.FileFormatError` (an input fault:
+:func:`geogait.sources.hardware.source.check_plausible_gait` at :data:`LIBRARY_GAIT_PERIOD`.
+Every refusal is a :class:`~geogait.data.fileio.FileFormatError` (an input fault:
 exit 2 on the command line) naming the file, the entry and the fix.
 """
 
@@ -32,7 +32,7 @@ import os
 
 import numpy as np
 
-from ..fileio import FileFormatError, read_json
+from geogait.data.fileio import FileFormatError, read_json
 
 __all__ = ["LIBRARY_FORMAT", "LIBRARY_VERSION", "MAX_LIBRARY_GAITS", "PLAUSIBLE_NET_PER_CYCLE",
            "PLAUSIBLE_TURN_PER_CYCLE", "MAX_LIBRARY_SHAPE_DIM", "MAX_LIBRARY_BUMPS", "LIBRARY_GAIT_PERIOD",
@@ -65,7 +65,7 @@ MAX_LIBRARY_BUMPS = 1000
 #: Period (time units per cycle) at which a library's gaits are judged for joint speed: the nominal period
 #: of the simulated trials that ``optimize --objective coverage`` runs
 #: (:data:`geogait.systems.driver.DEFAULT_PERIOD`, 2 pi), which is also what
-#: :class:`~geogait.optimize.GaitOptimizer` assumes for a source without a period. A library file does
+#: :class:`~geogait.optimize.optimizer.GaitOptimizer` assumes for a source without a period. A library file does
 #: not record its trials' period.
 LIBRARY_GAIT_PERIOD = 2 * math.pi
 
@@ -218,16 +218,16 @@ def _check_gaits(name: str, lib: dict, n_gaits: int) -> np.ndarray:
     ------
     FileFormatError
         If one of ``gaits`` and ``parametrization`` is missing, the
-        description is not valid (:func:`~geogait.parametrize.parametrization_from_dict`)
+        description is not valid (:func:`~geogait.optimize.parametrize.parametrization_from_dict`)
         or too large, the gaits are not K lists of P numbers, or a gait is one
         the optimizer would not run: a parameter beyond
-        :data:`geogait.parametrize.MAX_CHECKPOINT_PARAMETER`, or a gait beyond the
-        plausibility bounds of :func:`geogait.hardware.check_plausible_gait`
+        :data:`geogait.optimize.parametrize.MAX_CHECKPOINT_PARAMETER`, or a gait beyond the
+        plausibility bounds of :func:`geogait.sources.hardware.source.check_plausible_gait`
         at :data:`LIBRARY_GAIT_PERIOD`. The message names the gait and the field.
     """
-    from ..errors import GeogaitError
-    from ..hardware import check_plausible_gait
-    from ..parametrize import MAX_CHECKPOINT_PARAMETER, parametrization_from_dict
+    from geogait.errors import GeogaitError
+    from geogait.sources.hardware.source import check_plausible_gait
+    from geogait.optimize.parametrize import MAX_CHECKPOINT_PARAMETER, parametrization_from_dict
 
     fix = "restore the file or re-create it with `geogait optimize --objective coverage`"
     for have, lack in (("gaits", "parametrization"), ("parametrization", "gaits")):

@@ -58,9 +58,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..groups import DEFAULT_ROTATION_WEIGHT, SE2, GroupError, LieGroup, get_group
-from ..lie import wrap_angle
-from .cost import CoverageError, library_letters, reduced_words
+from geogait.lie.groups import DEFAULT_ROTATION_WEIGHT, SE2, GroupError, LieGroup, get_group
+from geogait.lie.core import wrap_angle
+from geogait.coverage.cost import CoverageError, library_letters, reduced_words
 
 __all__ = ["Plan", "plan_word", "plan_reach", "check_goal_reach", "MAX_WORDS", "SWITCH_RADIUS"]
 
@@ -403,7 +403,7 @@ def plan_word(nets, goal, *, start=None, group=SE2, horizon: int = 4, max_letter
         The start pose (default the identity).
     group : LieGroup or name
         ``SE2`` (default, poses ``(x, y, theta)``), ``SE3`` (4x4 matrices) or
-        another :class:`~geogait.groups.LieGroup` (e.g. ``R1``).
+        another :class:`~geogait.lie.groups.LieGroup` (e.g. ``R1``).
     horizon : int
         H, the longest word looked ahead (default 4). Each step scores
         ``sum_l 2K (2K-1)^(l-1)`` words; ``sum_l (2K)^l`` must not exceed

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cost import reduced_words
+from geogait.coverage.cost import reduced_words
 
 __all__ = ["WORD_COLOURS", "plot_horizon", "library_report"]
 
@@ -50,7 +50,7 @@ def library_report(stages, path, *, title: str = "coverage optimisation", k: int
     (before and, after a joint locked, after). ``h_true`` may be all NaN (a
     robot: no exact motions).
     """
-    from ..plotting import new_figure, save_figure
+    from geogait.viz.plotting import new_figure, save_figure
 
     fig, (ax, ax2) = new_figure(1, 2, figsize=(11, 4.5))
     start = 0

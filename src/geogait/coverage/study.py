@@ -4,9 +4,9 @@ Each iteration runs each of the K gaits for its own noisy trial, fits its
 phase-local model, predicts every gait's net motion as a function of its
 parameters, and steps all gaits together up the gradient of ``-h_k``
 (:class:`~geogait.coverage.CoverageObjective`), each with its own
-Mahalanobis-limited step (eq. 2.22) — :class:`~geogait.optimize.GaitOptimizer`
+Mahalanobis-limited step (eq. 2.22) — :class:`~geogait.optimize.optimizer.GaitOptimizer`
 with a library objective and :data:`COVERAGE_RULE`. The gradient goes
-through the gaits' net motions (:func:`~geogait.optimize.chain_gradient`) and
+through the gaits' net motions (:func:`~geogait.optimize.optimizer.chain_gradient`) and
 uses the hard minimum over words: h_k is piecewise smooth, and its central
 difference at a point is the gradient of the word nearest each goal (a
 subgradient), which ``benchmarks/coverage_gradient.py`` compares with soft minima.
@@ -21,7 +21,7 @@ would couple the gaits' separate Mahalanobis steps.
 Joint locking (§3.8): after the first stage, the joint with the largest
 amplitude in the best library is locked at its base-point value (a
 :class:`~geogait.systems.LockedJointSystem`: no channel, no noise) and the
-library, without that joint's parameters (:func:`~geogait.parametrize.drop_joint`),
+library, without that joint's parameters (:func:`~geogait.optimize.parametrize.drop_joint`),
 is optimised again on the remaining joints.
 """
 
@@ -32,11 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import GeogaitError, InputError
-from ..groups import DEFAULT_ROTATION_WEIGHT
-from ..parametrize import (BasePointBumps, MaskedParametrization, drop_joint, largest_amplitude_joint)
-from .cost import CoverageObjective
-from .goals import GoalSet
+from geogait.errors import GeogaitError, InputError
+from geogait.lie.groups import DEFAULT_ROTATION_WEIGHT
+from geogait.optimize.parametrize import (BasePointBumps, MaskedParametrization, drop_joint, largest_amplitude_joint)
+from geogait.coverage.cost import CoverageObjective
+from geogait.coverage.goals import GoalSet
 
 __all__ = ["COVERAGE_RULE", "LIBRARY_BUMPS", "LIBRARY_OVERLAP", "SINE_AMPLITUDE", "library_parametrization",
            "sine_start", "true_library_nets", "LibraryStage", "optimize_library"]
@@ -47,10 +47,10 @@ __all__ = ["COVERAGE_RULE", "LIBRARY_BUMPS", "LIBRARY_OVERLAP", "SINE_AMPLITUDE"
 #: defaults); no command map (a simulated kinematic plant executes what it is told, plus noise).
 COVERAGE_RULE = {"step_rule": "gradient", "command_map": False}
 #: N_o and f of eqs. 3.10–3.12 (§3.6.2: N_o = 18, f = 3). In our bump convention (see
-#: :mod:`geogait.parametrize`) this keeps 15 bumps per joint, not the thesis's 16.
+#: :mod:`geogait.optimize.parametrize`) this keeps 15 bumps per joint, not the thesis's 16.
 LIBRARY_BUMPS, LIBRARY_OVERLAP = 18, 3.0
 #: Amplitude (rad) of the §3.7 initial sines; the thesis gives none. 1 rad as the Chapter II
-#: reciprocal starts (:meth:`geogait.parametrize.EllipseBumps.reciprocal`).
+#: reciprocal starts (:meth:`geogait.optimize.parametrize.EllipseBumps.reciprocal`).
 SINE_AMPLITUDE = 1.0
 
 
@@ -87,7 +87,7 @@ def sine_start(par: MaskedParametrization, n_gaits: int, rng: np.random.Generato
 
 def true_library_nets(system, par, params, n_steps: int = 512) -> np.ndarray:
     """Exact net motions per cycle (K, *pose) of the gaits ``params`` (K, P) on ``system`` (no noise)."""
-    from ..systems import gait_motion
+    from geogait.systems import gait_motion
 
     return np.stack([gait_motion(system, par.gait(p), n_steps).net for p in np.asarray(params, dtype=float)])
 
@@ -121,8 +121,8 @@ class LibraryStage:
 
 def _stage(system, par, objective, q0, *, iterations, cycles, seed, checkpoint, progress, eta, alpha,
            options, scored) -> LibraryStage:
-    from ..optimize import GaitOptimizer
-    from ..runners import SimulatedTrialSource
+    from geogait.optimize.optimizer import GaitOptimizer
+    from geogait.sources.runners import SimulatedTrialSource
 
     source = SimulatedTrialSource(system, record_cost=False, eta=eta, alpha=alpha)
     opt = GaitOptimizer(source, par, scored, iterations=iterations, cycles=cycles, checkpoint=checkpoint,
@@ -139,7 +139,7 @@ def _stage(system, par, objective, q0, *, iterations, cycles, seed, checkpoint, 
 
 def _checkpoint_iterations(path: Path) -> int:
     """Iterations recorded in an optimizer checkpoint (0 when there is none)."""
-    from ..fileio import read_json
+    from geogait.data.fileio import read_json
 
     if not path.exists():
         return 0
@@ -163,7 +163,7 @@ def optimize_library(system, goals: GoalSet, *, n_gaits: int = 3, k: int = 4, it
     largest-amplitude joint is locked and the library optimised for that many
     rounds more. With ``out`` each stage checkpoints into ``out/before`` and
     ``out/after`` and a repeated call resumes. ``options`` override
-    :data:`COVERAGE_RULE` and the other :class:`~geogait.optimize.GaitOptimizer`
+    :data:`COVERAGE_RULE` and the other :class:`~geogait.optimize.optimizer.GaitOptimizer`
     options. Returns ``{"before": LibraryStage, "after": LibraryStage or None,
     "locked_joint", "locked_value", "start_joints", "objective"}``. With
     ``keep_first_stage=True`` a locked stage that fails (a trial that cannot
@@ -206,7 +206,7 @@ def optimize_library(system, goals: GoalSet, *, n_gaits: int = 3, k: int = 4, it
               "start_joints": None if start_joints is None else start_joints.tolist(), "objective": objective}
     if locked_iterations == 0:
         return result
-    from ..systems import LockedJointSystem
+    from geogait.systems import LockedJointSystem
 
     full = par.expand(before.best)
     joint = largest_amplitude_joint(par.base, full)

@@ -1,6 +1,6 @@
 """Shared plumbing of the experiment modules: sizes, output files, JSON encoding.
 
-Output files are written atomically through :mod:`geogait.fileio`, so an
+Output files are written atomically through :mod:`geogait.data.fileio`, so an
 interrupted reproduction never leaves a truncated PNG or JSON behind.
 """
 
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fileio import to_jsonable, write_json
-from ..plotting import new_figure, save_figure  # noqa: F401  (new_figure: re-exported for the experiments)
+from geogait.data.fileio import to_jsonable, write_json
+from geogait.viz.plotting import new_figure, save_figure  # noqa: F401  (new_figure: re-exported for the experiments)
 
 
 def task_rng(seed: int, stream: int) -> np.random.Generator:
@@ -32,7 +32,7 @@ def cached_run(cache, task_key: dict, compute, who: str) -> dict:
     A cache file is returned as it is if it was written for the same task;
     one of another task is refused (the study's options changed).
     """
-    from ..fileio import read_json
+    from geogait.data.fileio import read_json
 
     key = _to_jsonable(task_key)
     cache = None if cache is None else Path(cache)
@@ -62,7 +62,7 @@ def check_size(size: str) -> str:
 def _to_jsonable(obj):
     """Plain JSON types: arrays to lists, NumPy scalars to numbers, non-finite floats to ``None``.
 
-    :func:`geogait.fileio.to_jsonable` with ``nonfinite="null"``, the
+    :func:`geogait.data.fileio.to_jsonable` with ``nonfinite="null"``, the
     convention of the experiments' figure files.
     """
     return to_jsonable(obj, nonfinite="null")

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..coverage import grid_goals
-from ..coverage.study import (COVERAGE_RULE, LIBRARY_BUMPS, LIBRARY_OVERLAP, SINE_AMPLITUDE, optimize_library,
+from geogait.coverage import grid_goals
+from geogait.coverage.study import (COVERAGE_RULE, LIBRARY_BUMPS, LIBRARY_OVERLAP, SINE_AMPLITUDE, optimize_library,
                               true_library_nets)
-from ..errors import GeogaitError
-from ..systems import PurcellSwimmer
-from ._common import cached_run, task_rng
+from geogait.errors import GeogaitError
+from geogait.systems import PurcellSwimmer
+from geogait.experiments._common import cached_run, task_rng
 
 def _key(task: dict) -> dict:
     return {**{k: v for k, v in task.items() if k != "cache"}, "rule": COVERAGE_RULE,

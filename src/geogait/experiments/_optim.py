@@ -7,13 +7,13 @@ simulator (noiseless cost ``s``, forward displacement ``g_x``, efficiency
 (``result.incumbents``: ``true_*``) and the gait each trial ran
 (``result.params``: ``true_efficiency_proposed``). The objective of the
 optimizer and of the oracle is
-:class:`~geogait.objectives.StraightEfficiency` (weight 10): plain
+:class:`~geogait.optimize.objectives.StraightEfficiency` (weight 10): plain
 efficiency rewards gaits that spin in place (see that class), which is not
 what these studies are after; the reported figures are the plain
 efficiency ``g_x / s`` of the gaits found. Runs are cached one
 JSON file each under ``<out_dir>/<study>_runs/`` so an interrupted study
 resumes where it stopped. The oracle (best straight efficiency reachable in
-the parametrization, :mod:`geogait.oracle`) is cached the same way.
+the parametrization, :mod:`geogait.optimize.oracle`) is cached the same way.
 """
 
 from __future__ import annotations
@@ -24,15 +24,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..objectives import StraightEfficiency
-from ..optimize import GaitOptimizer
-from ..oracle import optimize_oracle
-from ..parametrize import EllipseBumps
-from ..predict import model_phases
-from ..runners import SimulatedTrialSource
-from ..systems import PurcellSwimmer, cycle_motion
-from ..fileio import read_json, write_json
-from ._common import _to_jsonable, task_rng
+from geogait.optimize.objectives import StraightEfficiency
+from geogait.optimize.optimizer import GaitOptimizer
+from geogait.optimize.oracle import optimize_oracle
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.optimize.predict import model_phases
+from geogait.sources.runners import SimulatedTrialSource
+from geogait.systems import PurcellSwimmer, cycle_motion
+from geogait.data.fileio import read_json, write_json
+from geogait.experiments._common import _to_jsonable, task_rng
 
 ETA, ALPHA = 0.025, 0.05
 

@@ -22,11 +22,11 @@ import numpy as np
 
 from scipy.interpolate import CubicSpline
 
-from ..models import ModelFitError, PerturbedStokesModel, PhaseAverageModel, StokesConnectionModel, gamma_rms
-from ..pipeline import fit_models
-from ..systems import InertialPaddleBoat, NoisyGaitDriver, PaddleBoat
-from ..systems.driver import DEFAULT_PERIOD
-from ._common import cached_run, parallel_map, task_rng
+from geogait.models import ModelFitError, PerturbedStokesModel, PhaseAverageModel, StokesConnectionModel, gamma_rms
+from geogait.models.fitting import fit_models
+from geogait.systems import InertialPaddleBoat, NoisyGaitDriver, PaddleBoat
+from geogait.systems.driver import DEFAULT_PERIOD
+from geogait.experiments._common import cached_run, parallel_map, task_rng
 
 __all__ = ["sweep", "summarise", "delta_run", "HELD_OUT_FRACTION", "EPSILON_DECADES", "EPSILON_LABEL", "GAIT_PERIOD",
            "COMPONENTS"]

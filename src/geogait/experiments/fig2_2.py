@@ -8,7 +8,7 @@ started off the cycle (radii 0.2–1.8), converge to the noisy unit circle.
 The figure shows, left to right: the trajectories in state space; their
 time series; vector-field samples (velocities by Savitzky–Golay
 differentiation of the samples); the limit cycle estimated as a Fourier
-series of the phase that :class:`geogait.phase.Phaser` assigns to every
+series of the phase that :class:`geogait.phase.phaser.Phaser` assigns to every
 sample; and the isochrons (surfaces of constant phase): samples coloured by
 estimated phase, each joined by a thin black line to the point of the
 estimated cycle with the same phase. For this oscillator (no amplitude–phase
@@ -29,10 +29,10 @@ import time
 
 import numpy as np
 
-from ..fourier import FourierSeries
-from ..phase import Phaser
-from ..trajectory import differentiate
-from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
+from geogait.phase.fourier import FourierSeries
+from geogait.phase.phaser import Phaser
+from geogait.data.trajectory import differentiate
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, write_outputs
 
 NAME = "fig2_2"
 

@@ -29,10 +29,10 @@ import time
 
 import numpy as np
 
-from ..models.reference import AnalyticTaylorModel, GroundTruthModel, TemplateModel
-from ..pipeline import fit_models, score_models
-from ..systems import PurcellSwimmer, purcell_x_extremal_gait, serpenoid_gait, simulate_gait
-from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
+from geogait.models.reference import AnalyticTaylorModel, GroundTruthModel, TemplateModel
+from geogait.models.fitting import fit_models, score_models
+from geogait.systems import PurcellSwimmer, purcell_x_extremal_gait, serpenoid_gait, simulate_gait
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
 
 NAME = "fig2_4"
 SIZES = {"quick": {"pairs": 1}, "full": {"pairs": 10}}

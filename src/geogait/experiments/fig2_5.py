@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
-from .fig2_4 import CASES, compare_models
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
+from geogait.experiments.fig2_4 import CASES, compare_models
 
 NAME = "fig2_5"
 NOISE = (0.5, 1.0, 2.0)

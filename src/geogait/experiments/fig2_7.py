@@ -5,7 +5,7 @@ Initial gaits: every pair of the 8 joints driven by the same sine (amplitude
 theorem, go nowhere. Each is optimised 3 times (84 runs) for 30 iterations
 of 30 noisy cycles (eq. 2.18, eta = 0.025, alpha = 0.05) with the
 ellipse + 30 bumps parametrization (264 parameters) and the
-straight-swimming efficiency objective (:class:`~geogait.objectives.StraightEfficiency`;
+straight-swimming efficiency objective (:class:`~geogait.optimize.objectives.StraightEfficiency`;
 see :mod:`geogait.experiments._optim` for why). Every iterate's commanded gait is scored on the true simulator.
 
 The plot: per iteration, the mean (dots) and 1-sigma covariance ellipse of
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, write_outputs
-from ._optim import oracle, parametrization_for, run_once, serpenoid_start
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, parallel_map, write_outputs
+from geogait.experiments._optim import oracle, parametrization_for, run_once, serpenoid_start
 
 NAME = "fig2_7"
 PAIRS = list(itertools.combinations(range(8), 2))

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..systems import PurcellSwimmer
-from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
-from ._optim import parametrization_for, run_once
+from geogait.systems import PurcellSwimmer
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, write_outputs
+from geogait.experiments._optim import parametrization_for, run_once
 
 NAME = "fig2_8"
 SIZES = {"quick": {"iterations": 4, "cycles": 10}, "full": {"iterations": 30, "cycles": 30}}

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, write_outputs
-from ._optim import run_once
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, parallel_map, write_outputs
+from geogait.experiments._optim import run_once
 
 NAME = "fig2_9"
 NOISE = (0.5, 1.0, 1.5, 2.0)

@@ -21,10 +21,10 @@ import time
 
 import numpy as np
 
-from ..geometry import slice_fields
-from ..geometry.plots import plot_connection_field, plot_curvature
-from ..systems import TwoSliderSwimmer, cycle_motion
-from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
+from geogait.geometry import slice_fields
+from geogait.geometry.plots import plot_connection_field, plot_curvature
+from geogait.systems import TwoSliderSwimmer, cycle_motion
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, write_outputs
 
 NAME = "fig3_3"
 SIZES = {"quick": {"grid": 41}, "full": {"grid": 121}}

@@ -48,11 +48,11 @@ import time
 
 import numpy as np
 
-from ..coverage import coverage_cost, grid_goals, library_letters, library_words
-from ..lie import se2_compose
-from ..systems import ThreeBranchSwimmer, TwoSliderSwimmer, cycle_motion
-from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
-from .fig3_3 import RADII, quarter_disc_gait
+from geogait.coverage import coverage_cost, grid_goals, library_letters, library_words
+from geogait.lie.core import se2_compose
+from geogait.systems import ThreeBranchSwimmer, TwoSliderSwimmer, cycle_motion
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, write_outputs
+from geogait.experiments.fig3_3 import RADII, quarter_disc_gait
 
 NAME = "fig3_4"
 SIZES = {

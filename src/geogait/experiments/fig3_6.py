@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
-from ._coverage import coverage_run
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
+from geogait.experiments._coverage import coverage_run
 
 NAME = "fig3_6"
 SIZES = {
@@ -68,9 +68,9 @@ def run_tasks(size: str, out_dir, seed: int, links=None) -> list[dict]:
 
 def _scallop_residue(runs) -> float:
     """Largest |h - h_none| of the 3-link runs' final (locked, one-joint) libraries, nets integrated finely."""
-    from ..coverage import CoverageObjective, grid_goals
-    from ..coverage.study import library_parametrization, true_library_nets
-    from ..systems import LockedJointSystem, PurcellSwimmer
+    from geogait.coverage import CoverageObjective, grid_goals
+    from geogait.coverage.study import library_parametrization, true_library_nets
+    from geogait.systems import LockedJointSystem, PurcellSwimmer
 
     goals = grid_goals()
     h4 = CoverageObjective(goals.goals, goals.weights, n_gaits=3, k=4)
@@ -86,7 +86,7 @@ def _scallop_residue(runs) -> float:
 
 def _planner_check(nets, h4, n_goals, seed) -> dict:
     """The planner on one library: random goals 2–5 body lengths away, error below the library's h_4?"""
-    from ..coverage import plan_word
+    from geogait.coverage import plan_word
 
     rng = task_rng(seed, 999)
     dist = rng.uniform(*PLANNER_DISTANCES, n_goals)
@@ -180,7 +180,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     ax2.set_ylabel("h_4")
     ax2.set_title("before locking (blue) and at the end (green)", fontsize=9)
     ax3 = fig.add_subplot(2, 2, 3)
-    from ..coverage.plots import plot_horizon
+    from geogait.coverage.plots import plot_horizon
 
     plot_horizon(ax3, None, lib["nets_before"], 4, title=f"{big - 1} joints, run 0: the 4-step horizon of its "
                  f"best library (h_4 = {lib['h_before_best']:.3f})")

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, write_outputs
-from ..coverage.plots import plot_horizon
-from ._coverage import coverage_run
-from .fig3_6 import SIZES as STUDY_SIZES
-from .fig3_6 import run_tasks
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, parallel_map, write_outputs
+from geogait.coverage.plots import plot_horizon
+from geogait.experiments._coverage import coverage_run
+from geogait.experiments.fig3_6 import SIZES as STUDY_SIZES
+from geogait.experiments.fig3_6 import run_tasks
 
 NAME = "fig3_7"
 #: The two swimmers of the figure (4 and 5 joints) and the repeat shown.
@@ -45,7 +45,7 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     started = time.perf_counter()
     tasks = _tasks(size, out_dir, seed)
     runs = parallel_map(coverage_run, tasks, jobs=jobs, backend=backend)
-    from ..coverage import CoverageObjective, grid_goals
+    from geogait.coverage import CoverageObjective, grid_goals
 
     goals = grid_goals()
     h4 = CoverageObjective(goals.goals, n_gaits=3, k=4)

@@ -8,7 +8,7 @@ noisy driver of eq. 2.18 (alpha = 0.05, eta = 0.025, 100 samples per cycle)
 around the thesis's drives. One trial per system: ``full`` 50 cycles (§4.1.6),
 ``quick`` 20. The first 70 % of the cycles train, the rest are held out.
 
-Phase and gait come from the observed data (:func:`geogait.pipeline.fit_models`:
+Phase and gait come from the observed data (:func:`geogait.models.fitting.fit_models`:
 Phaser on the oscillating channels, gait extraction); the held-out cycles are
 phased by the training Phaser. The SUDS model of eq. 4.20
 (:class:`~geogait.models.SUDSModel`) and the template (the phase average of
@@ -34,7 +34,7 @@ Decisions (the thesis is silent or inconsistent):
   velocities at the samples (the plant's ``rdot`` and ``A(r) rdot``;
   ``gamma``). The same study with velocities differentiated from the sampled
   shapes and poses, as a robot would measure them, is ``gamma_measured``.
-  (The trajectories are exactly what :class:`geogait.runners.SimulatedTrialSource`
+  (The trajectories are exactly what :class:`geogait.sources.runners.SimulatedTrialSource`
   records; :func:`simulate_case` keeps the plant's record beside them.)
 * **Model options** (:data:`MODEL_OPTIONS`): 96 phases, coefficients' Fourier
   order 47 (interpolating) and ridge 1e-6 for every model. The 9-link's
@@ -73,13 +73,13 @@ import time
 
 import numpy as np
 
-from ..models import (PhaseAverageModel, PhaseLocalModel, SUDSModel, gamma_split, general_first_order_blocks,
+from geogait.models import (PhaseAverageModel, PhaseLocalModel, SUDSModel, gamma_split, general_first_order_blocks,
                       general_second_order_blocks, linear_blocks, n_unknowns, suds_blocks)
-from ..models.blocks import Constant
-from ..pipeline import fit_models
-from ..systems import NoisyGaitDriver
-from ..systems.suds import SUDS_SYSTEMS
-from ._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
+from geogait.models.blocks import Constant
+from geogait.models.fitting import fit_models
+from geogait.systems import NoisyGaitDriver
+from geogait.systems.suds import SUDS_SYSTEMS
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, parallel_map, task_rng, write_outputs
 
 NAME = "fig4_1"
 SIZES = {"quick": {"cycles": 20}, "full": {"cycles": 50}}

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
-from ._perturbed import COMPONENTS, EPSILON_DECADES, EPSILON_LABEL, GAIT_PERIOD, delta_run, summarise, sweep
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, write_outputs
+from geogait.experiments._perturbed import COMPONENTS, EPSILON_DECADES, EPSILON_LABEL, GAIT_PERIOD, delta_run, summarise, sweep
 
 NAME = "fig4_3"
 N_EPSILON = 25

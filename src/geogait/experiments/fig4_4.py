@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import extremal_gait, slice_fields
-from ..geometry.plots import plot_connection_field, plot_curvature
-from ..systems import PaddleBoat, cycle_motion
-from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
-from ._perturbed import EPSILON_DECADES, EPSILON_LABEL, GAIT_PERIOD, summarise, sweep
+from geogait.geometry import extremal_gait, slice_fields
+from geogait.geometry.plots import plot_connection_field, plot_curvature
+from geogait.systems import PaddleBoat, cycle_motion
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, write_outputs
+from geogait.experiments._perturbed import EPSILON_DECADES, EPSILON_LABEL, GAIT_PERIOD, summarise, sweep
 
 
 class LoopGait:

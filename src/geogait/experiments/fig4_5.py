@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, check_size, new_figure, write_outputs
-from ._perturbed import EPSILON_DECADES, EPSILON_LABEL, GAIT_PERIOD, summarise, sweep
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, write_outputs
+from geogait.experiments._perturbed import EPSILON_DECADES, EPSILON_LABEL, GAIT_PERIOD, summarise, sweep
 
 NAME = "fig4_5"
 SEGMENTS = (1, 2, 3)

@@ -9,7 +9,7 @@ On the 3-link Purcell swimmer (drag ratio 2, DESIGN.md conventions):
 * the area integral of ``DA^x`` over that gait against its exact net x
   displacement, in the minimum-perturbation frame and in the middle-link frame;
 * the efficiency-optimal smooth stroke (a 5-harmonic
-  :class:`~geogait.parametrize.FourierStroke`, straight-swimming oracle)
+  :class:`~geogait.optimize.parametrize.FourierStroke`, straight-swimming oracle)
   against the reference max-efficiency figure;
 * the curvature a phase-local model fitted to noisy trials of the x-extremal
   gait implies along the gait, against the true curvature: the fraction of
@@ -25,18 +25,18 @@ import time
 
 import numpy as np
 
-from ..gait import KnownGait
-from ..geometry import curvature, extremal_gait, minimum_perturbation_frame, reframe_fields, slice_fields
-from ..geometry.extremal import grid_integral
-from ..geometry.data import model_curvature
-from ..geometry.plots import plot_curvature, plot_model_curvature
-from ..geometry.study import best_start_motion
-from ..lie import se2_log
-from ..models import StokesConnectionModel
-from ..oracle import optimize_oracle
-from ..parametrize import FourierStroke
-from ..systems import NoisyGaitDriver, PurcellSwimmer, cycle_motion, purcell_x_extremal_gait, simulate
-from ._common import DEFAULT_OUT, check_size, new_figure, task_rng, write_outputs
+from geogait.phase.gait import KnownGait
+from geogait.geometry import curvature, extremal_gait, minimum_perturbation_frame, reframe_fields, slice_fields
+from geogait.geometry.extremal import grid_integral
+from geogait.geometry.data import model_curvature
+from geogait.geometry.plots import plot_curvature, plot_model_curvature
+from geogait.geometry.study import best_start_motion
+from geogait.lie.core import se2_log
+from geogait.models import StokesConnectionModel
+from geogait.optimize.oracle import optimize_oracle
+from geogait.optimize.parametrize import FourierStroke
+from geogait.systems import NoisyGaitDriver, PurcellSwimmer, cycle_motion, purcell_x_extremal_gait, simulate
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, task_rng, write_outputs
 
 NAME = "geometry3link"
 SIZES = {"quick": {"grid": 81, "trials": 1}, "full": {"grid": 201, "trials": 10}}

@@ -3,14 +3,14 @@
 A 5-link swimmer (capsules, total length 1 m, hinge joints about z, a planar
 root: slide x, slide y, hinge z) in MuJoCo's ellipsoid fluid model with the
 density and viscosity of water, its 4 joints driven by MuJoCo position
-servos (:class:`~geogait.mujoco_source.MuJoCoTrialSource`, ``control =
+servos (:class:`~geogait.sources.mujoco.MuJoCoTrialSource`, ``control =
 "actuators"``), set-points with the thesis's noise per cycle (eq. 2.18,
 :func:`~geogait.systems.noisy_setpoints`), 100 samples per 1 s cycle, the
 pose the mean frame of the links (centres of mass, circular mean heading),
 cost rate the servo power ``sum |tau qdot|``.
 
-The data-driven optimizer (:class:`~geogait.optimize.GaitOptimizer`, default
-rule) maximises §3.9.1's :func:`~geogait.objectives.forward_objective`
+The data-driven optimizer (:class:`~geogait.optimize.optimizer.GaitOptimizer`, default
+rule) maximises §3.9.1's :func:`~geogait.optimize.objectives.forward_objective`
 (``x - y^2 - theta^2`` per cycle; with the fixed period, forward speed with a
 penalty on sidling and turning) from a small travelling wave (amplitude
 :data:`START_AMPLITUDE`, one wave per body), in an ellipse + bumps
@@ -43,12 +43,12 @@ import warnings
 
 import numpy as np
 
-from ..hardware import SetpointClampWarning
-from ..lie import se2_compose, se2_inverse
-from ..objectives import forward_objective
-from ..optimize import GaitOptimizer
-from ..parametrize import EllipseBumps
-from ._common import DEFAULT_OUT, check_size, new_figure, task_rng, write_outputs
+from geogait.sources.hardware.source import SetpointClampWarning
+from geogait.lie.core import se2_compose, se2_inverse
+from geogait.optimize.objectives import forward_objective
+from geogait.optimize.optimizer import GaitOptimizer
+from geogait.optimize.parametrize import EllipseBumps
+from geogait.experiments._common import DEFAULT_OUT, check_size, new_figure, task_rng, write_outputs
 
 NAME = "mujoco_swimmer"
 SIZES = {"quick": {"iterations": 3, "cycles": 10, "eval_cycles": 4},
@@ -113,7 +113,7 @@ def swimmer_xml(n_links: int = N_LINKS, *, length: float = BODY_LENGTH, radius: 
 
 def make_source(xml: str | None = None, *, eta=None, n_links: int = N_LINKS):
     """The experiment's trial source on ``xml`` (default :func:`swimmer_xml`); ``eta=0`` for noiseless trials."""
-    from ..mujoco_source import MuJoCoTrialSource
+    from geogait.sources.mujoco import MuJoCoTrialSource
 
     return MuJoCoTrialSource(swimmer_xml(n_links) if xml is None else xml, [f"j{i}" for i in range(1, n_links)],
                              chain=[f"link{i}" for i in range(n_links)], point="com", period=PERIOD,
@@ -151,7 +151,7 @@ def evaluate(source, gait, cycles: int, rng) -> dict:
 
 
 class _ReportingSource:
-    """The source, keeping each trial's :class:`~geogait.mujoco_source.MuJoCoTrialReport` and clamp warnings."""
+    """The source, keeping each trial's :class:`~geogait.sources.mujoco.MuJoCoTrialReport` and clamp warnings."""
 
     def __init__(self, source):
         self.source, self.reports, self.clamp_warnings = source, [], 0

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, check_size, parallel_map
-from ._optim import oracle, parametrization_for, run_once
-from .fig2_7 import summarize
+from geogait.experiments._common import DEFAULT_OUT, check_size, parallel_map
+from geogait.experiments._optim import oracle, parametrization_for, run_once
+from geogait.experiments.fig2_7 import summarize
 
 NAME = "opt3link"
 SIZES = {"quick": {"seeds": 2, "iterations": 6, "cycles": 10, "oracle_iter": 15},

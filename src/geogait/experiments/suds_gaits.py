@@ -1,12 +1,12 @@
 """Gaits for a SUDS from data (issue 15, item 4; beyond thesis §4.1): efficiency of swimmers with passive joints.
 
-The optimiser (:class:`~geogait.optimize.GaitOptimizer`, the project's
+The optimiser (:class:`~geogait.optimize.optimizer.GaitOptimizer`, the project's
 defaults) steps only the actuated joints' gait. Each trial's
 :class:`~geogait.models.SUDSModel` (eq. 4.20) predicts the passive joints'
-periodic response to a candidate (:func:`~geogait.predict.predict_suds_cycle`),
+periodic response to a candidate (:func:`~geogait.optimize.predict.predict_suds_cycle`),
 the body motion, and, through the metric model on the predicted whole shape,
 the cost. The yardstick is the oracle on the true passive plant
-(:func:`~geogait.oracle.optimize_passive_oracle`): the best efficiency the
+(:func:`~geogait.optimize.oracle.optimize_passive_oracle`): the best efficiency the
 same parametrization reaches on the noise-free periodic response.
 
 Cases (:data:`CASES`), at the driver's 0.5 Hz (period 2 s, 100 samples per cycle):
@@ -32,13 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..objectives import Efficiency
-from ..optimize import GaitOptimizer
-from ..oracle import optimize_passive_oracle, passive_true_objective
-from ..parametrize import FourierStroke
-from ..runners import SimulatedTrialSource
-from ..systems.suds import purcell3_passive_case, purcell9_passive_case
-from ._common import DEFAULT_OUT, cached_run, check_size, new_figure, parallel_map, task_rng, write_outputs
+from geogait.optimize.objectives import Efficiency
+from geogait.optimize.optimizer import GaitOptimizer
+from geogait.optimize.oracle import optimize_passive_oracle, passive_true_objective
+from geogait.optimize.parametrize import FourierStroke
+from geogait.sources.runners import SimulatedTrialSource
+from geogait.systems.suds import purcell3_passive_case, purcell9_passive_case
+from geogait.experiments._common import DEFAULT_OUT, cached_run, check_size, new_figure, parallel_map, task_rng, write_outputs
 
 NAME = "suds_gaits"
 #: The drive's period (s): 0.5 Hz, as fig4_1.

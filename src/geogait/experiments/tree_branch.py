@@ -6,7 +6,7 @@ thesis's hardware:
 
 1. One gait for ``x - y^2 - theta^2`` per cycle (§3.9.1 goal 1): 15
    iterations of 20 noisy cycles from a sine on the middle joint
-   (:class:`~geogait.parametrize.EllipseBumps`, 30 bumps), the default optimizer.
+   (:class:`~geogait.optimize.parametrize.EllipseBumps`, 30 bumps), the default optimizer.
 2. Three gaits for coverage of the §3.9.1 grid (theta in ±pi/2): 12
    exploratory gaits of one cycle each (random ellipses through the shared
    base point, :func:`~geogait.coverage.study.library_parametrization`), the
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import DEFAULT_OUT, cached_run, check_size, new_figure, parallel_map, task_rng, write_outputs
+from geogait.experiments._common import DEFAULT_OUT, cached_run, check_size, new_figure, parallel_map, task_rng, write_outputs
 
 NAME = "tree_branch"
 SIZES = {"quick": {"morphologies": 2, "forward_iterations": 3, "coverage_iterations": 2},
@@ -45,7 +45,7 @@ FORWARD_BUMPS = 30
 
 def _one_cycle_net(source, gait, rng):
     """Net motion of one noisy cycle, from the first and last recorded pose (no phase estimation)."""
-    from ..groups import SE2
+    from geogait.lie.groups import SE2
 
     traj = source.run(gait, 1, rng)
     return SE2.between(traj.g[0], traj.g[-1])
@@ -58,13 +58,13 @@ def morphology_run(task: dict) -> dict:
 
 
 def _morphology_studies(task: dict) -> dict:
-    from ..coverage import CoverageObjective, hardware_grid_goals
-    from ..coverage.study import library_parametrization, optimize_library, true_library_nets
-    from ..objectives import forward_objective
-    from ..optimize import GaitOptimizer
-    from ..parametrize import EllipseBumps
-    from ..runners import SimulatedTrialSource
-    from ..systems import TreeBranchRobot, gait_motion
+    from geogait.coverage import CoverageObjective, hardware_grid_goals
+    from geogait.coverage.study import library_parametrization, optimize_library, true_library_nets
+    from geogait.optimize.objectives import forward_objective
+    from geogait.optimize.optimizer import GaitOptimizer
+    from geogait.optimize.parametrize import EllipseBumps
+    from geogait.sources.runners import SimulatedTrialSource
+    from geogait.systems import TreeBranchRobot, gait_motion
 
     robot = TreeBranchRobot(seed=task["morphology"])
     rng = task_rng(task["seed"], task["morphology"])
@@ -122,8 +122,8 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
               "coverage_iterations": cfg["coverage_iterations"], "cache": str(cache / f"robot{m}_s{seed}.json")}
              for m in range(cfg["morphologies"])]
     runs = parallel_map(morphology_run, tasks, jobs=jobs, backend=backend)
-    from ..coverage.plots import plot_horizon
-    from ..systems import TreeBranchRobot
+    from geogait.coverage.plots import plot_horizon
+    from geogait.systems import TreeBranchRobot
 
     h0 = np.array([r["coverage"]["h_start"] for r in runs])
     h1 = np.array([r["coverage"]["h_best"] for r in runs])

@@ -11,11 +11,11 @@ it was fitted on — for a data-driven phase-local model (:mod:`.data`):
 * :mod:`.extremal`: zero-level-set extremal gaits and enclosed curvature integrals.
 """
 
-from .curvature import Curvature, curvature, exterior_derivative, local_lie_bracket
-from .derivatives import connection_jacobian
-from .extremal import ExtremalGait, ExtremalGaitError, enclosed_integral, extremal_gait, zero_level_loop
-from .fields import ShapeSlice, SliceFields, slice_fields
-from .frames import BodyFrameChange, ReframedSystem, minimum_perturbation_frame, reframe_fields
+from geogait.geometry.curvature import Curvature, curvature, exterior_derivative, local_lie_bracket
+from geogait.models.derivatives import connection_jacobian
+from geogait.geometry.extremal import ExtremalGait, ExtremalGaitError, enclosed_integral, extremal_gait, zero_level_loop
+from geogait.geometry.fields import ShapeSlice, SliceFields, slice_fields
+from geogait.geometry.frames import BodyFrameChange, ReframedSystem, minimum_perturbation_frame, reframe_fields
 
 __all__ = [
     "Curvature", "curvature", "exterior_derivative", "local_lie_bracket", "connection_jacobian",

@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from ..groups import SE2, get_group
-from .derivatives import connection_jacobian
+from geogait.errors import InputError
+from geogait.lie.groups import SE2, get_group
+from geogait.models.derivatives import connection_jacobian
 
 __all__ = ["Curvature", "exterior_derivative", "local_lie_bracket", "curvature", "connection_of"]
 
@@ -95,7 +95,7 @@ def connection_of(source):
 
 def curvature(source, r, *, method: str = "auto") -> Curvature:
     """dA, [A_i, A_j] and DA of ``source`` (a system, or a callable ``r -> A`` on SE(2), or ``(callable, group)``)
-    at shapes ``r`` (..., n); derivatives by :func:`~geogait.geometry.derivatives.connection_jacobian`."""
+    at shapes ``r`` (..., n); derivatives by :func:`~geogait.models.derivatives.connection_jacobian`."""
     connection, group = connection_of(source)
     r = np.asarray(r, dtype=float)
     A, dAdr = connection_jacobian(connection, r, method=method)

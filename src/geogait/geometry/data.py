@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from ..groups import get_group
-from ..models.blocks import DeltaDot, DeltaDotDelta
-from .curvature import Curvature, exterior_derivative, local_lie_bracket
+from geogait.errors import InputError
+from geogait.lie.groups import get_group
+from geogait.models.blocks import DeltaDot, DeltaDotDelta
+from geogait.geometry.curvature import Curvature, exterior_derivative, local_lie_bracket
 
 __all__ = ["ModelCurvature", "model_curvature"]
 

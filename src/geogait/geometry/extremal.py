@@ -22,9 +22,9 @@ import numpy as np
 from matplotlib.path import Path
 from scipy.interpolate import RectBivariateSpline
 
-from ..errors import GeogaitError, InputError
-from ..fourier import FourierSeries
-from .fields import SliceFields
+from geogait.errors import GeogaitError, InputError
+from geogait.phase.fourier import FourierSeries
+from geogait.geometry.fields import SliceFields
 
 __all__ = ["enclosed_integral", "zero_level_loop", "ExtremalGait", "extremal_gait", "grid_integral",
            "ExtremalGaitError", "RADIAL_NODES", "LEVEL_NUDGES", "LOOP_SAMPLES", "LOOP_HARMONICS"]

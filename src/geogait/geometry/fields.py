@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from .curvature import Curvature, connection_of, curvature
+from geogait.errors import InputError
+from geogait.geometry.curvature import Curvature, connection_of, curvature
 
 __all__ = ["ShapeSlice", "SliceFields", "slice_fields", "DEFAULT_GRID_POINTS"]
 

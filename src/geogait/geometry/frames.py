@@ -42,12 +42,12 @@ import scipy.sparse as sp
 from scipy.interpolate import RectBivariateSpline
 from scipy.sparse.linalg import spsolve
 
-from ..errors import InputError
-from ..groups import SE2, get_group
-from ..lie import se2_adjoint, se2_compose, se2_inverse
-from ..systems.base import StokesianSystem
-from .curvature import Curvature, local_lie_bracket
-from .fields import ShapeSlice, SliceFields
+from geogait.errors import InputError
+from geogait.lie.groups import SE2, get_group
+from geogait.lie.core import se2_adjoint, se2_compose, se2_inverse
+from geogait.systems.base import StokesianSystem
+from geogait.geometry.curvature import Curvature, local_lie_bracket
+from geogait.geometry.fields import ShapeSlice, SliceFields
 
 __all__ = ["BodyFrameChange", "ReframedSystem", "minimum_perturbation_frame", "reframe_fields",
            "MP_GRID_POINTS"]

@@ -1,14 +1,14 @@
 """Connection vector fields, curvature heat maps and data-driven curvature, in the report style.
 
 Every function draws on a Matplotlib ``Axes`` it is given (see
-:func:`geogait.plotting.new_figure`), so callers compose panels freely.
+:func:`geogait.viz.plotting.new_figure`), so callers compose panels freely.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from geogait.errors import InputError
 
 __all__ = ["plot_connection_field", "plot_curvature", "plot_gaits", "plot_model_curvature", "component_index",
            "QUIVER_POINTS"]

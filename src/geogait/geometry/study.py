@@ -15,17 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..fileio import write_json
-from ..lie import se2_log
-from ..plotting import new_figure, save_figure
-from ..systems import cycle_motion
-from .curvature import curvature
-from .data import model_curvature
-from .extremal import ExtremalGaitError, extremal_gait
-from .fields import DEFAULT_GRID_POINTS, ShapeSlice, slice_fields
-from .frames import MP_GRID_POINTS, ReframedSystem, minimum_perturbation_frame, reframe_fields
-from .plots import plot_connection_field, plot_curvature, plot_model_curvature
+from geogait.errors import InputError
+from geogait.data.fileio import write_json
+from geogait.lie.core import se2_log
+from geogait.viz.plotting import new_figure, save_figure
+from geogait.systems import cycle_motion
+from geogait.geometry.curvature import curvature
+from geogait.geometry.data import model_curvature
+from geogait.geometry.extremal import ExtremalGaitError, extremal_gait
+from geogait.geometry.fields import DEFAULT_GRID_POINTS, ShapeSlice, slice_fields
+from geogait.geometry.frames import MP_GRID_POINTS, ReframedSystem, minimum_perturbation_frame, reframe_fields
+from geogait.geometry.plots import plot_connection_field, plot_curvature, plot_model_curvature
 
 __all__ = ["GEOMETRY_SYSTEMS", "geometry_system", "best_start_motion", "system_geometry", "model_geometry",
            "FRAMES"]
@@ -34,22 +34,22 @@ FRAMES = ("body", "minimum-perturbation")
 
 
 def _purcell():
-    from ..systems import PurcellSwimmer
+    from geogait.systems import PurcellSwimmer
     return PurcellSwimmer(3)
 
 
 def _two_slider():
-    from ..systems import TwoSliderSwimmer
+    from geogait.systems import TwoSliderSwimmer
     return TwoSliderSwimmer()
 
 
 def _three_branch():
-    from ..systems import ThreeBranchSwimmer
+    from geogait.systems import ThreeBranchSwimmer
     return ThreeBranchSwimmer()
 
 
 def _paddle_boat():
-    from ..systems import PaddleBoat
+    from geogait.systems import PaddleBoat
     return PaddleBoat()
 
 

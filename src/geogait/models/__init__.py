@@ -9,19 +9,19 @@ see only trajectories, phases and gait estimates;
 §2.5.1, which read a simulator and exist for comparison only.
 """
 
-from . import blocks
-from ._local import LocalFitInfo, ModelFitError
-from .blocks import RegressorBlock
-from .local import (MODEL_KINDS, OUTPUT_CHANNELS, PhaseLocalModel, model_from_state, register_model,
+from geogait.models import blocks
+from geogait.models._local import LocalFitInfo, ModelFitError
+from geogait.models.blocks import RegressorBlock
+from geogait.models.local import (MODEL_KINDS, OUTPUT_CHANNELS, PhaseLocalModel, model_from_state, register_model,
                     register_output)
-from .quality import PhaseAverageModel, gamma_abs, gamma_delta, gamma_rms
-from .stokes import (ConnectionCoefficients, MetricCoefficients, StokesConnectionModel, StokesMetricModel,
+from geogait.models.quality import PhaseAverageModel, gamma_abs, gamma_delta, gamma_rms
+from geogait.models.stokes import (ConnectionCoefficients, MetricCoefficients, StokesConnectionModel, StokesMetricModel,
                      stokes_connection_blocks, stokes_metric_blocks)
-from .perturbed import PerturbedStokesModel, perturbed_stokes_blocks
-from .suds import (SUDS_OUTPUTS, SUDSCoefficients, SUDSModel, SudsTorques, fit_template, gamma_by_output,
+from geogait.models.perturbed import PerturbedStokesModel, perturbed_stokes_blocks
+from geogait.models.suds import (SUDS_OUTPUTS, SUDSCoefficients, SUDSModel, SudsTorques, fit_template, gamma_by_output,
                    gamma_split, general_first_order_blocks, general_second_order_blocks, linear_blocks, n_unknowns,
                    suds_blocks, suds_torques, suds_unknowns, true_affine_map)
-from .selection import ModelChoice, choose_model, cycles_from_phase, default_candidates, register_candidate
+from geogait.models.selection import ModelChoice, choose_model, cycles_from_phase, default_candidates, register_candidate
 
 __all__ = [
     "PhaseLocalModel", "RegressorBlock", "blocks", "StokesConnectionModel", "StokesMetricModel",

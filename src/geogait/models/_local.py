@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import GeogaitError
-from ..fourier import FourierSeries
-from ..lie import wrap_angle
+from geogait.errors import GeogaitError
+from geogait.phase.fourier import FourierSeries
+from geogait.lie.core import wrap_angle
 
 __all__ = ["ModelFitError", "LocalFitInfo", "neighbourhoods", "solve_local", "smooth_over_phase",
            "RANK_RTOL"]

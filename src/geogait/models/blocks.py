@@ -44,7 +44,7 @@ from typing import ClassVar, Sequence
 
 import numpy as np
 
-from ..errors import InputError, InputTypeError
+from geogait.errors import InputError, InputTypeError
 
 __all__ = [
     "LocalOffsets", "RegressorBlock", "Constant", "Delta", "DeltaDot", "DeltaDotDelta",

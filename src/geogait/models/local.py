@@ -23,14 +23,14 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import InputError, InputTypeError, NotFittedError
-from ..fileio import FileFormatError, state_array
-from ..fourier import FourierSeries
-from ..gait import phase_grid
-from ..groups import SE2, get_group
-from .blocks import LocalOffsets, RegressorBlock, block_from_dict
-from .quality import PhaseAverageModel
-from ._local import LocalFitInfo, ModelFitError, neighbourhoods, smooth_over_phase, solve_local
+from geogait.errors import InputError, InputTypeError, NotFittedError
+from geogait.data.fileio import FileFormatError, state_array
+from geogait.phase.fourier import FourierSeries
+from geogait.phase.gait import phase_grid
+from geogait.lie.groups import SE2, get_group
+from geogait.models.blocks import LocalOffsets, RegressorBlock, block_from_dict
+from geogait.models.quality import PhaseAverageModel
+from geogait.models._local import LocalFitInfo, ModelFitError, neighbourhoods, smooth_over_phase, solve_local
 
 __all__ = ["PhaseLocalModel", "OUTPUT_CHANNELS", "register_output", "MODEL_KINDS", "register_model",
            "model_from_state", "gait_acceleration", "check_covariances", "MAX_FOURIER_ORDER", "MAX_N_PHASES",
@@ -263,12 +263,12 @@ class PhaseLocalModel:
 
         ``rddot`` (T, n) is needed when a block uses accelerations. ``gait``
         has ``theta(phi)``, ``theta_dot(phi)``, ``covariance_at(phi)`` and
-        ``period`` (:class:`geogait.gait.GaitEstimate`). ``group`` is that of
+        ``period`` (:class:`geogait.phase.gait.GaitEstimate`). ``group`` is that of
         the trial's poses (stored as ``group_``; prediction of net motions
         composes on it). ``sample_weight`` (T,) >= 0 weights each sample's
         row in every local least-squares problem (samples of weight 0 are
         dropped; e.g. samples of earlier trials pooled by their distance to
-        this gait, :class:`geogait.optimize.GaitOptimizer`).
+        this gait, :class:`geogait.optimize.optimizer.GaitOptimizer`).
         """
         who = f"{type(self).__name__}.fit"
         phase, r, rdot, y, rddot = _check_arrays(who, phase, r, rdot, y, rddot)
@@ -458,7 +458,7 @@ class PhaseLocalModel:
             symmetric positive semi-definite (:func:`check_covariances`). The
             message names the entry (e.g. ``'fitted.coef_cov'``).
         """
-        from ..gait import GaitEstimate  # the gait estimate is part of a fitted model's state
+        from geogait.phase.gait import GaitEstimate  # the gait estimate is part of a fitted model's state
 
         what = f"{cls.__name__}.from_state"
         if not isinstance(state, dict) or state.get("kind") != cls.kind:
@@ -581,7 +581,7 @@ def _check_residual_variances(S, info: LocalFitInfo, what: str) -> None:
     ``N_m`` the samples of phase m. A residual covariance edited since (a
     variance raised, a matrix scaled) breaks that, by far more than the
     rounding :data:`COVARIANCE_RTOL` allows. Raises
-    :class:`~geogait.fileio.FileFormatError` naming ``fitted.resid_cov``.
+    :class:`~geogait.data.fileio.FileFormatError` naming ``fitted.resid_cov``.
     """
     N = info.n_samples.astype(float)[:, None]
     expected = N * info.residual_rms**2 / np.maximum(N - info.n_unknowns, 1.0)
@@ -700,9 +700,9 @@ def model_from_state(state: dict):
 
     Only registered kinds are built (:data:`MODEL_KINDS`); a state that does not
     fit its kind (missing or mistyped entries) raises
-    :class:`~geogait.fileio.FileFormatError` naming what is wrong.
+    :class:`~geogait.data.fileio.FileFormatError` naming what is wrong.
     """
-    from ..fileio import FileFormatError
+    from geogait.data.fileio import FileFormatError
 
     kind = state.get("kind") if isinstance(state, dict) else None
     if kind not in MODEL_KINDS:

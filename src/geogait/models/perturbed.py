@@ -36,9 +36,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .blocks import DeltaDDot, SymDeltaDotDeltaDot, sym_pairs
-from .local import PhaseLocalModel, register_model
-from .stokes import StokesConnectionModel, stokes_connection_blocks
+from geogait.models.blocks import DeltaDDot, SymDeltaDotDeltaDot, sym_pairs
+from geogait.models.local import PhaseLocalModel, register_model
+from geogait.models.stokes import StokesConnectionModel, stokes_connection_blocks
 
 __all__ = ["PerturbedStokesModel", "perturbed_stokes_blocks"]
 
@@ -55,7 +55,7 @@ class PerturbedStokesModel(StokesConnectionModel):
     Options as :class:`~geogait.models.StokesConnectionModel` (``quadratic``
     adds ``sym(delta (x) delta)`` to the Stokes part). Fitting and
     prediction need the shape accelerations (``rddot``; a
-    :class:`~geogait.trajectory.Trajectory` differentiates them).
+    :class:`~geogait.data.trajectory.Trajectory` differentiates them).
     """
 
     kind = "PerturbedStokesModel"

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError, NotFittedError
-from ..fourier import FourierSeries
-from ..fileio import state_array
+from geogait.errors import InputError, NotFittedError
+from geogait.phase.fourier import FourierSeries
+from geogait.data.fileio import state_array
 
 __all__ = ["gamma_abs", "gamma_rms", "gamma_delta", "PhaseAverageModel"]
 

@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.derivatives import connection_jacobian
+from geogait.models.derivatives import connection_jacobian
 
 __all__ = ["GroundTruthModel", "AnalyticTaylorModel", "TemplateModel", "connection_derivative"]
 
 
 def connection_derivative(system, r) -> np.ndarray:
     """dA[..., k, i, j] = d A^k_i / d r_j, shape (..., 3, n, n): complex step where the system allows,
-    else fourth-order central differences (:func:`geogait.geometry.derivatives.connection_jacobian`)."""
+    else fourth-order central differences (:func:`geogait.models.derivatives.connection_jacobian`)."""
     return connection_jacobian(system.connection, r)[1]
 
 

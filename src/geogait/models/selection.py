@@ -75,16 +75,16 @@ from typing import Callable, Mapping
 import numpy as np
 from scipy.linalg import lapack
 
-from ..errors import InputError, InputTypeError
-from ..fourier import FourierSeries
-from ..gait import phase_grid
-from ..groups import SE2
-from ..lie import wrap_angle
-from ._local import RANK_RTOL, ModelFitError, smooth_over_phase
-from .blocks import LocalOffsets
-from .local import PhaseLocalModel, gait_acceleration
-from .quality import PHASE_AVERAGE_ORDER, PhaseAverageModel, gamma_abs, gamma_rms
-from .stokes import StokesConnectionModel, StokesMetricModel
+from geogait.errors import InputError, InputTypeError
+from geogait.phase.fourier import FourierSeries
+from geogait.phase.gait import phase_grid
+from geogait.lie.groups import SE2
+from geogait.lie.core import wrap_angle
+from geogait.models._local import RANK_RTOL, ModelFitError, smooth_over_phase
+from geogait.models.blocks import LocalOffsets
+from geogait.models.local import PhaseLocalModel, gait_acceleration
+from geogait.models.quality import PHASE_AVERAGE_ORDER, PhaseAverageModel, gamma_abs, gamma_rms
+from geogait.models.stokes import StokesConnectionModel, StokesMetricModel
 
 __all__ = ["ModelChoice", "choose_model", "default_candidates", "register_candidate", "cycles_from_phase",
            "candidate_size", "one_standard_error_choice", "CANDIDATE_FACTORIES", "FAST_PATH_TYPES", "CRITERIA",

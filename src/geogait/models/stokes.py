@@ -2,10 +2,10 @@
 
 Both are :class:`~geogait.models.PhaseLocalModel` block lists
 (:mod:`geogait.models.blocks`), fitted from one or more noisy cycles of a gait: a
-:class:`~geogait.trajectory.Trajectory` (shapes, their velocities, body
+:class:`~geogait.data.trajectory.Trajectory` (shapes, their velocities, body
 velocities and, for the metric, a cost-rate channel), a phase for every
 sample, and the gait estimate ``theta(phi)`` with its time derivative and
-offset covariance ``C(phi)`` (:class:`geogait.gait.GaitEstimate`, or any
+offset covariance ``C(phi)`` (:class:`geogait.phase.gait.GaitEstimate`, or any
 object with ``theta(phi)``, ``theta_dot(phi)`` and ``covariance_at(phi)``).
 
 Connection (eqs. 2.12–2.13). At phase ``phi_m`` with ``theta_m``,
@@ -56,11 +56,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, InputTypeError
+from geogait.errors import InputError, InputTypeError
 
-from .blocks import (Constant, Delta, DeltaDot, DeltaDotDelta, RecentredVelocityQuadratic,
+from geogait.models.blocks import (Constant, Delta, DeltaDot, DeltaDotDelta, RecentredVelocityQuadratic,
                      RecentredVelocityQuadraticDelta, SymDeltaDelta, sym_pairs)
-from .local import PhaseLocalModel, register_model
+from geogait.models.local import PhaseLocalModel, register_model
 
 __all__ = ["StokesConnectionModel", "StokesMetricModel", "ConnectionCoefficients", "MetricCoefficients",
            "stokes_connection_blocks", "stokes_metric_blocks", "QUADRATIC_MAX_SHAPE_DIM", "METRIC_DERIVATIVE_MAX_SHAPE_DIM"]

@@ -67,10 +67,10 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import InputError, InputTypeError
-from .blocks import Constant, Delta, DeltaDot, DeltaDotDelta, RegressorBlock, SymDeltaDelta, SymDeltaDotDeltaDot
-from .local import PhaseLocalModel, register_model
-from .quality import PhaseAverageModel, gamma_abs
+from geogait.errors import InputError, InputTypeError
+from geogait.models.blocks import Constant, Delta, DeltaDot, DeltaDotDelta, RegressorBlock, SymDeltaDelta, SymDeltaDotDeltaDot
+from geogait.models.local import PhaseLocalModel, register_model
+from geogait.models.quality import PhaseAverageModel, gamma_abs
 
 __all__ = [
     "SUDSModel", "SUDSCoefficients", "suds_blocks", "linear_blocks", "general_first_order_blocks",
@@ -348,7 +348,7 @@ class SUDSModel(PhaseLocalModel):
 
 def _output_parts(outputs, trajectory):
     """Values (T, k) of each named output channel of a trajectory, in order."""
-    from .local import OUTPUT_CHANNELS
+    from geogait.models.local import OUTPUT_CHANNELS
 
     parts = {}
     for name in outputs:
@@ -481,7 +481,7 @@ def suds_torques(plant, r, rdot=None) -> SudsTorques:
     """Joint torques (eqs. 4.3, 4.8, 4.15) of a :class:`~geogait.systems.PassiveJointPlant` with known metric.
 
     ``r`` and ``rdot`` (..., n) are shapes and shape velocities, or pass a
-    :class:`~geogait.trajectory.Trajectory` as ``r`` (its ``r`` and ``rdot``).
+    :class:`~geogait.data.trajectory.Trajectory` as ``r`` (its ``r`` and ``rdot``).
     For reference: the estimator never needs the metric.
     """
     system, u = _plant_parts(plant, "suds_torques")

@@ -7,19 +7,19 @@ These exist to *produce* trajectories (and, in comparison code, ground truth);
 the estimation side of geogait never imports them.
 """
 
-from .base import LinkedDragSwimmer, StokesianSystem
-from .branches import Branch, TreeBranchRobot
-from .driver import DriverRecord, NoisyGaitDriver, noisy_setpoints
-from .locked import LockedJointSystem
-from .novel import ThreeBranchSwimmer, TwoSliderSwimmer
-from .paddle import PaddleBoat
-from .paddle_inertial import InertialPaddleBoat
-from .plants import (InertialPlant, KinematicPlant, PassiveJointPlant, Plant, PlantError, PlantRecord,
+from geogait.systems.base import LinkedDragSwimmer, StokesianSystem
+from geogait.systems.branches import Branch, TreeBranchRobot
+from geogait.systems.driver import DriverRecord, NoisyGaitDriver, noisy_setpoints
+from geogait.systems.locked import LockedJointSystem
+from geogait.systems.novel import ThreeBranchSwimmer, TwoSliderSwimmer
+from geogait.systems.paddle import PaddleBoat
+from geogait.systems.paddle_inertial import InertialPaddleBoat
+from geogait.systems.plants import (InertialPlant, KinematicPlant, PassiveJointPlant, Plant, PlantError, PlantRecord,
                      ServoPlant)
-from .purcell import PurcellSwimmer
-from .reference_gaits import purcell_x_extremal_gait, reciprocal_gait, serpenoid_gait
-from .suds import SUDS_SYSTEMS, LinearPassiveSwimmer, PushmepullyouSwimmer, SudsCase
-from .simulate import CycleMotion, Simulation, chord_steps, cycle_motion, gait_motion, poses_from_steps, simulate
+from geogait.systems.purcell import PurcellSwimmer
+from geogait.systems.reference_gaits import purcell_x_extremal_gait, reciprocal_gait, serpenoid_gait
+from geogait.systems.suds import SUDS_SYSTEMS, LinearPassiveSwimmer, PushmepullyouSwimmer, SudsCase
+from geogait.systems.simulate import CycleMotion, Simulation, chord_steps, cycle_motion, gait_motion, poses_from_steps, simulate
 
 __all__ = [
     "StokesianSystem", "LinkedDragSwimmer", "PurcellSwimmer", "TwoSliderSwimmer",

@@ -26,7 +26,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from ..groups import SE2, LieGroup
+from geogait.lie.groups import SE2, LieGroup
 
 __all__ = ["StokesianSystem", "LinkedDragSwimmer", "check_shapes"]
 

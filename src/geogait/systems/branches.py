@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import LinkedDragSwimmer, check_shapes
+from geogait.systems.base import LinkedDragSwimmer, check_shapes
 
 __all__ = ["Branch", "TreeBranchRobot"]
 

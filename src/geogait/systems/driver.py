@@ -57,7 +57,7 @@ class NoisyGaitDriver:
     ----------
     reference : callable
         ``reference(phi)`` maps phases (...) in radians to shapes (..., n);
-        a :class:`geogait.fourier.FourierSeries` works.
+        a :class:`geogait.phase.fourier.FourierSeries` works.
     alpha : float
         Attraction rate of ``delta`` back to the gait (thesis: 0.05), 1/time.
     eta : float

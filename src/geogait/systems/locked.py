@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import StokesianSystem, check_shapes
+from geogait.systems.base import StokesianSystem, check_shapes
 
 __all__ = ["LockedJointSystem"]
 

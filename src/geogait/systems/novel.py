@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import LinkedDragSwimmer, StokesianSystem, check_shapes
+from geogait.systems.base import LinkedDragSwimmer, StokesianSystem, check_shapes
 
 __all__ = ["TwoSliderSwimmer", "ThreeBranchSwimmer"]
 

@@ -11,7 +11,7 @@ import numbers
 
 import numpy as np
 
-from .base import LinkedDragSwimmer, check_shapes
+from geogait.systems.base import LinkedDragSwimmer, check_shapes
 
 __all__ = ["PaddleBoat", "PADDLE_DRAG_RATIO", "PADDLE_BODY_LENGTH", "PADDLE_LENGTH",
            "PADDLE_DRAG_COEFFICIENT"]

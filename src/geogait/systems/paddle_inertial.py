@@ -57,10 +57,10 @@ import math
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..groups import SE2
-from .paddle import PaddleBoat
-from .plants import Plant, PlantError, PlantRecord
-from .simulate import poses_from_steps
+from geogait.lie.groups import SE2
+from geogait.systems.paddle import PaddleBoat
+from geogait.systems.plants import Plant, PlantError, PlantRecord
+from geogait.systems.simulate import poses_from_steps
 
 __all__ = ["InertialPaddleBoat", "PADDLE_INERTIA", "INERTIAL_SUBSTEPS"]
 
@@ -213,7 +213,7 @@ class InertialPaddleBoat(Plant):
 
     def first_order_correction(self, r, rdot, rddot) -> np.ndarray:
         """``xi_1 = Q(r)(rdot, rdot) + P(r) rddot`` (..., 3): the slow manifold ``xi = A rdot + epsilon xi_1 + O(eps^2)``."""
-        from ..geometry.derivatives import connection_jacobian  # geometry imports systems: resolved at call time
+        from geogait.models.derivatives import connection_jacobian  # geometry imports systems: resolved at call time
 
         r, rdot, rddot = (np.asarray(v, dtype=float) for v in (r, rdot, rddot))
         K, _ = self._resistance(r)

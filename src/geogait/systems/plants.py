@@ -6,7 +6,7 @@ a :class:`Plant` turns them into what the robot executes: the full shape
 ``r`` (actuated and passive joints), the body's poses ``g`` and a cost rate.
 Splitting the plant from the driver lets a study change the physics (passive
 joints, inertia, a servo's lag) without touching the driver, the estimator or
-the optimizer, which only see the recorded :class:`~geogait.trajectory.Trajectory`.
+the optimizer, which only see the recorded :class:`~geogait.data.trajectory.Trajectory`.
 
 Every plant answers one method, :meth:`Plant.run`, with a :class:`PlantRecord`
 (a frozen dataclass). A new plant subclasses :class:`Plant` and implements
@@ -44,11 +44,11 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 from scipy.signal import lfilter
 
-from ..errors import GeogaitError
-from ..groups import SE2, LieGroup, get_group
-from ..trajectory import Trajectory, TrajectoryError, check_uniform_step, differentiate, joint_mask
-from .base import StokesianSystem
-from .simulate import chord_steps, poses_from_steps, simulate
+from geogait.errors import GeogaitError
+from geogait.lie.groups import SE2, LieGroup, get_group
+from geogait.data.trajectory import Trajectory, TrajectoryError, check_uniform_step, differentiate, joint_mask
+from geogait.systems.base import StokesianSystem
+from geogait.systems.simulate import chord_steps, poses_from_steps, simulate
 
 __all__ = [
     "Plant", "PlantRecord", "PlantError", "KinematicPlant", "PassiveJointPlant", "InertialPlant",
@@ -407,10 +407,10 @@ class PassiveJointPlant(Plant):
         the cycle's duration (the passive response is not rate independent).
         The passive balance ``rdot_p = passive_rate(r, rdot_u)`` becomes
         ``dr_p/dphi = passive_rate / omega``, ``omega = 2 pi / period``, solved
-        periodically by the trapezoid rule (:func:`geogait.periodic.periodic_response`).
+        periodically by the trapezoid rule (:func:`geogait.phase.periodic.periodic_response`).
         Returns the full shapes and shape velocities ``(r, rdot)``, each (..., N, n).
         """
-        from ..periodic import periodic_response
+        from geogait.phase.periodic import periodic_response
 
         who = "PassiveJointPlant.periodic_response"
         u, du = np.asarray(u, dtype=float), np.asarray(du, dtype=float)

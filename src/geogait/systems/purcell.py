@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import LinkedDragSwimmer
+from geogait.systems.base import LinkedDragSwimmer
 
 __all__ = ["PurcellSwimmer"]
 

@@ -1,6 +1,6 @@
 """Reference gaits used by the demo, the tests and the reproductions.
 
-All are :class:`~geogait.fourier.FourierSeries` of phase in radians, in the
+All are :class:`~geogait.phase.fourier.FourierSeries` of phase in radians, in the
 DESIGN.md conventions (shape = relative joint angles, body frame at the middle
 link or joint).
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fourier import FourierSeries
+from geogait.phase.fourier import FourierSeries
 
 __all__ = ["purcell_x_extremal_gait", "serpenoid_gait", "reciprocal_gait"]
 

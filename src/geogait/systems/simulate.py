@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..groups import SE2, LieGroup, get_group
-from ..lie import se2_cumprod, se2_exp, se2_product
-from ..trajectory import Trajectory, differentiate
-from .base import StokesianSystem, check_shapes
+from geogait.lie.groups import SE2, LieGroup, get_group
+from geogait.lie.core import se2_cumprod, se2_exp, se2_product
+from geogait.data.trajectory import Trajectory, differentiate
+from geogait.systems.base import StokesianSystem, check_shapes
 
 __all__ = ["Simulation", "simulate", "CycleMotion", "cycle_motion", "gait_motion", "chord_steps",
            "poses_from_steps"]
@@ -72,9 +72,9 @@ def poses_from_steps(steps, g0=None, *, group: LieGroup | str | dict = SE2) -> n
 
     Exact group reconstruction of a path whose body displacement over step
     ``k`` is ``s_k`` (DESIGN.md §2: the product of exponentials, never the sum
-    of velocities). ``group`` is a :mod:`geogait.groups` Lie group (or
-    anything :func:`~geogait.groups.get_group` accepts); SE(2) uses
-    :func:`geogait.lie.se2_cumprod` (closed form, no loop).
+    of velocities). ``group`` is a :mod:`geogait.lie.groups` Lie group (or
+    anything :func:`~geogait.lie.groups.get_group` accepts); SE(2) uses
+    :func:`geogait.lie.core.se2_cumprod` (closed form, no loop).
     ``g0`` defaults to the identity. Returns (T, *pose_shape).
     """
     steps = np.asarray(steps, dtype=float)

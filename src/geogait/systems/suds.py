@@ -162,10 +162,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..groups import R1, LieGroup
-from .base import StokesianSystem, check_shapes
-from .plants import PassiveJointPlant
-from .purcell import PurcellSwimmer
+from geogait.lie.groups import R1, LieGroup
+from geogait.systems.base import StokesianSystem, check_shapes
+from geogait.systems.plants import PassiveJointPlant
+from geogait.systems.purcell import PurcellSwimmer
 
 __all__ = [
     "LinearPassiveSwimmer", "PushmepullyouSwimmer", "SudsCase", "SUDS_SYSTEMS",

@@ -1,0 +1,86 @@
+"""Digests of every thesis reproduction at quick size, to show a refactoring changed no number.
+
+Runs each experiment of :data:`geogait.experiments.EXPERIMENTS` at ``size="quick"``
+with a fixed seed, reads the JSON it writes (its figures and optimiser
+histories), drops the wall-clock fields, and prints one SHA-256 per
+experiment of the remaining numbers written with ``repr`` (so a change in the
+last bit shows). Run it before and after a change and compare the JSON files::
+
+    python benchmarks/experiment_digests.py --out before.json
+    python benchmarks/experiment_digests.py --out after.json --compare before.json
+
+Experiments whose optional extra is missing (MuJoCo) are recorded as skipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+#: JSON keys that hold wall-clock measurements or machine facts, not results of the method.
+CLOCK_KEYS = ("seconds", "time", "elapsed", "wall", "duration", "per_s", "machine", "cpu", "threads", "version")
+
+
+def _strip(value):
+    """The JSON value without wall-clock keys; floats as their exact ``repr``."""
+    if isinstance(value, dict):
+        return {k: _strip(v) for k, v in sorted(value.items())
+                if not any(c in k.lower() for c in CLOCK_KEYS)}
+    if isinstance(value, list):
+        return [_strip(v) for v in value]
+    if isinstance(value, float):
+        return repr(value)
+    return value
+
+
+def digest(name: str, seed: int) -> dict:
+    """Run experiment ``name`` at quick size and return its digest record."""
+    from geogait.experiments import run_experiment
+
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        try:
+            run_experiment(name, "quick", out_dir=tmp, seed=seed)
+        except ImportError as exc:  # an optional extra is absent
+            return {"skipped": str(exc)}
+        seconds = time.perf_counter() - start
+        written = sorted(Path(tmp).rglob("*.json"))
+        payload = {p.name: _strip(json.loads(p.read_text())) for p in written}
+    text = json.dumps(payload, sort_keys=True)
+    return {"sha256": hashlib.sha256(text.encode()).hexdigest(), "files": sorted(payload),
+            "seconds": round(seconds, 2), "numbers": payload}
+
+
+def main(argv=None) -> int:
+    from geogait.experiments import EXPERIMENTS
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="benchmarks/results/experiment_digests.json")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--only", nargs="*", default=None, help="experiment names (default: all)")
+    parser.add_argument("--compare", default=None, help="an earlier output to compare digests with")
+    args = parser.parse_args(argv)
+    names = args.only or list(EXPERIMENTS)
+    records = {}
+    for name in names:
+        records[name] = digest(name, args.seed)
+        rec = records[name]
+        print(f"{name:16s} {rec.get('sha256', 'skipped: ' + rec.get('skipped', ''))[:64]} "
+              f"{rec.get('seconds', '')}", flush=True)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps({"seed": args.seed, "experiments": records}, indent=1))
+    if args.compare:
+        before = json.loads(Path(args.compare).read_text())["experiments"]
+        changed = [n for n in names if n in before and before[n].get("sha256") != records[n].get("sha256")]
+        print(f"{len(names) - len(changed)} of {len(names)} identical; changed: {changed or 'none'}")
+        return 1 if changed else 0
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

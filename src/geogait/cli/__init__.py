@@ -1,0 +1,5 @@
+"""The ``geogait`` command line."""
+
+from geogait.cli.app import main
+
+__all__ = ["main"]

@@ -1,0 +1,1 @@
+"""Trial sources: where the optimiser's trials come from (a simulator, recorded files, MuJoCo, a robot)."""

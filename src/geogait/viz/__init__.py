@@ -1,0 +1,1 @@
+"""Figures: the plotting style and the report of an optimisation run."""
