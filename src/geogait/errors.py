@@ -9,7 +9,7 @@ DESIGN.md §4).
 
 from __future__ import annotations
 
-__all__ = ["GeogaitError", "NotFittedError", "InputError", "InputTypeError"]
+__all__ = ["GeogaitError", "NotFittedError", "InputError", "InputTypeError", "UnknownOptionError", "refuse_unknown"]
 
 
 class GeogaitError(Exception):
@@ -30,3 +30,38 @@ class InputError(GeogaitError, ValueError):
 
 class InputTypeError(GeogaitError, TypeError):
     """An argument of the wrong type given to geogait."""
+
+
+class UnknownOptionError(GeogaitError, TypeError):
+    """A keyword argument or option name that the callable does not take (a misspelling, usually)."""
+
+
+def refuse_unknown(where: str, given, allowed) -> None:
+    """Raise :class:`UnknownOptionError` if ``given`` holds a name not in ``allowed``.
+
+    Parameters
+    ----------
+    where : str
+        The callable or option bag, for the message (``"NoisyGaitDriver"``).
+    given : iterable of str
+        The names the caller passed.
+    allowed : iterable of str
+        The names ``where`` takes.
+
+    Raises
+    ------
+    UnknownOptionError
+        Naming the unknown names, the closest known name of each, and every allowed name.
+    """
+    import difflib
+
+    allowed = sorted(allowed)
+    unknown = [name for name in given if name not in allowed]
+    if not unknown:
+        return
+    hints = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, allowed, n=1)
+        hints.append(f"{name!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+    raise UnknownOptionError(f"{where}: unknown option{'s' if len(unknown) > 1 else ''} {', '.join(hints)}; "
+                             f"it takes {', '.join(allowed) or 'no options'}")
