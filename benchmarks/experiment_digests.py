@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import re
 import sys
 import tempfile
 import time
@@ -26,8 +27,12 @@ from pathlib import Path
 CLOCK_KEYS = ("seconds", "time", "elapsed", "wall", "duration", "per_s", "machine", "cpu", "threads", "version")
 
 
+#: Output folders (temporary directories) written into an experiment's JSON: replaced by ``<out>``.
+OUT_DIR = re.compile(re.escape(tempfile.gettempdir()) + r"/[^/\"]+")
+
+
 def _strip(value):
-    """The JSON value without wall-clock keys; floats as their exact ``repr``."""
+    """The JSON value without wall-clock keys or output folders; floats as their exact ``repr``."""
     if isinstance(value, dict):
         return {k: _strip(v) for k, v in sorted(value.items())
                 if not any(c in k.lower() for c in CLOCK_KEYS)}
@@ -35,7 +40,13 @@ def _strip(value):
         return [_strip(v) for v in value]
     if isinstance(value, float):
         return repr(value)
+    if isinstance(value, str):
+        return OUT_DIR.sub("<out>", value)
     return value
+
+
+def _sha(payload) -> str:
+    return hashlib.sha256(json.dumps(_strip(payload), sort_keys=True).encode()).hexdigest()
 
 
 def digest(name: str, seed: int) -> dict:
@@ -51,8 +62,7 @@ def digest(name: str, seed: int) -> dict:
         seconds = time.perf_counter() - start
         written = sorted(Path(tmp).rglob("*.json"))
         payload = {p.name: _strip(json.loads(p.read_text())) for p in written}
-    text = json.dumps(payload, sort_keys=True)
-    return {"sha256": hashlib.sha256(text.encode()).hexdigest(), "files": sorted(payload),
+    return {"sha256": _sha(payload), "files": sorted(payload),
             "seconds": round(seconds, 2), "numbers": payload}
 
 
@@ -76,7 +86,9 @@ def main(argv=None) -> int:
     Path(args.out).write_text(json.dumps({"seed": args.seed, "experiments": records}, indent=1))
     if args.compare:
         before = json.loads(Path(args.compare).read_text())["experiments"]
-        changed = [n for n in names if n in before and before[n].get("sha256") != records[n].get("sha256")]
+        # digests recomputed from the stored numbers, so an older file's normalisation does not matter
+        changed = [n for n in names if n in before and "numbers" in before[n]
+                   and _sha(before[n]["numbers"]) != records[n]["sha256"]]
         print(f"{len(names) - len(changed)} of {len(names)} identical; changed: {changed or 'none'}")
         return 1 if changed else 0
     return 0

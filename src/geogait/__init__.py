@@ -16,6 +16,10 @@ and the :class:`GaitOptimizer` that climbs it. Simulators live in
 
 import importlib
 
+from geogait import _moved
+
+_moved.install()  # old module paths (before the subpackages) keep working, with a DeprecationWarning
+
 __version__ = "0.1.0"
 
 #: Where each name re-exported here lives. The package root imports nothing until a name is used,

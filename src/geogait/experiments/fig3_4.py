@@ -263,7 +263,14 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
         figures[name]["forward_backward_error"] = float(np.abs(
             se2_compose(np.asarray(figures[name]["nets"]), back[name])).max())
     figures["h_k_non_increasing"] = bool(all(np.all(np.diff(figures[n]["h_k"]) <= 1e-12) for n in systems))
-    figures["notes"] = [
+    figures["notes"] = _notes(ts, tb, k, h_identity, theta_floor)
+    fig = _plot(figures, reaches, goals, k, h_identity, theta_floor)
+    return write_outputs(NAME, figures, fig, out_dir, started=started)
+
+
+def _notes(ts: dict, tb: dict, k: int, h_identity: float, theta_floor: float) -> list[str]:
+    """The findings the figure shows, in words (two-slider ``ts``, three-branch ``tb``)."""
+    return [
         f"two-slider: the quarter-disc gaits (radii {list(RADII)}) net rotations "
         f"{', '.join(f'{t:.1e}' for t in ts['nets'][:, 2])} rad per cycle, i.e. none (eq. 3.3 as printed; "
         "see fig3_3), contradicting §3.4.2.1's 'the larger the radius, the greater the turn'.",
@@ -283,6 +290,9 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
         "poses, so the grid weights 25 poses twice.",
     ]
 
+
+def _plot(figures: dict, reaches: dict, goals, k: int, h_identity: float, theta_floor: float):
+    """The three panels: both swimmers' reach and their h_k against k."""
     fig, axes = new_figure(1, 3, figsize=(18, 6.2))
     _plot_reach(axes[0], f"two-slider swimmer (quarter-disc gaits, rho = {', '.join(map(str, RADII))}):\n"
                 f"words of 1..{k} cycles, (x, y) end points; all reach theta = 0",
@@ -308,4 +318,4 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(0.0, 0.1))
     fig.tight_layout()
-    return write_outputs(NAME, figures, fig, out_dir, started=started)
+    return fig
