@@ -10,6 +10,12 @@ last bit shows). Run it before and after a change and compare the JSON files::
     python benchmarks/experiment_digests.py --out after.json --compare before.json
 
 Experiments whose optional extra is missing (MuJoCo) are recorded as skipped.
+
+``--legacy-periodogram`` puts back the Phaser's hand-written Hann periodogram of
+before issue 26 (``|rfft((z - mean) * hanning)|^2``) in place of
+``scipy.signal.periodogram``: the two differ in the last bits, which the
+seeded optimisers amplify, so the digests of a refactoring are compared with
+the old formula and the periodogram's own effect is measured apart.
 """
 
 from __future__ import annotations
@@ -66,6 +72,20 @@ def digest(name: str, seed: int) -> dict:
             "seconds": round(seconds, 2), "numbers": payload}
 
 
+def _legacy_periodogram(z):
+    """The Phaser's periodogram before issue 26: ``|rfft((z - mean) * hanning)|^2``, unscaled."""
+    import numpy as np
+
+    window = np.hanning(z.shape[0])[:, None]
+    return np.abs(np.fft.rfft((z - z.mean(axis=0)) * window, axis=0)) ** 2
+
+
+def _use_legacy_periodogram() -> None:
+    import geogait.phase.spectrum as spectrum
+
+    spectrum._periodogram = _legacy_periodogram  # the Phaser's steps look the name up at call time
+
+
 def main(argv=None) -> int:
     from geogait.experiments import EXPERIMENTS
 
@@ -74,7 +94,11 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--only", nargs="*", default=None, help="experiment names (default: all)")
     parser.add_argument("--compare", default=None, help="an earlier output to compare digests with")
+    parser.add_argument("--legacy-periodogram", action="store_true",
+                        help="the Phaser's periodogram of before issue 26 instead of scipy's")
     args = parser.parse_args(argv)
+    if args.legacy_periodogram:
+        _use_legacy_periodogram()
     names = args.only or list(EXPERIMENTS)
     records = {}
     for name in names:

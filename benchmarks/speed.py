@@ -12,7 +12,7 @@ simulate
     (``SimulatedTrialSource(...).run(gait, 30, rng)``). Robot time on a robot.
 phase
     Phaser fit on the oscillating channels and the phase of every sample
-    (what :func:`geogait.models.fitting.fit_models` does first, via ``_fit_phaser``).
+    (what :func:`geogait.models.fitting.fit_models` does first, via :func:`geogait.phase.choice.phaser_candidates`).
     The whole ``fit_models`` call is timed too (``fit_models_whole`` in the
     JSON, printed beside ``phase + fit``) as a check that the two pieces
     cover it.
@@ -62,7 +62,8 @@ from geogait.models import PhaseAverageModel, StokesConnectionModel, StokesMetri
 from geogait.optimize.objectives import Efficiency
 from geogait.optimize.optimizer import ModelObjective, finite_difference_gradient, mahalanobis_step
 from geogait.optimize.parametrize import EllipseBumps
-from geogait.models.fitting import FittedModels, _fit_phaser, fit_models
+from geogait.models.fitting import FittedModels, fit_models
+from geogait.phase.choice import phaser_candidates
 from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import PurcellSwimmer
 
@@ -89,8 +90,8 @@ def start_params(par: EllipseBumps, seed: int = SEED) -> np.ndarray:
 
 def phase_stage(trajectory):
     """Phaser fit + phase of the training samples, as fit_models does it."""
-    phaser, channels = _fit_phaser(trajectory.r, None)
-    return phaser, channels, np.asarray(phaser.phase(trajectory.r[:, channels]))
+    phaser, channels, phases = next(iter(phaser_candidates(trajectory.r)))  # the first candidate fit_models tries
+    return phaser, channels, np.asarray(phases[0])
 
 
 def fit_stage(trajectory, phaser, channels, phase) -> FittedModels:

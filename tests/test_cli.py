@@ -228,6 +228,31 @@ def test_proposed_gait_is_better_on_the_true_swimmer(tmp_path):
 
 
 @pytest.mark.slow
+def test_python_propose_on_the_trajectory_gives_the_table_of_the_cli(tmp_path):
+    """``geogait.optimize.propose.propose`` on the in-memory trajectory of a CSV gives the very table, gait and
+    limits that ``geogait propose`` writes for that CSV (one path for both), to the last bit."""
+    from geogait.optimize.parametrize import EllipseBumps
+    from geogait.optimize.propose import propose
+
+    trial = tmp_path / "trial.csv"
+    assert main(["simulate", "--out", str(trial), "--cycles", "20", "--seed", "4", "--quiet"]) == 0
+    assert main(["propose", str(trial), "--out", str(tmp_path / "n"), "--quiet"]) == 0
+    spec = json.loads((tmp_path / "n" / "params.json").read_text())
+    with open(tmp_path / "n" / "setpoints.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    table = np.array(rows[1:], dtype=float)  # written in their shortest exact form: read back exactly
+    traj = load_trial(trial)
+    nxt = propose(traj, EllipseBumps(traj.shape_dim, 30), "straight", limits="trial")
+    np.testing.assert_array_equal(table[:, 0], nxt.times)
+    np.testing.assert_array_equal(table[:, 1:], nxt.setpoints)
+    np.testing.assert_array_equal(np.asarray(spec["params"]), nxt.params)
+    for key in ("lower", "upper", "max_rate"):
+        np.testing.assert_array_equal(np.asarray(spec["limits"][key]), np.asarray(nxt.details["limits"][key]))
+    assert spec["limits"]["clamped_setpoints"] == nxt.details["limits"]["clamped_setpoints"]
+    assert spec["predicted_next"] == nxt.predicted and spec["table"] == nxt.details["table"]
+
+
+@pytest.mark.slow
 def test_optimize_resume_equals_uninterrupted(tmp_path):
     common = ["optimize", "--cycles", "12", "--seed", "5", "--quiet", "--bumps", "6"]
     a, b = tmp_path / "a", tmp_path / "b"

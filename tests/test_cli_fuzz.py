@@ -50,7 +50,7 @@ def test_an_internal_error_is_not_a_clean_exit(base_csv, monkeypatch):
     def broken(args):
         raise KeyError("x" * 1000)  # an unexpected exception, with a long message
 
-    monkeypatch.setattr(cli, "cmd_fit", broken)
+    monkeypatch.setattr(cli.fit, "cmd_fit", broken)
     with tempfile.TemporaryDirectory() as d:
         res = run_cli_case(base_csv, d)
     assert res["fit"]["exit"] == 1 and res["fit"]["internal"], res["fit"]
@@ -67,6 +67,7 @@ def test_the_clean_file_fits_and_proposes(base_csv):
     assert res["fit"]["exit"] == 0 and res["propose"]["exit"] == 0, res
 
 
+@pytest.mark.fuzz
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(MUTATIONS))
 def test_every_mutation_alone(base_csv, name):
@@ -77,6 +78,7 @@ def test_every_mutation_alone(base_csv, name):
         _assert_clean(r, (name, cmd, r))
 
 
+@pytest.mark.fuzz
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2**32 - 1))
 @pytest.mark.slow
@@ -84,6 +86,7 @@ def test_mutated_files_end_cleanly(base_csv, seed):
     _check(base_csv, seed)
 
 
+@pytest.mark.fuzz
 @pytest.mark.slow
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2**32 - 1))

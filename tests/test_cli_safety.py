@@ -145,7 +145,9 @@ def test_a_table_that_never_settles_is_refused(trial, tmp_path, capsys, monkeypa
     raw = np.linspace(0.0, 1.0, 20)[:, None]  # a ramp 10 times faster than the rate limit: settles slowly
     with pytest.raises(InputError, match="cannot be made safe to repeat.*joint 0"):
         cli._periodic_clamp(raw, 1.0, JointLimits(lower=-2.0, upper=2.0, max_rate=0.005))
-    monkeypatch.setattr(cli, "PERIODIC_CLAMP_COPIES", 1)  # only the one-pass clamp, which is not periodic here
+    import geogait.sources.hardware.setpoints as setpoints  # the clamp geogait.propose (and so the CLI) uses
+
+    monkeypatch.setattr(setpoints, "PERIODIC_CLAMP_COPIES", 1)  # only the one-pass clamp, which is not periodic here
     out = tmp_path / "never"
     assert main(["propose", str(trial), "--out", str(out), "--quiet", "--rate", str(WRAP_RATE),
                  "--max-rate", str(WRAP_MAX_RATE)]) == 2
@@ -308,7 +310,7 @@ def test_an_objective_returning_nan_is_reported_as_such(trial, tmp_path, capsys,
         def __call__(self, net, length):
             return np.full(np.shape(length), np.nan)
 
-    monkeypatch.setattr(cli, "make_objective", lambda name: NanObjective())
+    monkeypatch.setattr(cli.propose, "make_objective", lambda name: NanObjective())
     assert main(["propose", str(trial), "--objective", "forward", "--out", str(tmp_path / "n"), "--quiet"]) == 1
     err = capsys.readouterr().err
     assert "nan" in err.lower() and "objective" in err and "parameters contain NaN" not in err
@@ -400,62 +402,73 @@ def test_damaged_or_crafted_checkpoints_are_bad_input_naming_the_file(optimize_r
         assert "internal error" not in err, (name, err)
 
 
-def _live_process():
-    """A process that runs until its stdin is closed (its pid is alive meanwhile)."""
-    return subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+def _lock_holder(folder):
+    """A child process that holds ``folder``'s output lock (through :func:`output_lock`) until its stdin is
+    closed; returns once the child says it holds it."""
+    code = ("import sys; from geogait.cli.output import output_lock\n"
+            f"with output_lock({str(folder)!r}, note=lambda m: None):\n"
+            "    print('held', flush=True); sys.stdin.read()\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    holder = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+    ready, _, _ = select.select([holder.stdout], [], [], HANG_GUARD_S)
+    assert ready and holder.stdout.readline() == b"held\n"
+    return holder
 
 
 def test_a_second_writer_on_one_output_folder_is_refused(trial, tmp_path, capsys):
+    """Another process holding the folder's OS lock (a real geogait lock, not a file that says so) refuses this run,
+    naming its pid; its lock file is left alone; once it ends, the folder is free again."""
     out = tmp_path / "next"
-    out.mkdir()
-    holder = _live_process()
+    holder = _lock_holder(out)
     try:
-        (out / LOCK_FILE_NAME).write_text(f"{holder.pid} {__import__('socket').gethostname()}\n")
         assert main(["propose", str(trial), "--out", str(out), "--quiet"]) == 2
         err = capsys.readouterr().err
         assert str(holder.pid) in err and LOCK_FILE_NAME in err
         assert not (out / "setpoints.csv").exists()
-        assert (out / LOCK_FILE_NAME).exists()  # the other run's lock is left alone
+        assert (out / LOCK_FILE_NAME).read_text().split()[0] == str(holder.pid)  # the other run's lock is left alone
     finally:
         holder.stdin.close()
         holder.wait(timeout=HANG_GUARD_S)
+    assert holder.returncode == 0
+    with output_lock(out, note=lambda m: pytest.fail(m)):  # released on a normal exit: no note, not refused
+        pass
 
 
-def test_a_stale_lock_is_taken_over_with_a_note_and_released(tmp_path):
-    dead = subprocess.Popen([sys.executable, "-c", "pass"])
-    dead.wait(timeout=HANG_GUARD_S)
-    (tmp_path / LOCK_FILE_NAME).write_text(f"{dead.pid}\n")
+def test_a_lock_of_a_killed_run_does_not_block_the_next(tmp_path):
+    """A run killed with SIGKILL (no cleanup at all) leaves its lock file; the OS lock died with the process, so the
+    next run takes the folder with a note naming the dead process, and removes the file when it is done."""
+    holder = _lock_holder(tmp_path)
+    holder.kill()
+    holder.wait(timeout=HANG_GUARD_S)
+    assert (tmp_path / LOCK_FILE_NAME).read_text().split()[0] == str(holder.pid)  # left behind
     notes = []
     with output_lock(tmp_path, note=notes.append) as lock:
         assert lock.read_text().split()[0] == str(os.getpid())
-        assert notes and str(dead.pid) in notes[0]
-        with pytest.raises(OutputLocked):  # held: a second writer in the same folder is refused
-            holder = _live_process()
-            try:
-                lock.write_text(f"{holder.pid}\n")
-                with output_lock(tmp_path):
-                    pass
-            finally:
-                lock.write_text(f"{os.getpid()}\n")
-                holder.stdin.close()
-                holder.wait(timeout=HANG_GUARD_S)
+        assert notes and str(holder.pid) in notes[0]
+        with pytest.raises(OutputLocked, match=str(os.getpid())):  # held: a second writer is refused, even here
+            with output_lock(tmp_path):
+                pass
+        assert lock.read_text().split()[0] == str(os.getpid())  # the refused writer changed nothing
     assert not (tmp_path / LOCK_FILE_NAME).exists()
 
 
-def test_the_lock_is_exclusive_creation(tmp_path, monkeypatch):
-    """The lock is taken with O_CREAT | O_EXCL: the create itself decides between two racing writers."""
-    flags = []
-    real_open = os.open
+def test_the_lock_is_an_os_lock(tmp_path):
+    """The lock is ``flock`` on the lock file (through filelock), not the file's existence: a lock file that
+    merely exists, naming a live process, does not block; the lock held by :func:`output_lock` does block a
+    plain ``flock`` of another open file description."""
+    import fcntl
 
-    def spy(path, flag, *a):
-        if str(path).endswith(LOCK_FILE_NAME):
-            flags.append(flag)
-        return real_open(path, flag, *a)
-
-    monkeypatch.setattr(os, "open", spy)
-    with output_lock(tmp_path):
+    (tmp_path / LOCK_FILE_NAME).write_text(f"{os.getppid()} {__import__('socket').gethostname()}\n")  # alive
+    with output_lock(tmp_path, note=lambda m: None) as lock:
+        fd = os.open(lock, os.O_RDWR)
+        try:
+            with pytest.raises(BlockingIOError):
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        finally:
+            os.close(fd)
+    assert not lock.exists()
+    with output_lock(tmp_path, note=lambda m: pytest.fail(m)):  # released: free again, nothing left to note
         pass
-    assert flags and all(f & os.O_CREAT and f & os.O_EXCL for f in flags)
 
 
 # -- 5. one error path: expected failures, unexpected ones, --debug, interrupts ------------------------------
@@ -463,7 +476,7 @@ def test_an_unexpected_exception_is_a_short_message_pointing_to_debug(trial, tmp
     def broken(args):
         raise AttributeError("'NoneType' object has no attribute 'shape'")
 
-    monkeypatch.setattr(cli, "cmd_fit", broken)
+    monkeypatch.setattr(cli.fit, "cmd_fit", broken)
     assert main(["fit", str(trial), "--out", str(tmp_path / "f")]) == 1
     err = capsys.readouterr().err
     assert "--debug" in err and "AttributeError" in err
@@ -478,7 +491,7 @@ def test_an_interrupt_during_a_command_is_130(trial, tmp_path, capsys, monkeypat
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "cmd_propose", interrupted)
+    monkeypatch.setattr(cli.propose, "cmd_propose", interrupted)
     assert main(["propose", str(trial), "--out", str(tmp_path / "n")]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert not (tmp_path / "n").exists()  # the lock is released, the empty folder removed
@@ -574,6 +587,22 @@ def test_help_says_how_to_start_and_repeat_the_table(capsys):
     for needle in ("bring the robot to row 0 at no more than the rate limit", "HardwareTrialSource",
                    "repeated cycle after cycle", "last row back to row 0"):
         assert needle in text, needle
+
+
+def test_the_command_line_and_python_propose_share_their_bounds():
+    """The bounds ``geogait propose`` states and checks before anything is read are those of
+    :func:`geogait.optimize.propose.propose`, which computes its step and table (the CLI keeps its own copy
+    only so that its start-up imports no NumPy)."""
+    import geogait.optimize.propose as python_propose
+    from geogait import registry
+
+    for name in ("MAX_SETPOINT_RATE", "MAX_TABLE_SETPOINTS", "MIN_THRESHOLD", "MAX_THRESHOLD"):
+        assert getattr(cli, name) == getattr(python_propose, name), name
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices["propose"]
+    defaults = {a.dest: a.default for a in sub._actions}
+    assert defaults["rate"] == python_propose.DEFAULT_RATE and defaults["bumps"] == python_propose.DEFAULT_BUMPS
+    assert defaults["objective"] == registry.DEFAULT_OBJECTIVE
 
 
 # -- options with bounds that must be stated and checked, in messages that name them -------------------------

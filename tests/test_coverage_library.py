@@ -1,7 +1,6 @@
 """Coverage of gait libraries (issue 14): reduced words, the SE(2) closed form, goal designs, the chain-rule
 gradient, joint locking, and a library optimisation that obeys the scallop theorem after locking."""
 
-import itertools
 
 import numpy as np
 import pytest

@@ -72,3 +72,57 @@ def test_driver_input_validation():
         NoisyGaitDriver(gait).sample(2, rng=0)
     with pytest.raises(ValueError, match="shape variables"):
         simulate_gait(PurcellSwimmer(4), gait, 2, np.random.default_rng(0))
+
+
+# -- typed options and unknown options (issue 26) ----------------------------------------------------------------
+
+def test_driver_options_round_trip_and_give_the_same_samples_as_keywords():
+    from geogait.systems.driver import DEFAULT_PERIOD, THESIS_ALPHA, THESIS_ETA, DriverOptions
+
+    assert DriverOptions() == DriverOptions(THESIS_ALPHA, THESIS_ETA, DEFAULT_PERIOD, 100)
+    opts = DriverOptions(eta=0.07, period=3.0, samples_per_cycle=40)
+    assert DriverOptions.from_dict(opts.to_dict()) == opts
+    assert opts.differences(DriverOptions()) == {"eta": (0.07, THESIS_ETA), "period": (3.0, DEFAULT_PERIOD),
+                                                 "samples_per_cycle": (40, 100)}
+    gait = purcell_x_extremal_gait()
+    by_bag = NoisyGaitDriver(gait, options=opts).sample(3, np.random.default_rng(2))
+    by_kw = NoisyGaitDriver(gait, eta=0.07, period=3.0, samples_per_cycle=40).sample(3, np.random.default_rng(2))
+    np.testing.assert_array_equal(by_bag.r, by_kw.r)
+    np.testing.assert_array_equal(by_bag.phase, by_kw.phase)
+    assert by_bag.t.shape == (121,) and by_bag.t[1] == 3.0 / 40
+
+
+def test_driver_options_are_checked_by_name():
+    from geogait.errors import GeogaitError, UnknownOptionError
+    from geogait.systems.driver import DriverOptions
+
+    gait = purcell_x_extremal_gait()
+    with pytest.raises(UnknownOptionError, match="etta") as info:
+        NoisyGaitDriver(gait, etta=0.1)
+    assert isinstance(info.value, GeogaitError)
+    with pytest.raises(UnknownOptionError, match="colour"):
+        DriverOptions.from_dict({"colour": 1})
+    with pytest.raises(UnknownOptionError, match="phase_0"):
+        NoisyGaitDriver(gait).sample(2, np.random.default_rng(0), phase_0=1.0)
+    with pytest.raises(ValueError, match="samples_per_cycle"):
+        DriverOptions(samples_per_cycle=2.5)
+    with pytest.raises(ValueError, match="period"):
+        DriverOptions(period=float("inf"))
+    with pytest.raises(TypeError, match="DriverOptions"):
+        NoisyGaitDriver(gait, options={"eta": 0.1})
+
+
+def test_simulate_gait_refuses_unknown_options_and_takes_a_seed():
+    from geogait.errors import UnknownOptionError
+    from geogait.systems.simulate import simulate_gait as simulate_gait_new
+
+    gait = purcell_x_extremal_gait()
+    with pytest.raises(UnknownOptionError, match="etta"):
+        simulate_gait(PurcellSwimmer(3), gait, 2, np.random.default_rng(0), etta=0.1)
+    with pytest.raises(UnknownOptionError, match="etta"):
+        simulate_gait_new(PurcellSwimmer(3), gait, 2, seed=0, etta=0.1)
+    by_seed = simulate_gait_new(PurcellSwimmer(3), gait, 2, seed=9, eta=0.05)
+    by_rng = simulate_gait(PurcellSwimmer(3), gait, 2, np.random.default_rng(9), eta=0.05)
+    np.testing.assert_array_equal(by_seed.g, by_rng.g)
+    with pytest.raises(ValueError, match="not both"):
+        simulate_gait_new(PurcellSwimmer(3), gait, 2, np.random.default_rng(0), seed=0)

@@ -394,3 +394,54 @@ def test_state_value_and_check_kind():
     with pytest.raises(FileFormatError, match="must be float"):
         state_value(state, "s", float, what="w")
     assert state_value(state, "missing", int, what="w", optional=True, default=7) == 7
+
+
+# ---- the layout: one module per concept, fileio the one import point ----------------------------
+
+#: Each concept module of the file layer and the public names it holds (issue 26, item 6).
+CONCEPT_MODULES = {
+    "fileformat": {"FileFormatError", "StateTypeError", "PICKLE_MAGIC", "ZIP_MAGIC", "NPY_MAGIC"},
+    "atomic": {"atomic_path", "atomic_writer", "atomic_write"},
+    "jsonio": {"to_jsonable", "write_json", "read_json"},
+    "bounded": {"DEFAULT_MAX_READ_MB", "MAX_READ_ENV", "MAX_COMPRESSION_RATIO", "RATIO_CHECK_MIN_BYTES",
+                "max_read_bytes", "check_archive", "check_npy", "check_numpy_file", "check_text_file"},
+    "bounded_matlab": {"check_matlab"},
+    "npzstore": {"STATE_FORMAT", "STATE_VERSION", "save_state", "load_state", "check_kind", "state_array",
+                 "state_value"},
+}
+
+
+def test_fileio_re_exports_every_name_of_the_concept_modules_as_the_same_object():
+    import importlib
+
+    import geogait.data.fileio as fileio
+
+    seen = set()
+    for leaf, names in CONCEPT_MODULES.items():
+        module = importlib.import_module(f"geogait.data.{leaf}")
+        assert set(module.__all__) == names, leaf
+        for name in names:
+            assert getattr(fileio, name) is getattr(module, name), f"fileio.{name}"
+        seen |= names
+    assert set(fileio.__all__) == seen  # nothing lost in the split, nothing only in the facade
+
+
+def test_file_modules_import_only_errors_and_each_other_without_circles():
+    import ast
+    import graphlib
+    import importlib
+
+    graph = {}
+    leaves = set(CONCEPT_MODULES) | {"fileio"}
+    for leaf in leaves:
+        source = importlib.util.find_spec(f"geogait.data.{leaf}").origin
+        with open(source, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read())
+        deps = {node.module for node in ast.walk(tree)  # function-level imports count too
+                if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("geogait")}
+        allowed = {"geogait.errors"} | {f"geogait.data.{x}" for x in leaves}
+        assert deps <= allowed, (leaf, deps - allowed)
+        graph[leaf] = {d.rpartition(".")[2] for d in deps if d.startswith("geogait.data.")}
+    order = list(graphlib.TopologicalSorter(graph).static_order())  # raises CycleError on a circle
+    assert order[-1] == "fileio"  # the facade imports every concept module, none imports it
+

@@ -39,6 +39,7 @@ def _context(rec):
     return {k: rec.get(k) for k in keys}
 
 
+@pytest.mark.fuzz
 @pytest.mark.slow
 @pytest.mark.parametrize("surface", SURFACES)
 def test_fixed_seeds_end_cleanly(base, surface):

@@ -454,3 +454,117 @@ def test_se2_mean_unwraps_angles_about_the_first_and_keeps_small_spreads_bit_for
     m = SE2.mean(turning)
     assert abs(abs(m[2]) - np.pi) < 1e-12  # half a turn, not the 0 of the plain average
     np.testing.assert_allclose(Translations(2).mean(g[:, :2]), g[:, :2].mean(axis=0), rtol=0, atol=0)
+
+
+# ---------------------------------------------------------------------------
+# SE(3) against scipy's RigidTransform, through the group object
+# ---------------------------------------------------------------------------
+
+def _scipy_coords(xi):
+    """geogait's twist (v, w) as scipy's exponential coordinates (w, v).
+
+    Convention difference: geogait orders an SE(3) twist translation first,
+    ``(v_x, v_y, v_z, w_x, w_y, w_z)``, like SE(2)'s ``(v_x, v_y, omega)``;
+    ``RigidTransform.from_exp_coords`` / ``as_exp_coords`` order it rotation
+    first, ``[rx, ry, rz, vx, vy, vz]``. Apart from the order both are the
+    coordinates of the same 4x4 algebra element, ``[[hat(w), v], [0, 0]]``,
+    so after the swap the two exponentials must agree to rounding; and
+    ``v`` is the twist's linear part, not the matrix's translation ``p``
+    (``p = V(w) v``), in both libraries.
+    """
+    xi = np.asarray(xi, dtype=float)
+    return np.concatenate([xi[..., 3:], xi[..., :3]], axis=-1)
+
+
+@FAST
+@given(twists(SE3))
+def test_se3_group_exp_and_log_match_scipy_rigid_transform(xi):
+    # twists(SE3) draws exact zeros and 1e-12..1e-5 components too, so the
+    # Taylor branches of both maps are compared with scipy's own series
+    T = SE3.exp(xi)
+    assert T.shape == xi.shape[:-1] + (4, 4)
+    if not xi.size:
+        return
+    flat = xi.reshape(-1, 6)
+    ref = RigidTransform.from_exp_coords(_scipy_coords(flat))
+    np.testing.assert_allclose(T.reshape(-1, 4, 4), ref.as_matrix(), rtol=0, atol=1e-13)
+    # log: |w| <= MAX_ANGLE = 3 < pi, where the logarithm is unique, so both libraries must
+    # return the twist drawn (scipy's coordinates swapped back)
+    back = SE3.log(T).reshape(-1, 6)
+    np.testing.assert_allclose(_scipy_coords(back), ref.as_exp_coords(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(back, flat, rtol=0, atol=1e-11)
+
+
+def test_se3_twist_linear_part_is_not_the_translation_in_either_library():
+    # a quarter turn about z with linear part v = (1, 0, 0): the matrix's translation is
+    # p = V(w) v = (sin(t)/t, (1 - cos t)/t, 0) with t = pi/2, i.e. (2/pi, 2/pi, 0)
+    xi = np.array([1.0, 0.0, 0.0, 0.0, 0.0, np.pi / 2])
+    T = SE3.exp(xi)
+    np.testing.assert_allclose(T[:3, 3], [2 / np.pi, 2 / np.pi, 0.0], rtol=0, atol=1e-15)
+    scipy_T = RigidTransform.from_exp_coords(_scipy_coords(xi))
+    np.testing.assert_allclose(scipy_T.translation, T[:3, 3], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(scipy_T.as_exp_coords()[3:], xi[:3], rtol=0, atol=1e-15)  # v, not p
+    np.testing.assert_allclose(SE3.log(T), xi, rtol=0, atol=1e-15)
+
+
+def test_se3_product_of_exponentials_matches_scipy_composition():
+    rng = np.random.default_rng(26)
+    xi = rng.normal(scale=0.7, size=(9, 6))
+    ref = RigidTransform.from_exp_coords(_scipy_coords(xi[0]))
+    for k in range(1, 9):
+        ref = ref * RigidTransform.from_exp_coords(_scipy_coords(xi[k]))  # ref = exp(xi_0) ... exp(xi_k)
+    np.testing.assert_allclose(SE3.product(SE3.exp(xi)), ref.as_matrix(), rtol=0, atol=1e-13)
+
+
+# ---------------------------------------------------------------------------
+# the layout: one module per group, the package re-exports everything
+# ---------------------------------------------------------------------------
+
+def test_each_group_lives_in_its_own_module():
+    import geogait.lie.se2 as se2
+    import geogait.lie.se3 as se3
+    import geogait.lie.translations as translations
+
+    assert type(SE2).__module__ == "geogait.lie.se2" and se2.SE2 is SE2
+    assert type(SE3).__module__ == "geogait.lie.se3" and se3.SE3 is SE3
+    assert Translations.__module__ == "geogait.lie.translations" and translations.R1 is R1
+    assert LieGroup.__module__ == "geogait.lie.base"
+    # each group's array maps sit beside its object, and the object returns them (bit for bit)
+    assert se2.SE2Group._maps["exp"] is se2.se2_exp and se3.SE3Group._maps["log"] is se3.se3_log
+    assert lie.se2_exp is se2.se2_exp and lie.se3_log is se3.se3_log and lie.wrap_angle is se2.wrap_angle
+
+
+def test_the_lie_package_re_exports_every_public_name_of_every_module():
+    import importlib
+
+    import geogait.lie
+
+    for leaf in ("core", "groups", "base", "se2", "se3", "translations"):
+        module = importlib.import_module(f"geogait.lie.{leaf}")
+        for name in module.__all__:
+            assert getattr(geogait.lie, name) is getattr(module, name), f"geogait.lie.{name} ({leaf})"
+    assert len(geogait.lie.__all__) == len(set(geogait.lie.__all__))
+    assert importlib.import_module("geogait.lie.taylor").__all__ == []  # private coefficient functions only
+
+
+def test_lie_modules_import_only_errors_and_each_other_without_circles():
+    import ast
+    import graphlib
+    import pathlib
+
+    import geogait.lie
+
+    folder = pathlib.Path(geogait.lie.__file__).parent
+    graph = {}
+    for path in folder.glob("*.py"):
+        name = "geogait.lie" if path.stem == "__init__" else f"geogait.lie.{path.stem}"
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):  # function-level imports count too
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("geogait"):
+                deps.add(node.module)
+            elif isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names if a.name.startswith("geogait"))
+        assert deps <= {"geogait.errors"} | {f"geogait.lie.{p.stem}" for p in folder.glob("*.py")}, (name, deps)
+        graph[name] = deps - {"geogait.errors"}
+    order = list(graphlib.TopologicalSorter(graph).static_order())  # raises CycleError on a circle
+    assert order.index("geogait.lie.base") < order.index("geogait.lie.se2") < order.index("geogait.lie.groups")

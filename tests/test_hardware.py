@@ -579,3 +579,25 @@ def test_setpoint_table_samples_the_gait_and_round_trips_through_csv(tmp_path):
         setpoint_table(gait, 1.0, 0.0, 1)
     with pytest.raises(ValueError, match="strictly increasing"):
         write_setpoint_table(tmp_path / "bad.csv", [0.0, 0.0], [[1.0], [2.0]])
+
+
+# ------------------------------------------------------------------ options and seeds (issue 26)
+
+def test_unknown_options_are_refused_and_a_proposal_runs_with_its_seed_recorded():
+    from geogait.errors import UnknownOptionError
+    from geogait.optimize.proposal import Proposal
+
+    clk, robot = _standin(r0=(0.0, 0.8), seed=2)
+    with pytest.raises(UnknownOptionError, match="max_rates"):
+        HardwareTrialSource(robot.send_setpoint, robot.read_state, period=PERIOD, max_rates=MAX_RATE)
+    source = HardwareTrialSource(robot.send_setpoint, robot.read_state, period=PERIOD, rate=RATE,
+                                 joint_limits=LIMIT, max_rate=MAX_RATE, clock=clk.clock, sleep=clk.sleep)
+    par = EllipseBumps(2, 10)
+    p = par.pack(a=[0.8, 0.8], phase=[0.0, np.pi / 2])
+    traj = source.run(Proposal(params=p, gait=par.gait(p)), 1, seed=5)
+    assert source.last_seed == 5 and source.last_report.aborted is None
+    # the proposal's gait is what was played: the trial's commands are the gait at phase 2 pi t / period
+    sent = np.array([r for t, r in robot.received if t >= 0])
+    t_sent = np.array([t for t, r in robot.received if t >= 0])
+    np.testing.assert_array_equal(sent, par.gait(p)(2 * np.pi * t_sent / PERIOD))
+    assert traj.commanded.shape[1] == 2

@@ -541,3 +541,55 @@ def test_cancel_stops_a_running_trial_and_saves_its_data(tmp_path):
     src2.cancel()
     src2.run(sine_gait(), 1, None)
     assert src2.last_report.aborted is None
+
+
+# ------------------------------------------------------------------ the periodic clamp (issue 26: public, in setpoints)
+
+def test_the_periodic_clamp_is_the_clamp_of_repeated_copies_and_safe_to_repeat():
+    """periodic_clamp keeps the last of k copies clamped in a row: the same numbers as safety_clamp over
+    np.tile(raw, k), on a table that needs several copies to settle; and the repeated table is safe."""
+    from geogait.sources.hardware import periodic_clamp, safety_clamp
+
+    raw = np.column_stack([np.linspace(0.0, 1.0, 20), np.sin(np.linspace(0, 2 * np.pi, 20))])
+    limits = JointLimits(lower=[-0.9, -0.8], upper=[0.9, 0.8], max_rate=[0.03, 0.5])
+    got = periodic_clamp(raw, 1.0, limits)
+    settled = [k for k in range(2, 11)
+               if np.array_equal(safety_clamp(np.tile(raw, (k, 1)), 1.0, limits.lower, limits.upper,
+                                              limits.max_rate)[-20:], got)]
+    assert settled and settled[0] > 2  # several copies were needed
+    repeated = np.tile(got, (3, 1))
+    assert np.all(np.abs(np.diff(repeated, axis=0)) <= limits.max_rate * (1 + 1e-9))
+    assert np.all(repeated >= limits.lower) and np.all(repeated <= limits.upper)
+    # a table already safe to repeat is returned unchanged, exactly
+    smooth = 0.5 * np.sin(np.linspace(0, 2 * np.pi, 50, endpoint=False))[:, None]
+    np.testing.assert_array_equal(periodic_clamp(smooth, 1.0, JointLimits(-1.0, 1.0, 1.0)), smooth)
+
+
+def test_a_table_that_never_settles_is_refused_by_the_periodic_clamp(monkeypatch):
+    import geogait.sources.hardware.setpoints as setpoints
+    from geogait.errors import InputTypeError
+    from geogait.sources.hardware import periodic_clamp
+
+    raw = np.linspace(0.0, 1.0, 20)[:, None]  # a ramp 10 times faster than the rate limit: settles slowly
+    with pytest.raises(InputError, match="cannot be made safe to repeat.*joint 0"):
+        periodic_clamp(raw, 1.0, JointLimits(lower=-2.0, upper=2.0, max_rate=0.005))
+    fast = np.linspace(0.0, 0.1, 20)[:, None]
+    periodic_clamp(fast, 1.0, JointLimits(-2.0, 2.0, 0.05))  # settles within the default copies
+    monkeypatch.setattr(setpoints, "PERIODIC_CLAMP_COPIES", 1)  # the one-pass clamp only: not periodic here
+    with pytest.raises(InputError, match="after clamping 1 copies"):
+        periodic_clamp(fast, 1.0, JointLimits(-2.0, 2.0, 0.05))
+    with pytest.raises(InputTypeError, match="JointLimits"):
+        periodic_clamp(fast, 1.0, (-2.0, 2.0))
+
+
+def test_the_split_modules_keep_every_old_name():
+    """geogait.sources.hardware.source (the old module) and the package export the same public names."""
+    import geogait.sources.hardware as hardware
+    import geogait.sources.hardware.source as source
+
+    for name in source.__all__:
+        assert getattr(hardware, name) is getattr(source, name), name
+    from geogait.sources.hardware.limits import safety_clamp
+    from geogait.sources.hardware.report import TrialAborted as Aborted
+
+    assert source.safety_clamp is safety_clamp and source.TrialAborted is Aborted

@@ -658,3 +658,87 @@ def test_bad_mat_files(tmp_path):
     scipy.io.savemat(path, {"a": np.array([[1.0, np.nan]])})
     with pytest.raises(MidlineError, match="NaN or infinite"):
         read_modes(path)
+
+
+# ---------------------------------------------------------------- the trial of a midline (issue 26)
+
+
+def _crawler(frames=60, speed=0.02, head_first=True):
+    """Six points of a body crawling toward +x with its head (point 0 when ``head_first``) leading,
+    an undulation running from head to tail; (frames, 6, 2) and the frame rate."""
+    s = np.linspace(0.0, 1.0, 6)
+    pts = np.array([np.column_stack([speed * k - s, 0.05 * np.sin(2 * np.pi * (s - 0.05 * k))])
+                    for k in range(frames)])
+    return (pts if head_first else pts[:, ::-1]), 10.0
+
+
+def test_trajectory_from_midline_defaults_to_forward_toward_the_head_like_geogait_fit():
+    from geogait.data.midline import trajectory_from_midline
+    from geogait.data.recording import DEFAULT_TOWARD
+
+    pts, fps = _crawler()
+    assert DEFAULT_TOWARD == "first"  # the default of geogait fit --forward
+    default = trajectory_from_midline(pts, fps=fps)
+    explicit = trajectory_from_midline(pts, fps=fps, toward="first")
+    last = trajectory_from_midline(pts, fps=fps, toward="last")
+    np.testing.assert_array_equal(default.g, explicit.g)
+    # the centroid moves at speed * fps = 0.2 per s along +x, which the head-first frame calls forward
+    assert np.median(default.body_velocity[:, 0]) > 0.1
+    np.testing.assert_allclose(last.body_velocity[:, :2], -default.body_velocity[:, :2], atol=1e-12)
+    np.testing.assert_array_equal(last.r, default.r)  # the shape does not depend on the frame's direction
+    # a tail-first skeleton crawls backwards in the default frame, forwards with toward="last"
+    tail_first, _ = _crawler(head_first=False)
+    assert np.median(trajectory_from_midline(tail_first, fps=fps).body_velocity[:, 0]) < -0.1
+    assert np.median(trajectory_from_midline(tail_first, fps=fps, toward="last").body_velocity[:, 0]) > 0.1
+
+
+@needs_worm
+def test_the_real_worm_crawls_forward_in_the_default_frame():
+    """The WT2 worm is in "forward" motion mode throughout (README): positive forward speed by default."""
+    from geogait.data.midline import trajectory_from_midline
+
+    rec = read_points(WORM_FILE)
+    E = read_modes(EIGENWORM_FILE, n_angles=48)
+    traj = trajectory_from_midline(rec.points, t=rec.times(), modes=E, n_modes=4)
+    forward = traj.body_velocity[traj.measured_mask, 0]
+    # C. elegans crawls at a few tenths of a body length per second; sideways drift is far smaller
+    assert 0.1 < np.median(forward) < 0.6
+    assert abs(np.median(traj.body_velocity[traj.measured_mask, 1])) < 0.2 * np.median(forward)
+    backwards = trajectory_from_midline(rec.points, t=rec.times(), modes=E, n_modes=4, toward="last")
+    np.testing.assert_allclose(np.median(backwards.body_velocity[backwards.measured_mask, 0]), -np.median(forward),
+                               rtol=1e-9)
+
+
+def test_midline_functions_take_their_options_by_name_and_refuse_misspellings():
+    from geogait.data.midline import recording_from_midline, trajectory_from_midline
+
+    pts, fps = _crawler()
+    with pytest.raises(TypeError, match="lenght_scale"):
+        trajectory_from_midline(pts, fps=fps, lenght_scale=None)
+    with pytest.raises(TypeError, match="orgin"):
+        recording_from_midline(pts, fps=fps, orgin="mean")
+    # every pose option reaches points_to_pose_shape
+    opts = dict(origin="mean", heading="mean_angle", shape="joint", length_scale=2.0)
+    traj = trajectory_from_midline(pts, fps=fps, toward="last", **opts)
+    poses = points_to_pose_shape(pts, toward="last", **opts)
+    np.testing.assert_array_equal(traj.r, poses.r)
+    np.testing.assert_allclose(traj.g[:, :2], poses.g[:, :2], rtol=0, atol=0)
+
+
+def test_the_midline_module_gathers_the_pose_the_readers_and_the_trial():
+    import geogait.data.midline as midline
+    import geogait.data.midline_io as midline_io
+    import geogait.data.pose_from_points as pose
+    import geogait.data.recording as recording
+
+    assert midline.points_to_pose_shape is pose.points_to_pose_shape
+    assert midline.read_points is midline_io.read_points and midline.PointRecord is midline_io.PointRecord
+    assert midline.trajectory_from_midline is recording.trajectory_from_midline
+    for name in midline.__all__:
+        assert hasattr(midline, name), name
+    # the pose module stays below recordings: the recording imports it, never the reverse
+    import ast
+    import pathlib
+    tree = ast.parse(pathlib.Path(pose.__file__).read_text())
+    assert not any(isinstance(n, ast.ImportFrom) and n.module and n.module.startswith("geogait.data")
+                   for n in ast.walk(tree))

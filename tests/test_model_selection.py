@@ -362,3 +362,13 @@ def test_a_candidate_needing_accelerations_without_rddot_is_refused(purcell_tria
         choose_model(cands, fm.phase, tr.r, tr.rdot, tr.body_velocity, fm.gait)
     choice = choose_model(cands, fm.phase, tr.r, tr.rdot, tr.body_velocity, fm.gait, rddot=tr.rddot)
     assert set(choice.scores) == {"stokes", "quadratic", "perturbed"}
+
+
+def test_model_choice_repr_is_a_short_summary(purcell_trial):
+    """The repr of a choice names the winner and each candidate's score, not the fitted coefficients."""
+    _, tr, fm = purcell_trial
+    cands = {"constant": PhaseLocalModel([Constant()]), "stokes": StokesConnectionModel()}
+    choice = choose_model(cands, fm.phase, tr.r, tr.rdot, tr.body_velocity, fm.gait, n_folds=3)
+    text = repr(choice)
+    assert choice.summary() in text and len(text.splitlines()) == 3
+    assert f"{choice.scores['stokes']:+.3f}" in text and repr(choice.name) in text

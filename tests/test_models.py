@@ -181,11 +181,38 @@ def test_fit_errors_are_explicit():
         StokesConnectionModel(n_phases=2)
 
 
+def test_misspelt_options_are_refused_by_name():
+    """Unknown keywords raise UnknownOptionError naming the closest option, before any work (issue 26, item 8)."""
+    from geogait.errors import UnknownOptionError
+    from geogait.models.validation import validate
+
+    with pytest.raises(UnknownOptionError, match="did you mean 'ridge'"):
+        StokesConnectionModel(ridg=1e-6)
+    with pytest.raises(UnknownOptionError, match="did you mean 'derivative'"):
+        StokesMetricModel(derivativ=False)
+    with pytest.raises(UnknownOptionError, match="StokesConnectionModel.with_options.*'n_phase'"):
+        StokesConnectionModel().with_options(n_phase=24)
+    assert StokesConnectionModel().with_options(ridge=1e-6).ridge == 1e-6
+    # fit_arrays refuses before it looks at the arrays
+    with pytest.raises(UnknownOptionError, match="did you mean 'sample_weight'"):
+        StokesConnectionModel().fit_arrays(None, None, None, None, None, sample_weights=None)
+    with pytest.raises(UnknownOptionError, match="did you mean 'output_names'"):
+        StokesMetricModel().fit_arrays(None, None, None, None, None, output_name=["P"])
+    # validate refuses what fit_models would not take, before reading the data
+    with pytest.raises(UnknownOptionError, match="validate.*did you mean 'connection'"):
+        validate(None, conection=StokesConnectionModel())
+
+
 @pytest.mark.slow
 def test_estimation_side_never_imports_simulators():
-    estimation = ["geogait", "geogait.models", "geogait.models.stokes", "geogait.data.trajectory", "geogait.phase.fourier",
-                  "geogait.phase.phaser", "geogait.phase.gait", "geogait.models.fitting", "geogait.optimize.predict", "geogait.optimize.optimizer",
-                  "geogait.optimize.objectives", "geogait.optimize.parametrize", "geogait.data.measure", "geogait.sources.runners"]
+    # the simulated trial source (geogait.sources.simulated, re-exported by the old geogait.sources.runners)
+    # sits above the simulators by design; the sources that read recorded trials do not need them
+    estimation = ["geogait", "geogait.models", "geogait.models.stokes", "geogait.data.trajectory",
+                  "geogait.phase.fourier", "geogait.phase.phaser", "geogait.phase.gait", "geogait.phase.choice",
+                  "geogait.models.fitting", "geogait.models.estimator", "geogait.models.scoring",
+                  "geogait.optimize.predict", "geogait.optimize.optimizer", "geogait.optimize.objectives",
+                  "geogait.optimize.parametrize", "geogait.data.measure", "geogait.sources.base",
+                  "geogait.sources.recorded"]
     code = ("import sys, importlib\n"
             f"for m in {estimation!r}: importlib.import_module(m)\n"
             "bad = [m for m in sys.modules if m.startswith('geogait.systems') or m == 'geogait.models.reference']\n"

@@ -12,7 +12,7 @@ from geogait.sources.hardware.source import PlausibilityError, SetpointClampWarn
 from geogait.lie.core import se2_compose, se2_inverse, wrap_angle  # noqa: E402
 from geogait.sources.mujoco import (MuJoCoNotInstalledError, MuJoCoSimulationError,  # noqa: E402
                                    MuJoCoTrialSource)
-from geogait.sources.runners import TrialSource  # noqa: E402
+from geogait.sources import TrialSource  # noqa: E402
 from geogait.systems import NoisyGaitDriver, noisy_setpoints, serpenoid_gait  # noqa: E402
 from geogait.systems.driver import THESIS_ALPHA, THESIS_ETA  # noqa: E402
 from geogait.data.trajectory import Trajectory  # noqa: E402
@@ -294,6 +294,21 @@ def test_bad_run_arguments():
         src.run(wave(0.3), -1, RNG(0))
     with pytest.raises(TypeError, match="Generator"):
         src.run(wave(0.3), 2, 0)
+
+
+def test_unknown_options_are_refused_by_name_and_the_seed_is_recorded():
+    from geogait.errors import UnknownOptionError
+
+    with pytest.raises(UnknownOptionError, match="sample_per_cycle"):
+        source(sample_per_cycle=50)
+    src = source(eta=0.05)
+    gait = wave(0.3)
+    a = src.run(gait, 1, seed=21)
+    assert src.last_seed == 21
+    b = src.run(gait, 1, RNG(21))  # the same noise from the same seed
+    assert src.last_seed is None
+    np.testing.assert_array_equal(a.commanded, b.commanded)
+    np.testing.assert_array_equal(a.r, b.r)
 
 
 def test_unstable_simulation_is_a_clear_error(tmp_path, monkeypatch):

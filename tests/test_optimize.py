@@ -5,6 +5,8 @@ import json
 import numpy as np
 import pytest
 
+from geogait.errors import InputError, UnknownOptionError
+
 from geogait.optimize.objectives import (
     CustomObjective,
     Efficiency,
@@ -123,7 +125,7 @@ def test_mahalanobis_step_hits_threshold():
 def _optimizer(tmp_path, iterations, name="ck.json", **kw):
     sw = PurcellSwimmer(3)
     par = EllipseBumps(2, 10)
-    return GaitOptimizer(SimulatedTrialSource(sw), par, iterations=iterations, cycles=10,
+    return GaitOptimizer(SimulatedTrialSource(sw), par, Efficiency(), iterations=iterations, cycles=10,
                          checkpoint=tmp_path / name, progress=False, **kw), par
 
 
@@ -183,6 +185,23 @@ def test_oracle_finds_a_straight_gait_better_than_random_ones():
     straight = np.abs(cycle_motion(sw, par.shapes(random, model_phases(128))).net[:, 2]) < 0.05
     assert best.objective_value > f(random[straight]).max()
     assert abs(best.net[2]) < 0.02 and abs(best.net[1]) < 0.02
+
+
+def test_the_servo_oracle_refuses_an_option_it_would_forward():
+    """The servo functions forward only servo_executed_shapes's keywords; any other is refused first."""
+    from geogait.optimize.oracle import optimize_servo_oracle, servo_cycle_motion, servo_true_objective
+    from geogait.systems import KinematicPlant, ServoPlant
+
+    par = EllipseBumps(2, 0)
+    servo = ServoPlant(KinematicPlant(PurcellSwimmer(3)), time_constant=0.1, max_rate=20.0)
+    p = par.pack(a=[0.8, 0.8], phase=[0.0, 1.3])
+    with pytest.raises(UnknownOptionError, match="servo_cycle_motion.*'substep' \\(did you mean 'substeps'"):
+        servo_cycle_motion(servo, par, p, substep=1)
+    with pytest.raises(UnknownOptionError, match="servo_true_objective.*periode"):
+        servo_true_objective(servo, par, periode=1.0)
+    with pytest.raises(UnknownOptionError, match="optimize_servo_oracle.*samples_per_cycle"):
+        optimize_servo_oracle(servo, par, p, samples=64)
+    assert np.isfinite(servo_true_objective(servo, par, samples_per_cycle=32, substeps=1)(p[None])).all()
 
 
 def test_optimizer_validation(tmp_path):
@@ -326,3 +345,48 @@ def test_momentum_direction_adds_the_previous_step(tmp_path):
     assert np.dot(unit(d0), unit(d1)) < 0.999  # the previous step really changed the direction
     with pytest.raises(ValueError, match="momentum"):
         _optimizer(tmp_path, 1, momentum=-1)
+
+
+# -- typed options, the registry's objectives, unknown keywords (issue 26, items 3 and 4) ------------------
+
+def test_step_and_pooling_bags_are_the_keywords_they_replace():
+    from geogait.optimize import StepRule
+
+    source, par = SimulatedTrialSource(PurcellSwimmer(3)), EllipseBumps(2, 4)
+    by_keywords = GaitOptimizer(source, par, Efficiency(), threshold=5.0, momentum=0.0, pool=3, progress=False)
+    by_bags = GaitOptimizer(source, par, Efficiency(), step=StepRule(threshold=5.0, momentum=0.0),
+                            pooling={"pool": 3}, progress=False)
+    assert by_keywords.step_options == by_bags.step_options and by_keywords.pooling == by_bags.pooling
+    assert by_bags.threshold == 5.0 and by_bags.pool == 3 and by_bags.config() == by_keywords.config()
+    with pytest.raises(InputError, match="threshold inside step=StepRule"):
+        GaitOptimizer(source, par, Efficiency(), step=StepRule(), threshold=4.0)
+    with pytest.raises(InputError, match="StepRule: rtol must be positive"):
+        StepRule(rtol=0.0)
+    with pytest.raises(UnknownOptionError, match="did you mean 'threshold'"):
+        GaitOptimizer(source, par, Efficiency(), treshold=4.0)
+    with pytest.raises(UnknownOptionError, match="seeds"):
+        GaitOptimizer(source, par, Efficiency(), progress=False).run(par.reciprocal([0, 1]), seeds=1)
+
+
+def test_an_objective_by_name_and_the_default_come_from_the_registry():
+    from geogait import registry
+    from geogait.registry import UnknownNameError
+
+    source, par = SimulatedTrialSource(PurcellSwimmer(3)), EllipseBumps(2, 4)
+    named = GaitOptimizer(source, par, "straight")
+    default = GaitOptimizer(source, par)
+    assert registry.DEFAULT_OBJECTIVE == "straight"
+    assert named.objective.to_dict() == default.objective.to_dict() == StraightEfficiency().to_dict()
+    assert GaitOptimizer(source, par, "efficiency").objective.to_dict() == Efficiency().to_dict()
+    with pytest.raises(UnknownNameError, match="did you mean 'straight'"):
+        GaitOptimizer(source, par, "straigth")
+
+
+def test_resuming_with_other_step_options_names_each_difference(tmp_path):
+    from geogait.optimize.optimizer import CheckpointError
+
+    opt, par = _optimizer(tmp_path, 1)
+    opt.run(par.reciprocal([0, 1], 1.0), seed=2)
+    other, _ = _optimizer(tmp_path, 2, threshold=5.0, pool=2)
+    with pytest.raises(CheckpointError, match=r"threshold = 9.5 \(this optimizer: 5.0\).*pool = 10 \(this optimizer: 2\)"):
+        other.run(par.reciprocal([0, 1], 1.0), seed=2, resume=True)

@@ -46,18 +46,11 @@ def test_a_hung_trial_source_stops_the_run_and_keeps_the_checkpoint(tmp_path):
         GaitOptimizer(source, PAR, trial_timeout=0)
 
 
-def _checkpoint(tmp_path):
-    opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), PAR, StraightEfficiency(), iterations=1,
-                        cycles=10, progress=False, checkpoint=tmp_path / "ck.json")
-    opt.run(P0, seed=0)
-    return tmp_path / "ck.json", json.loads((tmp_path / "ck.json").read_text())
-
-
 @pytest.mark.parametrize("damage", ["params_strings", "params_short", "rng_garbage", "records_not_dicts",
                                     "history_list", "truncated"])
 @pytest.mark.slow
-def test_damaged_checkpoints_are_refused_with_a_message_naming_the_file(tmp_path, damage):
-    path, payload = _checkpoint(tmp_path)
+def test_damaged_checkpoints_are_refused_with_a_message_naming_the_file(optimizer_checkpoint, damage):
+    path, payload = optimizer_checkpoint  # a one-iteration run of PAR from P0, seed 0 (tests/conftest.py)
     if damage == "params_strings":
         payload["history"]["params"][-1] = ["a"] * PAR.n_params
     elif damage == "params_short":
@@ -132,8 +125,8 @@ def test_a_timed_out_trial_is_cancelled_so_the_robot_stops():
 
 
 @pytest.mark.slow
-def test_resuming_with_other_cycles_per_trial_is_refused(tmp_path):
-    path, _ = _checkpoint(tmp_path)
+def test_resuming_with_other_cycles_per_trial_is_refused(optimizer_checkpoint):
+    path, _ = optimizer_checkpoint
     other = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), PAR, StraightEfficiency(), iterations=2,
                           cycles=20, progress=False, checkpoint=path)
     with pytest.raises(CheckpointError, match="cycles"):

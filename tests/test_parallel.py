@@ -5,7 +5,6 @@ import os
 import re
 import sys
 from functools import partial
-from pathlib import Path
 
 import pytest
 
@@ -270,8 +269,13 @@ def _assert_same_numbers(a, b, where="figures"):
 
 @pytest.mark.slow
 def test_fig2_4_with_two_jobs_gives_the_serial_numbers(tmp_path):
+    from threadpoolctl import threadpool_limits
+
     serial, parallel = tmp_path / "serial", tmp_path / "parallel"
-    run_experiment("fig2_4", "quick", out_dir=serial, jobs=1)
+    # the serial run with one BLAS thread, as loky gives each of 2 workers on 2 cores: a near-zero mean
+    # (-2.4e-7) of the fits' errors otherwise differs by 1.5e-11 relative with 2 BLAS threads
+    with threadpool_limits(limits=max(1, (os.cpu_count() or 2) // 2), user_api="blas"):
+        run_experiment("fig2_4", "quick", out_dir=serial, jobs=1)
     run_experiment("fig2_4", "quick", out_dir=parallel, jobs=2)
     a, b = _numbers(serial / "fig2_4.json"), _numbers(parallel / "fig2_4.json")
     assert set(a["systems"]) == {"3-link", "9-link"}

@@ -454,3 +454,130 @@ def test_min_cycles_default_is_the_public_constant(clean_trial):
     with pytest.raises(PhaserError, match=f"min_cycles={PHASER_MIN_CYCLES}"):
         Phaser().fit(just_under)
     Phaser().fit(clean_trial[: int((PHASER_MIN_CYCLES + 0.6) * cycle)])
+
+
+# -- physical units: seconds and the user's joint indices --------------------------------------
+
+def _with_still_first_joint(x, seed=0):
+    """``x`` (T, m) behind a first joint that barely moves (a joint held still, as in §2.7's gaits)."""
+    rng = np.random.default_rng(seed)
+    still = 0.3 + 1e-3 * rng.standard_normal(x.shape[0])
+    return np.column_stack([still, x])
+
+
+def _trajectory(r, dt):
+    from geogait.data.trajectory import Trajectory
+
+    return Trajectory(np.arange(r.shape[0]) * dt, r, np.zeros((r.shape[0], 3)))
+
+
+def test_section_channel_is_a_joint_index_when_the_phaser_reads_a_subset(clean_trial):
+    """Joint 0 is still; the Phaser reads joints 1, 2; section_channel=2 is joint 2, the subset's column 1."""
+    noisy = clean_trial + 0.05 * np.random.default_rng(3).standard_normal(clean_trial.shape)
+    r = _with_still_first_joint(noisy)
+    sub = r[:, [1, 2]]  # the columns a pipeline hands over (numpy's layout of a fancy index, as r[:, channels])
+    by_position = Phaser(section_channel=1).fit(sub)  # the old way: an index into the subset
+    by_joint = Phaser(channels=[1, 2], section_channel=2).fit(sub)
+    assert np.array_equal(by_joint.phase(sub), by_position.phase(sub))
+    # the subset's first column differs: the joint index really is read as a joint, not a position
+    first = Phaser(section_channel=0).fit(sub).phase(sub)
+    assert not np.allclose(first, by_position.phase(sub), atol=0.1)
+    # a Trajectory holds every joint: the Phaser takes its columns 1, 2
+    traj = _trajectory(r, 0.01)
+    from_traj = Phaser(channels=[1, 2], section_channel=2).fit(traj)
+    assert np.array_equal(from_traj.phase(traj), by_position.phase(sub))
+    # for_channels: what a pipeline that keeps the oscillating joints does with the user's Phaser
+    piped = Phaser(section_channel=2).for_channels([1, 2]).fit(sub)
+    assert np.array_equal(piped.phase(sub), by_position.phase(sub))
+    assert piped.section_channel == 2 and piped.channels == (1, 2)
+    assert "section_channel=2" in repr(piped) and "channels=(1, 2)" in repr(piped)
+    # the default section is the first joint read
+    assert np.array_equal(Phaser().for_channels([1, 2]).fit(sub).phase(sub), first)
+    with pytest.raises(PhaserError, match=r"section_channel=0 is not among the joints .*channels=\[1, 2\]"):
+        Phaser(section_channel=0).for_channels([1, 2])
+    with pytest.raises(PhaserError, match=r"reads 2 joints \(channels=\[1, 2\]\); pass those columns"):
+        Phaser(channels=[1, 2]).fit(r)
+    with pytest.raises(PhaserError, match="distinct non-negative joint indices"):
+        Phaser(channels=[1, 1])
+
+
+def test_messages_name_the_users_joints(clean_trial):
+    """A channel that does not oscillate is named by its joint index, not its position among those read."""
+    r = _with_still_first_joint(clean_trial)
+    r[:, 2] = 0.7  # joint 2 is flat too
+    with pytest.raises(PhaserError, match="channel 2 does not oscillate"):
+        Phaser(channels=[1, 2]).fit(r[:, 1:])
+    with pytest.raises(PhaserError, match="channel 1 does not oscillate"):
+        Phaser().fit(r[:, 1:])  # without channels the columns are the joints
+
+
+def test_expected_period_is_in_seconds_with_a_time_axis(clean_trial):
+    """With dt (or a Trajectory) expected_period is seconds; bare arrays keep samples, bit for bit."""
+    dt = 0.01
+    in_samples = Phaser(expected_period=1.1 / dt).fit(clean_trial)   # a 100-sample (1 s) cycle, guessed 1.1 s
+    with_dt = Phaser(expected_period=1.1, dt=dt).fit(clean_trial)
+    assert np.array_equal(with_dt.phase(clean_trial), in_samples.phase(clean_trial))
+    assert with_dt.samples_per_cycle == in_samples.samples_per_cycle == pytest.approx(100, rel=0.01)
+    assert with_dt.period == pytest.approx(1.0, rel=0.01) and in_samples.period is None
+    assert with_dt.sampling_interval == dt
+    traj = _trajectory(clean_trial, dt)
+    step = float(np.median(np.diff(traj.t)))  # the sampling interval the Phaser reads off the time axis
+    from_traj = Phaser(expected_period=1.1).fit(traj)
+    assert np.array_equal(from_traj.phase(traj), Phaser(expected_period=1.1 / step).fit(clean_trial).phase(clean_trial))
+    assert from_traj.sampling_interval == step and from_traj.period == pytest.approx(1.0, rel=0.01)
+    # a trajectory at another rate than the Phaser's dt is refused, at fit and at phase
+    with pytest.raises(PhaserError, match=r"sampled every 0\.02 s but the Phaser's dt is 0\.01 s"):
+        Phaser(dt=dt).fit(_trajectory(clean_trial, 0.02))
+    with pytest.raises(PhaserError, match="sampled every 0.02 s"):
+        from_traj.phase(_trajectory(clean_trial, 0.02))
+    with pytest.raises(PhaserError, match=r"expected_period=0\.03 s is 3 samples at dt=0\.01 s"):
+        Phaser(expected_period=0.03, dt=dt)
+    with pytest.raises(PhaserError, match="dt must be the sampling interval in seconds"):
+        Phaser(dt=0.0)
+
+
+def test_units_survive_a_round_trip_through_a_file(clean_trial, tmp_path):
+    from geogait.data.fileio import load_state, save_state
+
+    r = _with_still_first_joint(clean_trial)
+    phaser = Phaser(channels=[1, 2], section_channel=2, expected_period=1.1).fit(_trajectory(r, 0.01))
+    save_state(tmp_path / "p.npz", phaser.to_state())
+    restored = Phaser.from_state(load_state(tmp_path / "p.npz"))
+    assert restored.channels == (1, 2) and restored.section_channel == 2 and restored.dt is None
+    assert restored.sampling_interval == phaser.sampling_interval and restored.period == phaser.period
+    assert np.array_equal(restored.phase(r[:, [1, 2]]), phaser.phase(r[:, [1, 2]]))
+    legacy = {k: v for k, v in phaser.to_state().items() if k != "sampling_interval"}
+    legacy["config"] = {k: v for k, v in legacy["config"].items() if k not in ("channels", "dt")}
+    legacy["config"]["section_channel"] = 1  # an old state: the columns are the joints
+    old = Phaser.from_state(legacy)
+    assert old.channels is None and old.sampling_interval is None
+    assert np.array_equal(old.phase(r[:, [1, 2]]), phaser.phase(r[:, [1, 2]]))
+
+
+def test_fit_fundamental_refuses_unknown_options(clean_trial):
+    from geogait.errors import UnknownOptionError
+
+    with pytest.raises(UnknownOptionError, match="did you mean 'section_channel'"):
+        Phaser.fit_fundamental(clean_trial, section_chanel=0)
+
+
+# -- the periodogram (scipy.signal.periodogram) ----------------------------------------------
+
+@pytest.mark.parametrize("T", [257, 300])
+def test_periodogram_is_the_hann_windowed_power_spectrum(T):
+    """Against the definition, from numpy's FFT: c_k |FFT(w (z - mean))|^2 / (sum w)^2, w = numpy's Hann."""
+    from geogait.phase.spectrum import periodogram
+
+    rng = np.random.default_rng(T)
+    t = np.arange(T)
+    z = np.column_stack([np.cos(TWO_PI * 7 * t / T) + 0.1 * rng.standard_normal(T), 3.0 + rng.standard_normal(T)])
+    w = np.hanning(T)[:, None]
+    by_hand = np.abs(np.fft.rfft((z - z.mean(axis=0)) * w, axis=0)) ** 2 / w.sum() ** 2
+    by_hand[1:T // 2 + (T % 2)] *= 2  # one-sided: every bin but zero frequency and (even T) Nyquist counts twice
+    power = periodogram(z)
+    assert power.shape == (T // 2 + 1, 2)
+    np.testing.assert_allclose(power, by_hand, rtol=1e-10, atol=1e-14 * by_hand.max())
+    assert int(np.argmax(power[:, 0])) == 7  # the cosine's bin
+    # Parseval: the one-sided powers hold the whole energy of the windowed, mean-removed record
+    windowed = (z - z.mean(axis=0)) * w
+    np.testing.assert_allclose(power.sum(axis=0) * w.sum() ** 2, T * np.sum(windowed ** 2, axis=0), rtol=1e-10)

@@ -152,10 +152,77 @@ def test_expected_period_guides_the_estimate_and_warns_when_no_channel_agrees():
     with pytest.warns(PhasePeriodWarning, match=r"no channel runs at expected_period=70 .*own estimate is 100\.0"):
         far = Phaser(expected_period=70, min_cycles=4).fit(x)
     assert far.samples_per_cycle == 70
-    with pytest.raises(PhaserError, match="expected_period must be a number of samples per cycle"):
-        Phaser(expected_period=2)
-    with pytest.raises(PhaserError, match="expected_period"):
-        Phaser(expected_period=True)
+    # without a time axis the period is in samples: 2 is too short, but only the fit can tell
+    # (with dt or a Trajectory, 2 would be 2 seconds)
+    with pytest.raises(PhaserError, match=r"expected_period=2 is read in samples.*>= 6 samples per cycle"):
+        Phaser(expected_period=2).fit(x)
+    with pytest.raises(PhaserError, match=r"expected_period=0\.05 s is 5 samples"):
+        Phaser(expected_period=0.05, dt=0.01)
+    for bad in (True, -1.0, float("nan"), "100"):
+        with pytest.raises(PhaserError, match="expected_period"):
+            Phaser(expected_period=bad)
+
+
+def test_the_suggested_fix_works_as_written_in_seconds_and_joint_indices():
+    """The warning's ``Phaser(expected_period=..., section_channel=...)`` is in the user's units: pasted, it works.
+
+    The record is a Trajectory at 100 Hz whose joint 0 is held still, so the
+    Phaser reads joints 1-4 (hips 1, 2; knees 3, 4): the period must come in
+    seconds and the section as a joint index, not a position among those read.
+    """
+    import re
+
+    from geogait.data.trajectory import Trajectory
+
+    x, stride = biped(0)
+    dt = 0.01
+    r = np.column_stack([0.2 + 1e-3 * np.random.default_rng(5).standard_normal(x.shape[0]), x])
+    traj = Trajectory(np.arange(r.shape[0]) * dt, r, np.zeros((r.shape[0], 3)))
+    joints = [1, 2, 3, 4]
+    with pytest.warns(PhaseHarmonicWarning, match="once per step") as rec:
+        Phaser(channels=joints, section_channel=3).fit(traj)  # section on a knee: locked on the step
+    message = str(rec[0].message)
+    assert "samples" not in message.split("Phaser(")[-1]
+    call = re.search(r"Phaser\(expected_period=([0-9.]+), section_channel=(\d+)\)", message)
+    assert call, message
+    period, section = float(call.group(1)), int(call.group(2))
+    assert period == pytest.approx(SAMPLES_PER_STRIDE * dt, rel=0.02)  # seconds, not samples
+    assert section in (1, 2)  # a hip, named by its joint index
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PhasePeriodWarning)
+        fixed = Phaser(channels=joints, expected_period=period, section_channel=section).fit(traj)
+    assert fixed.period == pytest.approx(SAMPLES_PER_STRIDE * dt, rel=0.02)
+    rms, _ = circular_rms(fixed.phase(traj), stride)
+    assert rms < 0.1, rms
+    report = fundamental_check(traj, fixed)
+    assert report.ok and report.fundamental_channels == (1, 2) and report.expected_harmonics == (3, 4)
+    # a pipeline that hands the Phaser the joints' columns gets the same phase from the same call
+    piped = Phaser(expected_period=period, section_channel=section).for_channels(joints, dt=dt)
+    assert np.array_equal(piped.fit(r[:, np.array(joints)]).phase(r[:, np.array(joints)]), fixed.phase(traj))
+    # fix_options, in the same units, also work; and fit_fundamental finds the same stride by itself
+    step_locked = _fit_quietly(Phaser(channels=joints, section_channel=3), traj)[0]
+    options = fundamental_check(traj, step_locked).fix_options
+    assert options["expected_period"] == pytest.approx(period, rel=0.01) and options["section_channel"] in (1, 2)
+    again = Phaser.fit_fundamental(traj, channels=joints, section_channel=3)
+    assert again.period == pytest.approx(SAMPLES_PER_STRIDE * dt, rel=0.02) and again.section_channel in (1, 2)
+
+
+@pytest.mark.parametrize("seed, section, hip_noise", [(0, 2, 0.2), (2, 2, 0.1)], ids=["report-fix", "cycles-fix"])
+def test_joint_names_and_seconds_leave_the_fit_fundamental_numbers_bit_identical(seed, section, hip_noise):
+    """A pipeline may label its columns (channels=, dt=): both refit paths of fit_fundamental give the same bits.
+
+    The report's fix (the period in seconds when dt is known) and the cycle-count fix both refit with the
+    period in samples exactly, so seconds -> samples never costs a last bit.
+    """
+    x, _ = biped(seed, hip_noise=hip_noise)
+    joints = np.array([1, 2, 3, 4])
+    dt = 0.013  # a sampling interval whose periods in seconds are not exact in binary
+    plain = Phaser.fit_fundamental(x, section_channel=section)
+    labelled = Phaser.fit_fundamental(x, section_channel=int(joints[section]), channels=joints, dt=dt)
+    assert np.array_equal(labelled.phase(x), plain.phase(x))
+    assert labelled.samples_per_cycle == plain.samples_per_cycle
+    assert labelled.section_channel == joints[plain.section_channel]
+    assert labelled.expected_period == pytest.approx(plain.expected_period * dt, rel=1e-12)
 
 
 # -- 3. no false alarms on the project's ordinary data ------------------------------------------

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from geogait.errors import UnknownOptionError
+
 from geogait.lie.groups import R1
 from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import (
@@ -110,7 +112,7 @@ def test_source_and_plant_input_errors_name_the_problem():
     plant = PassiveJointPlant(sw, [True, False], stiffness=1.0)
     with pytest.raises(ValueError, match="1 actuated joints"):
         SimulatedTrialSource(plant).run(purcell_x_extremal_gait(), 1, np.random.default_rng(0))
-    with pytest.raises(TypeError, match="unknown driver option"):
+    with pytest.raises(UnknownOptionError, match="unknown option 'sigma'.*alpha, eta"):
         SimulatedTrialSource(sw, sigma=1.0)
     with pytest.raises(TypeError, match="StokesianSystem or a Plant"):
         SimulatedTrialSource("purcell")

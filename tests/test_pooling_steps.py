@@ -8,7 +8,6 @@ from geogait.models import StokesConnectionModel
 from geogait.optimize.objectives import Efficiency
 from geogait.optimize.optimizer import THESIS_RULE, CheckpointError, GaitOptimizer, RunMemory
 from geogait.optimize.parametrize import EllipseBumps
-from geogait.models.fitting import fit_models
 from geogait.sources.runners import SimulatedTrialSource
 from geogait.optimize.steps import natural_step, parameter_metric, trust_region_step, whitening
 from geogait.systems import PurcellSwimmer
@@ -20,7 +19,7 @@ def swimmer_trials():
     """Three noisy 10-cycle trials of the 3-link swimmer: two of one gait, one of a far-away gait."""
     sw = PurcellSwimmer(3)
     par = EllipseBumps(2, 6)
-    opt = GaitOptimizer(SimulatedTrialSource(sw), par, iterations=1, cycles=10, progress=False)
+    opt = GaitOptimizer(SimulatedTrialSource(sw), par, Efficiency(), iterations=1, cycles=10, progress=False)
     p = par.pack(a=[1.0, 1.0], phase=[0.0, 1.2])
     far = par.pack(a=[0.3, 0.3], phase=[0.0, 2.5])
     rng = np.random.default_rng(0)
@@ -246,7 +245,7 @@ def test_candidates_are_evaluated_at_the_gait_the_servo_will_execute():
     period = 2 * np.pi
     servo = ServoPlant(KinematicPlant(PurcellSwimmer(3)), time_constant=0.1 * period)
     par = EllipseBumps(2, 6)
-    opt = GaitOptimizer(SimulatedTrialSource(servo), par, iterations=1, cycles=10, progress=False)
+    opt = GaitOptimizer(SimulatedTrialSource(servo), par, Efficiency(), iterations=1, cycles=10, progress=False)
     memory = RunMemory()
     p = par.pack(a=[1.0, 0.9], phase=[0.0, 1.3])
     trial = opt._trial(p, 0, np.random.default_rng(0), memory)
@@ -274,7 +273,7 @@ def test_an_ideal_plant_learns_the_identity_and_changes_nothing():
     from geogait.optimize.optimizer import GaitModel
 
     par = EllipseBumps(2, 6)
-    opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), par, iterations=1, cycles=10, progress=False)
+    opt = GaitOptimizer(SimulatedTrialSource(PurcellSwimmer(3)), par, Efficiency(), iterations=1, cycles=10, progress=False)
     memory = RunMemory()
     p = par.pack(a=[1.0, 0.9], phase=[0.0, 1.3])
     trial = opt._trial(p, 0, np.random.default_rng(0), memory)

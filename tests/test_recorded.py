@@ -1,4 +1,5 @@
-"""geogait.sources.runners.RecordedTrialSource: trials replayed from CSV and npz files, and one offline step."""
+"""geogait.sources.recorded.RecordedTrialSource: trials replayed from CSV and npz files or from Trajectories, and
+one offline step; the seeds every trial source records."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from geogait.optimize.objectives import StraightEfficiency
 from geogait.optimize.optimizer import GaitOptimizer
 from geogait.optimize.oracle import true_objective
 from geogait.optimize.parametrize import EllipseBumps
-from geogait.sources.runners import RecordedTrialSource, RecordedTrialsExhausted, SimulatedTrialSource, TrialSource
+from geogait.sources import RecordedTrialSource, RecordedTrialsExhausted, SimulatedTrialSource, TrialSource
 from geogait.systems import PurcellSwimmer
 from geogait.data.trajectory import SavitzkyGolay, Trajectory
 
@@ -156,3 +157,80 @@ def test_aborted_suffix_is_one_public_constant(tmp_path):
     make_trial(0).save_npz(tmp_path / "trial_0.npz")
     make_trial(1).save_npz(tmp_path / f"trial_1{hardware.ABORTED_SUFFIX}")
     assert [p.name for p in RecordedTrialSource(tmp_path).paths] == ["trial_0.npz"]
+
+
+# -- trajectories in memory, seeds, unknown options (issue 26) --------------------------------------------------
+
+def test_trajectories_in_memory_are_returned_as_given_and_mix_with_files(tmp_path):
+    a, b, c = make_trial(1), make_trial(2), make_trial(3)
+    b.save_npz(tmp_path / "b.npz")
+    src = RecordedTrialSource([a, tmp_path / "b.npz", c])
+    assert len(src) == 3 and src.paths == [None, tmp_path / "b.npz", None]
+    assert "2 files" not in repr(src) and "1 files and 2 trajectories" in repr(src)
+    assert src.run(two_joint_gait) is a and src.last_path is None
+    assert_same(src.run(two_joint_gait), b)
+    assert src.last_path == tmp_path / "b.npz"
+    assert src.run() is c
+    with pytest.raises(RecordedTrialsExhausted, match="a Trajectory"):
+        src.run()
+    one = RecordedTrialSource(a)  # a single Trajectory
+    assert one.run(two_joint_gait, 30, np.random.default_rng(0)) is a
+
+
+def test_a_trajectory_with_other_joints_is_refused_by_name():
+    src = RecordedTrialSource([make_trial(0, n=3)])
+    with pytest.raises(ValueError, match="the trajectory has 3 shape variables but the gait has 2"):
+        src.run(two_joint_gait)
+    with pytest.raises(TypeError, match="path or a Trajectory"):
+        RecordedTrialSource([make_trial(0), 42])
+
+
+def test_unknown_options_raise_a_geogait_error(tmp_path):
+    from geogait.errors import GeogaitError, UnknownOptionError
+
+    make_trial(0).save_npz(tmp_path / "t.npz")
+    with pytest.raises(UnknownOptionError, match="colour") as info:
+        RecordedTrialSource(tmp_path, colour="red")
+    assert isinstance(info.value, GeogaitError) and isinstance(info.value, TypeError)
+    with pytest.raises(UnknownOptionError, match="etta"):
+        SimulatedTrialSource(PurcellSwimmer(3), etta=0.1)
+
+
+def test_the_simulated_source_records_the_seed_and_a_seed_equals_its_generator():
+    src = SimulatedTrialSource(PurcellSwimmer(3), eta=0.05)
+    by_seed = src.run(two_joint_gait, 3, seed=11)
+    assert src.last_seed == 11
+    by_rng = src.run(two_joint_gait, 3, np.random.default_rng(11))
+    assert src.last_seed is None  # a generator does not know its seed
+    assert_same(by_seed, by_rng)
+    fresh = src.run(two_joint_gait, 3)  # neither: a fresh seed, recorded, and the trial can be repeated
+    assert isinstance(src.last_seed, int)
+    assert_same(src.run(two_joint_gait, 3, seed=src.last_seed), fresh)
+    with pytest.raises(ValueError, match="not both"):
+        src.run(two_joint_gait, 3, np.random.default_rng(0), seed=0)
+    with pytest.raises(TypeError, match="seed"):
+        src.run(two_joint_gait, 3, seed=1.5)
+
+
+def test_a_proposal_can_be_run_as_the_gait():
+    from geogait.optimize.proposal import Proposal
+
+    par = EllipseBumps(2, 4)
+    p = par.reciprocal((0, 1), 0.5)
+    src = SimulatedTrialSource(PurcellSwimmer(3))
+    assert_same(src.run(Proposal(params=p, gait=par.gait(p)), 2, seed=4), src.run(par.gait(p), 2, seed=4))
+    with pytest.raises(TypeError, match="Proposal"):
+        src.run(p, 2, seed=4)  # parameters alone are not a gait
+
+
+def test_driver_options_are_typed_and_the_source_uses_them():
+    from geogait.systems.driver import DriverOptions
+
+    opts = DriverOptions(eta=0.05, samples_per_cycle=50)
+    a = SimulatedTrialSource(PurcellSwimmer(3), driver=opts)
+    b = SimulatedTrialSource(PurcellSwimmer(3), eta=0.05, samples_per_cycle=50)
+    assert a.driver == b.driver == DriverOptions.from_dict(opts.to_dict())
+    assert_same(a.run(two_joint_gait, 2, seed=5), b.run(two_joint_gait, 2, seed=5))
+    assert a.run(two_joint_gait, 2, seed=5).n_samples == 101  # 50 per cycle
+    c = SimulatedTrialSource(PurcellSwimmer(3), driver=opts, eta=0.0)  # keywords override the bag
+    assert c.driver.eta == 0.0 and c.driver.samples_per_cycle == 50

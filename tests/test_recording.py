@@ -10,7 +10,7 @@ import pytest
 from geogait.cli.app import main
 from geogait.errors import InputError
 from geogait.models.fitting import fit_models, join_phases
-from geogait.data.recording import Recording, recording_from_csv, split_into_bouts
+from geogait.data.recording import Recording, recording_from_csv, split_into_bouts, trajectory_from_midline
 from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import PurcellSwimmer
 from geogait.data.trajectory import Trajectory
@@ -276,8 +276,8 @@ def test_trajectory_from_midline_is_the_swimmers_own_trial():
     p3 = p2 + L * np.stack([np.cos(ang[:, 2]), np.sin(ang[:, 2])], -1)
     points = np.stack([p0, p1, p2, p3], 1)
     points[100:104] = np.nan
-    back = Trajectory.from_midline(points, t=traj.t, origin="middle", heading="middle", shape="joint",
-                                   length_scale=None)
+    back = trajectory_from_midline(points, t=traj.t, origin="middle", heading="middle", shape="joint",
+                                   length_scale=None, toward="last")
     keep = np.ones(traj.n_samples, dtype=bool)
     keep[100:104] = False
     np.testing.assert_allclose(back.r[keep], traj.r[keep], atol=1e-9)
@@ -286,8 +286,8 @@ def test_trajectory_from_midline_is_the_swimmers_own_trial():
     step = np.abs(np.diff(traj.r, axis=0)).mean()  # a frame's motion: the filled frames are far closer
     assert back.interpolated.sum() == 6 and np.abs(back.r[~keep] - traj.r[~keep]).max() < 0.3 * step
     points[200:260] = np.nan
-    with pytest.raises(Exception, match="2 bouts"):
-        Trajectory.from_midline(points, t=traj.t, origin="middle", heading="middle", shape="joint")
+    with pytest.raises(InputError, match="2 bouts"):
+        trajectory_from_midline(points, t=traj.t, origin="middle", heading="middle", shape="joint")
 
 
 def _biped(strides=30, noise=0.05, seed=0, samples=100):
@@ -413,3 +413,39 @@ def test_a_held_out_file_with_gaps_is_scored_on_its_measured_bouts(trial, tmp_pa
     fit = json.loads((tmp_path / "f" / "fit.json").read_text())
     assert "(2 bouts)" in fit["held_out"] and "holdout_gaps" in fit["reading"]
     assert min(fit["gamma_abs"].values()) > 0.5
+
+
+def test_the_shortest_bout_is_the_phase_estimators_floor_defined_in_the_data_stage():
+    """recording.py no longer imports the phase stage; the floor it keeps must still be the phaser's."""
+    import ast
+    import pathlib
+
+    import geogait.data.recording as recording
+    from geogait.data.checks import MIN_PHASE_SAMPLES
+    from geogait.data.recording import MIN_BOUT_SAMPLES
+    from geogait.phase.phaser import MIN_SAMPLES
+
+    assert MIN_BOUT_SAMPLES == MIN_PHASE_SAMPLES == MIN_SAMPLES
+    tree = ast.parse(pathlib.Path(recording.__file__).read_text())
+    modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    assert not {m for m in modules if m.startswith(("geogait.phase", "geogait.models", "geogait.data.midline"))}
+
+
+def test_recording_from_csv_takes_the_column_options_as_one_bag(trial, tmp_path):
+    from geogait.data.csvfile import CsvColumns
+
+    path = tmp_path / "renamed.csv"
+    trial.to_csv(path, shape_names=["hip", "knee"])
+    text = path.read_text().replace("t,x,y,theta", "time,px,py,yaw", 1)
+    lines = text.splitlines()
+    lines[50] = ",".join([lines[50].split(",")[0]] + ["nan"] * (len(lines[50].split(",")) - 1))
+    path.write_text("\n".join(lines) + "\n")
+    cols = CsvColumns(time="time", x="px", y="py", theta="yaw")
+    by_bag = recording_from_csv(path, columns=cols)
+    by_keywords = recording_from_csv(path, time="time", x="px", y="py", theta="yaw")
+    assert by_bag.shape_names == by_keywords.shape_names == ("hip", "knee")
+    assert by_bag.report == by_keywords.report and by_bag.report["filled"] == 1
+    np.testing.assert_array_equal(by_bag.bouts[0].r, by_keywords.bouts[0].r)
+    np.testing.assert_array_equal(by_bag.bouts[0].r[np.arange(trial.n_samples) != 49], np.delete(trial.r, 49, 0))
+    text = repr(by_bag)
+    assert text.startswith("Recording(1 bout(s)") and "1 filled in" in text and len(text) < 200

@@ -47,3 +47,17 @@ def test_body_path_on_other_groups():
     path = body_path(SE3.exp(xi)[None], [4], SE3)
     np.testing.assert_allclose(path[-1], SE3.exp(4 * xi), atol=1e-12)
     assert path.shape == (5, 4, 4)
+
+
+def test_new_figure_passes_subplots_options_and_refuses_unknown_ones():
+    """Figure.subplots's own keywords reach it; any other is refused by name (UnknownOptionError, not
+    matplotlib's TypeError), before a figure is made."""
+    from geogait.errors import UnknownOptionError
+    from geogait.viz.plotting import new_figure
+
+    fig, axes = new_figure(2, 3, figsize=(4, 3), squeeze=False, gridspec_kw={"width_ratios": [3, 1, 1]})
+    assert axes.shape == (2, 3) and tuple(fig.get_size_inches()) == (4, 3)
+    _, ax = new_figure(1, 2, sharey=True)
+    assert ax[0].get_shared_y_axes().joined(ax[0], ax[1])
+    with pytest.raises(UnknownOptionError, match=r"'sqeeze' \(did you mean 'squeeze'\?\).*gridspec_kw"):
+        new_figure(1, 1, sqeeze=False)

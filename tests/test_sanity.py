@@ -260,3 +260,72 @@ def test_looks_like_cost_rule(clean):
     assert not looks_like_cost(joints[:, 0], "knee")
     with pytest.raises(InputError, match="reference must have shape"):
         looks_like_cost(clean.cost_rate, reference=joints[:-1])
+
+
+# ---------------------------------------------------------------- order of the rules, options, layout
+
+def test_findings_come_in_the_order_of_the_rules(clean):
+    # pose, heading, joints, commanded set-points, cost: the order of the messages users see
+    g = clean.g.copy()
+    g[20, 0] = 1e9                       # pose jump at sample 19 -> 20
+    g[40, 2] = g[39, 2] + 3.0            # heading turn at 39 -> 40 (and back: a one-sample glitch)
+    r = clean.r.copy()
+    r[60, 1] = 40.0                      # joint 1 beyond max_angle
+    u = clean.r.copy()
+    u[80, 0] = 50.0                      # commanded set-point of joint 0 beyond max_angle
+    bad = Trajectory(clean.t, r, g, np.zeros_like(clean.cost_rate), commanded=u)
+    with pytest.raises(MeasurementError) as info:
+        check_trajectory(bad)
+    problems = info.value.problems
+    expected = ["the pose jumps", "theta at sample 40", "joint column 1 (r1) at sample 60", "joint column 1 (r1) jumps",
+                "commanded column 0 (cmd_r0) at sample 80", "commanded column 0 (cmd_r0) jumps",
+                "the cost rate is constant"]
+    starts = [next(i for i, p in enumerate(problems) if p.startswith(e)) for e in expected]
+    assert starts == sorted(starts), problems
+    assert str(info.value).startswith("implausible measurements: the pose jumps") and "; and " in str(info.value)
+
+
+def test_check_recording_refuses_an_unknown_limit_and_passes_known_ones_on(clean):
+    from geogait.data.sanity import check_recording
+    from geogait.errors import UnknownOptionError
+
+    with pytest.raises(UnknownOptionError, match=r"check_recording: unknown option 'max_angel' \(did you mean "
+                                                 r"'max_angle'\?\)") as info:
+        check_recording(clean, max_angel=1.0)
+    assert isinstance(info.value, GeogaitError) and isinstance(info.value, TypeError)
+    with pytest.raises(MeasurementError, match=r"beyond the plausible \|angle\| of 0\.01 rad"):
+        check_recording(clean, max_angle=0.01, warn=False)
+
+
+def test_sanity_re_exports_the_names_of_its_rule_modules():
+    import importlib
+
+    import geogait.data.sanity as sanity
+
+    names = set()
+    for leaf in ("sanity_channels", "sanity_trial", "sanity_plausibility"):
+        module = importlib.import_module(f"geogait.data.{leaf}")
+        for name in module.__all__:
+            assert getattr(sanity, name) is getattr(module, name), f"sanity.{name}"
+        names |= set(module.__all__)
+    own = {"COMMAND_GLITCH_FACTOR", "COMMAND_GLITCH_MIN", "check_recording", "ensure_checked", "limits_trajectory"}
+    assert set(sanity.__all__) == names | own
+
+
+def test_sanity_modules_stay_in_the_data_layer_without_circles():
+    import ast
+    import graphlib
+    import importlib
+
+    leaves = ("sanity", "sanity_channels", "sanity_trial", "sanity_plausibility")
+    graph = {}
+    for leaf in leaves:
+        with open(importlib.util.find_spec(f"geogait.data.{leaf}").origin, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read())
+        deps = {node.module for node in ast.walk(tree)  # function-level imports count too
+                if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("geogait")}
+        assert all(d == "geogait.errors" or d.startswith("geogait.data.") for d in deps), (leaf, deps)
+        graph[leaf] = {d.rpartition(".")[2] for d in deps if d.rpartition(".")[2] in leaves}
+        # the rule modules never import the recording checks that gather them
+        assert leaf == "sanity" or "sanity" not in graph[leaf]
+    list(graphlib.TopologicalSorter(graph).static_order())  # raises CycleError on a circle

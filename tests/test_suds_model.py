@@ -87,6 +87,19 @@ def test_bad_designs_are_refused():
         SUDSModel(blocks=[Constant()])
 
 
+def test_misspelt_options_are_refused_by_name():
+    """SUDSModel's options, copies and fit_arrays refuse unknown keywords by name (issue 26, item 8)."""
+    from geogait.errors import UnknownOptionError
+
+    with pytest.raises(UnknownOptionError, match="SUDSModel.*did you mean 'actuated'"):
+        SUDSModel(actuatd=[0])
+    with pytest.raises(UnknownOptionError, match="SUDSModel.with_options.*did you mean 'ridge'"):
+        SUDSModel(actuated=[0]).with_options(ridg=1e-6)
+    assert SUDSModel(actuated=[0]).with_options(ridge=1e-6).actuated == (0,)
+    with pytest.raises(UnknownOptionError, match="SUDSModel.fit_arrays.*did you mean 'group'"):
+        SUDSModel(actuated=[0]).fit_arrays(None, None, None, None, None, grup="SE2")
+
+
 # ------------------------------------------------------------------ ground truth
 
 @pytest.mark.parametrize("name, cycles", [("linear-passive", 3), ("pushmepullyou", 3), ("purcell3-passive", 1)])

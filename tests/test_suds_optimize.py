@@ -187,7 +187,7 @@ def test_suds_gaits_quick_experiment_is_consistent_with_its_oracle(tmp_path):
 def test_a_suds_model_whose_passive_joints_do_not_settle_repeats_the_gait(monkeypatch):
     """When the fitted passive dynamics do not settle on the gait run (predict_suds_cycle gives NaN), no step
     is taken: the next trial repeats the gait (its data pool into the models), and the record says so."""
-    import geogait.optimize.optimizer as optimize
+    import geogait.optimize.gradient as optimize  # GaitModel predicts through this module's predict_suds_cycle
 
     real = optimize.predict_suds_cycle
 

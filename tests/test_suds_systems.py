@@ -373,3 +373,20 @@ def test_net_motion_per_cycle_agrees_with_an_adaptive_integrator():
         if case.group is SE2:
             assert abs(nets[-1][2]) < 1e-7  # symmetric drives: no net rotation
             assert np.abs(rec.r[:, case.plant.passive]).max() > 1e-4  # the passive joints do move
+
+
+def test_the_line_cases_refuse_an_unknown_keyword_naming_it_and_the_options():
+    """A misspelt option of linear_passive_case / pushmepullyou_case is refused (UnknownOptionError, not
+    the swimmer's bare TypeError), naming it, the closest option and every option the case takes."""
+    from geogait.errors import UnknownOptionError
+
+    with pytest.raises(UnknownOptionError, match=r"'padle_length' \(did you mean 'paddle_length'\?\)") as info:
+        linear_passive_case(padle_length=1.7)
+    for name in ("stiffness", "damping", "rest", "paddle_length", "payload_length", "drag", "drag_ratio"):
+        assert name in str(info.value)
+    with pytest.raises(UnknownOptionError, match=r"'link_lenght' \(did you mean 'link_length'\?\)") as info:
+        pushmepullyou_case(link_lenght=1.3)
+    for name in ("stiffness", "rest", "damping", "link_length", "drag_ratio"):
+        assert name in str(info.value)
+    assert linear_passive_case(drag=1.3).plant.system.drag == 1.3  # known options still pass through
+    assert pushmepullyou_case(link_length=1.3).plant.system.link_length == 1.3

@@ -1042,3 +1042,95 @@ def test_csv_absurd_finite_cells_are_accepted_for_sanity_to_judge(tmp_path):
     from geogait.data.sanity import MeasurementError, check_trajectory
     with pytest.raises(MeasurementError, match="sample 4"):
         check_trajectory(back)
+
+
+# ---------------------------------------------------------------- typed CSV options, the split modules
+
+
+def test_csv_columns_round_trip_and_read_the_same_trial_as_the_keywords(tmp_path):
+    from geogait.data.csvfile import CsvColumns
+
+    p = write(tmp_path, MOCAP)
+    cols = CsvColumns(time="time", x="px", y="py", theta="yaw", cost="power", shape=["beta", "alpha"])
+    assert cols.shape == ("beta", "alpha")  # lists are kept as tuples: the bag is hashable and frozen
+    back = CsvColumns.from_dict(cols.to_dict())
+    assert back == cols and back.to_dict()["shape"] == ["beta", "alpha"]
+    by_bag = Trajectory.from_csv(p, columns=cols)
+    by_dict = Trajectory.from_csv(p, columns=cols.to_dict())
+    by_keywords = Trajectory.from_csv(p, time="time", x="px", y="py", theta="yaw", cost="power",
+                                      shape=["beta", "alpha"])
+    for tr in (by_bag, by_dict):
+        for name in ("t", "r", "g", "cost_rate"):
+            np.testing.assert_array_equal(getattr(tr, name), getattr(by_keywords, name))
+    np.testing.assert_array_equal(by_bag.r[:, 1], [0.1, 0.2, 0.3, 0.4, 0.5, 0.6])  # alpha second, as asked
+
+
+def test_csv_columns_refuse_unknown_names_bad_values_and_a_mix_with_keywords(tmp_path):
+    from geogait.data.csvfile import CsvColumns
+    from geogait.errors import GeogaitError, UnknownOptionError
+
+    with pytest.raises(UnknownOptionError, match="'tme'.*did you mean 'time'"):
+        CsvColumns.from_dict({"tme": "time"})
+    assert issubclass(UnknownOptionError, GeogaitError) and issubclass(UnknownOptionError, TypeError)
+    with pytest.raises(TrajectoryError, match="delimiter must be one character"):
+        CsvColumns(delimiter=";;")
+    with pytest.raises(TrajectoryError, match="cost must be a column name"):
+        CsvColumns(cost=True)
+    with pytest.raises(TrajectoryError, match="shape must be a column name"):
+        CsvColumns(shape=[1, 2])
+    with pytest.raises(TrajectoryError, match="commanded_prefix"):
+        CsvColumns(commanded_prefix="")
+    p = write(tmp_path, MOCAP)
+    with pytest.raises(TrajectoryError, match="either as columns=.*not both.*'cost'"):
+        Trajectory.from_csv(p, columns=CsvColumns(time="time"), cost="power")
+    with pytest.raises(UnknownOptionError):
+        Trajectory.from_csv(p, columns={"time": "time", "colour": "red"})
+
+
+def test_differentiation_options_refuse_unknown_names_with_a_geogait_error():
+    from geogait.errors import GeogaitError, UnknownOptionError
+
+    t = np.linspace(0.0, 1.0, 20)
+    with pytest.raises(UnknownOptionError, match="'widow'.*did you mean 'window'"):
+        differentiate(t, t, "savgol", widow=5)
+    with pytest.raises(GeogaitError):
+        get_differentiation(CentralDifference(), window=3)  # options only with a name
+    with pytest.raises(GeogaitError):
+        get_differentiation(3)
+
+
+def test_the_old_module_keeps_every_name_it_exported_and_they_are_the_new_objects():
+    import geogait.data.checks as checks
+    import geogait.data.csvfile as csvfile
+    import geogait.data.differentiate as diff
+    import geogait.data.trajectory as traj
+
+    expected = {"MIN_SAMPLES", "COMMANDED_PREFIX", "INTERPOLATED_COLUMN", "MAX_CSV_LINE_CHARS",
+                "MAX_CSV_FIELD_CHARS", "TrajectoryError", "Trajectory", "Differentiation", "CentralDifference",
+                "SavitzkyGolay", "DIFFERENTIATION_METHODS", "get_differentiation", "differentiate",
+                "body_velocity_from_poses", "joint_mask", "check_uniform_step"}
+    assert expected <= set(traj.__all__)
+    for name in traj.__all__:
+        assert hasattr(traj, name), name
+    assert traj.differentiate is diff.differentiate and traj.TrajectoryError is checks.TrajectoryError
+    assert traj.COMMANDED_PREFIX == csvfile.COMMANDED_PREFIX and traj.CsvColumns is csvfile.CsvColumns
+    assert not hasattr(traj.Trajectory, "from_midline")  # moved: geogait.data.midline.trajectory_from_midline
+
+
+def test_the_trajectory_modules_import_nothing_of_midlines_recordings_or_later_stages():
+    """The circle trajectory -> recording -> midline -> trajectory is broken at its cause (issue 26)."""
+    import ast
+    import pathlib
+
+    import geogait.data
+
+    root = pathlib.Path(geogait.data.__file__).parent
+    for name in ("trajectory", "checks", "differentiate", "csvfile", "npzfile"):
+        tree = ast.parse((root / f"{name}.py").read_text())
+        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
+        imported |= {a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names}
+        bad = {m for m in imported if m.startswith("geogait.") and not m.startswith(
+            ("geogait.errors", "geogait.options", "geogait.lie", "geogait.data.checks", "geogait.data.csvfile",
+             "geogait.data.differentiate", "geogait.data.npzfile", "geogait.data.fileio", "geogait.data.atomic",
+             "geogait.data.bounded"))}
+        assert not bad, (name, bad)

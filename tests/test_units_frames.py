@@ -102,6 +102,7 @@ def test_heading_glitch_folded_back_by_unwrapping_is_refused_by_the_python_fit(c
         fit_models(folded)
 
 
+@pytest.mark.slow
 def test_heading_and_joint_swapped_is_named_by_fit_and_by_propose(clean, tmp_path, capsys):
     """Both commands say the same: the theta column has lost the direction of travel (fit refused the
     swap on its cycle count, propose wrote a table; the count now ignores a joint's slow trend)."""
@@ -306,6 +307,7 @@ def test_midline_times_in_milliseconds_warn_naming_fps():
     assert "milliseconds" in msg and "--fps" in msg, msg
 
 
+@pytest.mark.slow
 def test_a_body_that_moves_sideways_on_purpose_can_say_so(tmp_path, capsys):
     """The three-branch swimmer has no front: its travel at an angle to the heading is no frame mistake,
     and --travel any says so (the warning names the option)."""

@@ -21,6 +21,20 @@ class NotFittedError(GeogaitError, RuntimeError):
 
     @classmethod
     def of(cls, estimator, hint: str = "call fit(...) first") -> "NotFittedError":
+        """The error for ``estimator`` used before it was fitted.
+
+        Parameters
+        ----------
+        estimator : object
+            The unfitted estimator; its class name starts the message.
+        hint : str, optional
+            What to do about it, appended after a semicolon (default ``"call fit(...) first"``).
+
+        Returns
+        -------
+        NotFittedError
+            The error (not raised), with message ``"<Class> is not fitted yet; <hint>"``.
+        """
         return cls(f"{type(estimator).__name__} is not fitted yet; {hint}")
 
 

@@ -17,27 +17,38 @@ declares, in its ``pyproject.toml``,
 makes ``"wiggle"`` an objective everywhere (``GaitOptimizer(source, par,
 "wiggle")``, ``geogait optimize --objective wiggle``). The group is
 ``geogait.<kind>`` for each kind of :data:`KINDS`.
+
+Objectives have two kinds: ``"objective"`` holds the names users type
+(``"straight"``, a factory with defaults), ``"objective_kind"`` the classes by
+the ``kind`` their ``to_dict`` writes (``"straight_efficiency"``), which
+:func:`geogait.optimize.objectives.objective_from_dict` rebuilds checkpoints
+from (so a plug-in objective that should survive a checkpoint registers both).
+The old module-level tables (``SUDS_SYSTEMS``, ``GOAL_DESIGNS``,
+``OBJECTIVE_KINDS``, ``GEOMETRY_SYSTEMS``) are live views (:func:`view`).
 """
 
 from __future__ import annotations
 
 import importlib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from geogait.errors import InputError
+from geogait.errors import InputError, refuse_unknown
 
 __all__ = ["KINDS", "Entry", "UnknownNameError", "register", "lookup", "create", "names", "entries",
-           "ENTRY_POINT_PREFIX", "DEFAULT_OBJECTIVE"]
+           "describe", "view", "RegistryView", "reload_plugins", "unregister", "ENTRY_POINT_PREFIX", "DEFAULT_OBJECTIVE"]
 
 #: The kinds of named things, with what each is.
 KINDS: dict[str, str] = {
-    "objective": "what a gait (or a library of gaits) is optimised for",
+    "objective": "what a gait (or a library of gaits) is optimised for, by the name users type",
+    "objective_kind": "an objective class by the 'kind' its to_dict writes (checkpoints, run files)",
     "system": "a simulated system a trial source or a geometry study can be built on",
+    "suds_system": "a SUDS example of thesis §4.1.5: a plant with passive joints and its drive",
     "goal_design": "a way to lay out the goals a coverage library must reach",
-    "model_kind": "a kind of phase-local model a model file can hold",
-    "output": "an output channel a phase-local model can predict",
-    "candidate": "a set of candidate models that model selection chooses among",
+    "model_kind": "a kind of phase-local model a model file can hold, by its 'kind'",
+    "output": "an output channel a phase-local model can predict: trajectory -> (values, names)",
+    "candidate": "a set of candidate models that model selection chooses among, by output channel",
     "parametrization": "a family of gaits given by a parameter vector",
 }
 
@@ -63,7 +74,9 @@ class Entry:
     name : str
         The name users type.
     target : str or object
-        The object, or ``"module:attribute"`` naming it (imported on first :meth:`load`).
+        The object, or ``"module:attribute"`` naming it (imported on first :meth:`load`); the attribute
+        may be dotted (``"module:Class.method"``) and end in one item of a mapping
+        (``"module:TABLE[key]"``).
     description : str
         One line for help texts.
     """
@@ -84,14 +97,16 @@ class Entry:
         if not isinstance(self.target, str):
             return self.target
         module, _, attribute = self.target.partition(":")
+        attribute, _, item = attribute.partition("[")
         value = importlib.import_module(module)
         for part in attribute.split(".") if attribute else ():
             value = getattr(value, part)
-        return value
+        return value[item.rstrip("]")] if item else value
 
 
 _TABLE: dict[str, dict[str, Entry]] = {kind: {} for kind in KINDS}
 _PLUGINS_LOADED: set[str] = set()
+_FROM_PLUGINS: set[tuple[str, str]] = set()
 
 
 def _builtin(kind: str, name: str, target: str, description: str) -> None:
@@ -110,6 +125,64 @@ _builtin("objective", "forward", "geogait.optimize.objectives:forward_objective"
 _builtin("objective", "coverage", "geogait.coverage.cost:CoverageObjective",
          "a library of gaits whose words cover a set of goals (h_k of eq. 3.2, thesis Ch. III)")
 
+# the kinds Objective.to_dict writes; each target has from_dict(spec) (objective_from_dict calls it)
+_builtin("objective_kind", "efficiency", "geogait.optimize.objectives:Efficiency", "g_x / s (eq. 2.9)")
+_builtin("objective_kind", "straight_efficiency", "geogait.optimize.objectives:StraightEfficiency",
+         "g_x / s - w (y^2 + theta^2)")
+_builtin("objective_kind", "penalized_displacement", "geogait.optimize.objectives:PenalizedDisplacement",
+         "weighted net displacement per cycle with penalties")
+_builtin("objective_kind", "sum_over_gaits", "geogait.optimize.objectives:SumOverGaits",
+         "one gait objective summed over a library")
+_builtin("objective_kind", "coverage", "geogait.coverage.cost:CoverageObjective", "coverage h_k (eq. 3.2)")
+
+_builtin("system", "purcell", "geogait.systems.purcell:PurcellSwimmer",
+         "N-link Purcell swimmer (thesis §2.5.2; n_links=3 by default)")
+_builtin("system", "two-slider", "geogait.systems.novel:TwoSliderSwimmer", "two-slider swimmer (thesis §3.4.2.1)")
+_builtin("system", "three-branch", "geogait.systems.novel:ThreeBranchSwimmer", "three-branch swimmer")
+_builtin("system", "paddle-boat", "geogait.systems.paddle:PaddleBoat", "paddle boat (thesis §4.2.3), Stokesian")
+
+_builtin("suds_system", "linear-passive", "geogait.systems.suds:linear_passive_case",
+         "§4.1.5.1: linear passive swimmer on R^1")
+_builtin("suds_system", "pushmepullyou", "geogait.systems.suds:pushmepullyou_case", "§4.1.5.2: pushmepullyou")
+_builtin("suds_system", "purcell3-passive", "geogait.systems.suds:purcell3_passive_case",
+         "§4.1.5.3: 3-link Purcell swimmer, one joint driven, one passive")
+_builtin("suds_system", "purcell9-passive", "geogait.systems.suds:purcell9_passive_case",
+         "§4.1.5.3: 9-link Purcell swimmer, joints 0, 1 driven, joints 2-7 passive")
+
+_builtin("goal_design", "grid", "geogait.coverage.goals:grid_goals", "the 125 goals of §3.6.1")
+_builtin("goal_design", "hardware-grid", "geogait.coverage.goals:hardware_grid_goals", "the goals of §3.9.1")
+_builtin("goal_design", "wedge", "geogait.coverage.goals:wedge_goals", "a wedge of goals ahead")
+_builtin("goal_design", "lateral-right", "geogait.coverage.goals:lateral_right_goals", "goals to the right")
+_builtin("goal_design", "lateral-left", "geogait.coverage.goals:lateral_left_goals", "goals to the left")
+
+_builtin("model_kind", "PhaseLocalModel", "geogait.models.local:PhaseLocalModel", "phase-local regression")
+_builtin("model_kind", "PhaseAverageModel", "geogait.models.quality:PhaseAverageModel",
+         "phase average (the Gamma = 0 reference)")
+_builtin("model_kind", "StokesConnectionModel", "geogait.models.stokes:StokesConnectionModel",
+         "connection, eqs. 2.12-2.13")
+_builtin("model_kind", "StokesMetricModel", "geogait.models.stokes:StokesMetricModel", "metric, eq. 2.14")
+_builtin("model_kind", "SUDSModel", "geogait.models.suds:SUDSModel", "SUDS, eq. 4.20")
+_builtin("model_kind", "PerturbedStokesModel", "geogait.models.perturbed:PerturbedStokesModel",
+         "perturbed Stokes, §4.2")
+
+_builtin("output", "body_velocity", "geogait.models.local:_body_velocity",
+         "body velocity xi = g^-1 gdot")
+_builtin("output", "cost_rate", "geogait.models.local:_cost_rate", "cost rate (power)")
+_builtin("output", "passive_rdot", "geogait.models.local:_passive_rdot",
+         "velocities of the passive joints")
+
+_builtin("candidate", "body_velocity", "geogait.models.selection:BODY_VELOCITY_CANDIDATES",
+         "connection candidates: stokes, quadratic")
+_builtin("candidate", "cost_rate", "geogait.models.selection:COST_RATE_CANDIDATES",
+         "metric candidates: metric, metric_derivative")
+
+_builtin("parametrization", "EllipseBumps", "geogait.optimize.parametrize:EllipseBumps",
+         "ellipse + compactly supported cosine bumps (eqs. 2.19-2.21)")
+_builtin("parametrization", "BasePointBumps", "geogait.optimize.parametrize:BasePointBumps",
+         "the base-point form (eqs. 3.10-3.12)")
+_builtin("parametrization", "FourierStroke", "geogait.optimize.parametrize:FourierStroke",
+         "a truncated Fourier series per joint")
+
 #: The objective used wherever none is named (Python and the command line alike).
 DEFAULT_OBJECTIVE = "straight"
 
@@ -120,7 +193,10 @@ def _check_kind(kind: str) -> None:
 
 
 def _load_plugins(kind: str) -> None:
-    """Register the entry points of group ``geogait.<kind>`` (once per kind)."""
+    """Register the entry points of group ``geogait.<kind>`` (once per kind; :func:`reload_plugins` again).
+
+    A plug-in never replaces a built-in or an explicit :func:`register` of the same name.
+    """
     if kind in _PLUGINS_LOADED:
         return
     _PLUGINS_LOADED.add(kind)
@@ -129,6 +205,32 @@ def _load_plugins(kind: str) -> None:
     for ep in entry_points(group=ENTRY_POINT_PREFIX + kind):
         if ep.name not in _TABLE[kind]:
             _TABLE[kind][ep.name] = Entry(kind, ep.name, ep.value, f"plug-in from {ep.value}")
+            _FROM_PLUGINS.add((kind, ep.name))
+
+
+def reload_plugins(kind: str | None = None) -> None:
+    """Forget the plug-ins read so far and read the entry points again on next use.
+
+    Entry points are read once per kind, on first use; a distribution installed
+    while Python runs (a notebook) is seen after this call.
+
+    Parameters
+    ----------
+    kind : str, optional
+        Only this kind (a key of :data:`KINDS`); default every kind.
+
+    Raises
+    ------
+    UnknownNameError
+        If ``kind`` is not a kind of :data:`KINDS`.
+    """
+    kinds = list(KINDS) if kind is None else [kind]
+    for k in kinds:
+        _check_kind(k)
+        for name in [n for (kk, n) in _FROM_PLUGINS if kk == k]:
+            _TABLE[k].pop(name, None)
+            _FROM_PLUGINS.discard((k, name))
+        _PLUGINS_LOADED.discard(k)
 
 
 def register(kind: str, name: str, target: Any, description: str = "", *, replace: bool = False) -> Entry:
@@ -166,6 +268,7 @@ def register(kind: str, name: str, target: Any, description: str = "", *, replac
     >>> _ = registry.register("objective", "sideways", lambda: PenalizedDisplacement(w_y=-1.0), replace=True)
     >>> "sideways" in registry.names("objective")
     True
+    >>> _ = registry.unregister("objective", "sideways")
     """
     _check_kind(kind)
     _load_plugins(kind)
@@ -175,7 +278,35 @@ def register(kind: str, name: str, target: Any, description: str = "", *, replac
         raise InputError(f"register: {kind} {name!r} is already registered; pass replace=True to replace it")
     entry = Entry(kind, name, target, description)
     _TABLE[kind][name] = entry
+    _FROM_PLUGINS.discard((kind, name))  # registered explicitly: kept by reload_plugins
     return entry
+
+
+def unregister(kind: str, name: str) -> Entry:
+    """Remove ``name`` of ``kind`` (a built-in, a registration or a plug-in) until :func:`reload_plugins` or a new
+    :func:`register`; returns the entry removed.
+
+    Parameters
+    ----------
+    kind : str
+        A key of :data:`KINDS`.
+    name : str
+        A registered name.
+
+    Returns
+    -------
+    Entry
+        The entry removed (``register(kind, name, entry.target, entry.description)`` restores it).
+
+    Raises
+    ------
+    UnknownNameError
+        If ``name`` is not registered.
+    """
+    if name not in entries(kind):
+        lookup(kind, name)  # raises, listing the names
+    _FROM_PLUGINS.discard((kind, name))
+    return _TABLE[kind].pop(name)
 
 
 def entries(kind: str) -> dict[str, Entry]:
@@ -262,6 +393,9 @@ def create(kind: str, name: str, /, **options: Any) -> Any:
     ------
     UnknownNameError
         If ``name`` is not registered.
+    UnknownOptionError
+        If ``options`` holds a name the factory's signature does not take (checked before the call; a
+        factory that takes ``**kwargs`` itself is left to refuse its own unknown names).
 
     Examples
     --------
@@ -269,4 +403,109 @@ def create(kind: str, name: str, /, **options: Any) -> Any:
     >>> type(registry.create("objective", "straight")).__name__
     'StraightEfficiency'
     """
-    return lookup(kind, name)(**options)
+    factory = lookup(kind, name)
+    _refuse_unknown_options(f"{kind} {name!r}", factory, options)
+    return factory(**options)
+
+
+def _refuse_unknown_options(where: str, factory: Any, options: Mapping[str, Any]) -> None:
+    """Raise UnknownOptionError for a name of ``options`` that ``factory`` cannot take by keyword.
+
+    A factory whose signature cannot be read, or that takes ``**kwargs``, is called as it is.
+    """
+    if not options:
+        return
+    import inspect
+
+    try:
+        sig = inspect.signature(factory)
+    except (TypeError, ValueError):
+        return
+    params = sig.parameters.values()
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return
+    allowed = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    refuse_unknown(where, options, allowed)
+
+
+def describe(kind: str, name: str) -> str:
+    """The one-line description of ``name`` of ``kind`` (for help texts).
+
+    Parameters
+    ----------
+    kind : str
+        A key of :data:`KINDS`.
+    name : str
+        A registered name.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    UnknownNameError
+        If ``name`` is not registered.
+    """
+    table = entries(kind)
+    if name not in table:
+        lookup(kind, name)  # raises, listing the names
+    return table[name].description
+
+
+class RegistryView(Mapping):
+    """A read-only mapping ``name -> registered object`` of one kind, always current.
+
+    The old module-level tables (``SUDS_SYSTEMS``, ``GOAL_DESIGNS``,
+    ``OBJECTIVE_KINDS``, ...) are views of the registry: a name registered
+    later, or by a plug-in, appears in them too.
+
+    Parameters
+    ----------
+    kind : str
+        A key of :data:`KINDS`.
+    """
+
+    def __init__(self, kind: str):
+        _check_kind(kind)
+        self.kind = kind
+
+    def __getitem__(self, name):
+        if not isinstance(name, str) or name not in entries(self.kind):
+            raise KeyError(name)
+        return lookup(self.kind, name)
+
+    def __iter__(self):
+        return iter(names(self.kind))
+
+    def __len__(self):
+        return len(names(self.kind))
+
+    def __repr__(self):
+        return f"RegistryView({self.kind!r}: {', '.join(names(self.kind))})"
+
+
+def view(kind: str) -> RegistryView:
+    """A live read-only mapping of the names of ``kind`` to their objects (:class:`RegistryView`).
+
+    Parameters
+    ----------
+    kind : str
+        A key of :data:`KINDS`.
+
+    Returns
+    -------
+    RegistryView
+
+    Raises
+    ------
+    UnknownNameError
+        If ``kind`` is not a kind of :data:`KINDS`.
+
+    Examples
+    --------
+    >>> from geogait import registry
+    >>> "grid" in registry.view("goal_design")
+    True
+    """
+    return RegistryView(kind)

@@ -10,25 +10,65 @@ swimmer. Writes ``demo.png`` (the run's report) and ``demo.json``.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-import numpy as np
+from geogait.errors import InputError
+from geogait.cli.checks import _check_cycles
+from geogait.cli.options import _add_debug, _add_seed
 
-from geogait.data.fileio import write_json
+__all__ = ['cmd_demo', 'run_demo', 'add_parser']
 
-__all__ = ["run_demo"]
+
+def cmd_demo(args):
+    """``geogait demo``: optimise the 3-link swimmer's gait in simulation (:func:`run_demo`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
+    if args.iterations < 1:
+        raise InputError(f"--iterations must be at least 1, got {args.iterations}")
+    _check_cycles(args.cycles)
+    run_demo(args.out, iterations=args.iterations, cycles=args.cycles, seed=args.seed)
 
 
 def run_demo(out_dir="geogait-out", *, iterations: int = 30, cycles: int = 10, seed: int = 0,
              n_links: int = 3, verbose: bool = True) -> dict:
-    """Run the demo, write ``demo.png`` and ``demo.json`` into ``out_dir``, return the figures."""
+    """Run the demo, write ``demo.png`` and ``demo.json`` into ``out_dir``, return the figures.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike, default "geogait-out"
+        Output folder (created if needed).
+    iterations : int, default 30
+        Optimiser iterations (trials).
+    cycles : int, default 10
+        Cycles per trial.
+    seed : int, default 0
+        Seed of the run (noise of every trial).
+    n_links : int, default 3
+        Links of the Purcell swimmer.
+    verbose : bool, default True
+        Print progress and a summary.
+
+    Returns
+    -------
+    dict
+        The figures written to ``demo.json`` (true efficiencies of every iterate, the best gait's net
+        motion, the thesis's x-extremal gait's efficiency for 3 links, wall time).
+    """
+    import time
+
+    import numpy as np
+
+    from geogait.data.fileio import write_json
     from geogait.optimize.objectives import StraightEfficiency
     from geogait.optimize.optimizer import GaitOptimizer
     from geogait.optimize.parametrize import EllipseBumps
-    from geogait.viz.report import optimization_report, run_summary
     from geogait.sources.runners import SimulatedTrialSource
     from geogait.systems import PurcellSwimmer, gait_motion, purcell_x_extremal_gait
+    from geogait.viz.report import optimization_report, run_summary
 
     started = time.perf_counter()
     out_dir = Path(out_dir)
@@ -62,3 +102,23 @@ def run_demo(out_dir="geogait-out", *, iterations: int = 30, cycles: int = 10, s
               f"{len(figures['rejected_trials'])} trials rejected")
         print(f"wrote {png} and {out_dir / 'demo.json'} in {figures['wall_time_s']:.1f} s", flush=True)
     return figures
+
+
+def add_parser(sub) -> None:
+    """Add the ``demo`` command to ``sub`` (the sub-parsers of :func:`geogait.cli.app.build_parser`).
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers to add to.
+    """
+    p = sub.add_parser("demo", help="the main job: optimise the 3-link swimmer in simulation (under a minute)",
+                       description="Optimise the gait of a noisy simulated 3-link Purcell swimmer from a "
+                       "reciprocal start (no net motion, the scallop theorem) for a few iterations, printing "
+                       "progress, and write demo.png (report) and demo.json into --out.")
+    p.add_argument("--out", default="geogait-out", help="output folder (default: %(default)s)")
+    p.add_argument("--iterations", type=int, default=30, help="optimiser iterations (default: %(default)s)")
+    p.add_argument("--cycles", type=int, default=10, help="cycles per trial (default: %(default)s)")
+    _add_seed(p)
+    _add_debug(p)
+    p.set_defaults(func=cmd_demo)

@@ -57,7 +57,22 @@ def _check_word_length(who: str, k) -> None:
 
 
 def library_letters(nets, group=SE2) -> np.ndarray:
-    """The 2K letters (..., 2K, *pose): the K net motions, then their inverses."""
+    """The 2K letters (..., 2K, *pose): the K net motions, then their inverses.
+
+    Parameters
+    ----------
+    nets : array_like (..., K, *pose)
+        The library's net motions per cycle, poses of ``group`` (on SE(2)
+        ``(x, y, theta)`` in body lengths and radians); any leading axes.
+    group : LieGroup, str or dict, default SE2
+        The group of the motions (:func:`~geogait.lie.groups.get_group`).
+
+    Returns
+    -------
+    ndarray (..., 2K, *pose)
+        Letter ``a < K`` is gait ``a``, letter ``K + a`` its inverse (the
+        gait run backwards in phase).
+    """
     group = get_group(group)
     nets = np.asarray(nets, dtype=float)
     return np.concatenate([nets, group.inverse(nets)], axis=-1 - group.pose_ndim)
@@ -67,6 +82,25 @@ def library_words(nets, k: int, group=SE2) -> np.ndarray:
 
     Words of length l come after those of length l - 1; within a length, in
     lexicographic order of the letter indices of :func:`library_letters`.
+
+    Parameters
+    ----------
+    nets : array_like (..., K, *pose)
+        The library's net motions per cycle, poses of ``group``.
+    k : int
+        The longest word, in letters (cycles), at least 1.
+    group : LieGroup, str or dict, default SE2
+        The group of the motions.
+
+    Returns
+    -------
+    ndarray (..., W, *pose)
+        The words' net motions (body frame: the first letter runs first).
+
+    Raises
+    ------
+    CoverageError
+        If ``k`` is not a positive integer.
     """
     group = get_group(group)
     _check_word_length("library_words", k)
@@ -91,6 +125,30 @@ def reduced_words(nets, k: int, group=SE2, *, return_letters: bool = False):
     then by length, each length in lexicographic order of the letter indices.
     With ``return_letters`` also the words' letters (W_r, k), padded with -1
     (the identity's row is all -1).
+
+    Parameters
+    ----------
+    nets : array_like (..., K, *pose)
+        The library's net motions per cycle, poses of ``group``.
+    k : int
+        The longest word, in letters (cycles), at least 1.
+    group : LieGroup, str or dict, default SE2
+        The group of the motions.
+    return_letters : bool, default False, keyword-only
+        Also return the table of each word's letter indices.
+
+    Returns
+    -------
+    words : ndarray (..., W_r, *pose)
+        The reduced words' net motions.
+    letters : ndarray (W_r, k) of int64
+        Only with ``return_letters``: each word's letter indices
+        (:func:`library_letters`), padded with -1.
+
+    Raises
+    ------
+    CoverageError
+        If ``k`` is not a positive integer.
     """
     group = get_group(group)
     _check_word_length("reduced_words", k)
@@ -163,6 +221,41 @@ def coverage_cost(words, goals, weights=None, group=SE2, *, rotation_weight=DEFA
     ``temperature`` replaces the minimum by the soft minimum
     ``-t log sum exp(-d / t)`` (smooth in the words; tends to the minimum as t -> 0).
     On SE(2) the hard minimum uses the closed form of :func:`_se2_nearest`.
+
+    Parameters
+    ----------
+    words : array_like (..., W, *pose)
+        The net motions of candidate words (:func:`reduced_words` or
+        :func:`library_words`); any leading axes (e.g. one set per library).
+    goals : array_like (G, *pose)
+        The goal motions ``G_i``, poses of ``group`` (on SE(2) body lengths
+        and radians).
+    weights : array_like (G,), optional
+        The goals' weights ``w_i``: finite, non-negative, positive sum
+        (default all equal).
+    group : LieGroup, str or dict, default SE2
+        The group of the motions.
+    rotation_weight : float, default :data:`~geogait.lie.groups.DEFAULT_ROTATION_WEIGHT` (1/pi), keyword-only
+        Body lengths per radian of rotation in the distance ``|W log(g^-1 h)|``
+        (§3.3): the default weighs half a turn like one body length.
+    temperature : float, optional, keyword-only
+        Temperature ``t`` of the soft minimum, in distance units (body
+        lengths); None (default) takes the hard minimum.
+
+    Returns
+    -------
+    ndarray (...)
+        ``h_k``: the weighted mean distance of the goals to their nearest
+        word (body lengths), one per leading index of ``words``.
+
+    Raises
+    ------
+    CoverageError
+        For weights that are not finite non-negative numbers with a positive
+        sum, or a temperature that is not positive.
+    GroupError
+        For goals that are not finite poses of ``group``, or a negative or
+        non-finite ``rotation_weight``.
     """
     group = get_group(group)
     ps = _pose_slices(group)
@@ -232,6 +325,26 @@ class CoverageObjective(LibraryObjective):
 
     @classmethod
     def from_dict(cls, spec: dict) -> "CoverageObjective":
+        """The objective that :meth:`to_dict` wrote.
+
+        Parameters
+        ----------
+        spec : dict
+            ``goals`` and ``weights`` (lists), and the keywords of the
+            constructor (``n_gaits``, ``k``, ``group``, ``rotation_weight``,
+            ``temperature``); a ``kind`` entry is ignored. Not changed.
+
+        Returns
+        -------
+        CoverageObjective
+
+        Raises
+        ------
+        KeyError
+            If ``goals`` or ``weights`` is missing.
+        CoverageError, InputError
+            For a bad value (as the constructor: ``n_gaits`` gives InputError).
+        """
         spec = dict(spec)
         spec.pop("kind", None)
         return cls(np.asarray(spec.pop("goals"), dtype=float), spec.pop("weights"), **spec)
@@ -241,7 +354,20 @@ class CoverageObjective(LibraryObjective):
                 f"group={self.group!r})")
 
     def cost(self, nets) -> np.ndarray:
-        """h_k of libraries with net motions (..., K, *pose)."""
+        """h_k of libraries with net motions (..., K, *pose).
+
+        Parameters
+        ----------
+        nets : array_like (..., K, *pose)
+            Net motions per cycle of libraries of ``n_gaits`` gaits, poses of
+            :attr:`group`; any leading axes.
+
+        Returns
+        -------
+        ndarray (...)
+            The coverage cost ``h_k`` of each library (body lengths), by the
+            reduced words for the hard minimum, all words for a soft one.
+        """
         nets = np.asarray(nets, dtype=float)
         lead = nets.shape[:nets.ndim - 1 - self.group.pose_ndim]
         flat = nets.reshape((-1, self.n_gaits) + self.group.pose_shape)
@@ -256,4 +382,20 @@ class CoverageObjective(LibraryObjective):
         return out.reshape(lead)
 
     def __call__(self, nets, costs=None):
+        """``-h_k`` of libraries with net motions (..., K, *pose): the value to maximise.
+
+        Parameters
+        ----------
+        nets : array_like (..., K, *pose)
+            Net motions per cycle of the libraries' gaits (:meth:`cost`).
+        costs : array_like (..., K), optional
+            The gaits' metric lengths, taken for the
+            :class:`~geogait.optimize.objectives.LibraryObjective` interface
+            and not used: coverage depends on the motions only.
+
+        Returns
+        -------
+        ndarray (...)
+            ``-h_k`` (body lengths).
+        """
         return -self.cost(nets)

@@ -18,10 +18,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from geogait import registry
 from geogait.lie.groups import SE2, get_group
 from geogait.coverage.cost import CoverageError
 
 __all__ = ["GoalSet", "GOAL_DESIGNS", "MAX_GOAL_DISTANCE", "MAX_GOAL_HEADING", "grid_goals", "hardware_grid_goals", "wedge_goals", "lateral_goals",
+           "lateral_right_goals", "lateral_left_goals",
            "custom_goals", "goal_design"]
 
 #: The translation values of §3.6.1 (eqs. 3.7–3.8), body lengths.
@@ -48,7 +50,31 @@ MAX_GOAL_HEADING = 200 * np.pi
 
 @dataclass(frozen=True)
 class GoalSet:
-    """Weighted goal motions: ``goals`` (G, *pose) on ``group`` and ``weights`` (G,), positive sum."""
+    """Weighted goal motions: ``goals`` (G, *pose) on ``group`` and ``weights`` (G,), positive sum.
+
+    Checked on construction as :func:`custom_goals` checks them (and stored
+    as float64 copies).
+
+    Parameters
+    ----------
+    goals : array_like (G, *pose)
+        Goal poses in the body frame of the start (on SE(2) ``(x, y, theta)``,
+        body lengths and radians), at least one.
+    weights : array_like (G,)
+        Their weights: finite, non-negative, with a positive finite sum.
+    name : str, default "custom"
+        The design's name (shown in reports and files).
+    group : LieGroup, str or dict, default SE2
+        The group of the poses (:func:`~geogait.lie.groups.get_group`); stored
+        resolved.
+
+    Raises
+    ------
+    CoverageError
+        For goals or weights that :func:`custom_goals` refuses.
+    GroupError, GroupTypeError
+        For a ``group`` that does not resolve.
+    """
 
     goals: np.ndarray
     weights: np.ndarray
@@ -70,6 +96,25 @@ class GoalSet:
 
     @classmethod
     def from_dict(cls, spec: dict) -> "GoalSet":
+        """The goal set of a dict as :meth:`to_dict` writes it (a goal file).
+
+        Parameters
+        ----------
+        spec : dict
+            ``"goals"`` (a list of poses, all of one shape) and ``"weights"``
+            (a list of numbers); optional ``"name"`` (default ``"custom"``)
+            and ``"group"`` (default ``"SE2"``).
+
+        Returns
+        -------
+        GoalSet
+
+        Raises
+        ------
+        CoverageError
+            For a missing or non-numeric ``goals`` or ``weights``, a number
+            beyond the float range, or values the constructor refuses.
+        """
         try:
             goals = np.asarray(spec["goals"], dtype=float)
             weights = np.asarray(spec["weights"], dtype=float)
@@ -91,6 +136,26 @@ def grid_goals(translations=GRID_TRANSLATIONS, rotations=GRID_ROTATIONS, *, scal
     """All combinations of x, y in ``translations`` (times ``scale``) and theta in ``rotations``; equal weights.
 
     The defaults are the 125 points of §3.6.1 (eqs. 3.7–3.9).
+
+    Parameters
+    ----------
+    translations : sequence of float, default :data:`GRID_TRANSLATIONS`
+        The values of both x and y, body lengths (default -1 to 1 in steps of 0.5).
+    rotations : sequence of float, default :data:`GRID_ROTATIONS`
+        The values of theta, radians (default -pi to pi in steps of pi/2).
+    scale : float, default 1.0, keyword-only
+        Factor on the translations (positive).
+
+    Returns
+    -------
+    GoalSet
+        ``len(translations)**2 * len(rotations)`` goals on SE(2), named ``"grid"``.
+
+    Raises
+    ------
+    CoverageError
+        If ``scale`` is not positive and finite, or a goal is out of the
+        bounds of :func:`custom_goals`.
     """
     if not (np.isfinite(scale) and scale > 0):
         raise CoverageError(f"grid_goals: scale must be positive, got {scale!r}")
@@ -107,7 +172,29 @@ def hardware_grid_goals() -> GoalSet:
 
 def wedge_goals(n: int = 5, *, extent: float = 1.0, half_rotation: float = WEDGE_HALF_ROTATION) -> GoalSet:
     """Translations with almost no rotation (Fig. 3.2 B): an n x n grid over [-extent, extent]^2, theta in
-    {-half_rotation, 0, half_rotation}; the identity motion left out (it needs no gait)."""
+    {-half_rotation, 0, half_rotation}; the identity motion left out (it needs no gait).
+
+    Parameters
+    ----------
+    n : int, default 5
+        Grid points per translation axis, at least 2.
+    extent : float, default 1.0, keyword-only
+        Half-width of the translation grid, body lengths (positive).
+    half_rotation : float, default :data:`WEDGE_HALF_ROTATION` (pi/8), keyword-only
+        The rotations ``-half_rotation`` and ``+half_rotation`` beside 0,
+        radians in ``[0, pi]``; 0 keeps only theta = 0.
+
+    Returns
+    -------
+    GoalSet
+        Equally weighted SE(2) goals named ``"wedge"``.
+
+    Raises
+    ------
+    CoverageError
+        For ``n`` not an integer >= 2, a non-positive ``extent`` or a
+        ``half_rotation`` outside ``[0, pi]``.
+    """
     if int(n) != n or n < 2:
         raise CoverageError(f"wedge_goals: n must be an integer >= 2, got {n!r}")
     if not (np.isfinite(extent) and extent > 0) or not (np.isfinite(half_rotation) and 0 <= half_rotation <= np.pi):
@@ -122,7 +209,28 @@ def wedge_goals(n: int = 5, *, extent: float = 1.0, half_rotation: float = WEDGE
 
 def lateral_goals(n: int = 5, *, reach: float = 1.0, side: str = "right") -> GoalSet:
     """Sideways motion to one side (Fig. 3.2 C): x in [-reach/4, reach/4], the lateral offset in
-    [reach/4, reach] to ``side`` (right is -y in the body frame), theta in {-pi/8, 0, pi/8}."""
+    [reach/4, reach] to ``side`` (right is -y in the body frame), theta in {-pi/8, 0, pi/8}.
+
+    Parameters
+    ----------
+    n : int, default 5
+        Points along x and along the lateral offset, at least 2 (``3 n^2``
+        goals).
+    reach : float, default 1.0, keyword-only
+        The farthest lateral offset, body lengths (positive).
+    side : {"right", "left"}, default "right", keyword-only
+        The side of the body the goals lie on (right: -y).
+
+    Returns
+    -------
+    GoalSet
+        Equally weighted SE(2) goals named ``"lateral-right"`` or ``"lateral-left"``.
+
+    Raises
+    ------
+    CoverageError
+        For another ``side``, ``n`` not an integer >= 2, or a non-positive ``reach``.
+    """
     if side not in ("right", "left"):
         raise CoverageError(f"lateral_goals: side must be 'right' or 'left', got {side!r}")
     if int(n) != n or n < 2 or not (np.isfinite(reach) and reach > 0):
@@ -131,6 +239,26 @@ def lateral_goals(n: int = 5, *, reach: float = 1.0, side: str = "right") -> Goa
     g = _product(np.linspace(-reach / 4, reach / 4, int(n)), sign * np.linspace(reach / 4, reach, int(n)),
                  [-WEDGE_HALF_ROTATION, 0.0, WEDGE_HALF_ROTATION])
     return GoalSet(g, np.ones(len(g)), name=f"lateral-{side}")
+
+
+def lateral_right_goals() -> GoalSet:
+    """:func:`lateral_goals` to the right at its defaults (the built-in design ``"lateral-right"``).
+
+    Returns
+    -------
+    GoalSet
+    """
+    return lateral_goals(side="right")
+
+
+def lateral_left_goals() -> GoalSet:
+    """:func:`lateral_goals` to the left at its defaults (the built-in design ``"lateral-left"``).
+
+    Returns
+    -------
+    GoalSet
+    """
+    return lateral_goals(side="left")
 
 
 def _translation_norm(group, g) -> np.ndarray:
@@ -161,6 +289,12 @@ def custom_goals(goals, weights=None, *, group=SE2, name: str = "custom", _raw: 
         The group of the poses (default SE(2)).
     name : str
         The name of the goal set.
+
+    Other Parameters
+    ----------------
+    _raw : bool, default False
+        Internal (how :class:`GoalSet` checks itself): return the checked
+        arrays ``(goals, weights)`` (float64 copies) instead of a GoalSet.
 
     Returns
     -------
@@ -212,14 +346,29 @@ def custom_goals(goals, weights=None, *, group=SE2, name: str = "custom", _raw: 
     return GoalSet(g, w, name=name, group=group)
 
 
-#: name -> constructor of the built-in designs (the CLI's ``--goals``)
-GOAL_DESIGNS = {"grid": grid_goals, "hardware-grid": hardware_grid_goals, "wedge": wedge_goals,
-                "lateral-right": lambda: lateral_goals(side="right"),
-                "lateral-left": lambda: lateral_goals(side="left")}
+#: name -> constructor of the goal designs (the CLI's ``--goals``): a live view of the registry's kind
+#: ``"goal_design"`` (:mod:`geogait.registry`; plug-ins through the entry-point group ``geogait.goal_design``).
+GOAL_DESIGNS = registry.view("goal_design")
 
 
 def goal_design(name: str) -> GoalSet:
-    """A built-in design by name (:data:`GOAL_DESIGNS`)."""
+    """A goal design by name (:data:`GOAL_DESIGNS`, the registry's kind ``"goal_design"``).
+
+    Parameters
+    ----------
+    name : str
+        A registered design (``"grid"``, ``"hardware-grid"``, ``"wedge"``, ``"lateral-right"``,
+        ``"lateral-left"``, or a plug-in's).
+
+    Returns
+    -------
+    GoalSet
+
+    Raises
+    ------
+    CoverageError
+        If ``name`` is not a registered design.
+    """
     if name not in GOAL_DESIGNS:
         raise CoverageError(f"unknown goal design {name!r}; choose one of {sorted(GOAL_DESIGNS)}")
     return GOAL_DESIGNS[name]()

@@ -17,6 +17,32 @@ def plot_horizon(ax_plane, ax_group, nets, k: int = 4, *, goal_box=(1.0, np.pi),
 
     Drawn longest first so that short words stay visible; the grey box is
     the goal volume (|x|, |y| <= goal_box[0], |theta| <= goal_box[1]).
+
+    Parameters
+    ----------
+    ax_plane : matplotlib.axes.Axes
+        The plane ``(x, y)`` of the words' net translations (body lengths).
+    ax_group : mpl_toolkits.mplot3d.axes3d.Axes3D or None
+        A 3-D axes for the words in ``(x, y, theta)``; None draws the plane only.
+    nets : array_like (K, 3)
+        The library's net motions per cycle on SE(2), ``(x, y, theta)`` in
+        body lengths and radians.
+    k : int, default 4
+        The longest word drawn, in letters; at most ``len(WORD_COLOURS)`` (5).
+    goal_box : (float, float), default (1.0, pi), keyword-only
+        Half-widths of the goal box: translation (body lengths) and rotation
+        (radians).
+    title : str, default "", keyword-only
+        Title of ``ax_plane``.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    CoverageError
+        If ``k`` is not a positive integer.
     """
     nets = np.asarray(nets, dtype=float)
     words, letters = reduced_words(nets, k, return_letters=True)
@@ -49,6 +75,23 @@ def library_report(stages, path, *, title: str = "coverage optimisation", k: int
     ``stages``: the :class:`~geogait.coverage.study.LibraryStage` objects in order
     (before and, after a joint locked, after). ``h_true`` may be all NaN (a
     robot: no exact motions).
+
+    Parameters
+    ----------
+    stages : sequence of LibraryStage
+        The stages of one run, in order (at least one); the last one's
+        recommended library is drawn (:func:`plot_horizon`).
+    path : str or path
+        The PNG to write (saved atomically, 100 dpi).
+    title : str, default "coverage optimisation", keyword-only
+        Title of the h per iteration panel.
+    k : int, default 4, keyword-only
+        The longest word (the ``h_k`` of the run), at most 5.
+
+    Returns
+    -------
+    str
+        ``path``.
     """
     from geogait.viz.plotting import new_figure, save_figure
 

@@ -57,7 +57,36 @@ SINE_AMPLITUDE = 1.0
 def library_parametrization(shape_dim: int, *, n_bumps: int = LIBRARY_BUMPS, overlap: float = LIBRARY_OVERLAP,
                             base_point=None) -> MaskedParametrization:
     """Base-point gaits (eqs. 3.10–3.12) of ``shape_dim`` joints with the base point held at ``base_point``
-    (default the origin of shape space): ``c``, ``a`` and the bumps are free."""
+    (default the origin of shape space): ``c``, ``a`` and the bumps are free.
+
+    Parameters
+    ----------
+    shape_dim : int
+        The number of joints (shape variables).
+    n_bumps : int, default :data:`LIBRARY_BUMPS` (18), keyword-only
+        ``N_o`` of eqs. 3.10–3.12: bumps per joint before those whose support
+        covers phase 0 are dropped.
+    overlap : float, default :data:`LIBRARY_OVERLAP` (3.0), keyword-only
+        ``f``, the number of bumps covering each phase
+        (:func:`~geogait.optimize.parametrize.bump_basis`).
+    base_point : array_like (shape_dim,), optional, keyword-only
+        The shape ``b = r(0)`` every gait starts and ends at, radians
+        (default the straight body, all zeros).
+
+    Returns
+    -------
+    MaskedParametrization
+        Over :class:`~geogait.optimize.parametrize.BasePointBumps`, with
+        ``b`` held at ``base_point``.
+
+    Raises
+    ------
+    InputError
+        If ``base_point`` is not ``shape_dim`` finite numbers.
+    ValueError
+        For sizes :class:`~geogait.optimize.parametrize.BasePointBumps` refuses
+        (``shape_dim`` not a positive integer, ``overlap`` not in ``(0, n_bumps]``).
+    """
     base = BasePointBumps(int(shape_dim), n_bumps, overlap)
     n = base.shape_dim
     b = np.zeros(n) if base_point is None else np.asarray(base_point, dtype=float)
@@ -75,6 +104,24 @@ def sine_start(par: MaskedParametrization, n_gaits: int, rng: np.random.Generato
     Returns ``(q (K, Q), joints (K,))`` with ``q`` the free parameters of ``par``.
     "The stimulated joint was distinct for each gait", except that with fewer
     joints than gaits joints repeat (the 3-link swimmer: one gait repeated).
+
+    Parameters
+    ----------
+    par : MaskedParametrization
+        The library's parametrization (:func:`library_parametrization`).
+    n_gaits : int
+        K, the number of gaits.
+    rng : numpy.random.Generator
+        Draws the joints.
+    amplitude : float, default :data:`SINE_AMPLITUDE` (1.0)
+        Amplitude of each sine, radians (the ``a`` coefficient of its joint).
+
+    Returns
+    -------
+    q : ndarray (K, Q)
+        The free parameters of the K gaits.
+    joints : ndarray (K,) of int
+        The joint each gait stimulates.
     """
     n = par.shape_dim
     joints = rng.permutation(n)[:n_gaits]
@@ -86,7 +133,27 @@ def sine_start(par: MaskedParametrization, n_gaits: int, rng: np.random.Generato
 
 
 def true_library_nets(system, par, params, n_steps: int = 512) -> np.ndarray:
-    """Exact net motions per cycle (K, *pose) of the gaits ``params`` (K, P) on ``system`` (no noise)."""
+    """Exact net motions per cycle (K, *pose) of the gaits ``params`` (K, P) on ``system`` (no noise).
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The simulated system.
+    par : GaitParametrization
+        The parametrization of ``params`` (its ``gait(p)`` is a callable of
+        phase).
+    params : array_like (K, P)
+        One parameter vector per gait.
+    n_steps : int, default 512
+        Samples per cycle of the exact reconstruction
+        (:func:`~geogait.systems.gait_motion`), at least 3.
+
+    Returns
+    -------
+    ndarray (K, *pose)
+        Each gait's net motion per cycle (on SE(2) ``(x, y, theta)``, body
+        lengths and radians).
+    """
     from geogait.systems import gait_motion
 
     return np.stack([gait_motion(system, par.gait(p), n_steps).net for p in np.asarray(params, dtype=float)])
@@ -100,6 +167,31 @@ class LibraryStage:
     trials; ``h_true[i]`` the exact h_k of the gaits run in iteration i;
     ``params`` (nit + 1, K, P) the free parameters run (the last: proposed);
     ``best`` (K, P) the recommended library and ``best_nets`` its exact nets.
+
+    Attributes
+    ----------
+    system : StokesianSystem
+        The system of the stage (a :class:`~geogait.systems.LockedJointSystem`
+        after a joint locked).
+    parametrization : MaskedParametrization
+        The library's parametrization in this stage.
+    h_measured : ndarray (nit,)
+        Per iteration, h_k of the mean measured net motions of its trials
+        (body lengths).
+    h_true : ndarray (nit,)
+        Per iteration, the exact h_k of the gaits run (body lengths; NaN
+        without exact motions).
+    params : ndarray (nit + 1, K, P)
+        The free parameters of each iteration's gaits; the last row is the
+        proposal after the last iteration.
+    best : ndarray (K, P)
+        The recommended library.
+    best_nets : ndarray (K, *pose)
+        Its exact net motions per cycle.
+    h_best : float
+        Its exact h_k (body lengths).
+    result : object
+        The optimizer's result (:meth:`~geogait.optimize.optimizer.GaitOptimizer.run`).
     """
 
     system: object
@@ -169,7 +261,91 @@ def optimize_library(system, goals: GoalSet, *, n_gaits: int = 3, k: int = 4, it
     ``keep_first_stage=True`` a locked stage that fails (a trial that cannot
     be phased or fitted) is recorded as ``"after_error"`` and the first
     stage is still returned (a study keeps the run); otherwise it raises.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The simulated system; it must move on the goals' group.
+    goals : GoalSet
+        The weighted goal motions (:mod:`geogait.coverage.goals`).
+    n_gaits : int, default 3, keyword-only
+        K, the library's size.
+    k : int, default 4, keyword-only
+        The longest word of the coverage cost, in letters (cycles).
+    iterations : int, default 30, keyword-only
+        Rounds of K trials of the first stage, at least 1.
+    locked_iterations : int, default 0, keyword-only
+        Rounds after the largest-amplitude joint is locked; 0 skips the
+        locked stage.
+    cycles : float, default 30, keyword-only
+        Cycles per trial.
+    seed : int, default 0, keyword-only
+        Seeds the start's sines and the first stage's trials (the locked
+        stage's with ``seed + 1``).
+    out : str or path, optional, keyword-only
+        Checkpoint folder (``out/before``, ``out/after``); a repeated call
+        resumes from it.
+    progress : bool or reporter, default False, keyword-only
+        The optimizer's progress display (:class:`~geogait.optimize.optimizer.GaitOptimizer`).
+    eta : float, default 0.025, keyword-only
+        Noise magnitude of the simulated shape driver (eq. 2.18), 1/sqrt(time).
+    alpha : float, default 0.05, keyword-only
+        Attraction rate of the driver's deviation back to the gait (eq. 2.18), 1/time.
+    rotation_weight : float, default :data:`~geogait.lie.groups.DEFAULT_ROTATION_WEIGHT` (1/pi), keyword-only
+        Body lengths per radian of rotation in the coverage distance.
+    temperature : float, optional, keyword-only
+        A soft-minimum temperature (body lengths) for the objective the
+        optimizer climbs; the reported h_k always uses the hard minimum.
+        None (default): hard minimum throughout.
+    start : array_like (K, Q), optional, keyword-only
+        The free parameters of the starting library (default the §3.7 sines
+        of :func:`sine_start`).
+    options : dict, optional, keyword-only
+        :class:`~geogait.optimize.optimizer.GaitOptimizer` keywords, over
+        :data:`COVERAGE_RULE`.
+    keep_first_stage : bool, default False, keyword-only
+        Keep the first stage when the locked stage fails (``"after_error"``)
+        instead of raising.
+
+    Returns
+    -------
+    dict
+        ``"before"`` and ``"after"`` (:class:`LibraryStage`, ``"after"`` None
+        without a locked stage), ``"locked_joint"``, ``"locked_value"``
+        (the held joint angle), ``"start_joints"`` (None with ``start``), ``"objective"``
+        (the hard-minimum :class:`~geogait.coverage.CoverageObjective`), and
+        possibly ``"after_error"``.
+
+    Raises
+    ------
+    InputError
+        For goals that are not a GoalSet, a bad count, a system on another
+        group than the goals, or a checkpoint folder whose locked stage
+        started from a first stage of another length.
+    GeogaitError
+        What a trial, a fit or the optimizer raises (a failed locked stage
+        only without ``keep_first_stage``).
     """
+    _check_library_request(system, goals, iterations=iterations, locked_iterations=locked_iterations,
+                           n_gaits=n_gaits, k=k)
+    objective, scored = _library_objectives(goals, n_gaits, k, rotation_weight, temperature)
+    par = library_parametrization(system.shape_dim)
+    q0, start_joints = _library_start(par, n_gaits, seed, start)
+    out = None if out is None else Path(out)
+    _check_resumable(out, iterations, locked_iterations)
+    run = {"cycles": cycles, "progress": progress, "eta": eta, "alpha": alpha, "options": options, "scored": scored}
+    before = _stage(system, par, objective, q0, iterations=iterations, seed=seed,
+                    checkpoint=None if out is None else out / "before" / "checkpoint.json", **run)
+    result = {"before": before, "after": None, "locked_joint": None, "locked_value": None,
+              "start_joints": None if start_joints is None else start_joints.tolist(), "objective": objective}
+    if locked_iterations == 0:
+        return result
+    return _locked_stage(result, system, par, objective, before, iterations=locked_iterations, seed=seed, out=out,
+                         keep_first_stage=keep_first_stage, **run)
+
+
+def _check_library_request(system, goals, *, iterations, locked_iterations, n_gaits, k) -> None:
+    """Refuse goals that are not a GoalSet, a bad count or a system on another group than the goals."""
     if not isinstance(goals, GoalSet):
         raise InputError(f"optimize_library: goals must be a GoalSet (geogait.coverage.goals), "
                          f"got {type(goals).__name__}")
@@ -180,32 +356,42 @@ def optimize_library(system, goals: GoalSet, *, n_gaits: int = 3, k: int = 4, it
     if system.group is not goals.group:
         raise InputError(f"optimize_library: {system!r} moves on {system.group!r} but the goals are on "
                          f"{goals.group!r}")
+
+
+def _library_objectives(goals, n_gaits, k, rotation_weight, temperature):
+    """The hard-minimum coverage objective that is reported, and the (maybe soft) one the optimizer climbs."""
     objective = CoverageObjective(goals.goals, goals.weights, n_gaits=n_gaits, k=k, group=goals.group,
                                   rotation_weight=rotation_weight)
     scored = objective if temperature is None else CoverageObjective(
         goals.goals, goals.weights, n_gaits=n_gaits, k=k, group=goals.group, rotation_weight=rotation_weight,
         temperature=temperature)
-    par = library_parametrization(system.shape_dim)
+    return objective, scored
+
+
+def _library_start(par, n_gaits, seed, start):
+    """The starting free parameters (K, Q) and the sines' joints (None for a given ``start``)."""
     rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(0,)))
     start_joints = None
     if start is None:
         q0, start_joints = sine_start(par, n_gaits, rng)
     else:
         q0 = np.asarray(start, dtype=float)
-    out = None if out is None else Path(out)
+    return q0, start_joints
+
+
+def _check_resumable(out, iterations, locked_iterations) -> None:
+    """Refuse to resume a locked stage that started from a first stage of another length."""
     if out is not None and locked_iterations and (out / "after" / "checkpoint.json").exists():
         done = _checkpoint_iterations(out / "before" / "checkpoint.json")
         if done != iterations:
             raise InputError(f"optimize_library: the locked stage in {out / 'after'} started from a first stage of "
                              f"{done} iterations, not {iterations}; its joint and start would differ. Keep "
                              f"iterations={done}, or remove {out / 'after'} to redo the locked stage")
-    before = _stage(system, par, objective, q0, iterations=iterations, cycles=cycles, seed=seed,
-                    checkpoint=None if out is None else out / "before" / "checkpoint.json", progress=progress,
-                    eta=eta, alpha=alpha, options=options, scored=scored)
-    result = {"before": before, "after": None, "locked_joint": None, "locked_value": None,
-              "start_joints": None if start_joints is None else start_joints.tolist(), "objective": objective}
-    if locked_iterations == 0:
-        return result
+
+
+def _locked_stage(result, system, par, objective, before, *, iterations, seed, out, keep_first_stage,
+                  **run) -> dict:
+    """Lock the first stage's largest-amplitude joint and optimise the reduced library; fill ``result``."""
     from geogait.systems import LockedJointSystem
 
     full = par.expand(before.best)
@@ -216,10 +402,9 @@ def optimize_library(system, goals: GoalSet, *, n_gaits: int = 3, k: int = 4, it
                                                                              joint))
     result.update(locked_joint=int(joint), locked_value=float(value))
     try:
-        after = _stage(locked, reduced, objective, reduced.restrict(reduced_full), iterations=locked_iterations,
-                       cycles=cycles, seed=int(seed) + 1,
-                       checkpoint=None if out is None else out / "after" / "checkpoint.json", progress=progress,
-                       eta=eta, alpha=alpha, options=options, scored=scored)
+        after = _stage(locked, reduced, objective, reduced.restrict(reduced_full), iterations=iterations,
+                       seed=int(seed) + 1, checkpoint=None if out is None else out / "after" / "checkpoint.json",
+                       **run)
     except GeogaitError as exc:
         if not keep_first_stage:
             raise

@@ -29,7 +29,16 @@ __all__ = ["CycleRecord", "per_cycle_motion", "measure_cycles"]
 class CycleRecord:
     """Net motion (k, *group.pose_shape) and metric length (k,) of each whole cycle of a trial.
 
-    ``group`` (default SE(2)) is the group the net motions are poses of.
+    Attributes
+    ----------
+    net : ndarray
+        The net motion ``g_a^-1 g_b`` of each cycle, poses ``(k, *group.pose_shape)``
+        (body frame at the cycle's start; body lengths, radians).
+    length : ndarray
+        The metric length ``s = int sqrt(cost rate) dt`` of each cycle, ``(k,)``
+        (the measured counterpart of eq. 2.2; NaN without a cost rate).
+    group : LieGroup
+        The group the net motions are poses of (default SE(2)).
     """
 
     net: np.ndarray
@@ -38,16 +47,21 @@ class CycleRecord:
 
     @property
     def n_cycles(self) -> int:
+        """The number of whole cycles ``k``."""
         return int(self.length.size)
 
     @property
     def mean_net(self) -> np.ndarray:
-        """The mean net motion per cycle, :meth:`LieGroup.mean <geogait.lie.groups.LieGroup.mean>` of the cycles
-        (SE(2): the mean of x, y and the angles unwrapped about the first cycle's; SE(3): the intrinsic mean)."""
+        """The mean net motion per cycle, :meth:`LieGroup.mean <geogait.lie.base.LieGroup.mean>` of the cycles.
+
+        SE(2): the mean of x, y and the angles unwrapped about the first cycle's;
+        SE(3): the intrinsic mean.
+        """
         return self.group.mean(self.net, axis=0)
 
     @property
     def mean_length(self) -> float:
+        """The mean metric length per cycle (NaN without a cost rate)."""
         return float(self.length.mean())
 
     @property
@@ -59,14 +73,44 @@ class CycleRecord:
         """
         return float(self.group.translation(self.net)[:, 0].mean() / self.mean_length)
 
+    def __repr__(self) -> str:
+        """A one-line summary: cycles, group, mean metric length (the arrays are left out)."""
+        return (f"CycleRecord({self.n_cycles} cycles on {self.group.name}, mean length "
+                f"{self.mean_length:.4g})")
+
 
 def per_cycle_motion(t, g, cost_rate, phase, *, group=SE2):
     """Net motion ``g_a^-1 g_b`` in ``group`` and metric length of each whole cycle.
 
-    ``g`` holds poses (T, *group.pose_shape) (R^1 also (T,)); ``group`` is a
-    LieGroup or anything :func:`geogait.lie.groups.get_group` accepts (default
-    SE(2)). Returns ``(net, length)``: net poses (k, *group.pose_shape) and
-    lengths (k,) (NaN without a cost rate); see the module docstring.
+    Cycles are cut where the phase crosses a multiple of 2 pi (its running
+    maximum, so a phase that dithers back does not cut twice); the metric
+    length is ``s = int sqrt(cost rate) dt`` by the trapezoidal rule (eq. 2.2).
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times (T,), seconds.
+    g : array_like
+        Poses (T, *group.pose_shape) (R^1 also (T,)).
+    cost_rate : array_like or None
+        The dissipated power (T,); None gives NaN lengths.
+    phase : array_like
+        The unwrapped phase (T,), radians.
+    group : LieGroup, str or dict
+        A LieGroup or anything :func:`geogait.lie.groups.get_group` accepts
+        (default SE(2)).
+
+    Returns
+    -------
+    net : ndarray
+        Net poses (k, *group.pose_shape).
+    length : ndarray
+        Metric lengths (k,).
+
+    Raises
+    ------
+    InputError
+        The record holds no whole cycle.
     """
     group = get_group(group)
     t, g, phase = (np.asarray(x, dtype=float) for x in (t, g, phase))
@@ -90,8 +134,23 @@ def per_cycle_motion(t, g, cost_rate, phase, *, group=SE2):
 def measure_cycles(trajectory, phase) -> CycleRecord:
     """:func:`per_cycle_motion` of a :class:`~geogait.data.trajectory.Trajectory`, in its group.
 
-    Lengths are NaN without a cost channel; the group is the trajectory's
-    (``getattr(trajectory, "group", SE2)`` for duck-typed records).
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The trial (``getattr(trajectory, "group", SE2)`` is its group, for
+        duck-typed records).
+    phase : array_like
+        Its unwrapped phase (T,), radians.
+
+    Returns
+    -------
+    CycleRecord
+        Net motions and metric lengths (NaN without a cost channel).
+
+    Raises
+    ------
+    InputError
+        The record holds no whole cycle.
     """
     group = get_group(getattr(trajectory, "group", SE2))
     net, length = per_cycle_motion(trajectory.t, trajectory.g, trajectory.cost_rate, phase,

@@ -25,6 +25,19 @@ def oscillating_channels(r, *, relative: float = OSCILLATING_RELATIVE) -> np.nda
     drive two of eight); those channels carry only noise and would make the
     phase estimate fail. Keep the channels whose standard deviation is at
     least ``relative`` times the largest channel's.
+
+    Parameters
+    ----------
+    r : array_like
+        Shapes (T, n).
+    relative : float
+        The fraction of the largest standard deviation a channel needs
+        (:data:`OSCILLATING_RELATIVE`).
+
+    Returns
+    -------
+    ndarray
+        The indices of the oscillating channels (int).
     """
     sd = np.std(np.asarray(r, dtype=float), axis=0)
     return np.flatnonzero(sd >= relative * sd.max())
@@ -39,14 +52,28 @@ TREND_CYCLES = 3
 def spectral_cycles(rs, channels=None, *, slowest: int = 1) -> int:
     """Cycles a record holds as its shapes' spectra count them, before any phase estimate exists.
 
-    Per bout (``rs``: one (T, n) array or a list of them), the lowest of the
-    ``channels``' dominant frequencies in cycles per record (default: the
-    :func:`oscillating_channels` of all bouts), summed over bouts. Only
-    frequencies of at least ``slowest`` cycles per record compete: with
-    ``slowest=3`` a slow steering offset or a drift of one joint (a peak at 1
-    or 2 cycles per record) is not taken for the gait; a record that really
-    holds fewer cycles is then counted at 3 or more, which floors of several
-    cycles refuse all the same.
+    Per bout, the lowest of the ``channels``' dominant frequencies in cycles
+    per record, summed over bouts. Only frequencies of at least ``slowest``
+    cycles per record compete: with ``slowest=3`` a slow steering offset or a
+    drift of one joint (a peak at 1 or 2 cycles per record) is not taken for
+    the gait; a record that really holds fewer cycles is then counted at 3 or
+    more, which floors of several cycles refuse all the same.
+
+    Parameters
+    ----------
+    rs : array_like or list of array_like
+        One (T, n) shape record or a list of them (bouts).
+    channels : sequence of int, optional
+        The channels to count on (default: the :func:`oscillating_channels` of
+        all bouts).
+    slowest : int
+        The lowest frequency, cycles per record, that may count
+        (:data:`TREND_CYCLES` in the recording checks).
+
+    Returns
+    -------
+    int
+        The number of cycles.
     """
     bouts = [np.asarray(x, dtype=float) for x in (rs if isinstance(rs, list) else [rs])]
     if channels is None:

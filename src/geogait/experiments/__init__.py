@@ -38,8 +38,38 @@ EXPERIMENTS: dict[str, str] = {
 
 
 def run_experiment(name: str, size: str = "quick", **options) -> dict:
-    """Run the experiment ``name`` (a key of :data:`EXPERIMENTS`) at ``size``."""
+    """Run the experiment ``name`` (a key of :data:`EXPERIMENTS`) at ``size``.
+
+    The experiment computes with one BLAS thread (:func:`geogait.threads.one_blas_thread`), so its numbers
+    are the same for any thread count of the machine.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`EXPERIMENTS`.
+    size : {"quick", "full"}
+        The quick size (seconds; the test suite runs it) or the thesis's trial counts.
+    **options
+        The experiment's ``run`` options: ``out_dir``, ``seed``, ``jobs``, ``backend``.
+
+    Returns
+    -------
+    dict
+        The figures the experiment wrote to its JSON.
+
+    Raises
+    ------
+    InputError
+        If ``name`` is not an experiment.
+    UnknownOptionError
+        If an option is not one of ``run``'s.
+    """
+    from geogait.errors import InputError, refuse_unknown
+    from geogait.threads import one_blas_thread
+
     if name not in EXPERIMENTS:
-        raise ValueError(f"unknown experiment {name!r}; choose one of {sorted(EXPERIMENTS)}")
+        raise InputError(f"unknown experiment {name!r}; choose one of {sorted(EXPERIMENTS)}")
+    refuse_unknown(f"run_experiment({name!r})", options, ("out_dir", "seed", "jobs", "backend"))
     module = importlib.import_module(EXPERIMENTS[name])
-    return module.run(size, **options)
+    with one_blas_thread():
+        return module.run(size, **options)

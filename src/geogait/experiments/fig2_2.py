@@ -64,6 +64,41 @@ def simulate_hopf(n_trajectories: int, cycles: float, rng: np.random.Generator, 
     Initial states ``z0`` (n,) default to radii uniform in [0.2, 1.8] and
     uniform angles. Returns sample times (T,) and states ``z`` (T, n)
     (complex), ``T = round(cycles * samples_per_cycle) + 1``.
+
+    Parameters
+    ----------
+    n_trajectories : int
+        Number of independent sample paths ``n``.
+    cycles : float
+        Length of each path in cycles of the noise-free oscillation (periods ``2 pi / omega``).
+    rng : numpy.random.Generator
+        Draws the initial states (when ``z0`` is None) and the noise increments.
+    sigma : float, default ``SIGMA`` (0.1)
+        System-noise level, in state units per square root of time.
+    omega : float, default ``OMEGA`` (``2 pi``)
+        Angular frequency on the cycle, rad per unit time (the default gives a period of 1).
+    shear : float, default 0.0
+        Angle-dependent part of the phase velocity, rad per unit time; ``|shear| < omega``.
+    samples_per_cycle : int, default ``SAMPLES_PER_CYCLE`` (100)
+        Samples per noise-free period; the sample interval is ``2 pi / omega / samples_per_cycle``.
+    substeps : int, default ``SUBSTEPS`` (10)
+        Integration steps per sample interval.
+    z0 : array_like of complex, shape (n,), optional
+        Initial states; None draws them as described above.
+
+    Returns
+    -------
+    t : numpy.ndarray, shape (T,)
+        Sample times, in the time unit of ``omega``, starting at 0.
+    z : numpy.ndarray of complex, shape (T, n)
+        The states at the sample times.
+
+    Raises
+    ------
+    TypeError
+        If ``rng`` is not a ``numpy.random.Generator``.
+    ValueError
+        If ``|shear| >= omega`` (no oscillation).
     """
     if not isinstance(rng, np.random.Generator):
         raise TypeError("simulate_hopf: rng must be a numpy.random.Generator")
@@ -100,6 +135,20 @@ def hopf_true_phase(z, *, omega: float = OMEGA, shear: float = 0.0) -> np.ndarra
     isochrons): ``phi(a) = w_eff * int_0^a da' / (omega + shear sin a')`` with
     ``w_eff`` such that one turn of ``a`` is one turn of ``phi``. For
     ``shear = 0`` it is ``arg z`` itself.
+
+    Parameters
+    ----------
+    z : array_like of complex, shape (T, ...)
+        States of :func:`simulate_hopf`, time along axis 0.
+    omega : float, default ``OMEGA`` (``2 pi``)
+        Angular frequency the states were simulated with, rad per unit time.
+    shear : float, default 0.0
+        The simulation's ``shear``, rad per unit time.
+
+    Returns
+    -------
+    numpy.ndarray, shape of ``z``
+        The asymptotic phase in radians, unwrapped along axis 0.
     """
     angle = np.unwrap(np.angle(np.asarray(z)), axis=0)
     if shear == 0:
@@ -116,6 +165,20 @@ def circular_rms(estimate, truth) -> tuple[float, float]:
     """Circular RMS of ``estimate - truth - offset`` and the offset (circular mean difference).
 
     Both may be arrays or lists of arrays (pooled); radians.
+
+    Parameters
+    ----------
+    estimate : array_like or list of array_like
+        Estimated phases, radians.
+    truth : array_like or list of array_like
+        True phases, radians, as many samples as ``estimate`` in the same order.
+
+    Returns
+    -------
+    rms : float
+        Circular RMS error after removing the offset, radians.
+    offset : float
+        The circular mean of ``estimate - truth``, radians in ``[-pi, pi]``.
     """
     est = np.concatenate([np.ravel(e) for e in (estimate if isinstance(estimate, list) else [estimate])])
     tru = np.concatenate([np.ravel(t) for t in (truth if isinstance(truth, list) else [truth])])
@@ -133,6 +196,23 @@ def isochron_lines(z: np.ndarray, phase: np.ndarray, n: int = N_ISOCHRONS, width
     by ``arg z = a0 + slope * |z|``. Returns a list of dicts with the phase,
     ``a0``, ``slope`` (rad per unit radius; 0 = radial) and the radius range,
     for the phases with at least 10 samples spanning at least 0.2 in radius.
+
+    Parameters
+    ----------
+    z : numpy.ndarray of complex, shape (N,)
+        Oscillator states.
+    phase : numpy.ndarray, shape (N,)
+        Estimated phase of each state, radians (wrapped here to ``[0, 2 pi)``).
+    n : int, default ``N_ISOCHRONS`` (12)
+        Number of equally spaced phases to fit an isochron at.
+    width : float, default 0.05
+        Half-width, radians, of the band of phase around each of them.
+
+    Returns
+    -------
+    list of dict
+        One per fitted phase: ``phase`` (rad), ``a0`` (rad), ``slope`` (rad per unit radius), ``r_min``
+        and ``r_max`` (the radius range of its samples).
     """
     lines = []
     wrapped = np.mod(phase, 2 * np.pi)
@@ -157,6 +237,32 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     ``quick``: 3 trajectories of 30 cycles (about a second); ``full``: 6
     trajectories of 60 cycles. ``jobs`` and ``backend`` are accepted for the
     common experiment signature (the run is a single small simulation).
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``fig2_2.png`` and ``fig2_2.json``; created if missing.
+    seed : int, default 0
+        Seed of ``numpy.random.default_rng``, which draws the initial states and the noise of
+        every trajectory.
+    jobs : int, default 1
+        Accepted for the common experiment signature; not used (the run is a single small simulation).
+    backend : str or None, default None
+        Accepted for the common experiment signature; not used (the run is a single small simulation).
+
+    Returns
+    -------
+    dict
+        The figures written to ``fig2_2.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``.
     """
     started = time.perf_counter()
     check_size(size)

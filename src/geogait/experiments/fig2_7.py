@@ -37,7 +37,42 @@ SIZES = {
 
 
 def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
-    """Run the study (resumable: finished runs are cached); write fig2_7.png/json; return the figures."""
+    """Run the study (resumable: finished runs are cached); write fig2_7.png/json; return the figures.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``fig2_7.png`` and ``fig2_7.json``; created if missing.
+        Finished runs are kept as JSON in ``<out_dir>/fig2_7_<size>_runs`` and reused by a later call
+        with the same options, so an interrupted study resumes;
+        the oracle's optimum is kept in ``<out_dir>/<size>``.
+    seed : int, default 0
+        Seed of the study: each task draws from its own stream, ``task_rng(seed, stream)`` (a child of
+        ``numpy.random.SeedSequence(seed)``), so the figures do not depend on ``jobs`` or ``backend``.
+    jobs : int, default 1
+        Number of workers for the study's independent tasks (joblib's ``n_jobs``; ``-1`` is one
+        per core); with 1 and no ``backend`` the tasks run one after another in this process.
+    backend : str or None, default None
+        How the tasks are run (:func:`geogait.experiments._common.parallel_map`): ``"loky"``,
+        ``"multiprocessing"``, ``"threading"``, ``"sequential"``, ``"dask"`` or ``"ray"``; None is
+        joblib's default, loky.
+
+    Returns
+    -------
+    dict
+        The figures written to ``fig2_7.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``,
+        ``jobs`` is not a positive integer or -1, or ``backend`` is not one of the above;
+        or a cache file holds a run of other options (delete it or choose another ``out_dir``).
+    """
     check_size(size)
     started = time.perf_counter()
     cfg = SIZES[size]
@@ -57,7 +92,36 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
 
 
 def summarize(name, runs, orc, cfg, size, seed, out_dir, started, *, per_start: bool, label_key="joints"):
-    """Figures and plot shared by the optimisation studies."""
+    """Figures and plot shared by the optimisation studies.
+
+    Parameters
+    ----------
+    name : str
+        The study's name, used in the plot's title and the output files' names.
+    runs : list of dict
+        The optimisation runs, as :func:`geogait.experiments._optim.run_once` returns them.
+    orc : dict
+        The oracle's optimum (:func:`geogait.experiments._optim.oracle`): ``efficiency`` and ``net``.
+    cfg : dict
+        The study's settings at this size; ``iterations`` and ``cycles`` (per trial) are read.
+    size : {"quick", "full"}
+        The size, recorded in the figures.
+    seed : int
+        The study's seed, recorded in the figures.
+    out_dir : str or os.PathLike
+        Folder that receives ``<name>.png`` and ``<name>.json``.
+    started : float
+        ``time.perf_counter()`` at the start of the study, for ``wall_time_s``.
+    per_start : bool
+        Also report the final efficiency per initial gait and its spread across them.
+    label_key : str, default "joints"
+        The task entry that names a run's initial gait, when ``per_start``.
+
+    Returns
+    -------
+    dict
+        The figures written to ``<name>.json`` (with ``png``, ``json`` and ``wall_time_s`` added).
+    """
     eff = np.array([r["true_efficiency"] for r in runs])  # (runs, iterations + 1)
     cost = np.array([r["true_cost"] for r in runs])
     disp = np.array([np.asarray(r["true_net"])[:, 0] for r in runs])
@@ -92,14 +156,27 @@ def summarize(name, runs, orc, cfg, size, seed, out_dir, started, *, per_start: 
         "mean_wall_time_per_iteration_s": float(np.mean([np.mean(r["wall_time_s"]) for r in runs])),
     }
     if per_start:
-        labels = sorted({tuple(r["task"][label_key]) for r in runs})
-        per = {str(lbl): float(np.mean([f for r, f in zip(runs, final) if tuple(r["task"][label_key]) == lbl]))
-               for lbl in labels}
-        vals = np.array(list(per.values()))
-        figures["final_efficiency_per_initial_gait"] = per
-        figures["spread_across_initial_gaits"] = {"std": vals.std(), "min": vals.min(), "max": vals.max(),
-                                                  "relative_std": vals.std() / vals.mean()}
+        figures.update(_per_start_figures(runs, final, label_key))
     fig, (ax0, ax1) = new_figure(1, 2, figsize=(13, 5.2))
+    _plot_ensemble(ax0, name, cost, disp, eff)
+    _plot_efficiency(ax1, eff, oracle_eff, cfg["cycles"])
+    fig.tight_layout()
+    return write_outputs(name, figures, fig, out_dir, started=started)
+
+
+def _per_start_figures(runs, final, label_key) -> dict:
+    """The final efficiency per initial gait (named by the task entry ``label_key``) and its spread across them."""
+    labels = sorted({tuple(r["task"][label_key]) for r in runs})
+    per = {str(lbl): float(np.mean([f for r, f in zip(runs, final) if tuple(r["task"][label_key]) == lbl]))
+           for lbl in labels}
+    vals = np.array(list(per.values()))
+    return {"final_efficiency_per_initial_gait": per,
+            "spread_across_initial_gaits": {"std": vals.std(), "min": vals.min(), "max": vals.max(),
+                                            "relative_std": vals.std() / vals.mean()}}
+
+
+def _plot_ensemble(ax0, name, cost, disp, eff):
+    """Per iteration, the runs' mean (cost, displacement) and 1-sigma covariance ellipse, with lines of constant COT."""
     colors = np.linspace(0.15, 0.95, eff.shape[1])
     for k in range(eff.shape[1]):
         pts = np.stack([cost[:, k], disp[:, k]], -1)
@@ -118,17 +195,19 @@ def summarize(name, runs, orc, cfg, size, seed, out_dir, started, *, per_start: 
     ax0.plot(cost[:, -1].mean(), disp[:, -1].mean(), "ko", ms=7, label="final mean")
     ax0.set_xlabel("cost s per cycle")
     ax0.set_ylabel("displacement g_x per cycle (body lengths)")
-    ax0.set_title(f"{name}: ensemble of {len(runs)} runs per iteration (red -> blue: later)")
+    ax0.set_title(f"{name}: ensemble of {len(cost)} runs per iteration (red -> blue: later)")
     ax0.legend(fontsize=8)
+
+
+def _plot_efficiency(ax1, eff, oracle_eff, cycles):
+    """Each run's true efficiency per iteration, their mean, and the oracle's efficiency and 90 % of it."""
     it = np.arange(eff.shape[1])
     for row in eff:
         ax1.plot(it, row, color="tab:blue", lw=0.5, alpha=0.4)
     ax1.plot(it, eff.mean(0), color="k", lw=2, label="mean over runs")
     ax1.axhline(oracle_eff, color="tab:red", ls="--", label=f"oracle {oracle_eff:.4f}")
     ax1.axhline(0.9 * oracle_eff, color="tab:red", ls=":", lw=0.8, label="90 % of oracle")
-    ax1.set_xlabel("iteration (trials of %d cycles)" % cfg["cycles"])
+    ax1.set_xlabel("iteration (trials of %d cycles)" % cycles)
     ax1.set_ylabel("true efficiency g_x / s")
     ax1.set_title("efficiency of each run's gait (scored on the true simulator)")
     ax1.legend(fontsize=8)
-    fig.tight_layout()
-    return write_outputs(name, figures, fig, out_dir, started=started)

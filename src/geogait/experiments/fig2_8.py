@@ -26,6 +26,37 @@ SIZES = {"quick": {"iterations": 4, "cycles": 10}, "full": {"iterations": 30, "c
 
 
 def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
+    """Run the study; write fig2_8.png and fig2_8.json; return the figures.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``fig2_8.png`` and ``fig2_8.json``; created if missing.
+        The finished run is kept as JSON in ``<out_dir>/fig2_8_<size>_runs`` and reused by a later
+        call with the same options.
+    seed : int, default 0
+        Seed of the one optimisation run, whose random generator is ``task_rng(seed, 0)``
+        (a child of ``numpy.random.SeedSequence(seed)``).
+    jobs : int, default 1
+        Accepted for the common experiment signature; not used (the study is one sequential optimisation).
+    backend : str or None, default None
+        Accepted for the common experiment signature; not used (the study is one sequential optimisation).
+
+    Returns
+    -------
+    dict
+        The figures written to ``fig2_8.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``;
+        or a cache file holds a run of other options (delete it or choose another ``out_dir``).
+    """
     check_size(size)
     started = time.perf_counter()
     cfg = SIZES[size]

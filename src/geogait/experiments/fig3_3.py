@@ -39,6 +39,19 @@ def quarter_disc_gait(rho: float, clockwise: bool = True) -> np.ndarray:
     """Closed path (N, 2): origin -> along one axis to radius rho -> arc to the other axis -> origin.
 
     Clockwise: out along r2, arc to r1, back along r1.
+
+    Parameters
+    ----------
+    rho : float
+        Radius of the quarter disc, in the two-slider swimmer's shape (length) units.
+    clockwise : bool, default True
+        Run the path clockwise (as described above); False runs it backwards from the origin.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 2)
+        Shapes ``(r1, r2)`` along the path, starting at the origin, about ``SAMPLES_PER_UNIT`` (400)
+        per unit of path length; the closing point is not repeated.
     """
     m = int(SAMPLES_PER_UNIT * rho)
     s = np.linspace(0.0, 1.0, m, endpoint=False)
@@ -51,6 +64,33 @@ def quarter_disc_gait(rho: float, clockwise: bool = True) -> np.ndarray:
 
 
 def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
+    """Draw the figure; write fig3_3.png and fig3_3.json; return the figures.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``fig3_3.png`` and ``fig3_3.json``; created if missing.
+    seed : int, default 0
+        Accepted for the common experiment signature; not used (nothing here is random).
+    jobs : int, default 1
+        Accepted for the common experiment signature; not used (nothing here is worth parallelising).
+    backend : str or None, default None
+        Accepted for the common experiment signature; not used (nothing here is worth parallelising).
+
+    Returns
+    -------
+    dict
+        The figures written to ``fig3_3.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``.
+    """
     check_size(size)
     started = time.perf_counter()
     system = TwoSliderSwimmer()

@@ -70,7 +70,25 @@ LETTER_NAMES = ("g1", "g2", "g3", "g1^-1", "g2^-1", "g3^-1")
 # --- gaits -----------------------------------------------------------------------------------
 
 def three_branch_gait(k: int, phi) -> np.ndarray:
-    """Shapes (..., 3) of the three-branch gait gamma_k (eqs. 3.4–3.6, k = 1, 2, 3) at phases phi."""
+    """Shapes (..., 3) of the three-branch gait gamma_k (eqs. 3.4–3.6, k = 1, 2, 3) at phases phi.
+
+    Parameters
+    ----------
+    k : {1, 2, 3}
+        Which of the three gaits.
+    phi : array_like
+        Phases, radians; one cycle is ``[0, 2 pi)``.
+
+    Returns
+    -------
+    numpy.ndarray, shape ``phi.shape + (3,)``
+        Joint angles, radians.
+
+    Raises
+    ------
+    ValueError
+        If ``k`` is not 1, 2 or 3.
+    """
     if k not in (1, 2, 3):
         raise ValueError(f"three_branch_gait: k must be 1, 2 or 3, got {k!r}")
     phi = np.asarray(phi, dtype=float)
@@ -83,7 +101,18 @@ def three_branch_gait(k: int, phi) -> np.ndarray:
 
 
 def three_branch_cycles(n_samples: int) -> list[np.ndarray]:
-    """The three gaits sampled at ``n_samples`` phases on [0, 2 pi): a list of (N, 3) closed paths."""
+    """The three gaits sampled at ``n_samples`` phases on [0, 2 pi): a list of (N, 3) closed paths.
+
+    Parameters
+    ----------
+    n_samples : int
+        Phases per cycle, equally spaced from 0 (the closing point is not repeated).
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Three closed paths of joint angles (N, 3), radians: gamma_1, gamma_2, gamma_3.
+    """
     phi = 2 * np.pi * np.arange(int(n_samples)) / n_samples
     return [three_branch_gait(k, phi) for k in (1, 2, 3)]
 
@@ -99,7 +128,18 @@ def _keep_corners(path: np.ndarray, rho: float, stride: int) -> np.ndarray:
 
 
 def two_slider_cycles(stride: int = 1) -> list[np.ndarray]:
-    """The three clockwise quarter-disc gaits of :mod:`.fig3_3` (one per radius), subsampled by ``stride``."""
+    """The three clockwise quarter-disc gaits of :mod:`.fig3_3` (one per radius), subsampled by ``stride``.
+
+    Parameters
+    ----------
+    stride : int, default 1
+        Keep every ``stride``-th point (and always the two corners on the axes); 1 keeps them all.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Three closed paths of slider positions (N, 2), radii ``RADII`` (0.5, 1.0, 1.5).
+    """
     return [_keep_corners(quarter_disc_gait(rho), rho, int(stride)) for rho in RADII]
 
 
@@ -108,25 +148,75 @@ def backwards(cycle) -> np.ndarray:
 
     (``cycle[::-1]`` would start at r_{N-1}, a different point of the loop, whose net motion is a
     conjugate of the inverse, not the inverse.)
+
+    Parameters
+    ----------
+    cycle : array_like, shape (N, n)
+        A closed path of shapes, its closing point not repeated.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, n)
+        The same points in reverse order after the base point.
     """
     cycle = np.asarray(cycle)
     return np.concatenate([cycle[:1], cycle[:0:-1]], axis=0)
 
 
 def gait_nets(system, cycles) -> np.ndarray:
-    """Exact net motions (K, 3) per cycle of the closed paths ``cycles``."""
+    """Exact net motions (K, 3) per cycle of the closed paths ``cycles``.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The swimmer (e.g. :class:`~geogait.systems.TwoSliderSwimmer`).
+    cycles : sequence of array_like
+        Closed paths of shapes, (N, n) each, as :func:`geogait.geometry.cycle_motion` takes them.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K, 3)
+        Net body-frame motion ``(x, y, theta)`` of one cycle of each path: the swimmer's length
+        unit and radians.
+    """
     return np.array([cycle_motion(system, c).net for c in cycles])
 
 
 # --- words and coverage ----------------------------------------------------------------------
 
 def word_lengths(n_letters: int, k: int) -> np.ndarray:
-    """Length of each word in :func:`~geogait.coverage.library_words` order: 1 (x n), 2 (x n^2), ..."""
+    """Length of each word in :func:`~geogait.coverage.library_words` order: 1 (x n), 2 (x n^2), ...
+
+    Parameters
+    ----------
+    n_letters : int
+        Number of letters ``n`` (twice the library's gaits: each gait and its inverse).
+    k : int
+        Longest word, in letters.
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (W,)
+        The length of each word, ``W = n + n^2 + ... + n^k``.
+    """
     return np.repeat(np.arange(1, k + 1), [n_letters ** l for l in range(1, k + 1)])
 
 
 def distinct_pose_count(poses, tol: float = DISTINCT_TOL) -> int:
-    """Number of distinct poses (x, y, theta) among ``poses`` (W, 3), up to ``tol`` (theta wrapped)."""
+    """Number of distinct poses (x, y, theta) among ``poses`` (W, 3), up to ``tol`` (theta wrapped).
+
+    Parameters
+    ----------
+    poses : array_like, shape (W, 3)
+        Poses ``(x, y, theta)``: length units and radians.
+    tol : float, default ``DISTINCT_TOL`` (1e-9)
+        Poses whose coordinates round to the same multiple of ``tol`` count as one.
+
+    Returns
+    -------
+    int
+        The number of distinct poses.
+    """
     p = np.asarray(poses, dtype=float).copy()
     p[:, 2] = (p[:, 2] + np.pi) % (2 * np.pi) - np.pi
     return int(len(np.unique(np.round(p / tol).astype(np.int64), axis=0)))
@@ -137,6 +227,26 @@ def reachability(nets, k: int, goals) -> dict:
 
     Returns the words (W, 3), their lengths, h_1..h_k, the number of words of each
     length and the number of distinct poses reached within 1..k letters.
+
+    Parameters
+    ----------
+    nets : array_like, shape (K, 3)
+        Net motions ``(x, y, theta)`` of the library's gaits (length units, radians).
+    k : int
+        Longest word, in letters.
+    goals : GoalSet
+        Goals and weights (e.g. :func:`geogait.coverage.grid_goals`).
+
+    Returns
+    -------
+    dict
+        ``words`` (W, 3), ``lengths`` (W,), ``h_k`` (k coverage costs ``h_1..h_k``),
+        ``words_per_length`` and ``distinct_poses_within`` (k each).
+
+    Raises
+    ------
+    RuntimeError
+        If ``h_j`` grows with ``j`` (words of at most ``j`` letters include the shorter ones, so it cannot).
     """
     nets = np.asarray(nets, dtype=float)
     words = library_words(nets, k)
@@ -207,6 +317,33 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
 
     ``seed``, ``jobs`` and ``backend`` are accepted for the common signature; nothing here is random
     or worth parallelising.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``fig3_4.png`` and ``fig3_4.json``; created if missing.
+    seed : int, default 0
+        Recorded in the JSON; not used (nothing here is random).
+    jobs : int, default 1
+        Accepted for the common experiment signature; not used (nothing here is worth parallelising).
+    backend : str or None, default None
+        Accepted for the common experiment signature; not used (nothing here is worth parallelising).
+
+    Returns
+    -------
+    dict
+        The figures written to ``fig3_4.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``.
+    RuntimeError
+        If a coverage cost ``h_k`` grows with ``k`` (a check of the computation).
     """
     check_size(size)
     cfg = SIZES[size]

@@ -52,7 +52,25 @@ COLOURS = ("tab:blue", "tab:green", "tab:red", "tab:cyan", "tab:purple", "gold",
 
 
 def run_tasks(size: str, out_dir, seed: int, links=None) -> list[dict]:
-    """The study's run tasks (one per swimmer and repeat), optionally for some swimmers only."""
+    """The study's run tasks (one per swimmer and repeat), optionally for some swimmers only.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}
+        The study's size (a key of ``SIZES``).
+    out_dir : str or os.PathLike
+        The study's output folder; each task's cache file is in ``<out_dir>/fig3_6_<size>_runs``.
+    seed : int
+        The study's seed; each task gets it with its own ``stream``.
+    links : collection of int, optional
+        Keep only the swimmers with these numbers of links; None keeps all of ``SIZES[size]["links"]``.
+
+    Returns
+    -------
+    list of dict
+        One task per repeat and swimmer, repeat-major, as
+        :func:`geogait.experiments._coverage.coverage_run` takes them.
+    """
     cfg = SIZES[size]
     cache_dir = Path(out_dir) / f"{NAME}_{size}_runs"
     tasks = []
@@ -98,57 +116,61 @@ def _planner_check(nets, h4, n_goals, seed) -> dict:
             "library_h4": float(h4), "reached_below_h4": int(np.sum(errors < h4)), "n_goals": int(n_goals)}
 
 
-def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
-    """Run (resumably) the study; write fig3_6.png/json; return the figures."""
-    check_size(size)
-    started = time.perf_counter()
-    cfg = SIZES[size]
-    tasks = run_tasks(size, out_dir, seed)
-    runs = parallel_map(coverage_run, tasks, jobs=jobs, backend=backend)
+def _swimmer_row(n_links, tasks, runs, cfg):
+    """One swimmer's row of the table, and its (h before locking, h of the runs with both stages, runs)."""
     n_before = cfg["iterations"]
-    table, per_swimmer = [], {}
-    for n_links in cfg["links"]:
-        everyone = [r for t, r in zip(tasks, runs) if t["n_links"] == n_links]
-        mine = [r for r in everyone if "failed" not in r]
-        failed = [r["failed"] for r in everyone if "failed" in r]
-        if not mine:
-            raise RuntimeError(f"fig3_6: every run of the {n_links}-link swimmer failed: {failed[:3]}")
-        n_total = n_before + cfg["locked"]
-        complete = [r for r in mine if len(r["h_true"]) == n_total]
-        hb = np.array([r["h_true"][:n_before] for r in mine])  # (runs, iterations before locking)
-        ha = np.array([r["h_true"] for r in complete]).reshape(len(complete), n_total)  # runs with both stages
-        at = min(CHECK_ITERATION, n_before) - 1
-        mean_h = np.concatenate([hb.mean(axis=0), ha[:, n_before:].mean(axis=0) if len(ha) else
-                                 np.full(cfg["locked"], np.nan)])
-        std_h = np.concatenate([hb.std(axis=0), ha[:, n_before:].std(axis=0) if len(ha) else
-                                np.full(cfg["locked"], np.nan)])
-        row = {"joints": n_links - 1, "links": n_links, "runs": len(mine), "failed_runs": failed,
-               "locked_stage_failed": [r["after_failed"] for r in mine if "after_failed" in r],
-               "runs_with_locked_stage": len(complete),
-               "mean_h": mean_h.tolist(), "std_h": std_h.tolist(),
-               "h_start": float(hb[:, 0].mean()), "h_none": float(mine[0]["h_none"]),
-               f"mean_h_at_{at + 1}": float(hb[:, at].mean()),
-               "mean_best_by_check": float(hb[:, :at + 1].min(axis=1).mean()),
-               "mean_h_before_lock": float(hb[:, -1].mean()), "std_h_before_lock": float(hb[:, -1].std()),
-               "mean_h_end": float(ha[:, -1].mean()) if len(ha) else None,
-               "std_h_end": float(ha[:, -1].std()) if len(ha) else None,
-               "h_before_lock": hb[:, -1].tolist(), "h_end": ha[:, -1].tolist() if len(ha) else [],
-               "locked_joints": [r["locked_joint"] for r in mine]}
-        row["check_by_10"] = bool(row[f"mean_h_at_{at + 1}"] <= THESIS_H_BY_10) if n_links >= 4 else None
-        if n_links == 3 and len(ha):  # the scallop theorem after locking: one joint left, no motion
-            row["check_scallop"] = bool(np.allclose(ha[:, n_before:], row["h_none"], atol=SCALLOP_ATOL))
-            row["scallop_residue_fine"] = _scallop_residue(complete)
-            row["check_scallop_fine"] = bool(row["scallop_residue_fine"] < SCALLOP_FINE_ATOL)
-        if n_links >= 6 and len(ha):
-            row["check_recovery"] = bool(row["mean_h_end"] <= row["mean_h_before_lock"] + row["std_h_before_lock"])
-        table.append(row)
-        per_swimmer[n_links] = (hb, ha, mine)
-    # the planner, on the best pre-locking library of the largest swimmer's first run
-    big = max(cfg["links"])
-    lib = per_swimmer[big][2][0]
-    planner = _planner_check(lib["nets_before"], lib["h_before_best"], cfg["planner_goals"], seed)
-    planner["library"] = f"{big}-link run 0, best library before locking"
+    everyone = [r for t, r in zip(tasks, runs) if t["n_links"] == n_links]
+    mine = [r for r in everyone if "failed" not in r]
+    failed = [r["failed"] for r in everyone if "failed" in r]
+    if not mine:
+        raise RuntimeError(f"fig3_6: every run of the {n_links}-link swimmer failed: {failed[:3]}")
+    n_total = n_before + cfg["locked"]
+    complete = [r for r in mine if len(r["h_true"]) == n_total]
+    hb = np.array([r["h_true"][:n_before] for r in mine])  # (runs, iterations before locking)
+    ha = np.array([r["h_true"] for r in complete]).reshape(len(complete), n_total)  # runs with both stages
+    at = min(CHECK_ITERATION, n_before) - 1
+    mean_h = np.concatenate([hb.mean(axis=0), ha[:, n_before:].mean(axis=0) if len(ha) else
+                             np.full(cfg["locked"], np.nan)])
+    std_h = np.concatenate([hb.std(axis=0), ha[:, n_before:].std(axis=0) if len(ha) else
+                            np.full(cfg["locked"], np.nan)])
+    row = {"joints": n_links - 1, "links": n_links, "runs": len(mine), "failed_runs": failed,
+           "locked_stage_failed": [r["after_failed"] for r in mine if "after_failed" in r],
+           "runs_with_locked_stage": len(complete),
+           "mean_h": mean_h.tolist(), "std_h": std_h.tolist(),
+           "h_start": float(hb[:, 0].mean()), "h_none": float(mine[0]["h_none"]),
+           f"mean_h_at_{at + 1}": float(hb[:, at].mean()),
+           "mean_best_by_check": float(hb[:, :at + 1].min(axis=1).mean()),
+           "mean_h_before_lock": float(hb[:, -1].mean()), "std_h_before_lock": float(hb[:, -1].std()),
+           "mean_h_end": float(ha[:, -1].mean()) if len(ha) else None,
+           "std_h_end": float(ha[:, -1].std()) if len(ha) else None,
+           "h_before_lock": hb[:, -1].tolist(), "h_end": ha[:, -1].tolist() if len(ha) else [],
+           "locked_joints": [r["locked_joint"] for r in mine]}
+    row["check_by_10"] = bool(row[f"mean_h_at_{at + 1}"] <= THESIS_H_BY_10) if n_links >= 4 else None
+    if n_links == 3 and len(ha):  # the scallop theorem after locking: one joint left, no motion
+        row["check_scallop"] = bool(np.allclose(ha[:, n_before:], row["h_none"], atol=SCALLOP_ATOL))
+        row["scallop_residue_fine"] = _scallop_residue(complete)
+        row["check_scallop_fine"] = bool(row["scallop_residue_fine"] < SCALLOP_FINE_ATOL)
+    if n_links >= 6 and len(ha):
+        row["check_recovery"] = bool(row["mean_h_end"] <= row["mean_h_before_lock"] + row["std_h_before_lock"])
+    return row, (hb, ha, mine)
 
+
+def _checks(table, planner) -> dict:
+    """The issue's checks, read off the table and the planner's result."""
+    return {"mean_h_le_0.4_by_iteration_10": {r["joints"]: r["check_by_10"] for r in table
+                                              if r["check_by_10"] is not None},
+            "two_joint_scallop_after_locking": next((r.get("check_scallop") for r in table
+                                                     if r["links"] == 3), None),
+            "two_joint_scallop_after_locking_fine": next((r.get("check_scallop_fine") for r in table
+                                                          if r["links"] == 3), None),
+            "recovery_within_1sd_5plus_joints": {r["joints"]: r["check_recovery"] for r in table
+                                                 if "check_recovery" in r},
+            "planner_reached_below_h4": f"{planner['reached_below_h4']} of {planner['n_goals']}"}
+
+
+def _figure(cfg, table, per_swimmer, lib, big):
+    """The plot: h per iteration per swimmer, box plots before locking and at the end, the planner's library."""
+    n_before = cfg["iterations"]
     fig, placeholder = new_figure(figsize=(12, 8))
     placeholder.remove()
     ax = fig.add_subplot(2, 1, 1)
@@ -185,14 +207,63 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
     plot_horizon(ax3, None, lib["nets_before"], 4, title=f"{big - 1} joints, run 0: the 4-step horizon of its "
                  f"best library (h_4 = {lib['h_before_best']:.3f})")
     fig.tight_layout()
+    return fig
+
+
+def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
+    """Run (resumably) the study; write fig3_6.png/json; return the figures.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``fig3_6.png`` and ``fig3_6.json``; created if missing.
+        Finished runs are kept as JSON in ``<out_dir>/fig3_6_<size>_runs`` and reused by a later call
+        with the same options, so an interrupted study resumes.
+    seed : int, default 0
+        Seed of the study: each task draws from its own stream, ``task_rng(seed, stream)`` (a child of
+        ``numpy.random.SeedSequence(seed)``), so the figures do not depend on ``jobs`` or ``backend``.
+    jobs : int, default 1
+        Number of workers for the study's independent tasks (joblib's ``n_jobs``; ``-1`` is one
+        per core); with 1 and no ``backend`` the tasks run one after another in this process.
+    backend : str or None, default None
+        How the tasks are run (:func:`geogait.experiments._common.parallel_map`): ``"loky"``,
+        ``"multiprocessing"``, ``"threading"``, ``"sequential"``, ``"dask"`` or ``"ray"``; None is
+        joblib's default, loky.
+
+    Returns
+    -------
+    dict
+        The figures written to ``fig3_6.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``,
+        ``jobs`` is not a positive integer or -1, or ``backend`` is not one of the above;
+        or a cache file holds a run of other options (delete it or choose another ``out_dir``).
+    RuntimeError
+        If every run of one of the swimmers failed.
+    """
+    check_size(size)
+    started = time.perf_counter()
+    cfg = SIZES[size]
+    tasks = run_tasks(size, out_dir, seed)
+    runs = parallel_map(coverage_run, tasks, jobs=jobs, backend=backend)
+    table, per_swimmer = [], {}
+    for n_links in cfg["links"]:
+        row, per_swimmer[n_links] = _swimmer_row(n_links, tasks, runs, cfg)
+        table.append(row)
+    # the planner, on the best pre-locking library of the largest swimmer's first run
+    big = max(cfg["links"])
+    lib = per_swimmer[big][2][0]
+    planner = _planner_check(lib["nets_before"], lib["h_before_best"], cfg["planner_goals"], seed)
+    planner["library"] = f"{big}-link run 0, best library before locking"
+
+    fig = _figure(cfg, table, per_swimmer, lib, big)
     figures = {"size": size, "seed": seed, "config": cfg, "table": table, "planner": planner,
-               "checks": {"mean_h_le_0.4_by_iteration_10": {r["joints"]: r["check_by_10"] for r in table
-                                                              if r["check_by_10"] is not None},
-                          "two_joint_scallop_after_locking": next((r.get("check_scallop") for r in table
-                                                                   if r["links"] == 3), None),
-                          "two_joint_scallop_after_locking_fine": next((r.get("check_scallop_fine") for r in table
-                                                                        if r["links"] == 3), None),
-                          "recovery_within_1sd_5plus_joints": {r["joints"]: r["check_recovery"] for r in table
-                                                               if "check_recovery" in r},
-                          "planner_reached_below_h4": f"{planner['reached_below_h4']} of {planner['n_goals']}"}}
+               "checks": _checks(table, planner)}
     return write_outputs(NAME, figures, fig, out_dir, started=started)

@@ -101,7 +101,17 @@ THESIS_GAMMA = 0.5
 
 @dataclasses.dataclass(frozen=True)
 class CaseTrial:
-    """One simulated trial: the plant's record (with its exact velocities) and the sensor's trajectory."""
+    """One simulated trial: the plant's record (with its exact velocities) and the sensor's trajectory.
+
+    Attributes
+    ----------
+    record : PlantRecord
+        The plant's record of the trial, with its exact velocities.
+    trajectory : Trajectory
+        What the sensors saw, exactly :meth:`SimulatedTrialSource.run`'s trajectory.
+    n_train : int
+        Number of samples of the training part (the first ``TRAIN_FRACTION`` of the cycles).
+    """
 
     record: object  # PlantRecord
     trajectory: object  # Trajectory, exactly SimulatedTrialSource.run's
@@ -114,6 +124,24 @@ def simulate_case(case, cycles, rng, *, driver=None) -> CaseTrial:
     The same draws and steps as ``SimulatedTrialSource(case.plant,
     **driver).run(case.actuated_gait, cycles, rng)`` (so the trajectory is
     identical), keeping the plant's record for its exact velocities.
+
+    Parameters
+    ----------
+    case : SudsCase
+        The system and its actuated gait.
+    cycles : int
+        Number of gait cycles to run.
+    rng : numpy.random.Generator
+        Draws the driver's noise.
+    driver : dict, optional
+        :class:`~geogait.systems.driver.NoisyGaitDriver` options (``alpha``, ``eta``, ``period`` in the
+        driver's time units, and ``samples_per_cycle``, which must be given); None is this module's
+        ``DRIVER``.
+
+    Returns
+    -------
+    CaseTrial
+        The record, the trajectory and the number of training samples.
     """
     opts = dict(DRIVER if driver is None else driver)
     rec = NoisyGaitDriver(case.actuated_gait, **opts).sample(cycles, rng)
@@ -139,7 +167,21 @@ def _score(model, phase, r, rdot, truth, base, sizes):
 
 
 def comparison_designs(n, actuated):
-    """The designs of the 9-link comparison: name -> (blocks, takes passive velocities as inputs)."""
+    """The designs of the 9-link comparison: name -> (blocks, takes passive velocities as inputs).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    actuated : array_like of bool, shape (n,)
+        Which joints are actuated.
+
+    Returns
+    -------
+    dict
+        Design label -> (the regressor blocks, whether the design takes the passive joints' velocities
+        as inputs).
+    """
     u = np.flatnonzero(actuated).tolist()
     return {
         "eq. 4.20 (SUDS): delta, deltadot_u, delta x deltadot_u": (suds_blocks(n, u), False),
@@ -151,7 +193,25 @@ def comparison_designs(n, actuated):
 
 
 def study_case(name, cycles, rng, *, compare=False) -> dict:
-    """One system's row: simulate, phase, fit on the training cycles, score on the held-out ones."""
+    """One system's row: simulate, phase, fit on the training cycles, score on the held-out ones.
+
+    Parameters
+    ----------
+    name : str
+        The system, a key of :data:`geogait.systems.suds.SUDS_SYSTEMS` (one of ``SYSTEMS``).
+    cycles : int
+        Number of gait cycles of the trial; the first ``TRAIN_FRACTION`` train the models.
+    rng : numpy.random.Generator
+        Draws the trial's driver noise.
+    compare : bool, default False
+        Also fit and score the designs of :func:`comparison_designs` (the 9-link comparison table).
+
+    Returns
+    -------
+    dict
+        ``figures`` (the row of the JSON: the held-out Gamma per output, fit times in seconds, the
+        errors and the thesis's check) and ``plot`` (what the figure draws).
+    """
     case = SUDS_SYSTEMS[name]()
     trial = simulate_case(case, cycles, rng)
     rec, traj, nt = trial.record, dataclasses.replace(trial.trajectory, cost_rate=None), trial.n_train
@@ -230,7 +290,38 @@ def study_case(name, cycles, rng, *, compare=False) -> dict:
 
 
 def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
-    """Run the study; write fig4_1.png and fig4_1.json; return the figures."""
+    """Run the study; write fig4_1.png and fig4_1.json; return the figures.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``fig4_1.png`` and ``fig4_1.json``; created if missing.
+    seed : int, default 0
+        Seed of the study: each task draws from its own stream, ``task_rng(seed, stream)`` (a child of
+        ``numpy.random.SeedSequence(seed)``), so the figures do not depend on ``jobs`` or ``backend``.
+    jobs : int, default 1
+        Number of workers for the study's independent tasks (joblib's ``n_jobs``; ``-1`` is one
+        per core); with 1 and no ``backend`` the tasks run one after another in this process.
+    backend : str or None, default None
+        How the tasks are run (:func:`geogait.experiments._common.parallel_map`): ``"loky"``,
+        ``"multiprocessing"``, ``"threading"``, ``"sequential"``, ``"dask"`` or ``"ray"``; None is
+        joblib's default, loky.
+
+    Returns
+    -------
+    dict
+        The figures written to ``fig4_1.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``,
+        ``jobs`` is not a positive integer or -1, or ``backend`` is not one of the above.
+    """
     check_size(size)
     started = time.perf_counter()
     cycles = SIZES[size]["cycles"]

@@ -28,16 +28,52 @@ COLOURS = {"x": "C0", "y": "C1", "theta": "C3"}
 
 
 def twist(phi):
+    """The "twist in place" gait: ``r0 = r1 = sin phi``.
+
+    Parameters
+    ----------
+    phi : array_like
+        Phases, radians.
+
+    Returns
+    -------
+    numpy.ndarray, shape ``phi.shape + (2,)``
+        Paddle angles ``(r0, r1)``, radians.
+    """
     phi = np.asarray(phi, dtype=float)
     return np.stack([np.sin(phi), np.sin(phi)], axis=-1)
 
 
 def flap(phi):
+    """The "symmetric flap" gait: ``r0 = -r1 = sin phi``.
+
+    Parameters
+    ----------
+    phi : array_like
+        Phases, radians.
+
+    Returns
+    -------
+    numpy.ndarray, shape ``phi.shape + (2,)``
+        Paddle angles ``(r0, r1)``, radians.
+    """
     phi = np.asarray(phi, dtype=float)
     return np.stack([np.sin(phi), -np.sin(phi)], axis=-1)
 
 
 def circle(phi):
+    """The "circle, amplitude 1" gait: ``r0 = sin phi``, ``r1 = cos phi``.
+
+    Parameters
+    ----------
+    phi : array_like
+        Phases, radians.
+
+    Returns
+    -------
+    numpy.ndarray, shape ``phi.shape + (2,)``
+        Paddle angles ``(r0, r1)``, radians.
+    """
     phi = np.asarray(phi, dtype=float)
     return np.stack([np.sin(phi), np.cos(phi)], axis=-1)
 
@@ -46,7 +82,22 @@ GAITS = {"twist in place": twist, "symmetric flap": flap, "circle, amplitude 1":
 
 
 def plot_sweep(axes_delta, axes_gamma, epsilons, summary, title):
-    """Delta above, Gamma_s and Gamma_p below, per component, mean +- sd over trials."""
+    """Delta above, Gamma_s and Gamma_p below, per component, mean +- sd over trials.
+
+    Parameters
+    ----------
+    axes_delta : matplotlib.axes.Axes
+        Axes for Delta.
+    axes_gamma : matplotlib.axes.Axes
+        Axes for Gamma_s and Gamma_p.
+    epsilons : array_like, shape (E,)
+        The values of epsilon swept (dimensionless; a log axis).
+    summary : dict
+        :func:`geogait.experiments._perturbed.summarise` of the gait's cells: ``mean`` and ``sd``
+        (E, 3) per ``delta``, ``gamma_s`` and ``gamma_p``.
+    title : str
+        Title of the Delta axes.
+    """
     for c, comp in enumerate(COMPONENTS):
         colour = COLOURS[comp]
         for key, ax, style in (("delta", axes_delta, dict(lw=1.5)), ("gamma_p", axes_gamma, dict(lw=1.5)),
@@ -71,7 +122,41 @@ def plot_sweep(axes_delta, axes_gamma, epsilons, summary, title):
 
 
 def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
-    """Sweep epsilon for the three gaits; PNG + JSON (means, sds, and the claim's checks)."""
+    """Sweep epsilon for the three gaits; PNG + JSON (means, sds, and the claim's checks).
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``fig4_3.png`` and ``fig4_3.json``; created if missing.
+        Finished runs are kept as JSON in ``<out_dir>/fig4_3_<size>_cache`` and reused by a later call
+        with the same options, so an interrupted study resumes.
+    seed : int, default 0
+        Seed of the study: each task draws from its own stream, ``task_rng(seed, stream)`` (a child of
+        ``numpy.random.SeedSequence(seed)``), so the figures do not depend on ``jobs`` or ``backend``.
+    jobs : int, default 1
+        Number of workers for the study's independent tasks (joblib's ``n_jobs``; ``-1`` is one
+        per core); with 1 and no ``backend`` the tasks run one after another in this process.
+    backend : str or None, default None
+        How the tasks are run (:func:`geogait.experiments._common.parallel_map`): ``"loky"``,
+        ``"multiprocessing"``, ``"threading"``, ``"sequential"``, ``"dask"`` or ``"ray"``; None is
+        joblib's default, loky.
+
+    Returns
+    -------
+    dict
+        The figures written to ``fig4_3.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``,
+        ``jobs`` is not a positive integer or -1, or ``backend`` is not one of the above;
+        or a cache file holds a run of other options (delete it or choose another ``out_dir``).
+    """
     check_size(size)
     started = time.perf_counter()
     spec = SIZES[size]

@@ -27,13 +27,60 @@ COLOURS = {1: "#7fb8e6", 2: "C0", 3: "C4"}
 
 
 def symmetric_flap(phi, n_segments: int):
-    """Paddle 0's joints at ``(pi / N) sin phi``, paddle 1's at minus that: (..., 2 N)."""
+    """Paddle 0's joints at ``(pi / N) sin phi``, paddle 1's at minus that: (..., 2 N).
+
+    Parameters
+    ----------
+    phi : array_like
+        Phases, radians.
+    n_segments : int
+        Joints per paddle, ``N``.
+
+    Returns
+    -------
+    numpy.ndarray, shape ``phi.shape + (2 N,)``
+        Joint angles, radians: paddle 0's ``N`` joints, then paddle 1's.
+    """
     s = (np.pi / n_segments) * np.sin(np.asarray(phi, dtype=float))[..., None]
     return np.concatenate([np.repeat(s, n_segments, axis=-1), -np.repeat(s, n_segments, axis=-1)], axis=-1)
 
 
 def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
-    """Sweep epsilon for the three boats; PNG + JSON (means, sds, peak Delta_x per boat)."""
+    """Sweep epsilon for the three boats; PNG + JSON (means, sds, peak Delta_x per boat).
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``fig4_5.png`` and ``fig4_5.json``; created if missing.
+        Finished runs are kept as JSON in ``<out_dir>/fig4_5_<size>_cache`` and reused by a later call
+        with the same options, so an interrupted study resumes.
+    seed : int, default 0
+        Seed of the study: each task draws from its own stream, ``task_rng(seed, stream)`` (a child of
+        ``numpy.random.SeedSequence(seed)``), so the figures do not depend on ``jobs`` or ``backend``.
+    jobs : int, default 1
+        Number of workers for the study's independent tasks (joblib's ``n_jobs``; ``-1`` is one
+        per core); with 1 and no ``backend`` the tasks run one after another in this process.
+    backend : str or None, default None
+        How the tasks are run (:func:`geogait.experiments._common.parallel_map`): ``"loky"``,
+        ``"multiprocessing"``, ``"threading"``, ``"sequential"``, ``"dask"`` or ``"ray"``; None is
+        joblib's default, loky.
+
+    Returns
+    -------
+    dict
+        The figures written to ``fig4_5.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``,
+        ``jobs`` is not a positive integer or -1, or ``backend`` is not one of the above;
+        or a cache file holds a run of other options (delete it or choose another ``out_dir``).
+    """
     check_size(size)
     started = time.perf_counter()
     spec = SIZES[size]

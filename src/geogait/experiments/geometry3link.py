@@ -53,16 +53,12 @@ TRIAL_CYCLES = 30
 BAND = 1.96  # standard errors: a 95 % band
 
 
-def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
-    check_size(size)
-    started = time.perf_counter()
-    cfg = SIZES[size]
-    system = PurcellSwimmer(3)
-    body = slice_fields(system, extent=EXTENT, n=cfg["grid"])
-    mp = minimum_perturbation_frame(system, extent=EXTENT)
-    fields = reframe_fields(body, mp)
+def _zero_level_set_gait(system, body, mp, fields):
+    """The x-extremal gait (zero level set of DA^x, minimum-perturbation coordinates) and its area integrals.
 
-    # extremal gait: zero level set of DA^x in minimum-perturbation coordinates
+    Returns its shapes from the best start, its net pose, the integrals of DA^x over it and the exact
+    net x per frame, and their relative errors.
+    """
     eg = extremal_gait(fields, "x")
     pts = fields.plane.points(eg.loop[:, 0], eg.loop[:, 1])
     k, pose = best_start_motion(system, pts, 0)
@@ -74,19 +70,31 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
                 for name, f in (("minimum_perturbation", fields), ("body", body))}
     exact = {"minimum_perturbation": float(g_mp[0]), "body": float(g_body[0])}
     rel_error = {f: abs(integral[f] - exact[f]) / abs(exact[f]) for f in integral}
+    return pts, pose, integral, exact, rel_error
 
-    # efficiency-optimal smooth stroke on the model (the known connection and metric)
+
+def _efficient_stroke(system):
+    """The efficiency-optimal smooth stroke on the model (the known connection and metric).
+
+    Returns the optimiser's result, the stroke's shapes at 256 phases and its cycle motion.
+    """
     par = FourierStroke(2, STROKE_HARMONICS)
     phi = 2 * np.pi * np.arange(256) / 256
     p0 = par.fit(phi, purcell_x_extremal_gait(STROKE_START_SCALE)(phi))
     res = optimize_oracle(system, par, p0, straight=True)
     stroke = par.shapes(res.x, phi)
-    stroke_motion = cycle_motion(system, stroke)
+    return res, stroke, cycle_motion(system, stroke)
 
-    # data-driven curvature along the x-extremal gait
+
+def _data_curvature(system, trials, seed):
+    """The data-driven curvature along the x-extremal gait, from ``trials`` noisy trials.
+
+    Returns the gait, the fraction of phases inside the band per trial and component, and the
+    first trial's (model curvature, true curvature) for the plot.
+    """
     gait = purcell_x_extremal_gait()
     coverage, example = [], None
-    for trial in range(cfg["trials"]):
+    for trial in range(trials):
         drv = NoisyGaitDriver(gait)
         rec = drv.sample(TRIAL_CYCLES, task_rng(seed, trial))
         sim = simulate(system, rec.t, rec.r, phase=rec.phase)
@@ -97,22 +105,11 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
         coverage.append(inside.mean(axis=0))
         if example is None:
             example = (mc, true)
-    coverage = np.array(coverage)
+    return gait, np.array(coverage), example
 
-    figures = {
-        "extremal_net_pose": pose, "extremal_net_log": se2_log(pose),
-        "extremal_displacement": float(pose[0]), "reference_displacement": REFERENCE_DISPLACEMENT,
-        "extremal_displacement_ratio": float(pose[0] / REFERENCE_DISPLACEMENT),
-        "curvature_integral": integral, "exact_net_x": exact, "curvature_integral_rel_error": rel_error,
-        "stroke_efficiency": float(stroke_motion.efficiency), "stroke_net_pose": stroke_motion.net,
-        "reference_efficiency": REFERENCE_EFFICIENCY,
-        "stroke_efficiency_ratio": float(stroke_motion.efficiency / REFERENCE_EFFICIENCY),
-        "stroke_params": res.x,
-        "data_curvature_fraction_within_band": coverage, "band_standard_errors": BAND,
-        "data_curvature_min_fraction": float(coverage.min()),
-        "data_curvature_mean_fraction": coverage.mean(axis=0),
-        "grid_points": cfg["grid"], "trials": cfg["trials"], "cycles_per_trial": TRIAL_CYCLES,
-    }
+
+def _figure(figures, body, fields, pts, gait, stroke, integral, exact, example, coverage):
+    """The plot: DA^x in both frames with the gaits, the ratios to the reference strokes, the data curvature."""
     fig, axes = new_figure(2, 3, figsize=(15, 9))
     plot_curvature(axes[0, 0], body, "x", gaits=[pts, gait], labels=["zero-level-set gait", "reference"])
     axes[0, 0].set_title(f"DA^x, middle-link frame: integral {integral['body']:.4f} vs exact {exact['body']:.4f}")
@@ -132,4 +129,62 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
         axes[1, a].set_title(f"DA^{name} along the gait from {TRIAL_CYCLES} noisy cycles "
                              f"({100 * coverage[0, a]:.0f} % in band)")
     fig.tight_layout()
+    return fig
+
+
+def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
+    """Run the study; write geometry3link.png and geometry3link.json; return the figures.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``geometry3link.png`` and ``geometry3link.json``; created if missing.
+    seed : int, default 0
+        Seed of the noisy trials of the data-driven curvature: trial ``k`` draws from
+        ``task_rng(seed, k)`` (a child of ``numpy.random.SeedSequence(seed)``).
+    jobs : int, default 1
+        Accepted for the common experiment signature; not used (the trials run one after another).
+    backend : str or None, default None
+        Accepted for the common experiment signature; not used (the trials run one after another).
+
+    Returns
+    -------
+    dict
+        The figures written to ``geometry3link.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``.
+    """
+    check_size(size)
+    started = time.perf_counter()
+    cfg = SIZES[size]
+    system = PurcellSwimmer(3)
+    body = slice_fields(system, extent=EXTENT, n=cfg["grid"])
+    mp = minimum_perturbation_frame(system, extent=EXTENT)
+    fields = reframe_fields(body, mp)
+    pts, pose, integral, exact, rel_error = _zero_level_set_gait(system, body, mp, fields)
+    res, stroke, stroke_motion = _efficient_stroke(system)
+    gait, coverage, example = _data_curvature(system, cfg["trials"], seed)
+
+    figures = {
+        "extremal_net_pose": pose, "extremal_net_log": se2_log(pose),
+        "extremal_displacement": float(pose[0]), "reference_displacement": REFERENCE_DISPLACEMENT,
+        "extremal_displacement_ratio": float(pose[0] / REFERENCE_DISPLACEMENT),
+        "curvature_integral": integral, "exact_net_x": exact, "curvature_integral_rel_error": rel_error,
+        "stroke_efficiency": float(stroke_motion.efficiency), "stroke_net_pose": stroke_motion.net,
+        "reference_efficiency": REFERENCE_EFFICIENCY,
+        "stroke_efficiency_ratio": float(stroke_motion.efficiency / REFERENCE_EFFICIENCY),
+        "stroke_params": res.x,
+        "data_curvature_fraction_within_band": coverage, "band_standard_errors": BAND,
+        "data_curvature_min_fraction": float(coverage.min()),
+        "data_curvature_mean_fraction": coverage.mean(axis=0),
+        "grid_points": cfg["grid"], "trials": cfg["trials"], "cycles_per_trial": TRIAL_CYCLES,
+    }
+    fig = _figure(figures, body, fields, pts, gait, stroke, integral, exact, example, coverage)
     return write_outputs(NAME, figures, fig, out_dir, started=started)

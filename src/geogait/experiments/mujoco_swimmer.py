@@ -91,6 +91,32 @@ def swimmer_xml(n_links: int = N_LINKS, *, length: float = BODY_LENGTH, radius: 
     interacts with the fluid through MuJoCo's ellipsoid model; joint ``j_i``
     joins link ``i-1`` to link ``i`` and carries the position servo
     ``servo_i``; each link has a site ``mid_i`` at its centre.
+
+    Parameters
+    ----------
+    n_links : int, default ``N_LINKS`` (5)
+        Number of links ``N``.
+    length : float, default ``BODY_LENGTH`` (1.0)
+        Body length, m, split equally between the links.
+    radius : float, default ``LINK_RADIUS`` (0.02)
+        Capsule radius, m.
+    density : float, default ``WATER_DENSITY`` (1000.0)
+        Fluid density, kg/m^3.
+    viscosity : float, default ``WATER_VISCOSITY`` (1.0e-3)
+        Fluid dynamic viscosity, Pa s.
+    kp : float, default ``SERVO_KP`` (200.0)
+        Position-servo stiffness, N m/rad.
+    kv : float, default ``SERVO_KV`` (1.0)
+        Position-servo damping, N m s/rad.
+    joint_range : float, default ``JOINT_RANGE`` (1.0)
+        Each hinge is limited to ``[-joint_range, joint_range]``, rad.
+    timestep : float, default ``TIMESTEP`` (0.002)
+        Physics timestep, s.
+
+    Returns
+    -------
+    str
+        The model's MJCF.
     """
     seg = length / n_links
     opened = []
@@ -112,7 +138,25 @@ def swimmer_xml(n_links: int = N_LINKS, *, length: float = BODY_LENGTH, radius: 
 
 
 def make_source(xml: str | None = None, *, eta=None, n_links: int = N_LINKS):
-    """The experiment's trial source on ``xml`` (default :func:`swimmer_xml`); ``eta=0`` for noiseless trials."""
+    """The experiment's trial source on ``xml`` (default :func:`swimmer_xml`); ``eta=0`` for noiseless trials.
+
+    Parameters
+    ----------
+    xml : str, optional
+        MJCF of the swimmer, with links ``link0..link{N-1}`` and joints ``j1..j{N-1}`` as
+        :func:`swimmer_xml` writes them; None builds ``swimmer_xml(n_links)``.
+    eta : float, optional
+        Set-point noise magnitude of eq. 2.18 (:class:`~geogait.sources.mujoco.MuJoCoTrialSource`'s
+        ``eta``); None is the thesis's noise per cycle, 0 none.
+    n_links : int, default ``N_LINKS`` (5)
+        Number of links of the swimmer.
+
+    Returns
+    -------
+    MuJoCoTrialSource
+        Trials of period ``PERIOD`` (1 s) at ``SAMPLES_PER_CYCLE`` (100) samples per cycle, the pose
+        that of the links' centre of mass, lengths in body lengths.
+    """
     from geogait.sources.mujoco import MuJoCoTrialSource
 
     return MuJoCoTrialSource(swimmer_xml(n_links) if xml is None else xml, [f"j{i}" for i in range(1, n_links)],
@@ -121,20 +165,69 @@ def make_source(xml: str | None = None, *, eta=None, n_links: int = N_LINKS):
 
 
 def travelling_wave(par: EllipseBumps, amplitude: float, waves: float = 1.0) -> np.ndarray:
-    """Parameters of ``r_i = amplitude sin(phi + 2 pi waves i / n)``: the wave runs head to tail (towards +x)."""
+    """Parameters of ``r_i = amplitude sin(phi + 2 pi waves i / n)``: the wave runs head to tail (towards +x).
+
+    Parameters
+    ----------
+    par : EllipseBumps
+        The parametrization; ``n`` is its ``shape_dim``.
+    amplitude : float
+        Amplitude of every joint, rad.
+    waves : float, default 1.0
+        Waves along the body.
+
+    Returns
+    -------
+    numpy.ndarray, shape (par.n_params,)
+        The packed parameters (no bumps).
+    """
     n = par.shape_dim
     return par.pack(a=np.full(n, amplitude), phase=2 * np.pi * waves * np.arange(n) / n)
 
 
 def cycle_nets(trajectory, samples_per_cycle: int = SAMPLES_PER_CYCLE) -> np.ndarray:
-    """Net motion (k, 3) of each whole cycle, ``g_a^-1 g_b`` in the body frame at its start."""
+    """Net motion (k, 3) of each whole cycle, ``g_a^-1 g_b`` in the body frame at its start.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        A trial whose cycles start at sample 0.
+    samples_per_cycle : int, default ``SAMPLES_PER_CYCLE`` (100)
+        Samples per cycle.
+
+    Returns
+    -------
+    numpy.ndarray, shape (k, 3)
+        ``(x, y, theta)`` of each whole cycle: body lengths and radians.
+    """
     idx = np.arange(0, trajectory.t.size, samples_per_cycle)
     g = trajectory.g[idx]
     return se2_compose(se2_inverse(g[:-1]), g[1:])
 
 
 def evaluate(source, gait, cycles: int, rng) -> dict:
-    """Forward speed, net motion per cycle, tracking error and power of ``gait`` on ``source`` (noiseless)."""
+    """Forward speed, net motion per cycle, tracking error and power of ``gait`` on ``source`` (noiseless).
+
+    The first ``EVAL_SETTLE`` (2) cycles settle the servo and the body and are not measured.
+
+    Parameters
+    ----------
+    source : MuJoCoTrialSource
+        The source to run on (e.g. ``make_source(eta=0.0)``).
+    gait : callable
+        The gait, phase (rad) to joint angles (rad).
+    cycles : int
+        Cycles measured after the settling ones.
+    rng : numpy.random.Generator
+        Passed to ``source.run``.
+
+    Returns
+    -------
+    dict
+        ``speed`` (body lengths per second), ``net_per_cycle`` and its ``net_per_cycle_sd`` (body
+        lengths, rad), ``tracking_rms`` and ``tracking_max`` (rad), ``mean_power`` (W), the clamped
+        set-points and clamp warnings, and the ``trajectory``.
+    """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SetpointClampWarning)
         traj = source.run(gait, EVAL_SETTLE + cycles, rng)
@@ -175,6 +268,34 @@ def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 
 
     ``jobs`` and ``backend`` are accepted for the common signature; the
     study is one sequential optimisation.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``mujoco_swimmer.png`` and ``mujoco_swimmer.json``; created if missing.
+    seed : int, default 0
+        Seed: the optimisation draws from ``task_rng(seed, 0)`` and the evaluations of the start,
+        optimised and serpenoid gaits from ``task_rng(seed, 1)`` to ``task_rng(seed, 3)``.
+    jobs : int, default 1
+        Accepted for the common experiment signature; not used (the study is one sequential optimisation).
+    backend : str or None, default None
+        Accepted for the common experiment signature; not used (the study is one sequential optimisation).
+    progress : bool, default False
+        Show the optimizer's progress bar.
+
+    Returns
+    -------
+    dict
+        The figures written to ``mujoco_swimmer.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``.
     """
     check_size(size)
     started = time.perf_counter()

@@ -71,7 +71,23 @@ SIZE = {
 
 
 def case_setup(name: str):
-    """``(plant, parametrization, start)`` of a case of :data:`CASES`."""
+    """``(plant, parametrization, start)`` of a case of :data:`CASES`.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`CASES` (``"purcell3"`` or ``"purcell9"``).
+
+    Returns
+    -------
+    plant : object
+        The case's plant, its passive joints' stiffness ``STIFFNESS``.
+    parametrization : FourierStroke
+        Fourier series of the actuated joints with the case's number of harmonics.
+    start : numpy.ndarray
+        Start parameters: ``START_AMPLITUDE`` (rad) times ``sin(phi)`` on the first actuated joint and
+        ``cos(phi)`` on the second, if any.
+    """
     spec = CASES[name]
     case = spec["factory"](stiffness=STIFFNESS, actuated=spec["actuated"])
     plant = case.plant
@@ -120,7 +136,41 @@ def _seed_run(task):
 
 
 def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
-    """Optimise the efficiency of the SUDS cases from data and compare with the oracle; PNG + JSON."""
+    """Optimise the efficiency of the SUDS cases from data and compare with the oracle; PNG + JSON.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZE``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``suds_gaits.png`` and ``suds_gaits.json``; created if missing.
+        Finished runs and the oracles are kept as JSON in ``<out_dir>/suds_gaits_<size>_cache``
+        and reused by a later call with the same options, so an interrupted study resumes.
+    seed : int, default 0
+        Seed of the study: each task draws from its own stream, ``task_rng(seed, stream)`` (a child of
+        ``numpy.random.SeedSequence(seed)``), so the figures do not depend on ``jobs`` or ``backend``.
+    jobs : int, default 1
+        Number of workers for the study's independent tasks (joblib's ``n_jobs``; ``-1`` is one
+        per core); with 1 and no ``backend`` the tasks run one after another in this process.
+    backend : str or None, default None
+        How the tasks are run (:func:`geogait.experiments._common.parallel_map`): ``"loky"``,
+        ``"multiprocessing"``, ``"threading"``, ``"sequential"``, ``"dask"`` or ``"ray"``; None is
+        joblib's default, loky.
+
+    Returns
+    -------
+    dict
+        The figures written to ``suds_gaits.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``,
+        ``jobs`` is not a positive integer or -1, or ``backend`` is not one of the above;
+        or a cache file holds a run of other options (delete it or choose another ``out_dir``).
+    """
     check_size(size)
     started = time.perf_counter()
     cache_dir = Path(out_dir) / f"{NAME}_{size}_cache"

@@ -52,7 +52,26 @@ def _one_cycle_net(source, gait, rng):
 
 
 def morphology_run(task: dict) -> dict:
-    """Both studies on one robot; cached in ``task['cache']``."""
+    """Both studies on one robot; cached in ``task['cache']``.
+
+    Parameters
+    ----------
+    task : dict
+        ``morphology`` (the :class:`~geogait.systems.TreeBranchRobot` seed), ``seed`` (the study's;
+        the robot's random stream is ``task_rng(seed, morphology)``), ``forward_iterations``,
+        ``coverage_iterations`` and ``cache`` (a JSON path, or None for no cache).
+
+    Returns
+    -------
+    dict
+        ``forward`` (the forward objective at the start, the best and per iteration, and the net
+        motions) and ``coverage`` (``h_4`` of the start and best libraries and their nets), plus ``task``.
+
+    Raises
+    ------
+    ValueError
+        If ``cache`` holds a run of another task.
+    """
     key = {k: v for k, v in task.items() if k != "cache"}
     return cached_run(task["cache"], key, lambda: _morphology_studies(task), "tree_branch")
 
@@ -114,6 +133,41 @@ def _morphology_studies(task: dict) -> dict:
 
 
 def run(size: str = "quick", *, out_dir=DEFAULT_OUT, seed: int = 0, jobs: int = 1, backend=None) -> dict:
+    """Run (resumably) the study; write tree_branch.png/json; return the figures.
+
+    Parameters
+    ----------
+    size : {"quick", "full"}, default "quick"
+        ``"quick"`` is the small run the test suite makes; ``"full"`` uses the thesis's trial counts
+        (this module's ``SIZES``).
+    out_dir : str or os.PathLike, default ``geogait-out/experiments``
+        Folder that receives ``tree_branch.png`` and ``tree_branch.json``; created if missing.
+        Finished runs are kept as JSON in ``<out_dir>/tree_branch_<size>_runs`` and reused by a later call
+        with the same options, so an interrupted study resumes.
+    seed : int, default 0
+        Seed of the study: each task draws from its own stream, ``task_rng(seed, stream)`` (a child of
+        ``numpy.random.SeedSequence(seed)``), so the figures do not depend on ``jobs`` or ``backend``.
+    jobs : int, default 1
+        Number of workers for the study's independent tasks (joblib's ``n_jobs``; ``-1`` is one
+        per core); with 1 and no ``backend`` the tasks run one after another in this process.
+    backend : str or None, default None
+        How the tasks are run (:func:`geogait.experiments._common.parallel_map`): ``"loky"``,
+        ``"multiprocessing"``, ``"threading"``, ``"sequential"``, ``"dask"`` or ``"ray"``; None is
+        joblib's default, loky.
+
+    Returns
+    -------
+    dict
+        The figures written to ``tree_branch.json``, with the paths ``png`` and ``json`` and the wall time
+        ``wall_time_s`` (seconds) added.
+
+    Raises
+    ------
+    ValueError
+        If ``size`` is not ``"quick"`` or ``"full"``,
+        ``jobs`` is not a positive integer or -1, or ``backend`` is not one of the above;
+        or a cache file holds a run of other options (delete it or choose another ``out_dir``).
+    """
     check_size(size)
     started = time.perf_counter()
     cfg = SIZES[size]

@@ -40,7 +40,27 @@ __all__ = ["Curvature", "exterior_derivative", "local_lie_bracket", "curvature",
 
 @dataclass(frozen=True)
 class Curvature:
-    """The curvature 2-forms of a connection at shapes ``r`` (..., n); arrays (..., dim, n, n)."""
+    """The curvature 2-forms of a connection at shapes ``r`` (..., n); arrays (..., dim, n, n).
+
+    Built by :func:`curvature`. Shapes are in the system's shape units
+    (radians for joint angles); the connection is body velocity per unit of
+    shape velocity (translation rows in body lengths, the rotation row in
+    radians, per unit of shape), and the 2-forms are net motion per unit of
+    signed shape area (body lengths or radians per rad^2 for joint angles).
+
+    Attributes
+    ----------
+    r : ndarray (..., n)
+        The shapes at which the forms are evaluated.
+    A : ndarray (..., dim, n)
+        The connection ``A(r)`` itself (``xi = A rdot``, DESIGN.md §2).
+    dA : ndarray (..., dim, n, n)
+        The exterior derivative ``dA_ij = d A_j / d r_i - d A_i / d r_j``
+        (eq. 2.6), antisymmetric in the last two axes.
+    bracket : ndarray (..., dim, n, n)
+        The local Lie bracket ``[A_i, A_j]`` (eqs. 2.7-2.8), antisymmetric in
+        the last two axes.
+    """
 
     r: np.ndarray
     A: np.ndarray  # (..., dim, n): the connection itself
@@ -53,7 +73,28 @@ class Curvature:
         return self.dA + self.bracket
 
     def component(self, i: int = 0, j: int = 1, part: str = "total") -> np.ndarray:
-        """The ``dr_i ^ dr_j`` component of ``part`` ("total", "dA" or "bracket"), (..., dim)."""
+        """The ``dr_i ^ dr_j`` component of ``part`` ("total", "dA" or "bracket"), (..., dim).
+
+        Parameters
+        ----------
+        i, j : int, default 0 and 1
+            Shape indices in ``[0, n)`` of the plane ``dr_i ^ dr_j``; swapping
+            them flips the sign (the forms are antisymmetric).
+        part : {"total", "dA", "bracket"}, default "total"
+            Which form: the total Lie bracket ``DA`` (eq. 2.5), the exterior
+            derivative ``dA`` (eq. 2.6) or the local Lie bracket (eqs. 2.7-2.8).
+
+        Returns
+        -------
+        ndarray (..., dim)
+            One value per body coordinate at each shape of :attr:`r`.
+
+        Raises
+        ------
+        InputError
+            For an unknown ``part`` or a shape index that is not an integer in
+            ``[0, n)``.
+        """
         arrays = {"total": self.total, "dA": self.dA, "bracket": self.bracket}
         if part not in arrays:
             raise InputError(f"Curvature.component: part must be one of {sorted(arrays)}, got {part!r}")
@@ -65,13 +106,50 @@ class Curvature:
 
 
 def exterior_derivative(dAdr) -> np.ndarray:
-    """``dA_ij = d_i A_j - d_j A_i`` from ``dAdr[..., a, i, j] = d A^a_i / d r_j`` (eq. 2.6)."""
+    """``dA_ij = d_i A_j - d_j A_i`` from ``dAdr[..., a, i, j] = d A^a_i / d r_j`` (eq. 2.6).
+
+    Parameters
+    ----------
+    dAdr : array_like (..., dim, n, n)
+        The shape derivative of the connection, ``dAdr[..., a, i, j] = d A^a_i / d r_j``
+        (the second output of :func:`~geogait.models.derivatives.connection_jacobian`);
+        complex values pass through (the complex-step Jacobian of
+        :mod:`geogait.geometry.data`).
+
+    Returns
+    -------
+    ndarray (..., dim, n, n)
+        ``dA``, antisymmetric in the last two axes: ``[..., a, i, j]`` is the
+        ``dr_i ^ dr_j`` component of body coordinate ``a``.
+    """
     dAdr = np.asarray(dAdr)
     return np.swapaxes(dAdr, -1, -2) - dAdr
 
 
 def local_lie_bracket(A, group=SE2) -> np.ndarray:
-    """``[A_i, A_j]`` for all pairs, (..., dim, n, n), from the connection ``A`` (..., dim, n) (eqs. 2.7-2.8)."""
+    """``[A_i, A_j]`` for all pairs, (..., dim, n, n), from the connection ``A`` (..., dim, n) (eqs. 2.7-2.8).
+
+    Parameters
+    ----------
+    A : array_like (..., dim, n)
+        The connection: column ``i`` is the body velocity per unit ``rdot_i``.
+    group : LieGroup, str or dict, default SE2
+        The group of the body velocities (anything :func:`~geogait.lie.groups.get_group`
+        takes); its algebra's bracket is applied to the columns.
+
+    Returns
+    -------
+    ndarray (..., dim, n, n)
+        ``[..., a, i, j]`` is body coordinate ``a`` of ``[A_i, A_j]``;
+        antisymmetric in the last two axes (zero on a commutative group).
+
+    Raises
+    ------
+    InputError
+        If ``A`` is not of shape ``(..., group.dim, n)``.
+    GroupError, GroupTypeError
+        For a ``group`` that :func:`~geogait.lie.groups.get_group` does not resolve.
+    """
     group = get_group(group)
     A = np.asarray(A)
     if A.ndim < 2 or A.shape[-2] != group.dim:
@@ -83,7 +161,26 @@ def local_lie_bracket(A, group=SE2) -> np.ndarray:
 
 
 def connection_of(source):
-    """``(connection callable, group)`` of a Stokesian system or of a ``(callable, group)`` pair."""
+    """``(connection callable, group)`` of a Stokesian system or of a ``(callable, group)`` pair.
+
+    Parameters
+    ----------
+    source : StokesianSystem, callable or tuple
+        A system (anything with ``connection`` and ``shape_dim``; its
+        ``group``, default SE(2)), a connection callable ``r (..., n) -> A (..., dim, n)``
+        on SE(2), or a pair ``(callable, group)``.
+
+    Returns
+    -------
+    tuple
+        ``(connection, group)``: the callable ``r -> A`` and the resolved
+        :class:`~geogait.lie.groups.LieGroup`.
+
+    Raises
+    ------
+    InputError
+        If ``source`` is none of these.
+    """
     if hasattr(source, "connection") and hasattr(source, "shape_dim"):
         return source.connection, get_group(getattr(source, "group", SE2))
     if isinstance(source, tuple) and len(source) == 2 and callable(source[0]):
@@ -95,7 +192,36 @@ def connection_of(source):
 
 def curvature(source, r, *, method: str = "auto") -> Curvature:
     """dA, [A_i, A_j] and DA of ``source`` (a system, or a callable ``r -> A`` on SE(2), or ``(callable, group)``)
-    at shapes ``r`` (..., n); derivatives by :func:`~geogait.models.derivatives.connection_jacobian`."""
+    at shapes ``r`` (..., n); derivatives by :func:`~geogait.models.derivatives.connection_jacobian`.
+
+    Parameters
+    ----------
+    source : StokesianSystem, callable or tuple
+        What :func:`connection_of` takes: a system, a connection callable
+        ``r (..., n) -> A (..., dim, n)`` on SE(2), or ``(callable, group)``.
+    r : array_like (..., n)
+        Shapes (the system's shape units: radians for joint angles); any
+        leading axes.
+    method : {"auto", "complex", "central"}, default "auto", keyword-only
+        How the connection's shape derivative is taken
+        (:data:`~geogait.models.derivatives.DERIVATIVE_METHODS`): complex step,
+        fourth-order central differences, or complex step where the
+        connection computes in complex arithmetic and central differences
+        otherwise.
+
+    Returns
+    -------
+    Curvature
+        ``A``, ``dA`` and the bracket at ``r`` (``.total`` is ``DA``).
+
+    Raises
+    ------
+    InputError
+        For a ``source`` :func:`connection_of` does not take, an unknown
+        ``method``, non-finite shapes, a connection of the wrong shape, or
+        ``method="complex"`` on a connection that does not compute in
+        complex arithmetic.
+    """
     connection, group = connection_of(source)
     r = np.asarray(r, dtype=float)
     A, dAdr = connection_jacobian(connection, r, method=method)

@@ -34,7 +34,26 @@ __all__ = ["ModelCurvature", "model_curvature"]
 
 @dataclass(frozen=True)
 class ModelCurvature:
-    """Data-driven curvature at the M fitted phases of a model; arrays lead with M."""
+    """Data-driven curvature at the M fitted phases of a model; arrays lead with M.
+
+    Built by :func:`model_curvature`; units as in
+    :class:`~geogait.geometry.curvature.Curvature` (net motion per unit of
+    signed shape area).
+
+    Attributes
+    ----------
+    phases : ndarray (M,)
+        The model's fitted phases ``phi_m``, radians in ``[0, 2 pi)``.
+    curvature : Curvature
+        The estimates at the gait points ``r = theta(phi_m)``: ``A`` (M, dim, n),
+        ``dA`` and ``bracket`` (M, dim, n, n), from the per-phase (unsmoothed)
+        coefficients.
+    total_se : ndarray (M, dim, n, n)
+        Standard error of the total Lie bracket ``DA`` (delta method through
+        the OLS covariance; regression noise only, not truncation bias).
+    dA_se : ndarray (M, dim, n, n)
+        Standard error of the exterior derivative ``dA``, likewise.
+    """
 
     phases: np.ndarray  # (M,)
     curvature: Curvature  # at r = theta(phi_m): A (M, dim, n), dA / bracket (M, dim, n, n)
@@ -69,7 +88,30 @@ def _curvature_of(beta, sl_A, sl_dA, n, group):
 
 
 def model_curvature(model) -> ModelCurvature:
-    """Curvature along a fitted connection model's gait, with standard errors (module docstring)."""
+    """Curvature along a fitted connection model's gait, with standard errors (module docstring).
+
+    Parameters
+    ----------
+    model : PhaseLocalModel
+        A fitted phase-local connection model whose design has a
+        :class:`~geogait.models.blocks.DeltaDot` and a
+        :class:`~geogait.models.blocks.DeltaDotDelta` block over all shape
+        variables (a fitted :class:`~geogait.models.StokesConnectionModel`),
+        with its coefficient covariance.
+
+    Returns
+    -------
+    ModelCurvature
+        The curvature at each fitted phase's gait point, with the standard
+        errors of ``DA`` and ``dA``.
+
+    Raises
+    ------
+    InputError
+        If the model is not fitted, its outputs are not the body velocity of
+        its group, its design lacks those blocks, or it carries no
+        coefficient covariance (a model saved by an older geogait).
+    """
     if not getattr(model, "is_fitted", False):
         raise InputError("model_curvature: the model is not fitted")
     group = get_group(model.group_)

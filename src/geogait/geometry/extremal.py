@@ -63,6 +63,33 @@ def enclosed_integral(f, loop, *, center=None, n_radial: int = RADIAL_NODES) -> 
     ``f`` maps points (..., 2) to values (..., k) or (...); ``center`` is the
     cone's apex (default the loop's mean point). The loop is not repeated at
     its end. Counter-clockwise loops count positive.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(points (S, N, 2)) -> values (S, N)`` or ``(S, N, k)``: the
+        integrand at points of the plane (vectorised over leading axes).
+    loop : array_like (N, 2)
+        The closed loop, ``N >= 8`` finite points at equal steps of its
+        parameter (a smooth loop sampled so is integrated spectrally), the
+        first point not repeated at the end.
+    center : array_like (2,), optional, keyword-only
+        The apex of the cone map (default the loop's mean point); the result
+        does not depend on it for a closed loop, up to quadrature error.
+    n_radial : int, default :data:`RADIAL_NODES` (24), keyword-only
+        Gauss-Legendre nodes along each ray from the apex.
+
+    Returns
+    -------
+    float or ndarray (k,)
+        The winding-weighted integral (values of ``f`` times plane area; for
+        a curvature over a shape slice, the approximate net motion: body
+        lengths or radians).
+
+    Raises
+    ------
+    InputError
+        If ``loop`` is not (N >= 8, 2) finite points.
     """
     loop = np.asarray(loop, dtype=float)
     if loop.ndim != 2 or loop.shape[1] != 2 or loop.shape[0] < 8 or not np.all(np.isfinite(loop)):
@@ -81,7 +108,24 @@ def enclosed_integral(f, loop, *, center=None, n_radial: int = RADIAL_NODES) -> 
 
 
 def grid_integral(u, v, Z, loop) -> float:
-    """:func:`enclosed_integral` of a grid function ``Z`` (len(v), len(u)) through its bicubic spline."""
+    """:func:`enclosed_integral` of a grid function ``Z`` (len(v), len(u)) through its bicubic spline.
+
+    Parameters
+    ----------
+    u, v : array_like (nu,) and (nv,)
+        The grid's increasing coordinates (at least 4 points each, for the
+        cubic spline).
+    Z : array_like (nv, nu)
+        Values on the grid, rows along ``v`` (as :class:`~geogait.geometry.fields.SliceFields`).
+    loop : array_like (N, 2)
+        The closed loop in ``(u, v)`` coordinates, as :func:`enclosed_integral`
+        takes it, inside the grid.
+
+    Returns
+    -------
+    float
+        The winding-weighted integral of ``Z`` over the loop's interior.
+    """
     spline = RectBivariateSpline(u, v, np.asarray(Z).T, kx=3, ky=3)
     return float(enclosed_integral(lambda q: spline.ev(q[..., 0], q[..., 1]), loop))
 
@@ -117,6 +161,27 @@ def zero_level_loop(u, v, Z, seed=(0.0, 0.0)) -> np.ndarray:
     close; the loop is then the first closed contour at :data:`LEVEL_NUDGES`
     times ``max |Z|`` on the seed's side, just inside the region (a flat
     saddle needs a level above the grid's resolution of it).
+
+    Parameters
+    ----------
+    u, v : array_like (nu,) and (nv,)
+        The grid's coordinates.
+    Z : array_like (nv, nu)
+        Values on the grid, rows along ``v``.
+    seed : (float, float), default (0.0, 0.0)
+        A point ``(u, v)`` the loop must enclose.
+
+    Returns
+    -------
+    ndarray (N, 2)
+        The contour's vertices (as traced on the grid, not resampled),
+        counter-clockwise, the first not repeated at the end.
+
+    Raises
+    ------
+    ExtremalGaitError
+        If no closed contour (at zero or at any nudged level) encloses
+        ``seed`` inside the grid.
     """
     seed = np.asarray(seed, dtype=float)
     u, v, Z = np.asarray(u), np.asarray(v), np.asarray(Z)
@@ -138,7 +203,26 @@ def zero_level_loop(u, v, Z, seed=(0.0, 0.0)) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ExtremalGait:
-    """A closed gait along a curvature zero contour; ``loop`` in slice coordinates, ``gait`` in shapes."""
+    """A closed gait along a curvature zero contour; ``loop`` in slice coordinates, ``gait`` in shapes.
+
+    Built by :func:`extremal_gait`.
+
+    Attributes
+    ----------
+    component : str
+        The body coordinate, as it was given (``"x"``, ``"y"``, ``"theta"``
+        or an index written as a string).
+    loop : ndarray (N, 2)
+        :data:`LOOP_SAMPLES` points at equal arc length along the contour, in
+        slice coordinates, oriented so that the enclosed integral of the
+        component is positive.
+    gait : FourierSeries
+        The loop as a gait, phase (radians, one cycle per ``2 pi``) ->
+        shape (n,), fitted with ``n_harmonics`` harmonics.
+    enclosed : float
+        The enclosed integral of the component's curvature (the approximate
+        net motion per cycle: body lengths for x, y; radians for theta).
+    """
 
     component: str
     loop: np.ndarray  # (N, 2), oriented so that the enclosed integral of the component is positive
@@ -157,6 +241,35 @@ def extremal_gait(fields: SliceFields, component="x", *, seed=(0.0, 0.0), part: 
     ``∫ xi^a dt = ∮ A^a dr`` exactly (the integral of body velocity, the
     goal functional of thesis §4.2.4.2), where ``DA`` approximates the net
     motion.
+
+    Parameters
+    ----------
+    fields : SliceFields
+        The connection's fields over a slice (:func:`~geogait.geometry.fields.slice_fields`).
+    component : str or int, default "x"
+        The body coordinate: ``"x"``, ``"y"``, ``"theta"`` or an index in
+        ``[0, dim)``.
+    seed : (float, float), default (0.0, 0.0), keyword-only
+        A point ``(u, v)`` of slice coordinates inside the sign-definite
+        region whose boundary the gait follows.
+    part : {"total", "dA"}, default "total", keyword-only
+        The curvature whose zero contour is followed: the total Lie bracket
+        ``DA`` or the exterior derivative ``dA``.
+    n_harmonics : int, default :data:`LOOP_HARMONICS` (15), keyword-only
+        Harmonics of the Fourier series fitted to the loop's shapes.
+
+    Returns
+    -------
+    ExtremalGait
+        The loop, its gait and its enclosed integral.
+
+    Raises
+    ------
+    InputError
+        For an unknown ``part`` or ``component``.
+    ExtremalGaitError
+        If the zero level set has no closed loop around ``seed`` inside the
+        grid.
     """
     if part not in ("total", "dA"):
         raise InputError(f"extremal_gait: part must be 'total' or 'dA', got {part!r}")

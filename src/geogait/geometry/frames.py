@@ -64,7 +64,24 @@ def _rot_t(phi):
 
 @dataclass(frozen=True)
 class BodyFrameChange:
-    """A shape-dependent change of SE(2) body frame ``h(r)``, tabulated on a slice grid."""
+    """A shape-dependent change of SE(2) body frame ``h(r)``, tabulated on a slice grid.
+
+    Built by :func:`minimum_perturbation_frame`; between the nodes ``h`` is a
+    bicubic spline of the slice coordinates.
+
+    Parameters
+    ----------
+    plane : ShapeSlice
+        The slice on which ``h`` is tabulated (``h`` depends only on the
+        shape's slice coordinates).
+    u, v : ndarray (nu,) and (nv,)
+        The grid's increasing slice coordinates (shape units; at least 4
+        each, for the cubic spline).
+    h : ndarray (nv, nu, 3)
+        The frame change at the nodes, ``(p_x, p_y, phi)``: the new body
+        frame's origin (body lengths) and heading (radians) in the old body
+        frame; rows along ``v``.
+    """
 
     plane: ShapeSlice
     u: np.ndarray
@@ -76,12 +93,34 @@ class BodyFrameChange:
         object.__setattr__(self, "_splines", splines)
 
     def __call__(self, r) -> np.ndarray:
-        """``h(r)`` (..., 3) at shapes (..., n) (their projection on the slice)."""
+        """``h(r)`` (..., 3) at shapes (..., n) (their projection on the slice).
+
+        Parameters
+        ----------
+        r : array_like (..., n)
+            Shapes; their slice coordinates should lie inside the grid.
+
+        Returns
+        -------
+        ndarray (..., 3)
+            ``(p_x, p_y, phi)``, body lengths and radians.
+        """
         uv = self.plane.coordinates(r)
         return np.stack([s.ev(uv[..., 0], uv[..., 1]) for s in self._splines], -1)
 
     def jacobian(self, r) -> np.ndarray:
-        """``dh/dr`` (..., 3, n): non-zero only along the slice axes."""
+        """``dh/dr`` (..., 3, n): non-zero only along the slice axes.
+
+        Parameters
+        ----------
+        r : array_like (..., n)
+            Shapes; their slice coordinates should lie inside the grid.
+
+        Returns
+        -------
+        ndarray (..., 3, n)
+            ``[..., k, l] = d h_k / d r_l`` (the spline's derivative).
+        """
         r = np.asarray(r, dtype=float)
         uv = self.plane.coordinates(r)
         J = np.zeros(r.shape[:-1] + (3, self.plane.shape_dim))
@@ -92,7 +131,20 @@ class BodyFrameChange:
         return J
 
     def connection(self, A, r) -> np.ndarray:
-        """``A' = Ad_{h^-1} A + h^-1 dh/dr`` (..., 3, n) from ``A`` (..., 3, n) at shapes ``r``."""
+        """``A' = Ad_{h^-1} A + h^-1 dh/dr`` (..., 3, n) from ``A`` (..., 3, n) at shapes ``r``.
+
+        Parameters
+        ----------
+        A : array_like (..., 3, n)
+            The SE(2) connection in the old body frame at the shapes ``r``.
+        r : array_like (..., n)
+            The shapes at which ``A`` was evaluated.
+
+        Returns
+        -------
+        ndarray (..., 3, n)
+            The connection in the new body frame.
+        """
         h, dh = self(r), self.jacobian(r)
         out = se2_adjoint(se2_inverse(h)) @ np.asarray(A, dtype=float)
         out[..., :2, :] += _rot_t(h[..., 2]) @ dh[..., :2, :]
@@ -100,7 +152,21 @@ class BodyFrameChange:
         return out
 
     def curvature(self, DA, r) -> np.ndarray:
-        """``DA' = Ad_{h^-1} DA``, (..., 3, n, n) (or (..., 3)) at shapes ``r``."""
+        """``DA' = Ad_{h^-1} DA``, (..., 3, n, n) (or (..., 3)) at shapes ``r``.
+
+        Parameters
+        ----------
+        DA : array_like (..., 3, n, n) or (..., 3)
+            The total Lie bracket in the old body frame: all components, or
+            one plane's component.
+        r : array_like (..., n)
+            The shapes at which ``DA`` was evaluated.
+
+        Returns
+        -------
+        ndarray
+            The total Lie bracket in the new body frame, shaped as ``DA``.
+        """
         DA = np.asarray(DA, dtype=float)
         Ad = se2_adjoint(se2_inverse(self(r)))
         if DA.ndim == Ad.ndim - 1:
@@ -108,13 +174,41 @@ class BodyFrameChange:
         return np.einsum("...ab,...bij->...aij", Ad, DA)
 
     def motion(self, g_net, r0) -> np.ndarray:
-        """A cycle's net motion in the new frame, ``h(r0)^-1 g_net h(r0)``, for a cycle starting at ``r0``."""
+        """A cycle's net motion in the new frame, ``h(r0)^-1 g_net h(r0)``, for a cycle starting at ``r0``.
+
+        Parameters
+        ----------
+        g_net : array_like (..., 3)
+            The net motion per cycle in the old body frame, a pose
+            ``(x, y, theta)`` (body lengths, radians).
+        r0 : array_like (..., n)
+            The shape at which the cycle starts (and ends).
+
+        Returns
+        -------
+        ndarray (..., 3)
+            The net motion seen from the new body frame.
+        """
         h0 = self(r0)
         return se2_compose(se2_inverse(h0), se2_compose(g_net, h0))
 
 
 class ReframedSystem(StokesianSystem):
-    """``system`` seen from the body frame ``g h(r)``: connection ``A'``, the same metric."""
+    """``system`` seen from the body frame ``g h(r)``: connection ``A'``, the same metric.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        An SE(2) system.
+    frame : BodyFrameChange
+        The frame change, on a slice of ``system``'s shape space.
+
+    Raises
+    ------
+    InputError
+        If ``system`` is not on SE(2) or the frame's slice has another number
+        of shape variables.
+    """
 
     def __init__(self, system: StokesianSystem, frame: BodyFrameChange):
         if get_group(getattr(system, "group", SE2)) != SE2:
@@ -128,13 +222,48 @@ class ReframedSystem(StokesianSystem):
         return f"ReframedSystem({self.system!r})"
 
     def connection_and_metric(self, r):
+        """The reframed connection and the system's metric at shapes ``r``.
+
+        Parameters
+        ----------
+        r : array_like (..., n)
+            Shapes, inside the frame's grid.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``A'`` (..., 3, n) and the metric ``M`` (..., n, n), unchanged by
+            the frame change.
+        """
         A, M = self.system.connection_and_metric(r)
         return self.frame.connection(A, r), M
 
     def connection(self, r):
+        """The connection ``A'(r)`` in the new body frame.
+
+        Parameters
+        ----------
+        r : array_like (..., n)
+            Shapes, inside the frame's grid.
+
+        Returns
+        -------
+        ndarray (..., 3, n)
+        """
         return self.connection_and_metric(r)[0]
 
     def metric(self, r):
+        """The system's metric ``M(r)`` (dissipated power; a body frame does not change it).
+
+        Parameters
+        ----------
+        r : array_like (..., n)
+            Shapes.
+
+        Returns
+        -------
+        ndarray (..., n, n)
+        """
         return self.system.metric(r)
 
 
@@ -167,6 +296,34 @@ def minimum_perturbation_frame(system, *, extent=np.pi, n: int = MP_GRID_POINTS,
     ``extent`` is the half-width or ``(lo, hi)`` of both slice coordinates
     (the frame is optimal for that region: choose it to hold the gaits of
     interest); ``plane`` defaults to shape axes (0, 1) through the origin.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        An SE(2) system (its ``connection`` is evaluated on the grid).
+    extent : float or (float, float), default pi, keyword-only
+        Half-width ``e`` (the square ``[-e, e]^2``) or ``(lo, hi)`` range of
+        both slice coordinates, in shape units (radians for joint angles).
+    n : int, default :data:`MP_GRID_POINTS` (61), keyword-only
+        Grid nodes per axis, at least 5.
+    plane : ShapeSlice, optional, keyword-only
+        The slice; default shape axes (0, 1) through the origin.
+    coupled : bool, default True, keyword-only
+        Minimise the full quadratic in the translation (with the
+        ``A^th J p`` term); False drops that term (Hatton & Choset's
+        linearised construction: one Poisson equation per component).
+
+    Returns
+    -------
+    BodyFrameChange
+        ``h`` on the ``(n, n)`` grid, the identity at the node nearest the
+        slice centre.
+
+    Raises
+    ------
+    InputError
+        For a system not on SE(2), ``n`` not an integer >= 5, or an extent
+        that is not a half-width or ``(lo, hi)`` with ``hi > lo``.
     """
     if get_group(getattr(system, "group", SE2)) != SE2:
         raise InputError("minimum_perturbation_frame: only SE(2) systems have minimum-perturbation coordinates here")
@@ -208,6 +365,20 @@ def reframe_fields(fields: SliceFields, frame: BodyFrameChange) -> SliceFields:
     """The fields of ``fields`` seen from ``frame``: ``A'``, ``DA' = Ad_{h^-1} DA`` and the bracket of ``A'``.
 
     ``dA'`` is ``DA' - [A'_i, A'_j]``. The grid must lie inside the frame's grid.
+
+    Parameters
+    ----------
+    fields : SliceFields
+        SE(2) fields over a slice (:func:`~geogait.geometry.fields.slice_fields`),
+        in the old body frame.
+    frame : BodyFrameChange
+        The new body frame, tabulated over a grid holding that of ``fields``.
+
+    Returns
+    -------
+    SliceFields
+        The same grid and slice, with the connection and curvature of the
+        new frame.
     """
     c = fields.curvature
     A = frame.connection(c.A, c.r)

@@ -19,7 +19,25 @@ _NAMES = {"x": 0, "y": 1, "theta": 2}
 
 
 def component_index(component, dim: int) -> int:
-    """Index of a body coordinate given as "x", "y", "theta" or an integer."""
+    """Index of a body coordinate given as "x", "y", "theta" or an integer.
+
+    Parameters
+    ----------
+    component : str or int
+        ``"x"``, ``"y"``, ``"theta"`` (indices 0, 1, 2) or an index.
+    dim : int
+        The number of body coordinates (the group's dimension).
+
+    Returns
+    -------
+    int
+        The index, in ``[0, dim)``.
+
+    Raises
+    ------
+    InputError
+        For another name, a bool, or an index outside ``[0, dim)``.
+    """
     a = _NAMES.get(component, component)
     if isinstance(a, bool) or not isinstance(a, (int, np.integer)) or not 0 <= a < dim:
         raise InputError(f"component must be one of {sorted(_NAMES)} or an index in [0, {dim}), got {component!r}")
@@ -34,7 +52,27 @@ def _labels(ax, fields):
 
 
 def plot_gaits(ax, fields, gaits, *, colors=("tab:red", "tab:green", "tab:orange", "tab:purple"), labels=None):
-    """Draw gaits (callables of phase, or (N, n) shape arrays) projected on the slice, with direction arrows."""
+    """Draw gaits (callables of phase, or (N, n) shape arrays) projected on the slice, with direction arrows.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    fields : SliceFields
+        Its ``plane`` projects the gaits' shapes on slice coordinates.
+    gaits : iterable
+        Each a callable of phase (radians; sampled at 256 phases over one
+        cycle) returning shapes (..., n), or an array (N, n) of one cycle's
+        shapes (drawn closed).
+    colors : sequence of str, default ("tab:red", "tab:green", "tab:orange", "tab:purple"), keyword-only
+        Matplotlib colours, cycled over the gaits.
+    labels : sequence of str, optional, keyword-only
+        A legend label per gait (default none).
+
+    Returns
+    -------
+    None
+    """
     phi = np.linspace(0, 2 * np.pi, 256)
     for k, g in enumerate(gaits):
         pts = np.asarray(g(phi) if callable(g) else g, dtype=float)
@@ -48,7 +86,32 @@ def plot_gaits(ax, fields, gaits, *, colors=("tab:red", "tab:green", "tab:orange
 
 
 def plot_connection_field(ax, fields, component="x", *, gaits=(), labels=None, n_arrows: int = QUIVER_POINTS):
-    """The connection vector field ``(A^a_i, A^a_j)`` of one body coordinate over the slice."""
+    """The connection vector field ``(A^a_i, A^a_j)`` of one body coordinate over the slice.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    fields : SliceFields
+        The fields (:func:`~geogait.geometry.fields.slice_fields`).
+    component : str or int, default "x"
+        The body coordinate (:func:`component_index`).
+    gaits : iterable, default (), keyword-only
+        Gaits drawn on top (:func:`plot_gaits`).
+    labels : sequence of str, optional, keyword-only
+        Their legend labels.
+    n_arrows : int, default :data:`QUIVER_POINTS` (17), keyword-only
+        About how many arrows per axis (every ``len(u) // n_arrows``-th grid point).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputError
+        For an unknown ``component``.
+    """
     a = component_index(component, fields.A.shape[-2])
     step = max(1, len(fields.u) // n_arrows)
     U, V = np.meshgrid(fields.u[::step], fields.v[::step])
@@ -60,7 +123,36 @@ def plot_connection_field(ax, fields, component="x", *, gaits=(), labels=None, n
 
 
 def plot_curvature(ax, fields, component="x", *, part: str = "total", gaits=(), labels=None, zero_level=True):
-    """Heat map of one component of the curvature (``part`` "total", "dA" or "bracket"), zero contour in black."""
+    """Heat map of one component of the curvature (``part`` "total", "dA" or "bracket"), zero contour in black.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw (a colour bar is added beside it).
+    fields : SliceFields
+        The fields (:func:`~geogait.geometry.fields.slice_fields`).
+    component : str or int, default "x"
+        The body coordinate (:func:`component_index`).
+    part : {"total", "dA", "bracket"}, default "total", keyword-only
+        The form drawn: ``DA``, ``dA`` or the local Lie bracket, in the slice plane.
+    gaits : iterable, default (), keyword-only
+        Gaits drawn on top (:func:`plot_gaits`).
+    labels : sequence of str, optional, keyword-only
+        Their legend labels.
+    zero_level : bool, default True, keyword-only
+        Draw the zero contour (when the component changes sign on the grid).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputError
+        For an unknown ``component``.
+    KeyError
+        For another ``part``.
+    """
     a = component_index(component, fields.A.shape[-2])
     Z = {"total": fields.total, "dA": fields.dA, "bracket": fields.bracket}[part][..., a]
     lim = float(np.abs(Z).max()) or 1.0
@@ -74,7 +166,34 @@ def plot_curvature(ax, fields, component="x", *, part: str = "total", gaits=(), 
 
 
 def plot_model_curvature(ax, mc, component="x", pair=(0, 1), *, true=None, band: float = 1.96):
-    """Data-driven curvature along the gait (with a ``band`` x standard-error band) against phase."""
+    """Data-driven curvature along the gait (with a ``band`` x standard-error band) against phase.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    mc : ModelCurvature
+        The model's curvature (:func:`~geogait.geometry.data.model_curvature`).
+    component : str or int, default "x"
+        The body coordinate (:func:`component_index`).
+    pair : (int, int), default (0, 1)
+        The shape indices ``(i, j)`` of the plane ``dr_i ^ dr_j``.
+    true : ndarray (M, dim, n, n), optional, keyword-only
+        The true total Lie bracket at the model's gait points
+        (``curvature(system, mc.curvature.r).total``), drawn dashed.
+    band : float, default 1.96, keyword-only
+        Half-width of the shaded band, in standard errors (1.96: a 95 %
+        band for Gaussian errors).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputError
+        For an unknown ``component``.
+    """
     a = component_index(component, mc.total.shape[-3])
     i, j = pair
     y, s = mc.total[:, a, i, j], mc.total_se[:, a, i, j]

@@ -7,6 +7,11 @@ over phase. :class:`StokesConnectionModel` (eq. 2.13) and
 see only trajectories, phases and gait estimates;
 :mod:`geogait.models.reference` holds the ground-truth reference models of
 §2.5.1, which read a simulator and exist for comparison only.
+
+:class:`GaitModelEstimator` fits all of it to a Trajectory (phase, gait,
+connection, metric, extra models) and scores it on another
+(:class:`Score`, :mod:`geogait.models.scoring`); :func:`geogait.models.fitting.fit_models`
+is its functional form.
 """
 
 from geogait.models import blocks
@@ -22,6 +27,10 @@ from geogait.models.suds import (SUDS_OUTPUTS, SUDSCoefficients, SUDSModel, Suds
                    gamma_split, general_first_order_blocks, general_second_order_blocks, linear_blocks, n_unknowns,
                    suds_blocks, suds_torques, suds_unknowns, true_affine_map)
 from geogait.models.selection import ModelChoice, choose_model, cycles_from_phase, default_candidates, register_candidate
+from geogait.models.scoring import ChannelScore, Prediction, Score
+from geogait.models.fit_options import FitOptions
+from geogait.models.fitted import FittedModels
+from geogait.models.estimator import GaitModelEstimator
 
 __all__ = [
     "PhaseLocalModel", "RegressorBlock", "blocks", "StokesConnectionModel", "StokesMetricModel",
@@ -32,4 +41,5 @@ __all__ = [
     "SUDSModel", "SUDSCoefficients", "SUDS_OUTPUTS", "suds_blocks", "linear_blocks", "general_first_order_blocks",
     "general_second_order_blocks", "n_unknowns", "suds_unknowns", "fit_template", "gamma_split", "gamma_by_output",
     "true_affine_map", "SudsTorques", "suds_torques", "PerturbedStokesModel", "perturbed_stokes_blocks",
+    "GaitModelEstimator", "FitOptions", "FittedModels", "Score", "ChannelScore", "Prediction",
 ]

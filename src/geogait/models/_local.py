@@ -45,7 +45,25 @@ class ModelFitError(GeogaitError, ValueError):
 
 @dataclass(frozen=True)
 class LocalFitInfo:
-    """Diagnostics of one phase-local fit, one entry per phase."""
+    """Diagnostics of one phase-local fit, one entry per phase.
+
+    Attributes
+    ----------
+    phases : ndarray (M,)
+        The phases ``phi_m`` of the local regressions, radians (``2 pi m / M``).
+    n_samples : ndarray of int (M,)
+        Samples used in each phase's neighbourhood.
+    radius : ndarray (M,)
+        Shape-space radius of each neighbourhood actually used (in the shape
+        variables' units, radians for joint angles): ``delta_max_m``, or the
+        distance of the farthest sample when the neighbourhood was widened.
+    rank : ndarray of int (M,)
+        Numerical rank of each phase's design matrix (at most ``n_unknowns``).
+    n_unknowns : int
+        P, the design's columns (unknowns per output).
+    residual_rms : ndarray (M, k)
+        RMS of each phase's fit residuals, per output, in the output's units.
+    """
 
     phases: np.ndarray  # (M,) phi_m
     n_samples: np.ndarray  # (M,) samples used
@@ -59,7 +77,47 @@ def neighbourhoods(phase, r, gait, phases_m, *, n_unknowns, radius_scale=2.0,
                    delta_max=None, phase_window=np.pi / 2, min_samples_factor=3.0):
     """Indices of the samples used at each phase, and the radius used.
 
-    Returns a list of index arrays and an array of radii.
+    Parameters
+    ----------
+    phase : ndarray (T,)
+        Phase of each sample, radians.
+    r : ndarray (T, n)
+        Shape of each sample (radians for joint angles).
+    gait : GaitEstimate
+        The gait: ``theta(phi)`` and, when ``delta_max`` is None,
+        ``covariance_at(phi)`` (:class:`geogait.phase.gait.GaitEstimate`).
+    phases_m : ndarray (M,)
+        The phases of the local regressions, radians.
+    n_unknowns : int
+        P, unknowns of each local regression; a neighbourhood holds at least
+        ``min_samples_factor * P`` samples when the phase window has them.
+    radius_scale : float
+        Radius in standard deviations of the gait offsets,
+        ``radius_scale * sqrt(trace C(phi_m))`` (default 2; used when
+        ``delta_max`` is None).
+    delta_max : float or array_like (M,), optional
+        Fixed neighbourhood radius in shape units, instead of the
+        covariance rule.
+    phase_window : float
+        Half-width of the phase window around ``phi_m``, radians (default
+        ``pi / 2``, a quarter cycle either side).
+    min_samples_factor : float
+        Samples per unknown below which a neighbourhood grows to the
+        nearest ``ceil(min_samples_factor * n_unknowns)`` samples in its
+        window (default 3).
+
+    Returns
+    -------
+    idx : list of ndarray of int
+        For each of the M phases the indices of the samples used, nearest first.
+    radius : ndarray (M,)
+        The radius used at each phase (the farthest sample's distance when
+        the neighbourhood was widened).
+
+    Raises
+    ------
+    ModelFitError
+        When a phase window holds fewer samples than ``n_unknowns``.
     """
     theta_m = gait.theta(phases_m)  # (M, n)
     if delta_max is None:
@@ -106,6 +164,42 @@ def solve_local(X, Y, *, ridge=0.0, what="regression", phase=None, weight=None, 
     the tall designs here); the numerical rank counts singular values above
     1e-5 of the largest. Raises :class:`ModelFitError` when rank-deficient
     and ``ridge == 0``.
+
+    Parameters
+    ----------
+    X : ndarray (N, P)
+        The design matrix.
+    Y : ndarray (N, k)
+        The outputs, one column per channel.
+    ridge : float
+        Tikhonov factor >= 0 (default 0: plain least squares); the penalty
+        on every unknown is ``ridge * trace(Xs^T Xs) / P`` of the
+        column-scaled design.
+    what : str
+        Who solves, for the error message (default ``"regression"``).
+    phase : float, optional
+        The regression's phase in radians, for the error message.
+    weight : ndarray (N,), optional
+        Positive sample weights (weighted least squares); None weighs every
+        row alike.
+    covariance : bool
+        Also return the coefficients' covariance factors ``(U, S)`` (default False).
+
+    Returns
+    -------
+    beta : ndarray (P, k)
+        The coefficients.
+    rank : int
+        Numerical rank of the design.
+    rms : ndarray (k,)
+        Residual RMS per output (weighted when ``weight`` is given).
+    (U, S) : tuple of ndarray (P, P) and (k, k)
+        Only with ``covariance=True``: ``cov(beta[:, a], beta[:, b]) = S[a, b] U``.
+
+    Raises
+    ------
+    ModelFitError
+        When the design has rank below P and ``ridge == 0``.
     """
     N, P = X.shape
     if weight is not None:
@@ -143,7 +237,23 @@ def solve_local(X, Y, *, ridge=0.0, what="regression", phase=None, weight=None, 
 
 
 def smooth_over_phase(phases_m, values, order):
-    """Fourier series over phase of per-phase values (M, ...) -> FourierSeries of flattened values."""
+    """Fourier series over phase of per-phase values (M, ...) -> FourierSeries of flattened values.
+
+    Parameters
+    ----------
+    phases_m : ndarray (M,)
+        The phases of the values, radians.
+    values : ndarray (M, ...)
+        One array per phase; flattened to (M, D) before fitting.
+    order : int
+        Fourier order of the series, capped at ``(M - 1) // 2`` (what M
+        phases determine).
+
+    Returns
+    -------
+    FourierSeries
+        Of dimension D = the product of ``values.shape[1:]``.
+    """
     M = len(phases_m)
     order = min(int(order), (M - 1) // 2)
     return FourierSeries.fit(phases_m, values.reshape(M, -1), order)

@@ -54,7 +54,20 @@ __all__ = [
 
 
 def sym_pairs(n: int):
-    """Upper-triangle index pairs ``(a, b)``, ``a <= b``, and the weights 1 (diagonal) / 2 (off it)."""
+    """Upper-triangle index pairs ``(a, b)``, ``a <= b``, and the weights 1 (diagonal) / 2 (off it).
+
+    Parameters
+    ----------
+    n : int
+        Size of the square matrix (the number of shape variables, say).
+
+    Returns
+    -------
+    a, b : ndarray of int (n (n + 1) / 2,)
+        Row and column of each upper-triangle entry, row by row.
+    w : ndarray (n (n + 1) / 2,)
+        1.0 where ``a == b``, 2.0 elsewhere.
+    """
     a, b = np.triu_indices(n)
     return a, b, np.where(a == b, 1.0, 2.0)
 
@@ -66,6 +79,19 @@ class LocalOffsets:
     ``delta``, ``deltadot`` (..., n) and, when some block needs it,
     ``deltaddot`` (..., n); the gait's velocity ``thetadot`` (..., n) at the
     same phases (broadcastable), for recentred blocks.
+
+    Attributes
+    ----------
+    delta : ndarray (..., n)
+        Shape offsets ``r - theta(phi)`` (radians for joint angles).
+    deltadot : ndarray (..., n)
+        Shape-velocity offsets ``rdot - thetadot(phi)``, per second.
+    thetadot : ndarray (..., n)
+        The gait's shape velocity at the samples' phases, per second
+        (broadcastable against ``delta``).
+    deltaddot : ndarray (..., n), optional
+        Shape-acceleration offsets ``rddot - thetaddot(phi)``, per second
+        squared; None (default) when no block reads accelerations.
     """
 
     delta: np.ndarray
@@ -80,6 +106,17 @@ class RegressorBlock(ABC):
     Subclasses set :attr:`kind` (the registry name) and implement
     :meth:`n_columns`, :meth:`features` and :meth:`labels`;
     ``needs_acceleration = True`` when :meth:`features` reads ``deltaddot``.
+
+    Parameters
+    ----------
+    index : sequence of int, optional
+        Restrict the block to these shape variables (distinct indices >= 0,
+        e.g. the actuated joints); None (default) uses every shape variable.
+
+    Raises
+    ------
+    InputError
+        If ``index`` is empty, not integers, negative or repeated.
     """
 
     kind: ClassVar[str] = ""
@@ -99,19 +136,61 @@ class RegressorBlock(ABC):
     # -- what subclasses implement ---------------------------------------
     @abstractmethod
     def n_columns(self, n: int) -> int:
-        """Number of columns for ``n`` shape variables."""
+        """Number of columns for ``n`` shape variables.
+
+        Parameters
+        ----------
+        n : int
+            Number of shape variables.
+
+        Returns
+        -------
+        int
+        """
 
     @abstractmethod
     def features(self, x: LocalOffsets) -> np.ndarray:
-        """Columns (..., n_columns) of the offsets ``x``."""
+        """Columns (..., n_columns) of the offsets ``x``.
+
+        Parameters
+        ----------
+        x : LocalOffsets
+            The offsets from the gait, batched over leading axes ``...``.
+
+        Returns
+        -------
+        ndarray (..., n_columns)
+        """
 
     @abstractmethod
     def labels(self, names: Sequence[str]) -> list[str]:
-        """Readable column names, given the shape variables' names."""
+        """Readable column names, given the shape variables' names.
+
+        Parameters
+        ----------
+        names : sequence of str
+            One name per shape variable (``"r0"``, ``"r1"``, ...).
+
+        Returns
+        -------
+        list of str
+            One label per column, in column order.
+        """
 
     # -- shared ------------------------------------------------------------
     def check(self, n: int) -> None:
-        """Refuse an index that does not fit ``n`` shape variables."""
+        """Refuse an index that does not fit ``n`` shape variables.
+
+        Parameters
+        ----------
+        n : int
+            Number of shape variables of the data.
+
+        Raises
+        ------
+        InputError
+            If an index is ``n`` or more.
+        """
         if self.index is not None and max(self.index) >= n:
             raise InputError(f"{self!r}: index {list(self.index)} does not fit {n} shape variables")
 
@@ -323,7 +402,25 @@ BLOCKS: dict[str, type[RegressorBlock]] = {}
 
 
 def register_block(cls: type[RegressorBlock]) -> type[RegressorBlock]:
-    """Add a block class to :data:`BLOCKS` so model files can name it (usable as a decorator)."""
+    """Add a block class to :data:`BLOCKS` so model files can name it (usable as a decorator).
+
+    Parameters
+    ----------
+    cls : type
+        A :class:`RegressorBlock` subclass with a non-empty ``kind``.
+
+    Returns
+    -------
+    type
+        ``cls``.
+
+    Raises
+    ------
+    InputTypeError
+        If ``cls`` is not such a subclass.
+    InputError
+        If another class holds its kind.
+    """
     if not (isinstance(cls, type) and issubclass(cls, RegressorBlock)) or not cls.kind:
         raise InputTypeError(f"register_block: expected a RegressorBlock subclass with a kind, got {cls!r}")
     if BLOCKS.get(cls.kind, cls) is not cls:
@@ -338,7 +435,22 @@ for _cls in (Constant, Delta, DeltaDot, DeltaDotDelta, SymDeltaDelta, DeltaDDot,
 
 
 def block_from_dict(spec) -> RegressorBlock:
-    """Rebuild a block from :meth:`RegressorBlock.to_dict` (only registered kinds)."""
+    """Rebuild a block from :meth:`RegressorBlock.to_dict` (only registered kinds).
+
+    Parameters
+    ----------
+    spec : dict
+        ``{"kind": ..., "index": ...}`` as :meth:`RegressorBlock.to_dict` wrote it.
+
+    Returns
+    -------
+    RegressorBlock
+
+    Raises
+    ------
+    InputError
+        For an unregistered kind or a field other than ``kind`` and ``index``.
+    """
     if not isinstance(spec, dict) or spec.get("kind") not in BLOCKS:
         raise InputError(f"block_from_dict: unknown regressor block {spec!r}; known kinds: {sorted(BLOCKS)}")
     cls = BLOCKS[spec["kind"]]

@@ -73,6 +73,32 @@ def connection_jacobian(connection: Callable, r, *, method: str = "auto", step: 
     Returns ``(A, dA)`` with ``A`` (..., dim, n) and ``dA`` (..., dim, n, n).
     ``method`` is one of :data:`DERIVATIVE_METHODS` (see the module
     docstring); ``step`` is the relative step of ``"central"``.
+
+    Parameters
+    ----------
+    connection : callable
+        ``r (..., n) -> A (..., dim, n)``, the local connection at shapes.
+    r : array_like (..., n)
+        Finite shapes (radians for joint angles).
+    method : str
+        ``"auto"`` (default), ``"complex"`` or ``"central"`` (keyword-only).
+    step : float
+        Relative step of the central stencil, ``h = step * max(1, |r|)``
+        (keyword-only; > 0, default :data:`CENTRAL_STEP`).
+
+    Returns
+    -------
+    A : ndarray (..., dim, n)
+        The connection at ``r``.
+    dA : ndarray (..., dim, n, n)
+        ``dA[..., a, i, j] = d A^a_i / d r_j``, per unit of shape.
+
+    Raises
+    ------
+    InputError
+        For an unknown method, a non-positive step, non-finite shapes, a
+        connection of the wrong shape, or ``method="complex"`` on a
+        connection that does not compute in complex arithmetic.
     """
     if method not in DERIVATIVE_METHODS:
         raise InputError(f"connection_jacobian: method must be one of {DERIVATIVE_METHODS}, got {method!r}")

@@ -19,18 +19,24 @@ point (footnote 3 of §2.5.1).
 
 from __future__ import annotations
 
+import inspect
 from typing import Callable, Sequence
 
 import numpy as np
 
-from geogait.errors import InputError, InputTypeError, NotFittedError
-from geogait.data.fileio import FileFormatError, state_array
+from geogait import registry
+from geogait.errors import InputError, InputTypeError, NotFittedError, refuse_unknown
+from geogait.data.fileio import FileFormatError
 from geogait.phase.fourier import FourierSeries
+from geogait.phase.choice import phase_and_gait
 from geogait.phase.gait import phase_grid
 from geogait.lie.groups import SE2, get_group
 from geogait.models.blocks import LocalOffsets, RegressorBlock, block_from_dict
-from geogait.models.quality import PhaseAverageModel
 from geogait.models._local import LocalFitInfo, ModelFitError, neighbourhoods, smooth_over_phase, solve_local
+from geogait.models.kinds import MODEL_KINDS, model_from_state, register_model
+from geogait.models.state_checks import (COVARIANCE_RTOL, MAX_FOURIER_ORDER, MAX_N_PHASES, _check_config_integers,
+                                         _check_residual_variances, _info_from_state, _real_array, check_covariances)
+from geogait.models.state_checks import RESIDUAL_RELATION_RTOL as RESIDUAL_RELATION_RTOL  # re-exported
 
 __all__ = ["PhaseLocalModel", "OUTPUT_CHANNELS", "register_output", "MODEL_KINDS", "register_model",
            "model_from_state", "gait_acceleration", "check_covariances", "MAX_FOURIER_ORDER", "MAX_N_PHASES",
@@ -46,28 +52,6 @@ DEFAULT_MIN_SAMPLES_FACTOR = 3.0
 #: Half-width of the phase window of a neighbourhood: a quarter cycle either side keeps a gait that
 #: passes near itself from mixing distant parts of the cycle.
 DEFAULT_PHASE_WINDOW = np.pi / 2
-#: Largest Fourier order a model file may declare (issue 25, item 4). A series of order K needs at
-#: least 2K + 1 independent samples per cycle to be determined; the recordings geogait models have
-#: about 100 samples per cycle (thesis §2.6, eq. 2.18), so K <= 50 is what data can determine, and the
-#: defaults are 8 to 12. 1000 leaves a factor of 20 for densely sampled recordings, while an order
-#: such as 1e308 (a crafted file) is refused before anything allocates 2K + 1 coefficients per value.
-MAX_FOURIER_ORDER = 1000
-#: Most phases a model file may declare for its local regressions (issue 25, item 4). Each phase
-#: needs ``min_samples_factor`` (3) samples per unknown in its neighbourhood; the default is 48 phases
-#: and the thesis's trials hold a few thousand samples, so more than 4096 phases cannot each have
-#: their own data.
-MAX_N_PHASES = 4096
-#: Relative tolerance of the symmetry and positive-semi-definiteness checks of stored covariances:
-#: an entry may differ from its transpose, and an eigenvalue may fall below zero, by this fraction of
-#: the matrix's largest |eigenvalue|. Rounding in ``(V / w) @ V.T`` (the OLS covariance of
-#: :func:`~geogait.models._local.solve_local`) is about P * 2.2e-16 of that (P <= a few hundred
-#: unknowns), so 1e-8 leaves a wide margin; a negated or tampered matrix is off by order 1.
-COVARIANCE_RTOL = 1e-8
-#: Relative tolerance between a stored residual variance and the one its residual RMS gives
-#: (:func:`_check_residual_variances`): both come from the same residuals, in sums of a few hundred
-#: squares (rounding about 1e-13 relative), so 1e-6 allows for any BLAS while an edited value is off by
-#: order 1.
-RESIDUAL_RELATION_RTOL = 1e-6
 
 
 # --------------------------------------------------------------------------
@@ -93,20 +77,46 @@ def _passive_rdot(trajectory):
     return trajectory.rdot[:, idx], [f"rdot[r{i}]" for i in idx]
 
 
-#: Output channels a model can be fitted to, by name: ``trajectory -> (values (T, k), names)``.
-OUTPUT_CHANNELS: dict[str, Callable] = {
-    "body_velocity": _body_velocity, "cost_rate": _cost_rate, "passive_rdot": _passive_rdot}
+#: Output channels a model can be fitted to, by name: ``trajectory -> (values (T, k), names)``
+#: (the registry's kind ``"output"``, a live read-only view).
+OUTPUT_CHANNELS = registry.view("output")
 
 
 def register_output(name: str, func: Callable) -> None:
-    """Add an output channel ``func(trajectory) -> (values (T, k), names)`` under ``name``."""
-    if not callable(func) or not isinstance(name, str) or name in OUTPUT_CHANNELS:
+    """Add an output channel ``func(trajectory) -> (values (T, k), names)`` under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A new output name.
+    func : callable
+        ``trajectory -> (values (T, k), names)``.
+
+    Raises
+    ------
+    InputError
+        If the name is taken or ``func`` is not callable.
+    """
+    if not callable(func) or not isinstance(name, str) or name in registry.names("output"):
         raise InputError(f"register_output: need a new name and a callable, got {name!r}, {func!r}")
-    OUTPUT_CHANNELS[name] = func
+    registry.register("output", name, func)
 
 
 def gait_acceleration(gait, phi) -> np.ndarray:
-    """``d^2 theta / dt^2 = theta''(phi) (2 pi / period)^2`` at phases ``phi`` (..., n), from the gait's Fourier series."""
+    """``d^2 theta / dt^2 = theta''(phi) (2 pi / period)^2`` at phases ``phi`` (..., n), from the gait's Fourier series.
+
+    Parameters
+    ----------
+    gait : GaitEstimate
+        The gait: its Fourier series ``theta`` and ``period`` (seconds).
+    phi : array_like (...)
+        Phases, radians.
+
+    Returns
+    -------
+    ndarray (..., n)
+        The gait's shape acceleration at a steady phase rate, per second squared.
+    """
     return gait.theta.derivative(2)(phi) * (2 * np.pi / gait.period) ** 2
 
 
@@ -134,6 +144,21 @@ def _check_arrays(who, phase, r, rdot, y, rddot):
     return phase, r, rdot, y, rddot
 
 
+def _weighted_samples(who, sample_weight, phase, r, rdot, y, rddot):
+    """The samples of positive weight and their weights (None without ``sample_weight``), the weights checked."""
+    weight = None
+    if sample_weight is not None:
+        weight = np.asarray(sample_weight, dtype=float)
+        if weight.shape != phase.shape or not np.all(np.isfinite(weight)) or np.any(weight < 0):
+            raise InputError(f"{who}: sample_weight must be {phase.shape} finite values >= 0, "
+                             f"got shape {weight.shape}")
+        keep = weight > 0
+        if not np.all(keep):
+            phase, r, rdot, y, weight = phase[keep], r[keep], rdot[keep], y[keep], weight[keep]
+            rddot = None if rddot is None else rddot[keep]
+    return phase, r, rdot, y, rddot, weight
+
+
 class PhaseLocalModel:
     """A phase-local regression of output channels on regressor blocks; see the module docstring.
 
@@ -145,12 +170,40 @@ class PhaseLocalModel:
         depend on the number of shape variables (:meth:`default_blocks`).
     outputs : str or sequence of str
         Channels of the trajectory that :meth:`fit` regresses (names in
-        :data:`OUTPUT_CHANNELS`; several are stacked in order).
+        :data:`OUTPUT_CHANNELS`; several are stacked in order). None (default)
+        uses the class's ``default_outputs`` (``"body_velocity"`` here).
+    n_phases : int
+        M, the number of evenly spaced phases at which the local regressions
+        are solved (keyword-only; integer >= 3, default 48).
+    order : int, optional
+        Order of the Fourier series of the coefficients over phase
+        (keyword-only; default ``n_phases // 4``; capped at
+        ``(n_phases - 1) // 2`` when fitting).
+    radius_scale : float
+        Neighbourhood radius in standard deviations of the gait offsets,
+        ``radius_scale * sqrt(trace C(phi_m))`` (keyword-only; > 0, default 2;
+        :mod:`geogait.models._local`).
+    delta_max : float or array_like (n_phases,), optional
+        A fixed neighbourhood radius in shape units (radians for joint
+        angles) instead of the covariance rule (keyword-only; default None).
+    phase_window : float
+        Half-width of each neighbourhood's phase window, radians
+        (keyword-only; > 0, default ``pi / 2``).
+    min_samples_factor : float
+        Samples per unknown a neighbourhood must hold before it is widened to
+        the nearest samples (keyword-only; > 0, default 3).
+    ridge : float
+        Tikhonov regularisation factor >= 0 (keyword-only; default 0: plain
+        least squares, a rank-deficient phase raises
+        :class:`~geogait.models._local.ModelFitError`; e.g. 1e-6 shrinks
+        unexcited directions towards zero).
 
-    Keyword-only: ``n_phases`` M (48), ``order`` of the Fourier series of the
-    coefficients over phase (``n_phases // 4``), and the neighbourhood and
-    regularisation rules ``radius_scale``, ``delta_max``, ``phase_window``,
-    ``min_samples_factor``, ``ridge`` (:mod:`geogait.models._local`).
+    Raises
+    ------
+    InputTypeError
+        If ``blocks`` is not a non-empty sequence of :class:`RegressorBlock`.
+    InputError
+        For an unknown output channel or an option out of its range.
 
     Fitted attributes: ``blocks_`` (resolved), ``feature_names_``,
     ``output_names_``, ``shape_dim``, ``gait_``, ``info_``
@@ -196,7 +249,23 @@ class PhaseLocalModel:
 
     # -- configuration -------------------------------------------------------
     def default_blocks(self, n: int) -> tuple[RegressorBlock, ...]:
-        """The design used when ``blocks`` is None, for ``n`` shape variables."""
+        """The design used when ``blocks`` is None, for ``n`` shape variables.
+
+        Parameters
+        ----------
+        n : int
+            Number of shape variables of the data.
+
+        Returns
+        -------
+        tuple of RegressorBlock
+            The block list, in column order.
+
+        Raises
+        ------
+        InputError
+            For :class:`PhaseLocalModel` itself, which has no default design.
+        """
         raise InputError(f"{type(self).__name__}: give blocks=[...] (PhaseLocalModel has no default design)")
 
     def config(self) -> dict:
@@ -216,8 +285,26 @@ class PhaseLocalModel:
         return args
 
     def with_options(self, **changes) -> "PhaseLocalModel":
-        """An unfitted copy with some constructor arguments changed (e.g. ``ridge=1e-6``)."""
+        """An unfitted copy with some constructor arguments changed (e.g. ``ridge=1e-6``).
+
+        Parameters
+        ----------
+        **changes
+            Constructor arguments to replace (the keys of :meth:`config`);
+            the others keep this model's values.
+
+        Returns
+        -------
+        PhaseLocalModel
+            A new unfitted model of the same class.
+
+        Raises
+        ------
+        UnknownOptionError
+            For a name the constructor does not take.
+        """
         args = self._init_args(self.config())
+        refuse_unknown(f"{type(self).__name__}.with_options", changes, args)
         args.update(changes)
         return type(self)(**args)
 
@@ -235,7 +322,25 @@ class PhaseLocalModel:
             raise NotFittedError.of(self, "call fit(trajectory, phase, gait) first")
 
     def output_data(self, trajectory):
-        """The output channels of ``trajectory``: values (T, k) and their names."""
+        """The output channels of ``trajectory``: values (T, k) and their names.
+
+        Parameters
+        ----------
+        trajectory : Trajectory
+            The trial whose channels :attr:`outputs` are read (:data:`OUTPUT_CHANNELS`).
+
+        Returns
+        -------
+        values : ndarray (T, k)
+            The channels stacked in the order of :attr:`outputs`.
+        names : list of str
+            One name per column.
+
+        Raises
+        ------
+        InputError
+            When the trajectory lacks a channel (e.g. no cost rate).
+        """
         values, names = [], []
         for o in self.outputs:
             try:
@@ -246,8 +351,48 @@ class PhaseLocalModel:
             names += list(nm)
         return np.concatenate(values, axis=1), names
 
-    def fit(self, trajectory, phase, gait) -> "PhaseLocalModel":
-        """Fit to ``trajectory``'s channels :attr:`outputs` with per-sample ``phase`` and gait estimate ``gait``."""
+    @staticmethod
+    def _phase_and_gait(trajectory, phase, gait, who):
+        """``(phase, gait)`` as given, or estimated from ``trajectory`` as ``fit_models`` does when both are None."""
+        if phase is None and gait is None:
+            if not hasattr(trajectory, "measured_mask"):
+                raise InputTypeError(f"{who}: without phase and gait, give a Trajectory (got "
+                                     f"{type(trajectory).__name__})")
+            _, _, phase, gait = phase_and_gait([trajectory], trajectory.r, trajectory.rdot, trajectory.measured_mask)
+            return phase, gait
+        if phase is None or gait is None:
+            raise InputError(f"{who}: give both phase and gait (as fit_models estimates them), or neither")
+        return phase, gait
+
+    def fit(self, trajectory, phase=None, gait=None) -> "PhaseLocalModel":
+        """Fit to ``trajectory``'s channels :attr:`outputs` at per-sample phases with a gait estimate.
+
+        Parameters
+        ----------
+        trajectory : Trajectory
+            The training trial.
+        phase : array_like (T,), optional
+            Phase of each sample, radians. With ``gait`` omitted too, the phase and gait are estimated
+            as :func:`geogait.models.fitting.fit_models` does (:func:`geogait.phase.choice.phase_and_gait`);
+            unlike ``fit_models``, every sample is then fitted and the recording is not checked.
+        gait : GaitEstimate, optional
+            The gait estimate (thesis §2.3).
+
+        Returns
+        -------
+        PhaseLocalModel
+            ``self``, fitted.
+
+        Raises
+        ------
+        InputError
+            For only one of ``phase`` and ``gait``, or a missing output channel.
+
+        Examples
+        --------
+        >>> model = StokesConnectionModel().fit(trajectory)     # doctest: +SKIP
+        """
+        phase, gait = self._phase_and_gait(trajectory, phase, gait, f"{type(self).__name__}.fit")
         y, names = self.output_data(trajectory)
         rddot = trajectory.rddot if self._needs_acceleration(trajectory.shape_dim) else None
         return self.fit_arrays(phase, trajectory.r, trajectory.rdot, y, gait, rddot=rddot, output_names=names,
@@ -269,19 +414,49 @@ class PhaseLocalModel:
         row in every local least-squares problem (samples of weight 0 are
         dropped; e.g. samples of earlier trials pooled by their distance to
         this gait, :class:`geogait.optimize.optimizer.GaitOptimizer`).
+
+        Parameters
+        ----------
+        phase : array_like (T,)
+            Phase of each sample, radians.
+        r : array_like (T, n)
+            Shapes (radians for joint angles).
+        rdot : array_like (T, n)
+            Shape velocities, per second.
+        y : array_like (T, k) or (T,)
+            The outputs (e.g. body velocity, cost rate); a 1-D ``y`` makes a
+            scalar-output model whose :meth:`predict` returns (...).
+        gait : GaitEstimate
+            The gait estimate the offsets are taken from.
+        rddot : array_like (T, n), optional
+            Shape accelerations, per second squared (keyword-only; needed when
+            a block uses accelerations).
+        output_names : sequence of str, optional
+            One name per output column (keyword-only; default ``y0, y1, ...``).
+        group : LieGroup or str
+            The group of the trial's poses (keyword-only; default SE(2)).
+        sample_weight : array_like (T,), optional
+            Finite weights >= 0 of the samples (keyword-only; default None,
+            every sample weighs 1).
+
+        Returns
+        -------
+        PhaseLocalModel
+            ``self``, fitted.
+
+        Raises
+        ------
+        InputError
+            For arrays of inconsistent shapes or with NaN/inf, a bad
+            ``sample_weight``, missing accelerations, or an index of a block
+            that does not fit ``n``.
+        ModelFitError
+            When a phase's design is rank-deficient and ``ridge == 0``, or a
+            phase window holds too few samples.
         """
         who = f"{type(self).__name__}.fit"
         phase, r, rdot, y, rddot = _check_arrays(who, phase, r, rdot, y, rddot)
-        weight = None
-        if sample_weight is not None:
-            weight = np.asarray(sample_weight, dtype=float)
-            if weight.shape != phase.shape or not np.all(np.isfinite(weight)) or np.any(weight < 0):
-                raise InputError(f"{who}: sample_weight must be {phase.shape} finite values >= 0, "
-                                 f"got shape {weight.shape}")
-            keep = weight > 0
-            if not np.all(keep):
-                phase, r, rdot, y, weight = phase[keep], r[keep], rdot[keep], y[keep], weight[keep]
-                rddot = None if rddot is None else rddot[keep]
+        phase, r, rdot, y, rddot, weight = _weighted_samples(who, sample_weight, phase, r, rdot, y, rddot)
         scalar = y.ndim == 1
         Y = y[:, None] if scalar else y
         n = r.shape[1]
@@ -292,6 +467,28 @@ class PhaseLocalModel:
             raise InputError(f"{who}: blocks {[b for b in blocks if b.needs_acceleration]} need shape "
                              "accelerations; pass rddot (Trajectory.rddot)")
         names = [f"r{i}" for i in range(n)]
+        info, beta, covs = self._local_regressions(blocks, phase, r, rdot, rddot, Y, gait, weight)
+        self.blocks_, self.shape_dim, self.gait_, self.info_ = blocks, n, gait, info
+        self.group_ = get_group(group)
+        self.scalar_output_ = scalar
+        self.feature_names_ = [lab for b in blocks for lab in b.labels(names)]
+        self.output_names_ = list(output_names) if output_names is not None else [f"y{k}" for k in range(Y.shape[1])]
+        if len(self.output_names_) != Y.shape[1]:
+            raise InputError(f"{who}: {len(self.output_names_)} output names for {Y.shape[1]} outputs")
+        self.beta_, self.series_ = beta, smooth_over_phase(info.phases, beta, self.order)
+        self.coef_cov_ = np.stack([c[0] for c in covs])  # (M, P, P)
+        self.resid_cov_ = np.stack([c[1] for c in covs])  # (M, k, k)
+        return self
+
+    def _local_regressions(self, blocks, phase, r, rdot, rddot, Y, gait, weight):
+        """Solve the local least-squares problem at every phase of the grid: ``(info, beta (M, k, P), covs)``.
+
+        ``covs`` holds each phase's ``(U (P, P), S (k, k))``
+        (:func:`~geogait.models._local.solve_local`); raises
+        :class:`~geogait.models._local.ModelFitError` naming every
+        rank-deficient phase.
+        """
+        n = r.shape[1]
         n_unknowns = sum(b.n_columns(n) for b in blocks)
         phases_m = phase_grid(self.n_phases)
         idx, radius = neighbourhoods(
@@ -323,18 +520,7 @@ class PhaseLocalModel:
                 "record more cycles or noisier excitation around the gait")
         info = LocalFitInfo(phases=phases_m, n_samples=np.array([len(i) for i in idx]), radius=radius,
                             rank=np.array(ranks), n_unknowns=n_unknowns, residual_rms=np.array(resid))
-        beta = np.swapaxes(np.stack(betas), 1, 2)  # (M, k, P)
-        self.blocks_, self.shape_dim, self.gait_, self.info_ = blocks, n, gait, info
-        self.group_ = get_group(group)
-        self.scalar_output_ = scalar
-        self.feature_names_ = [lab for b in blocks for lab in b.labels(names)]
-        self.output_names_ = list(output_names) if output_names is not None else [f"y{k}" for k in range(Y.shape[1])]
-        if len(self.output_names_) != Y.shape[1]:
-            raise InputError(f"{who}: {len(self.output_names_)} output names for {Y.shape[1]} outputs")
-        self.beta_, self.series_ = beta, smooth_over_phase(phases_m, beta, self.order)
-        self.coef_cov_ = np.stack([c[0] for c in covs])  # (M, P, P)
-        self.resid_cov_ = np.stack([c[1] for c in covs])  # (M, k, k)
-        return self
+        return info, np.swapaxes(np.stack(betas), 1, 2), covs
 
     def coefficient_covariance(self) -> tuple[np.ndarray, np.ndarray]:
         """Uncertainty of the per-phase coefficients :attr:`beta_`: ``(U (M, P, P), S (M, k, k))``.
@@ -370,7 +556,23 @@ class PhaseLocalModel:
         return self.series_(phase).reshape(phase.shape + self.beta_.shape[1:])
 
     def block_coefficients(self, phase) -> dict[str, np.ndarray]:
-        """Coefficients of each block at phases (...): ``{repr(block): (..., k, n_columns)}``."""
+        """Coefficients of each block at phases (...): ``{repr(block): (..., k, n_columns)}``.
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        dict of str to ndarray (..., k, n_columns)
+            The Fourier-interpolated coefficients, keyed by the block's repr.
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        """
         coef = self._coef(phase)
         out, start = {}, 0
         for b in self.blocks_:
@@ -380,7 +582,31 @@ class PhaseLocalModel:
         return out
 
     def offsets(self, phase, r, rdot, rddot=None) -> LocalOffsets:
-        """Offsets of samples from the phase-matched gait point, for the design."""
+        """Offsets of samples from the phase-matched gait point, for the design.
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phase of each sample, radians.
+        r : array_like (..., n)
+            Shapes.
+        rdot : array_like (..., n)
+            Shape velocities, per second.
+        rddot : array_like (..., n), optional
+            Shape accelerations, per second squared; None leaves
+            ``deltaddot`` None.
+
+        Returns
+        -------
+        LocalOffsets
+            ``delta = r - theta(phi)``, ``deltadot = rdot - thetadot(phi)``,
+            ``thetadot`` and ``deltaddot``.
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        """
         self._require_fitted()
         phase = np.asarray(phase, dtype=float)
         td = self.gait_.theta_dot(phase)
@@ -393,7 +619,31 @@ class PhaseLocalModel:
     def predict(self, phase, r, rdot, rddot=None) -> np.ndarray:
         """Outputs (..., k) — or (...) for a model fitted to one scalar channel — at shapes
         ``r`` (..., n), velocities ``rdot`` (..., n), accelerations ``rddot`` (if a block
-        needs them) and phases (...)."""
+        needs them) and phases (...).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phase of each sample, radians.
+        r : array_like (..., n)
+            Shapes (radians for joint angles).
+        rdot : array_like (..., n)
+            Shape velocities, per second.
+        rddot : array_like (..., n), optional
+            Shape accelerations, per second squared (needed when a block uses them).
+
+        Returns
+        -------
+        ndarray (..., k) or (...)
+            The predicted outputs, in the outputs' units.
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        InputError
+            When the model needs ``rddot`` and it is not given.
+        """
         self._require_fitted()
         if rddot is None and any(b.needs_acceleration for b in self.blocks_):
             raise InputError(f"{type(self).__name__}.predict: this model needs shape accelerations rddot")
@@ -402,7 +652,23 @@ class PhaseLocalModel:
         return y[..., 0] if self.scalar_output_ else y
 
     def template(self, phase) -> np.ndarray:
-        """The prediction on the gait itself (every offset zero): the constant block, (..., k)."""
+        """The prediction on the gait itself (every offset zero): the constant block, (..., k).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        ndarray (..., k) or (...)
+            The on-gait outputs ((...) for a scalar-output model).
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        """
         X = self._design(self.blocks_, self.offsets(phase, self.gait_.theta(phase), self.gait_.theta_dot(phase),
                                                     gait_acceleration(self.gait_, phase)
                                                     if any(b.needs_acceleration for b in self.blocks_) else None))
@@ -514,204 +780,9 @@ class PhaseLocalModel:
         return model
 
 
-def _info_from_state(info, M: int, k: int, P: int, what: str) -> LocalFitInfo:
-    """The fit's diagnostics of a model file, each array checked against the sizes the configuration implies.
-
-    Parameters
-    ----------
-    info : dict
-        The state's ``fitted.info``.
-    M, k, P : int
-        Phases (``config.n_phases``), outputs and unknowns (from the stored
-        design) of the model.
-    what : str
-        Who reads it, for the message.
-
-    Returns
-    -------
-    LocalFitInfo
-
-    Raises
-    ------
-    FileFormatError
-        Naming ``fitted.info.<entry>`` when an entry is missing or not an array
-        of its shape (``phases``, ``n_samples``, ``radius``, ``rank`` (M,),
-        ``residual_rms`` (M, k)), ``n_unknowns`` is not P, the phases are not
-        the model's grid, or a count, radius, rank or RMS is out of its range
-        (``n_samples`` integers >= 1, ``rank`` integers 0 to P, ``radius`` and
-        ``residual_rms`` >= 0).
-    """
-    fix = "the file was altered or corrupted; re-fit the model"
-    if not isinstance(info, dict):
-        raise FileFormatError(f"{what}: 'fitted.info' must be a dict, got {type(info).__name__} ({fix})")
-    shapes = {"phases": (M,), "n_samples": (M,), "radius": (M,), "rank": (M,), "residual_rms": (M, k)}
-    arrays = {}
-    for key, shape in shapes.items():
-        value = info.get(key)
-        if not isinstance(value, np.ndarray) or value.dtype.kind not in "fiu" or value.shape != shape:
-            got = (f"shape {value.shape} of dtype {value.dtype}" if isinstance(value, np.ndarray)
-                   else type(value).__name__)
-            raise FileFormatError(f"{what}: 'fitted.info.{key}' must be an array of shape {shape} ({M} phases"
-                                  f"{f', {k} outputs' if len(shape) == 2 else ''}), got {got} ({fix})")
-        arrays[key] = value
-    n_unknowns = info.get("n_unknowns")
-    if isinstance(n_unknowns, bool) or not isinstance(n_unknowns, (int, np.integer)) or n_unknowns != P:
-        raise FileFormatError(f"{what}: 'fitted.info.n_unknowns' is {n_unknowns!r}, but the stored design has "
-                              f"{P} unknowns ({fix})")
-    if not np.allclose(arrays["phases"], phase_grid(M), rtol=0.0, atol=1e-9):
-        raise FileFormatError(f"{what}: 'fitted.info.phases' are not the {M} model phases 2 pi m / {M} ({fix})")
-    counts, rank = arrays["n_samples"], arrays["rank"]
-    rules = (("n_samples", counts.dtype.kind in "iu" and bool(np.all(counts >= 1)), "sample counts >= 1 (integers)"),
-             ("rank", rank.dtype.kind in "iu" and bool(np.all((rank >= 0) & (rank <= P))),
-              f"ranks from 0 to {P} (integers)"),
-             ("radius", bool(np.all(arrays["radius"] >= 0)), "radii >= 0"),
-             ("residual_rms", bool(np.all(arrays["residual_rms"] >= 0)), "RMS values >= 0"))
-    for key, good, rule in rules:
-        if not good:
-            raise FileFormatError(f"{what}: 'fitted.info.{key}' must hold {rule} ({fix})")
-    return LocalFitInfo(phases=arrays["phases"].astype(float), n_samples=counts, radius=arrays["radius"].astype(float),
-                        rank=rank, n_unknowns=int(n_unknowns), residual_rms=arrays["residual_rms"].astype(float))
-
-
-def _check_residual_variances(S, info: LocalFitInfo, what: str) -> None:
-    """Refuse residual covariances whose variances disagree with the fit's residual RMS.
-
-    :func:`~geogait.models._local.solve_local` stores both from the same
-    residuals: ``S[m, a, a] = N_m rms[m, a]^2 / max(N_m - P, 1)`` with
-    ``N_m`` the samples of phase m. A residual covariance edited since (a
-    variance raised, a matrix scaled) breaks that, by far more than the
-    rounding :data:`COVARIANCE_RTOL` allows. Raises
-    :class:`~geogait.data.fileio.FileFormatError` naming ``fitted.resid_cov``.
-    """
-    N = info.n_samples.astype(float)[:, None]
-    expected = N * info.residual_rms**2 / np.maximum(N - info.n_unknowns, 1.0)
-    stored = np.diagonal(S, axis1=1, axis2=2)
-    scale = np.maximum(np.max(np.abs(expected), axis=0), np.max(np.abs(stored), axis=0))  # per output
-    bad = np.abs(stored - expected) > RESIDUAL_RELATION_RTOL * np.maximum(np.abs(expected), 1e-12 * scale)
-    if np.any(bad):
-        m, a = (int(x) for x in np.argwhere(bad)[0])
-        raise FileFormatError(f"{what}: 'fitted.resid_cov' matrix {m} has the variance {stored[m, a]:.6g} for output "
-                              f"{a}, but the fit's residual RMS ('fitted.info.residual_rms' {info.residual_rms[m, a]:.6g}"
-                              f" over {int(info.n_samples[m])} samples, {info.n_unknowns} unknowns) gives "
-                              f"{expected[m, a]:.6g}; the file was altered or corrupted, re-fit the model")
-
-
-def _check_config_integers(config, what: str) -> None:
-    """Refuse a stored configuration whose ``order`` or ``n_phases`` is not an integer within its bound."""
-    if not isinstance(config, dict):
-        raise FileFormatError(f"{what}: 'config' must be a dict, got {type(config).__name__}")
-    for key, low, high, bound in (("order", 0, MAX_FOURIER_ORDER, "MAX_FOURIER_ORDER"),
-                                  ("n_phases", 3, MAX_N_PHASES, "MAX_N_PHASES")):
-        value = config.get(key)  # None too: to_state always writes the order it fitted with (an integer)
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
-            raise FileFormatError(f"{what}: 'config.{key}' must be an integer from {low} to {high} ({bound}), "
-                                  f"got {value!r}"[:300] + "; the file was altered or corrupted, re-fit the model")
-
-
-def _real_array(fitted: dict, key: str, what: str, *, ndim: int) -> np.ndarray:
-    """``fitted[key]`` as a finite real float array of ``ndim`` dimensions, else :class:`FileFormatError`."""
-    value = fitted.get(key)
-    if not isinstance(value, np.ndarray):
-        raise FileFormatError(f"{what}: 'fitted.{key}' must be an array, got {type(value).__name__}")
-    if value.dtype.kind == "c":
-        raise FileFormatError(f"{what}: 'fitted.{key}' holds complex values; a model stores real numbers only "
-                              "(the file was altered or corrupted; re-fit the model)")
-    return state_array(fitted, key, what=f"{what}: 'fitted'", kind="f", ndim=ndim)
-
-
-def check_covariances(C, *, name: str, what: str, rtol: float = COVARIANCE_RTOL) -> None:
-    """Refuse a stack of covariance matrices that are not real, finite, symmetric and positive semi-definite.
-
-    Parameters
-    ----------
-    C : ndarray (..., m, m)
-        The matrices (one per phase, say).
-    name : str
-        The entry's name for the message (e.g. ``"fitted.coef_cov"``).
-    what : str
-        Who reads it, for the message (e.g. ``"StokesConnectionModel.from_state"``).
-    rtol : float
-        Tolerance of both checks relative to each matrix's largest
-        |eigenvalue| (:data:`COVARIANCE_RTOL`).
-
-    Returns
-    -------
-    None
-
-    Raises
-    ------
-    FileFormatError
-        Naming the entry, the first bad matrix's index and what is wrong:
-        complex, NaN or infinite entries, a matrix that is not square or not
-        symmetric within ``rtol``, or an eigenvalue below ``-rtol`` times the
-        largest |eigenvalue|.
-    """
-    C = np.asarray(C)
-    fix = "the file was altered or corrupted; re-fit the model"
-    if C.dtype.kind == "c":
-        raise FileFormatError(f"{what}: '{name}' holds complex values; a covariance is real ({fix})")
-    if C.dtype.kind not in "fiu":
-        raise FileFormatError(f"{what}: '{name}' has dtype {C.dtype}; a covariance is a real float array ({fix})")
-    C = C.astype(float)
-    if C.ndim < 2 or C.shape[-1] != C.shape[-2]:
-        raise FileFormatError(f"{what}: '{name}' has shape {C.shape}; covariances are square matrices ({fix})")
-    flat = C.reshape((-1,) + C.shape[-2:])
-    finite = np.all(np.isfinite(flat), axis=(1, 2))
-    if not finite.all():
-        raise FileFormatError(f"{what}: '{name}' holds NaN or infinite values (matrix {int(np.argmin(finite))}); "
-                              f"a covariance is finite ({fix})")
-    if flat.size == 0:
-        return
-    # scale each matrix before the checks: no overflow for absurd but finite values
-    scale = np.max(np.abs(flat), axis=(1, 2))
-    unit = flat / np.where(scale > 0, scale, 1.0)[:, None, None]
-    asym = np.max(np.abs(unit - np.swapaxes(unit, 1, 2)), axis=(1, 2))
-    if np.any(asym > rtol):
-        m = int(np.argmax(asym))
-        raise FileFormatError(f"{what}: '{name}' matrix {m} is not symmetric (entries differ from their "
-                              f"transpose by {asym[m]:.3g} of the largest entry); a covariance is symmetric ({fix})")
-    w = np.linalg.eigvalsh(0.5 * (unit + np.swapaxes(unit, 1, 2)))  # (B, m), ascending
-    top = np.max(np.abs(w), axis=1)
-    low = w[:, 0] < -rtol * top
-    if np.any(low):
-        m = int(np.argmax(low))
-        raise FileFormatError(f"{what}: '{name}' matrix {m} is not positive semi-definite (smallest eigenvalue "
-                              f"{w[m, 0] * scale[m]:.3g} against a largest |eigenvalue| of {top[m] * scale[m]:.3g}); "
-                              f"a covariance has no negative variances ({fix})")
-
-
-#: Model kinds a model file may name, by :attr:`PhaseLocalModel.kind` (a whitelist; see :func:`model_from_state`).
-MODEL_KINDS: dict[str, type] = {PhaseLocalModel.kind: PhaseLocalModel, PhaseAverageModel.kind: PhaseAverageModel}
-
-
-def register_model(cls):
-    """Let model files name ``cls`` (a class with ``kind``, ``to_state`` and ``from_state``); a decorator."""
-    kind = getattr(cls, "kind", None)
-    if not isinstance(kind, str) or not hasattr(cls, "from_state"):
-        raise InputTypeError(f"register_model: {cls!r} needs a kind and from_state")
-    if MODEL_KINDS.get(kind, cls) is not cls:
-        raise InputError(f"register_model: the kind {kind!r} is taken by {MODEL_KINDS[kind].__name__}")
-    MODEL_KINDS[kind] = cls
-    return cls
-
-
-def model_from_state(state: dict):
-    """Rebuild any registered model from its :meth:`~PhaseLocalModel.to_state` dict.
-
-    Only registered kinds are built (:data:`MODEL_KINDS`); a state that does not
-    fit its kind (missing or mistyped entries) raises
-    :class:`~geogait.data.fileio.FileFormatError` naming what is wrong.
-    """
-    from geogait.data.fileio import FileFormatError
-
-    kind = state.get("kind") if isinstance(state, dict) else None
-    if kind not in MODEL_KINDS:
-        raise FileFormatError(f"model_from_state: unknown model kind {kind!r}; known: {sorted(MODEL_KINDS)}")
-    try:
-        return MODEL_KINDS[kind].from_state(state)
-    except FileFormatError:
-        raise
-    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
-        raise FileFormatError(f"model_from_state: a {kind} state that does not fit its kind "
-                              f"({type(exc).__name__}: {exc})") from None
-
+#: The keyword-only options of :class:`PhaseLocalModel` (what a subclass's ``**options`` may hold).
+_MODEL_OPTIONS = tuple(p.name for p in inspect.signature(PhaseLocalModel.__init__).parameters.values()
+                       if p.kind is p.KEYWORD_ONLY)
+#: The keyword-only arguments of :meth:`PhaseLocalModel.fit_arrays` (what a subclass's ``**kwargs`` may hold).
+_FIT_OPTIONS = tuple(p.name for p in inspect.signature(PhaseLocalModel.fit_arrays).parameters.values()
+                     if p.kind is p.KEYWORD_ONLY)

@@ -1,4 +1,4 @@
-"""Model files without pickle: save and load :class:`geogait.models.fitting.FittedModels`.
+"""Model files without pickle: save and load :class:`geogait.models.fitted.FittedModels`.
 
 ``geogait fit`` used to write ``model.pkl``, a pickle: loading a model file
 from someone else could run arbitrary code. A model file is now one ``.npz``
@@ -101,9 +101,25 @@ def save_models(fitted, path) -> None:
     other type raises :class:`geogait.data.fileio.StateTypeError` naming it. The
     file is written at ``path`` exactly (by convention ``model.npz``); read
     it with :func:`load_models`.
+
+    Parameters
+    ----------
+    fitted : FittedModels
+        The fit to store (:func:`geogait.models.fitting.fit_models`).
+    path : str or path-like
+        The file to write (by convention ``model.npz``).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    StateTypeError
+        If ``fitted`` is not a ``FittedModels`` or a field has a type that cannot be stored.
     """
     from geogait import __version__
-    from geogait.models.fitting import FittedModels
+    from geogait.models.fitted import FittedModels
 
     if not isinstance(fitted, FittedModels):
         raise StateTypeError(f"save_models: expected FittedModels, got {type(fitted).__name__}")
@@ -157,8 +173,23 @@ def load_models(path):
     :func:`geogait.data.fileio.load_state`; objects are rebuilt only through
     :func:`readers`, and each one validates its arrays. Every problem raises
     :class:`geogait.data.fileio.FileFormatError` naming the file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A model file written by :func:`save_models`.
+
+    Returns
+    -------
+    FittedModels
+
+    Raises
+    ------
+    FileFormatError
+        For a pickle, a file that is not a geogait model file, or any entry
+        that does not check out.
     """
-    from geogait.models.fitting import FittedModels
+    from geogait.models.fitted import FittedModels
 
     name = os.fspath(path)
     with open(name, "rb") as fh:
@@ -279,80 +310,87 @@ def check_model_data(fields: dict, name: str = "model file") -> None:
         :data:`~geogait.models.local.MAX_N_PHASES`. Covariances are checked
         further (symmetric, positive semi-definite) by the models' ``from_state``.
     """
-    from geogait.models import local
+    if not isinstance(fields, dict):
+        return
+    checker = _DataCheck(name)
+    for field_name, e in fields.items():
+        checker.entry(e, field_name, field_name)
 
-    bounds = {"order": (0, local.MAX_FOURIER_ORDER), "n_phases": (3, local.MAX_N_PHASES)}
-    fix = "the file was altered or corrupted; re-run `geogait fit` to write a new model file"
 
-    def bad(path, reason):
-        return FileFormatError(f"model file {name!r}: field {path} {reason}; {fix}")
+class _DataCheck:
+    """The walk of :func:`check_model_data` over a model file's entries, raising at the first bad number."""
 
-    def number(value, path, key):
+    def __init__(self, name: str):
+        from geogait.models import local
+
+        self.name = name
+        self.bounds = {"order": (0, local.MAX_FOURIER_ORDER), "n_phases": (3, local.MAX_N_PHASES)}
+
+    def bad(self, path, reason) -> FileFormatError:
+        fix = "the file was altered or corrupted; re-run `geogait fit` to write a new model file"
+        return FileFormatError(f"model file {self.name!r}: field {path} {reason}; {fix}")
+
+    def number(self, value, path, key):
         if isinstance(value, bool):
             return
-        if key in bounds and value is not None:
-            low, high = bounds[key]
+        if key in self.bounds and value is not None:
+            low, high = self.bounds[key]
             if not isinstance(value, int) or not low <= value <= high:
-                raise bad(path, f"must be an integer from {low} to {high} ({_INTEGER_BOUNDS[key]}), "
-                                f"got {_shown(value)}")
+                raise self.bad(path, f"must be an integer from {low} to {high} ({_INTEGER_BOUNDS[key]}), "
+                                     f"got {_shown(value)}")
         if isinstance(value, int):
             if abs(value) > MAX_STATE_INTEGER:
-                raise bad(path, f"is the integer {_shown(value)}, beyond MAX_STATE_INTEGER = {MAX_STATE_INTEGER}")
+                raise self.bad(path, f"is the integer {_shown(value)}, beyond MAX_STATE_INTEGER = {MAX_STATE_INTEGER}")
         elif isinstance(value, float):
             if not np.isfinite(value):
                 if key not in _NONFINITE_SCALARS or not np.isnan(value):
-                    raise bad(path, f"is {value!r}; it must be finite")
+                    raise self.bad(path, f"is {value!r}; it must be finite")
             elif abs(value) > MAX_STATE_MAGNITUDE:
-                raise bad(path, f"is {value:.6g}, beyond the plausible magnitude MAX_STATE_MAGNITUDE = "
-                                f"{MAX_STATE_MAGNITUDE:g}")
+                raise self.bad(path, f"is {value:.6g}, beyond the plausible magnitude MAX_STATE_MAGNITUDE = "
+                                     f"{MAX_STATE_MAGNITUDE:g}")
 
-    def array(value, path):
+    def array(self, value, path):
         if value.dtype.kind == "c":
-            raise bad(path, "holds complex values; a model file holds real numbers only")
+            raise self.bad(path, "holds complex values; a model file holds real numbers only")
         if value.dtype.kind == "f" and value.size:
             finite = np.isfinite(value)
             if not finite.all():
                 idx = np.unravel_index(int(np.argmin(finite)), value.shape)
-                raise bad(path, f"holds {float(value[idx])!r} at index {list(map(int, idx))}; it must be finite")
+                raise self.bad(path, f"holds {float(value[idx])!r} at index {list(map(int, idx))}; it must be finite")
             top = float(np.max(np.abs(value)))
             if top > MAX_STATE_MAGNITUDE:
-                raise bad(path, f"holds a value of magnitude {top:.6g}, beyond the plausible "
-                                f"MAX_STATE_MAGNITUDE = {MAX_STATE_MAGNITUDE:g}")
+                raise self.bad(path, f"holds a value of magnitude {top:.6g}, beyond the plausible "
+                                     f"MAX_STATE_MAGNITUDE = {MAX_STATE_MAGNITUDE:g}")
         elif value.dtype.kind in "iu" and value.size:
             top = int(np.max(np.abs(value.astype(np.float64))))
             if top > MAX_STATE_INTEGER:
-                raise bad(path, f"holds the integer {top}, beyond MAX_STATE_INTEGER = {MAX_STATE_INTEGER}")
+                raise self.bad(path, f"holds the integer {top}, beyond MAX_STATE_INTEGER = {MAX_STATE_INTEGER}")
 
-    def plain(value, path, key):
+    def plain(self, value, path, key):
         """A nested to_state() dict / list / array / scalar."""
         if isinstance(value, np.ndarray):
-            array(value, path)
+            self.array(value, path)
         elif isinstance(value, dict):
             for k, v in value.items():
-                plain(v, f"{path}.{k}", k)
+                self.plain(v, f"{path}.{k}", k)
         elif isinstance(value, list):
             for i, v in enumerate(value):
-                plain(v, f"{path}[{i}]", key)
+                self.plain(v, f"{path}[{i}]", key)
         elif isinstance(value, (int, float)) or value is None:
-            number(value, path, key)
+            self.number(value, path, key)
 
-    def entry(e, path, key):
+    def entry(self, e, path, key):
         if not isinstance(e, dict):
             return  # malformed entries are named by _decode
         kind = e.get("type")
         if kind in ("list", "tuple") and isinstance(e.get("items"), list):
             for i, v in enumerate(e["items"]):
-                entry(v, f"{path}[{i}]", key)
+                self.entry(v, f"{path}[{i}]", key)
         elif kind == "dict" and isinstance(e.get("items"), dict):
             for k, v in e["items"].items():
-                entry(v, f"{path}[{k!r}]", k)
+                self.entry(v, f"{path}[{k!r}]", k)
         elif kind in ("array", "object", "value", "group") and "value" in e:
-            plain(e["value"], path, key)
-
-    if not isinstance(fields, dict):
-        return
-    for field_name, e in fields.items():
-        entry(e, field_name, field_name)
+            self.plain(e["value"], path, key)
 
 
 def _shown(value) -> str:

@@ -44,7 +44,17 @@ __all__ = ["PerturbedStokesModel", "perturbed_stokes_blocks"]
 
 
 def perturbed_stokes_blocks(quadratic: bool = False):
-    """:func:`~geogait.models.stokes_connection_blocks` plus ``sym(deltadot (x) deltadot)`` and ``deltaddot``."""
+    """:func:`~geogait.models.stokes_connection_blocks` plus ``sym(deltadot (x) deltadot)`` and ``deltaddot``.
+
+    Parameters
+    ----------
+    quadratic : bool
+        Also include ``sym(delta (x) delta)`` in the Stokes part (default False).
+
+    Returns
+    -------
+    tuple of RegressorBlock
+    """
     return stokes_connection_blocks(quadratic) + (SymDeltaDotDeltaDot(), DeltaDDot())
 
 
@@ -61,10 +71,46 @@ class PerturbedStokesModel(StokesConnectionModel):
     kind = "PerturbedStokesModel"
 
     def default_blocks(self, n):
+        """The perturbed-Stokes design for ``n`` shape variables (:func:`perturbed_stokes_blocks`).
+
+        Parameters
+        ----------
+        n : int
+            Number of shape variables; with ``quadratic=None`` the
+            ``sym(delta (x) delta)`` term is added for ``n <= QUADRATIC_MAX_SHAPE_DIM``.
+
+        Returns
+        -------
+        tuple of RegressorBlock
+        """
         return perturbed_stokes_blocks(self._quadratic(n))
 
     def predict(self, phase, r, rdot, rddot=None) -> np.ndarray:
-        """Body velocity (..., k) at shapes, velocities and accelerations (..., n) and phases (...)."""
+        """Body velocity (..., k) at shapes, velocities and accelerations (..., n) and phases (...).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phase of each sample, radians.
+        r : array_like (..., n)
+            Shapes (radians for joint angles).
+        rdot : array_like (..., n)
+            Shape velocities, per second.
+        rddot : array_like (..., n)
+            Shape accelerations, per second squared; required (None raises).
+
+        Returns
+        -------
+        ndarray (..., k)
+            Body velocity in the group's algebra (body lengths and radians per second).
+
+        Raises
+        ------
+        InputError
+            Without ``rddot``.
+        NotFittedError
+            Before :meth:`fit`.
+        """
         return PhaseLocalModel.predict(self, phase, r, rdot, rddot)
 
     def correction(self, phase) -> tuple[np.ndarray, np.ndarray]:
@@ -73,6 +119,18 @@ class PerturbedStokesModel(StokesConnectionModel):
         ``Q`` is the quadratic form whose value ``Q(deltadot, deltadot)`` the
         ``deltadot_a deltadot_b`` columns fit (off-diagonal columns halved),
         ``P`` the ``deltaddot`` coefficients.
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        Q : ndarray (..., k, n, n)
+            Symmetric, per output; in output units per (shape velocity)^2.
+        P : ndarray (..., k, n)
+            In output units per unit of shape acceleration.
         """
         coef = self.block_coefficients(phase)
         q = coef[repr(SymDeltaDotDeltaDot())]

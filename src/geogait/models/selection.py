@@ -73,18 +73,15 @@ from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 import numpy as np
-from scipy.linalg import lapack
 
+from geogait import registry
 from geogait.errors import InputError, InputTypeError
-from geogait.phase.fourier import FourierSeries
-from geogait.phase.gait import phase_grid
 from geogait.lie.groups import SE2
-from geogait.lie.core import wrap_angle
-from geogait.models._local import RANK_RTOL, ModelFitError, smooth_over_phase
-from geogait.models.blocks import LocalOffsets
-from geogait.models.local import PhaseLocalModel, gait_acceleration
-from geogait.models.quality import PHASE_AVERAGE_ORDER, PhaseAverageModel, gamma_abs, gamma_rms
+from geogait.models._local import ModelFitError
+from geogait.models.local import PhaseLocalModel
+from geogait.models.scoring import fold_gamma
 from geogait.models.stokes import StokesConnectionModel, StokesMetricModel
+from geogait.models.cross_validation import _Trial, _baseline, _blocks, _exact_fold_predict, _fast_cv_predictions
 
 __all__ = ["ModelChoice", "choose_model", "default_candidates", "register_candidate", "cycles_from_phase",
            "candidate_size", "one_standard_error_choice", "CANDIDATE_FACTORIES", "FAST_PATH_TYPES", "CRITERIA",
@@ -117,17 +114,19 @@ SCORE_TIE = 1e-9
 
 #: Candidate factories by output channel and name: ``factory(shape_dim) -> unfitted model or None``
 #: (None: not offered at that shape dimension). :func:`register_candidate` adds to it.
-CANDIDATE_FACTORIES: dict[str, dict[str, Callable[[int], PhaseLocalModel | None]]] = {
-    "body_velocity": {
-        "stokes": lambda n: StokesConnectionModel(quadratic=False),
-        "quadratic": lambda n: (StokesConnectionModel(quadratic=True)
-                                if n <= QUADRATIC_CANDIDATE_MAX_SHAPE_DIM else None),
-    },
-    "cost_rate": {
-        "metric": lambda n: StokesMetricModel(derivative=False),
-        "metric_derivative": lambda n: (StokesMetricModel(derivative=True)
-                                        if n <= METRIC_DERIVATIVE_CANDIDATE_MAX_SHAPE_DIM else None),
-    },
+#: The registry's kind ``"candidate"`` (a live read-only view); its built-ins are the two tables below.
+CANDIDATE_FACTORIES = registry.view("candidate")
+#: Connection candidates (output ``"body_velocity"``).
+BODY_VELOCITY_CANDIDATES: dict[str, Callable[[int], PhaseLocalModel | None]] = {
+    "stokes": lambda n: StokesConnectionModel(quadratic=False),
+    "quadratic": lambda n: (StokesConnectionModel(quadratic=True)
+                            if n <= QUADRATIC_CANDIDATE_MAX_SHAPE_DIM else None),
+}
+#: Metric candidates (output ``"cost_rate"``).
+COST_RATE_CANDIDATES: dict[str, Callable[[int], PhaseLocalModel | None]] = {
+    "metric": lambda n: StokesMetricModel(derivative=False),
+    "metric_derivative": lambda n: (StokesMetricModel(derivative=True)
+                                    if n <= METRIC_DERIVATIVE_CANDIDATE_MAX_SHAPE_DIM else None),
 }
 
 
@@ -137,10 +136,34 @@ def register_candidate(name: str, factory: Callable[[int], PhaseLocalModel | Non
 
     The hook for further block lists, e.g. the perturbed-Stokes one (issue 16):
     ``register_candidate("perturbed", lambda n: PhaseLocalModel(blocks=[...]))``.
+
+    Parameters
+    ----------
+    name : str
+        The candidate's name, new for ``outputs``.
+    factory : callable
+        ``factory(shape_dim) -> unfitted PhaseLocalModel or None`` (None:
+        not offered at that number of shape variables).
+    outputs : str
+        The output channel the candidate models (keyword-only; default
+        ``"body_velocity"``).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputTypeError
+        Without a non-empty name and a callable factory.
+    InputError
+        If ``name`` is already a candidate for ``outputs``.
     """
     if not isinstance(name, str) or not name or not callable(factory):
         raise InputTypeError(f"register_candidate: need a name and a callable factory, got {name!r}, {factory!r}")
-    table = CANDIDATE_FACTORIES.setdefault(outputs, {})
+    if outputs not in registry.names("candidate"):
+        registry.register("candidate", outputs, {}, f"candidates for {outputs}")
+    table = registry.lookup("candidate", outputs)
     if name in table:
         raise InputError(f"register_candidate: {name!r} is already a candidate for {outputs!r}")
     table[name] = factory
@@ -155,6 +178,23 @@ def default_candidates(shape_dim: int, outputs: str = "body_velocity") -> dict[s
     (eq. 2.14 without dM/dr) and ``"metric_derivative"`` (with it; shape_dim
     <= :data:`METRIC_DERIVATIVE_CANDIDATE_MAX_SHAPE_DIM`). Further candidates
     join through :func:`register_candidate`.
+
+    Parameters
+    ----------
+    shape_dim : int
+        Number of shape variables (positive integer).
+    outputs : str
+        The output channel, a key of :data:`CANDIDATE_FACTORIES` (default ``"body_velocity"``).
+
+    Returns
+    -------
+    dict of str to PhaseLocalModel
+        The candidates offered at ``shape_dim``, unfitted.
+
+    Raises
+    ------
+    InputError
+        For a bad ``shape_dim`` or an output channel without candidates.
     """
     if isinstance(shape_dim, bool) or int(shape_dim) != shape_dim or shape_dim < 1:
         raise InputError(f"default_candidates: shape_dim must be a positive integer, got {shape_dim!r}")
@@ -169,15 +209,20 @@ def default_candidates(shape_dim: int, outputs: str = "body_velocity") -> dict[s
     return out
 
 
-def _blocks(model: PhaseLocalModel, n: int) -> tuple:
-    blocks = tuple(model.default_blocks(n) if model.blocks is None else model.blocks)
-    for b in blocks:
-        b.check(n)
-    return blocks
-
-
 def candidate_size(model: PhaseLocalModel, shape_dim: int) -> int:
-    """Unknowns per phase and output of an unfitted model at ``shape_dim`` (the parsimony order)."""
+    """Unknowns per phase and output of an unfitted model at ``shape_dim`` (the parsimony order).
+
+    Parameters
+    ----------
+    model : PhaseLocalModel
+        An unfitted candidate (its ``blocks``, or its default design).
+    shape_dim : int
+        Number of shape variables.
+
+    Returns
+    -------
+    int
+    """
     return sum(b.n_columns(shape_dim) for b in _blocks(model, shape_dim))
 
 
@@ -194,6 +239,20 @@ def cycles_from_phase(phase) -> np.ndarray:
     used, so phase noise that jitters back across the section does not flip
     samples between two cycles; the labels never decrease. Samples are
     assumed in time order (one trial); for pooled trials pass your own labels.
+
+    Parameters
+    ----------
+    phase : array_like (T,)
+        Finite phases, radians, in time order (wrapped or unwrapped).
+
+    Returns
+    -------
+    ndarray of int (T,)
+
+    Raises
+    ------
+    InputError
+        For an empty, non-finite or not one-dimensional phase.
     """
     phase = np.asarray(phase, dtype=float)
     if phase.ndim != 1 or phase.size == 0 or not np.all(np.isfinite(phase)):
@@ -217,7 +276,7 @@ def _fold_of_samples(cycle, n_folds):
 # the result
 # --------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class ModelChoice:
     """The outcome of :func:`choose_model`.
 
@@ -230,6 +289,37 @@ class ModelChoice:
     score (``name`` differs from it when the one-standard-error rule picked a
     smaller one) and ``diff_se`` {name: standard error of the fold-wise
     difference best - name}, the margin the rule used.
+
+    Attributes
+    ----------
+    name : str
+        The chosen candidate.
+    model : PhaseLocalModel
+        The chosen candidate, refitted on all the data.
+    scores : dict of str to float
+        Mean held-out score (Gamma, dimensionless) over folds and components, per candidate.
+    score_se : dict of str to float
+        Standard error of that mean over folds.
+    per_component : dict of str to ndarray (k,)
+        Mean held-out score over folds, per output component.
+    failed : dict of str to str
+        The candidates that failed to fit, with the error message.
+    n_folds : int
+        Number of cross-validation folds (whole cycles).
+    per_fold : dict of str to ndarray (n_folds, k)
+        Held-out score of every fold and component (default empty).
+    sizes : dict of str to int
+        Unknowns per phase and output of each candidate (default empty).
+    best : str
+        The candidate of highest mean score (default ``""``).
+    diff_se : dict of str to float
+        Standard error of the fold-wise difference best - name (default empty).
+    criterion : str
+        The score: ``"gamma_rms"`` (§4.2.4, default) or ``"gamma_abs"`` (eq. 4.32).
+    n_cycles : int
+        Number of cycles in the data (default 0).
+    output_names : tuple of str
+        The winner's output names (default ``()``).
     """
 
     name: str
@@ -246,6 +336,23 @@ class ModelChoice:
     criterion: str = "gamma_rms"
     n_cycles: int = 0
     output_names: tuple = ()
+
+    def summary(self) -> str:
+        """A few lines: the winner, the criterion and each candidate's held-out score.
+
+        Returns
+        -------
+        str
+        """
+        lines = [f"ModelChoice: {self.name!r} by {self.criterion} over {self.n_folds} folds of {self.n_cycles} cycles"
+                 + ("" if self.best in ("", self.name) else f" (best score: {self.best!r}; one-standard-error rule)")]
+        lines += [f"  {k:<20s} {v:+.3f} +- {self.score_se.get(k, float('nan')):.3f}" for k, v in self.scores.items()]
+        if self.failed:
+            lines.append(f"  failed: {sorted(self.failed)}")
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return f"<{self.summary()}>"
 
     def to_dict(self) -> dict:
         """JSON-able record (plain floats, lists and strings; the fitted model is not included)."""
@@ -266,262 +373,6 @@ class ModelChoice:
 # scoring
 # --------------------------------------------------------------------------
 
-def _gamma(pred, truth, base, weight, criterion):
-    """Gamma per component (k,) of one held-out fold; weighted when ``weight`` is given."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        if weight is None:
-            g = (gamma_rms if criterion == "gamma_rms" else gamma_abs)(pred, truth, base)
-        else:
-            w = weight[:, None]
-            if criterion == "gamma_rms":
-                g = 1.0 - np.sqrt(np.sum(w * (pred - truth) ** 2, axis=0) / np.sum(w * (base - truth) ** 2, axis=0))
-            else:
-                g = 1.0 - np.sum(w * np.abs(pred - truth), axis=0) / np.sum(w * np.abs(base - truth), axis=0)
-    # a component the phase average predicts exactly on this fold carries no information: NaN, skipped
-    return np.where(np.isfinite(g), g, np.nan)
-
-
-def _baseline(phase, Y, weight):
-    """The phase-average baseline of one training set (PhaseAverageModel, weighted if asked)."""
-    if weight is None:
-        return PhaseAverageModel().fit(phase, Y).predict
-    series = FourierSeries.fit(phase, Y, PHASE_AVERAGE_ORDER, weights=weight)
-    return series
-
-
-class _Trial:
-    """The validated arrays of one choice, with what every fold and candidate share (gait at each sample)."""
-
-    def __init__(self, phase, r, rdot, y, gait, rddot, weight, fold):
-        self.phase, self.r, self.rdot, self.y, self.rddot = phase, r, rdot, y, rddot
-        self.Y = y[:, None] if y.ndim == 1 else y
-        self.gait, self.weight, self.fold = gait, weight, fold
-        self.use = np.ones(len(phase), bool) if weight is None else weight > 0
-        self._at_samples = None
-        self._grid = {}  # (n_phases, phase_window) -> shared phase-grid quantities
-
-    def at_samples(self, need_acc):
-        """Gait position, velocity (and acceleration) at every sample's phase, computed once."""
-        if self._at_samples is None:
-            self._at_samples = [self.gait.theta(self.phase), self.gait.theta_dot(self.phase), None]
-        if need_acc and self._at_samples[2] is None:
-            self._at_samples[2] = gait_acceleration(self.gait, self.phase)
-        return self._at_samples
-
-    def grid(self, n_phases, phase_window, need_acc):
-        """Phases phi_m, the gait there, and every used sample's distance to theta_m in sorted order.
-
-        Computed once per (n_phases, phase_window) and shared by every fold and
-        candidate. Distances are infinite outside the phase window (as in
-        :func:`~geogait.models._local.neighbourhoods`) and for samples of weight 0.
-        """
-        key = (int(n_phases), float(phase_window))
-        if key not in self._grid:
-            pm = phase_grid(n_phases)
-            theta_m = self.gait.theta(pm)
-            dist = np.linalg.norm(self.r[None, :, :] - theta_m[:, None, :], axis=-1)  # (M, T)
-            keep = (np.abs(wrap_angle(self.phase[None, :] - pm[:, None])) < phase_window) & self.use[None, :]
-            dist = np.where(keep, dist, np.inf)
-            order = np.argsort(dist, axis=1, kind="stable")
-            sd = np.sqrt(np.trace(self.gait.covariance_at(pm), axis1=-2, axis2=-1))
-            self._grid[key] = {"phases": pm, "theta": theta_m, "thetadot": self.gait.theta_dot(pm),
-                               "thetaddot": None, "sd": sd, "order": order,
-                               "dist_sorted": np.take_along_axis(dist, order, axis=1)}
-        g = self._grid[key]
-        if need_acc and g["thetaddot"] is None:
-            g["thetaddot"] = gait_acceleration(self.gait, g["phases"])
-        return g
-
-    def train(self, f):
-        return self.use & (self.fold != f)
-
-    def test(self, f):
-        return self.use & (self.fold == f)
-
-
-def _design(blocks, x):
-    return np.concatenate([b.features(x) for b in blocks], axis=-1)
-
-
-def _solve_batched(G, R, ridge, P, pm, who):
-    """Solve the column-scaled normal equations of M phases with :func:`~geogait.models._local.solve_local`'s numbers.
-
-    ``G`` (M, P, P) = X^T W X and ``R`` (M, P, k) = X^T W Y. Columns are
-    scaled to unit weighted RMS, and the rank test is solve_local's
-    (eigenvalues of the scaled Gram ``Gs`` above ``RANK_RTOL`` times the
-    largest), decided without eigenvalues where a certificate suffices: if
-    ``Gs - tau I`` with ``tau = RANK_RTOL trace(Gs) >= RANK_RTOL lambda_max``
-    has a Cholesky factor, ``lambda_min > tau`` and the design has full rank.
-    Phases without the certificate get their eigenvalues. The coefficients
-    come from the Cholesky factor of ``Gs`` (of ``Gs + lambda I`` with
-    ``ridge``). A Cholesky factorisation costs a tenth of the eigenvalues.
-    Returns beta (M, P, k).
-    """
-    scale = np.sqrt(np.diagonal(G, axis1=1, axis2=2))
-    scale = np.where(scale == 0, 1.0, scale)  # the common factor (sum of weights) cancels
-    Gs = G / (scale[:, :, None] * scale[:, None, :])
-    Rs = R / scale[:, :, None]
-    trace = np.trace(Gs, axis1=1, axis2=2)
-    eye = np.eye(P)
-    if ridge > 0:
-        Gs = Gs + (ridge * trace / P)[:, None, None] * eye
-    beta = np.empty_like(Rs)
-    unproven = []
-    for m in range(len(Gs)):
-        if ridge == 0:
-            _, info = lapack.dpotrf(Gs[m] - RANK_RTOL * trace[m] * eye, lower=1, clean=0)
-            if info != 0:
-                unproven.append(m)
-                continue
-        L, info = lapack.dpotrf(Gs[m], lower=1, clean=0)
-        if info != 0:
-            unproven.append(m)
-            continue
-        beta[m], _ = lapack.dpotrs(L, Rs[m], lower=1)
-    if unproven:
-        if ridge == 0:
-            ev = np.linalg.eigvalsh(Gs[unproven])
-            rank = np.sum(ev > ev[:, -1:] * RANK_RTOL, axis=1)
-            bad = [m for m, k in zip(unproven, rank) if k < P]
-            if bad:
-                more = ", ..." if len(bad) > 4 else ""
-                raise ModelFitError(f"{who}: rank-deficient design at {len(bad)} of {len(pm)} phases "
-                                    f"({', '.join(f'{p:.3f}' for p in pm[bad[:4]])}{more} rad; rank "
-                                    f"{int(rank.min())} < {P} unknowns); pass ridge > 0 (e.g. 1e-6) to regularise")
-        beta[unproven] = np.linalg.solve(Gs[unproven], Rs[unproven])
-    return beta / scale[:, :, None]
-
-
-def _fold_grams(X, Y, w, fold, ends):
-    """Weighted Gram matrices ``X^T W X`` (n_folds, M, P, P) and ``X^T W Y`` of every fold's training rows.
-
-    At phase m, fold f's rows are ``j < ends[f, m]`` with ``fold[m, j] != f``:
-    ``G_f = A(ends_f) - F_f``, with ``A(l)`` the Gram matrix of all rows
-    ``j < l`` (accumulated segment by segment between the folds' sorted ends)
-    and ``F_f`` that of fold f's own rows before its end. Each row is
-    multiplied about twice instead of once per fold; every product is
-    ``Z^T Z`` of one array (numpy's symmetric product, half a general one).
-    """
-    K, M = ends.shape
-    P, k = X.shape[-1], Y.shape[-1]
-    G, R = np.empty((K, M, P, P)), np.empty((K, M, P, k))
-    for m in range(M):
-        Xm, Ym = X[m], Y[m]
-        if w is not None:  # rows scaled by sqrt(weight)
-            sw = np.sqrt(w[m])[:, None]
-            Xm, Ym = Xm * sw, Ym * sw
-        A, AR = np.zeros((P, P)), np.zeros((P, k))
-        prev = 0
-        for f in np.argsort(ends[:, m], kind="stable"):
-            stop = ends[f, m]
-            if stop > prev:
-                seg = Xm[prev:stop]
-                A += seg.T @ seg
-                AR += seg.T @ Ym[prev:stop]
-                prev = stop
-            G[f, m], R[f, m] = A, AR
-        for f in range(K):
-            own = np.flatnonzero(fold[m, :ends[f, m]] == f)
-            if own.size:
-                Xo = Xm[own]
-                G[f, m] -= Xo.T @ Xo
-                R[f, m] -= Xo.T @ Ym[own]
-    return G, R
-
-
-def _fast_cv_predictions(model, trial, n_folds):
-    """Held-out predictions [(T_f, k) for each fold] of ``model`` fitted on the other folds.
-
-    The numbers of ``copy(model).fit_arrays(..., sample_weight=w * train)``
-    followed by ``predict`` on the held-out samples, computed together: the
-    neighbourhood rule of :func:`~geogait.models._local.neighbourhoods` (the
-    nearest samples to each ``theta_m`` within the phase window, at least
-    ``min_samples_factor`` per unknown, else all within the radius) applied to
-    each fold's training samples through one sort of the distances of all
-    samples; the design of each phase built once on the samples any fold
-    uses; weighted column-scaled least squares with solve_local's rank test
-    (:func:`_solve_batched`); Fourier smoothing over phase; prediction at the
-    phase-matched gait point. Raises ModelFitError naming the fold.
-    """
-    n = trial.r.shape[1]
-    who = type(model).__name__
-    blocks = _blocks(model, n)
-    acc = any(b.needs_acceleration for b in blocks)
-    P = sum(b.n_columns(n) for b in blocks)
-    grid = trial.grid(model.n_phases, model.phase_window, acc)
-    pm, D_sorted, order = grid["phases"], grid["dist_sorted"], grid["order"]
-    M, T = order.shape
-    if model.delta_max is None:
-        radius = model.radius_scale * grid["sd"]
-    else:
-        radius = np.broadcast_to(np.asarray(model.delta_max, dtype=float), pm.shape)
-    need = int(np.ceil(model.min_samples_factor * P))
-    finite = np.isfinite(D_sorted)
-    inside_r = D_sorted < radius[:, None]
-    fold_sorted = trial.fold[order]  # (M, T): fold of each sample in distance order (-1: unused)
-    # per fold: how far down each phase's distance order its training neighbourhood reaches
-    ends = []
-    for f in range(n_folds):
-        tr = (fold_sorted != f) & finite  # unused samples have infinite distance
-        avail = tr.sum(axis=1)
-        short = np.flatnonzero(avail < P)
-        if short.size:
-            raise ModelFitError(
-                f"fold {f + 1} of {n_folds}: phases {np.round(pm[short], 3).tolist()} have only "
-                f"{avail[short].tolist()} training samples within the phase window for {P} unknowns")
-        k = np.minimum(np.maximum((tr & inside_r).sum(axis=1), need), avail)
-        count = np.cumsum(tr, axis=1)
-        # the first k training samples in distance order: those before the k-th one, outside fold f
-        ends.append(np.argmax(count >= k[:, None], axis=1) + 1)
-    Lmax = int(np.max(ends))
-    rows = order[:, :Lmax]
-    theta_m, thetadot_m, thetaddot_m = grid["theta"], grid["thetadot"], grid["thetaddot"]
-    x = LocalOffsets(delta=trial.r[rows] - theta_m[:, None], deltadot=trial.rdot[rows] - thetadot_m[:, None],
-                     thetadot=thetadot_m[:, None],
-                     deltaddot=None if not acc else trial.rddot[rows] - thetaddot_m[:, None])
-    X = _design(blocks, x)  # (M, Lmax, P): every sample some fold's neighbourhood uses
-    Yr = trial.Y[rows]
-    w_rows = None if trial.weight is None else trial.weight[rows]
-    # every sample's design at its own phase-matched gait point, for the held-out predictions
-    theta, thetadot, thetaddot = trial.at_samples(acc)
-    xs = LocalOffsets(delta=trial.r - theta, deltadot=trial.rdot - thetadot, thetadot=thetadot,
-                      deltaddot=None if not acc else trial.rddot - thetaddot)
-    Xs = _design(blocks, xs)
-    k_out = trial.Y.shape[1]
-    ends = np.stack(ends)  # (n_folds, M): fold f's neighbourhood at phase m is rows[m, :ends] outside fold f
-    G_all, R_all = _fold_grams(X, Yr, w_rows, fold_sorted[:, :Lmax], ends)
-    out = []
-    for f in range(n_folds):
-        G, R = G_all[f], R_all[f]
-        try:
-            beta = _solve_batched(G, R, model.ridge, P, pm, who)
-        except ModelFitError as exc:
-            raise ModelFitError(f"fold {f + 1} of {n_folds}: {exc}") from None
-        series = smooth_over_phase(pm, np.swapaxes(beta, 1, 2), model.order)
-        test = trial.test(f)
-        coef = series(trial.phase[test]).reshape(int(test.sum()), k_out, P)
-        out.append(np.einsum("tp,tkp->tk", Xs[test], coef))
-    return out
-
-
-def _exact_fold_predict(model, trial, f, n_folds):
-    """Held-out predictions of a copy of ``model`` fitted by its own ``fit_arrays`` on the other folds."""
-    w = trial.train(f).astype(float)
-    if trial.weight is not None:
-        w = w * trial.weight
-    m = copy.deepcopy(model)
-    acc = m._needs_acceleration(trial.r.shape[1])
-    try:
-        m.fit_arrays(trial.phase, trial.r, trial.rdot, trial.y, trial.gait, rddot=trial.rddot if acc else None,
-                     sample_weight=w)
-    except ModelFitError as exc:
-        raise ModelFitError(f"fold {f + 1} of {n_folds}: {exc}") from None
-    test = trial.test(f)
-    pred = m.predict(trial.phase[test], trial.r[test], trial.rdot[test],
-                     trial.rddot[test] if acc else None)
-    return np.asarray(pred, dtype=float).reshape(int(test.sum()), -1)
-
-
 #: Model classes whose cross-validation fits take the shared, batched path (their fit and predict are
 #: the generic block-list ones); any other PhaseLocalModel subclass is fitted with its own fit_arrays.
 FAST_PATH_TYPES = (PhaseLocalModel, StokesConnectionModel, StokesMetricModel)
@@ -536,6 +387,22 @@ def one_standard_error_choice(fold_scores: Mapping[str, np.ndarray], sizes: Mapp
     by at most the standard error of their fold-wise difference (or by
     :data:`SCORE_TIE`). Returns ``(chosen, best, diff_se)`` with ``diff_se``
     {name: that standard error}.
+
+    Parameters
+    ----------
+    fold_scores : mapping of str to array_like (n_folds,)
+        Each candidate's held-out score (dimensionless Gamma) per fold.
+    sizes : mapping of str to int
+        Each candidate's unknowns (the parsimony order).
+
+    Returns
+    -------
+    chosen : str
+        The smallest candidate within the margin of the best.
+    best : str
+        The candidate of highest mean score.
+    diff_se : dict of str to float
+        Standard error of the fold-wise difference best - name.
     """
     means = {k: float(np.mean(v)) for k, v in fold_scores.items()}
     best = max(means, key=means.get)
@@ -628,7 +495,7 @@ def _score_candidates(candidates, trial, n_folds, criterion):
         except ModelFitError as exc:
             failed[name] = str(exc)
             continue
-        per_fold[name] = np.array([_gamma(p, truths[f], bases[f], wts[f], criterion) for f, p in enumerate(preds)])
+        per_fold[name] = np.array([fold_gamma(p, truths[f], bases[f], wts[f], criterion) for f, p in enumerate(preds)])
     return per_fold, failed
 
 

@@ -56,11 +56,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from geogait.errors import InputError, InputTypeError
+from geogait.errors import InputError, InputTypeError, refuse_unknown
 
 from geogait.models.blocks import (Constant, Delta, DeltaDot, DeltaDotDelta, RecentredVelocityQuadratic,
                      RecentredVelocityQuadraticDelta, SymDeltaDelta, sym_pairs)
-from geogait.models.local import PhaseLocalModel, register_model
+from geogait.models.local import _FIT_OPTIONS, _MODEL_OPTIONS, PhaseLocalModel, register_model
 
 __all__ = ["StokesConnectionModel", "StokesMetricModel", "ConnectionCoefficients", "MetricCoefficients",
            "stokes_connection_blocks", "stokes_metric_blocks", "QUADRATIC_MAX_SHAPE_DIM", "METRIC_DERIVATIVE_MAX_SHAPE_DIM"]
@@ -74,20 +74,54 @@ METRIC_DERIVATIVE_MAX_SHAPE_DIM = 4
 
 
 def stokes_connection_blocks(quadratic: bool = False):
-    """Eq. 2.13's design ``[1, delta, deltadot, deltadot (x) delta]``, plus ``sym(delta (x) delta)`` if ``quadratic``."""
+    """Eq. 2.13's design ``[1, delta, deltadot, deltadot (x) delta]``, plus ``sym(delta (x) delta)`` if ``quadratic``.
+
+    Parameters
+    ----------
+    quadratic : bool
+        Add the symmetric second-order block ``sym(delta (x) delta)`` (default False: eq. 2.13 exactly).
+
+    Returns
+    -------
+    tuple of RegressorBlock
+    """
     blocks = (Constant(), Delta(), DeltaDot(), DeltaDotDelta())
     return blocks + (SymDeltaDelta(),) if quadratic else blocks
 
 
 def stokes_metric_blocks(derivative: bool = True):
-    """Eq. 2.14's recentred design ``[1, delta, q]``, plus ``q (x) delta`` (the dM/dr block) if ``derivative``."""
+    """Eq. 2.14's recentred design ``[1, delta, q]``, plus ``q (x) delta`` (the dM/dr block) if ``derivative``.
+
+    Parameters
+    ----------
+    derivative : bool
+        Include the metric's shape-derivative block ``q (x) delta`` (default True).
+
+    Returns
+    -------
+    tuple of RegressorBlock
+    """
     blocks = (Constant(), Delta(), RecentredVelocityQuadratic())
     return blocks + (RecentredVelocityQuadraticDelta(),) if derivative else blocks
 
 
 @dataclass(frozen=True)
 class ConnectionCoefficients:
-    """The regression coefficients of eq. 2.12 at some phases (leading axes ``...``); k body-velocity components."""
+    """The regression coefficients of eq. 2.12 at some phases (leading axes ``...``); k body-velocity components.
+
+    Attributes
+    ----------
+    C : ndarray (..., k)
+        ``A(theta) thetadot``, the body velocity on the gait (body lengths and radians per second).
+    B : ndarray (..., k, n)
+        ``dA/dr_j thetadot``: its first-order shape dependence, per unit of shape.
+    A : ndarray (..., k, n)
+        ``A(theta)``, the connection at the gait point.
+    dA : ndarray (..., k, n, n)
+        ``dA[k, i, j] = d A^k_i / d r_j`` at the gait point.
+    E : ndarray (..., k, n, n), optional
+        Symmetric ``1/2 d^2A/dr^2 thetadot`` (only with ``quadratic=True``; default None).
+    """
 
     C: np.ndarray  # (..., k)        A(theta) thetadot
     B: np.ndarray  # (..., k, n)     dA/dr_j thetadot
@@ -98,7 +132,19 @@ class ConnectionCoefficients:
 
 @dataclass(frozen=True)
 class MetricCoefficients:
-    """The recentred metric regression's coefficients at some phases (leading axes ``...``)."""
+    """The recentred metric regression's coefficients at some phases (leading axes ``...``).
+
+    Attributes
+    ----------
+    c : ndarray (...)
+        On-gait cost rate ``thetadot^T M thetadot`` (in the cost channel's units).
+    b : ndarray (..., n)
+        Its shape sensitivity ``thetadot^T dM_j thetadot``, per unit of shape.
+    M : ndarray (..., n, n)
+        The symmetric metric at the gait point.
+    dM : ndarray (..., n, n, n) or None
+        ``dM[a, b, j] = d M_ab / d r_j`` (None without the derivative block).
+    """
 
     c: np.ndarray  # (...,)          on-gait cost rate thetadot^T M thetadot
     b: np.ndarray  # (..., n)        its shape sensitivity thetadot^T dM_j thetadot
@@ -110,18 +156,28 @@ class MetricCoefficients:
 class StokesConnectionModel(PhaseLocalModel):
     """Phase-local first-order model of the local connection (eqs. 2.12–2.13); body velocity output.
 
-    Parameters (keyword-only)
-    -------------------------
+    Parameters
+    ----------
     quadratic : bool or None
         Add the second-order term ``E[delta, delta]`` (see the module
         docstring for why). False gives eq. 2.13 exactly. None (default)
-        adds it for shape_dim <= :data:`QUADRATIC_MAX_SHAPE_DIM`.
+        adds it for shape_dim <= :data:`QUADRATIC_MAX_SHAPE_DIM`. Keyword-only.
     order : int
         Fourier order of every coefficient over phase (default ``n_phases // 4``,
         12: the 3-link x-extremal gait has harmonics up to 5, and its products
         with the connection need more; ``benchmarks/model_design.py`` compares order 8).
-    n_phases, radius_scale, delta_max, phase_window, min_samples_factor, ridge
-        As :class:`~geogait.models.PhaseLocalModel`.
+    **options
+        The keyword-only options of :class:`~geogait.models.PhaseLocalModel`:
+        ``outputs`` (default ``"body_velocity"``), ``order`` (above),
+        ``n_phases``, ``radius_scale``, ``delta_max``, ``phase_window``,
+        ``min_samples_factor``, ``ridge``.
+
+    Raises
+    ------
+    InputTypeError
+        If ``blocks`` is given (the design is eq. 2.13).
+    UnknownOptionError
+        For any other name that is not an option.
     """
 
     kind = "StokesConnectionModel"
@@ -131,6 +187,7 @@ class StokesConnectionModel(PhaseLocalModel):
         if "blocks" in options:
             raise InputTypeError("StokesConnectionModel: the design is eq. 2.13 (quadratic=...); "
                             "for another block list use PhaseLocalModel(blocks=...)")
+        refuse_unknown("StokesConnectionModel", options, _MODEL_OPTIONS + ("quadratic",))
         super().__init__(**options)
         self.quadratic = quadratic
 
@@ -140,13 +197,57 @@ class StokesConnectionModel(PhaseLocalModel):
         return dict(cfg, quadratic=self.quadratic)
 
     def default_blocks(self, n):
+        """Eq. 2.13's design for ``n`` shape variables (:func:`stokes_connection_blocks`).
+
+        Parameters
+        ----------
+        n : int
+            Number of shape variables; with ``quadratic=None`` the
+            ``sym(delta (x) delta)`` block is added for ``n <= QUADRATIC_MAX_SHAPE_DIM``.
+
+        Returns
+        -------
+        tuple of RegressorBlock
+        """
         return stokes_connection_blocks(self._quadratic(n))
 
     def _quadratic(self, n) -> bool:
         return (n <= QUADRATIC_MAX_SHAPE_DIM) if self.quadratic is None else bool(self.quadratic)
 
     def fit_arrays(self, phase, r, rdot, xi, gait, **kwargs) -> "StokesConnectionModel":
-        """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), body velocity xi (T, k)."""
+        """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), body velocity xi (T, k).
+
+        Parameters
+        ----------
+        phase : array_like (T,)
+            Phase of each sample, radians.
+        r : array_like (T, n)
+            Shapes (radians for joint angles).
+        rdot : array_like (T, n)
+            Shape velocities, per second.
+        xi : array_like (T, k)
+            Body velocities in the group's algebra (body lengths and radians per second).
+        gait : GaitEstimate
+            The gait estimate the offsets are taken from.
+        **kwargs
+            The keyword-only arguments of :meth:`PhaseLocalModel.fit_arrays`:
+            ``rddot``, ``output_names``, ``group``, ``sample_weight``.
+
+        Returns
+        -------
+        StokesConnectionModel
+            ``self``, fitted.
+
+        Raises
+        ------
+        UnknownOptionError
+            For a keyword that :meth:`PhaseLocalModel.fit_arrays` does not take.
+        InputError
+            If ``xi`` is not two-dimensional, or as :meth:`PhaseLocalModel.fit_arrays`.
+        ModelFitError
+            As :meth:`PhaseLocalModel.fit_arrays`.
+        """
+        refuse_unknown("StokesConnectionModel.fit_arrays", kwargs, _FIT_OPTIONS)
         xi = np.asarray(xi, dtype=float)
         if xi.ndim != 2:
             raise InputError(f"StokesConnectionModel.fit: xi must have shape (T, k), got {xi.shape}")
@@ -178,11 +279,33 @@ class StokesConnectionModel(PhaseLocalModel):
         return self._unpack(self.beta_)
 
     def coefficients(self, phase) -> ConnectionCoefficients:
-        """Fourier-interpolated coefficients at phases (...)."""
+        """Fourier-interpolated coefficients at phases (...).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        ConnectionCoefficients
+            With leading axes ``...``.
+        """
         return self._unpack(self._coef(phase))
 
     def template(self, phase) -> np.ndarray:
-        """The model's prediction on the gait itself (delta = deltadot = 0): C(phi), (..., k)."""
+        """The model's prediction on the gait itself (delta = deltadot = 0): C(phi), (..., k).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        ndarray (..., k)
+            Body velocity on the gait (body lengths and radians per second).
+        """
         return self._coef(phase)[..., 0]
 
     def predict(self, phase, r, rdot, rddot=None) -> np.ndarray:
@@ -191,6 +314,22 @@ class StokesConnectionModel(PhaseLocalModel):
         Eq. 2.12 contracted with the coefficient tensors: the same numbers as
         the generic design-matrix product, without building the design for
         every candidate (faster for the candidate batches of the optimizer: ``benchmarks/model_design.py``).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phase of each sample, radians.
+        r : array_like (..., n)
+            Shapes (radians for joint angles).
+        rdot : array_like (..., n)
+            Shape velocities, per second.
+        rddot : array_like (..., n), optional
+            Ignored (the Stokes connection does not depend on accelerations).
+
+        Returns
+        -------
+        ndarray (..., k)
+            Body velocity (body lengths and radians per second).
         """
         phase = np.asarray(phase, dtype=float)
         c = self.coefficients(phase)
@@ -210,6 +349,24 @@ class StokesMetricModel(PhaseLocalModel):
     Extra parameter ``derivative`` (bool or None): include the ``dM/dr``
     block; None keeps it for shape_dim <= :data:`METRIC_DERIVATIVE_MAX_SHAPE_DIM`.
     The output is the cost rate; :meth:`predict` returns (...).
+
+    Parameters
+    ----------
+    derivative : bool or None
+        Include the metric's shape-derivative block ``dM/dr`` (keyword-only).
+        None (default) keeps it for shape_dim <= :data:`METRIC_DERIVATIVE_MAX_SHAPE_DIM`.
+    **options
+        The keyword-only options of :class:`~geogait.models.PhaseLocalModel`:
+        ``outputs`` (default ``"cost_rate"``), ``n_phases``, ``order``,
+        ``radius_scale``, ``delta_max``, ``phase_window``,
+        ``min_samples_factor``, ``ridge``.
+
+    Raises
+    ------
+    InputTypeError
+        If ``blocks`` is given (the design is eq. 2.14).
+    UnknownOptionError
+        For any other name that is not an option.
     """
 
     kind = "StokesMetricModel"
@@ -219,6 +376,7 @@ class StokesMetricModel(PhaseLocalModel):
         if "blocks" in options:
             raise InputTypeError("StokesMetricModel: the design is eq. 2.14 (derivative=...); "
                             "for another block list use PhaseLocalModel(blocks=...)")
+        refuse_unknown("StokesMetricModel", options, _MODEL_OPTIONS + ("derivative",))
         super().__init__(**options)
         self.derivative = derivative
 
@@ -228,11 +386,56 @@ class StokesMetricModel(PhaseLocalModel):
         return dict(cfg, derivative=self.derivative)
 
     def default_blocks(self, n):
+        """Eq. 2.14's recentred design for ``n`` shape variables (:func:`stokes_metric_blocks`).
+
+        Parameters
+        ----------
+        n : int
+            Number of shape variables; with ``derivative=None`` the dM/dr
+            block is kept for ``n <= METRIC_DERIVATIVE_MAX_SHAPE_DIM``.
+
+        Returns
+        -------
+        tuple of RegressorBlock
+        """
         use = (n <= METRIC_DERIVATIVE_MAX_SHAPE_DIM) if self.derivative is None else bool(self.derivative)
         return stokes_metric_blocks(use)
 
     def fit_arrays(self, phase, r, rdot, cost_rate, gait, **kwargs) -> "StokesMetricModel":
-        """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), cost rate (T,)."""
+        """Fit from plain arrays: phase (T,), r (T, n), rdot (T, n), cost rate (T,).
+
+        Parameters
+        ----------
+        phase : array_like (T,)
+            Phase of each sample, radians.
+        r : array_like (T, n)
+            Shapes (radians for joint angles).
+        rdot : array_like (T, n)
+            Shape velocities, per second.
+        cost_rate : array_like (T,) or (T, 1)
+            The cost rate of each sample (e.g. dissipated power), in its recording's units.
+        gait : GaitEstimate
+            The gait estimate the offsets are taken from.
+        **kwargs
+            The keyword-only arguments of :meth:`PhaseLocalModel.fit_arrays`:
+            ``rddot``, ``output_names`` (default ``["cost_rate"]``), ``group``,
+            ``sample_weight``.
+
+        Returns
+        -------
+        StokesMetricModel
+            ``self``, fitted.
+
+        Raises
+        ------
+        UnknownOptionError
+            For a keyword that :meth:`PhaseLocalModel.fit_arrays` does not take.
+        InputError
+            If ``cost_rate`` is not (T,), or as :meth:`PhaseLocalModel.fit_arrays`.
+        ModelFitError
+            As :meth:`PhaseLocalModel.fit_arrays`.
+        """
+        refuse_unknown("StokesMetricModel.fit_arrays", kwargs, _FIT_OPTIONS)
         cost_rate = np.asarray(cost_rate, dtype=float)
         if cost_rate.ndim == 2 and cost_rate.shape[1:] == (1,):
             cost_rate = cost_rate[:, 0]
@@ -267,7 +470,18 @@ class StokesMetricModel(PhaseLocalModel):
         return self._unpack(self.beta_[:, 0])
 
     def coefficients(self, phase) -> MetricCoefficients:
-        """Fourier-interpolated coefficients at phases (...)."""
+        """Fourier-interpolated coefficients at phases (...).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        MetricCoefficients
+            With leading axes ``...``.
+        """
         return self._unpack(self._coef(phase)[..., 0, :])
 
     def predict(self, phase, r, rdot, rddot=None) -> np.ndarray:
@@ -275,6 +489,22 @@ class StokesMetricModel(PhaseLocalModel):
 
         ``c + b.delta + rdot^T M(r) rdot - thetadot^T M(r) thetadot`` with
         ``M(r) = M + dM delta``: eq. 2.14 contracted with the coefficient tensors.
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phase of each sample, radians.
+        r : array_like (..., n)
+            Shapes (radians for joint angles).
+        rdot : array_like (..., n)
+            Shape velocities, per second.
+        rddot : array_like (..., n), optional
+            Ignored.
+
+        Returns
+        -------
+        ndarray (...)
+            Cost rate, in the units of the fitted cost channel.
         """
         phase = np.asarray(phase, dtype=float)
         c = self.coefficients(phase)
@@ -286,9 +516,30 @@ class StokesMetricModel(PhaseLocalModel):
         return c.c + np.einsum("...j,...j->...", c.b, d) + quad
 
     def metric(self, phase) -> np.ndarray:
-        """Estimated metric M at the gait point theta(phi), (..., n, n)."""
+        """Estimated metric M at the gait point theta(phi), (..., n, n).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        ndarray (..., n, n)
+        """
         return self.coefficients(phase).M
 
     def on_gait_cost(self, phase) -> np.ndarray:
-        """The fitted on-gait cost rate c(phi) = thetadot^T M thetadot, (...)."""
+        """The fitted on-gait cost rate c(phi) = thetadot^T M thetadot, (...).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        ndarray (...)
+            In the units of the fitted cost channel.
+        """
         return self._coef(phase)[..., 0, 0]

@@ -67,10 +67,11 @@ from typing import Sequence
 
 import numpy as np
 
-from geogait.errors import InputError, InputTypeError
+from geogait.errors import InputError, InputTypeError, refuse_unknown
 from geogait.models.blocks import Constant, Delta, DeltaDot, DeltaDotDelta, RegressorBlock, SymDeltaDelta, SymDeltaDotDeltaDot
-from geogait.models.local import PhaseLocalModel, register_model
+from geogait.models.local import _FIT_OPTIONS, _MODEL_OPTIONS, PhaseLocalModel, register_model
 from geogait.models.quality import PhaseAverageModel, gamma_abs
+from geogait.models.suds_truth import SudsTorques, suds_torques, true_affine_map
 
 __all__ = [
     "SUDSModel", "SUDSCoefficients", "suds_blocks", "linear_blocks", "general_first_order_blocks",
@@ -115,6 +116,22 @@ def suds_blocks(n: int, actuated) -> tuple[RegressorBlock, ...]:
     ``C`` (1), ``C_r`` (n, every shape offset), ``B`` (n_u, actuated velocity
     offsets only) and ``B_r`` (n_u * n, ``deltadot_u[i] * delta[j]``, i-major):
     ``(1 + n) + n_u (1 + n)`` unknowns per output.
+
+    Parameters
+    ----------
+    n : int
+        Number of shape variables (positive integer).
+    actuated : array_like of bool (n,) or of int
+        The actuated joints, as a mask or as distinct indices below ``n``.
+
+    Returns
+    -------
+    tuple of RegressorBlock
+
+    Raises
+    ------
+    InputError
+        For a bad ``n``, or an ``actuated`` that is empty, repeated or does not fit ``n``.
     """
     if isinstance(n, bool) or int(n) != n or n < 1:
         raise InputError(f"suds_blocks: n must be a positive integer, got {n!r}")
@@ -136,6 +153,16 @@ def linear_blocks(velocities=None) -> tuple[RegressorBlock, ...]:
 
     ``velocities`` (indices or bool mask) restricts ``deltadot`` to some joints
     (the actuated ones: ``1 + n + n_u`` unknowns); None keeps every joint.
+
+    Parameters
+    ----------
+    velocities : array_like of int or bool (n,), optional
+        The joints whose velocity offsets ``deltadot`` enter (indices or a
+        bool mask); None (default) keeps every joint.
+
+    Returns
+    -------
+    tuple of RegressorBlock
     """
     v = _velocity_index(velocities, "linear_blocks")
     return (Constant(), Delta(), DeltaDot(index=v))
@@ -152,6 +179,16 @@ def general_first_order_blocks(velocities=None) -> tuple[RegressorBlock, ...]:
     connection model, so it is a reference that knows more than a controller
     does, not a causal model of the passive response. ``velocities`` =
     the actuated joints gives eq. 4.20 exactly.
+
+    Parameters
+    ----------
+    velocities : array_like of int or bool (n,), optional
+        The joints whose velocity offsets ``deltadot`` enter (indices or a
+        bool mask); None (default) keeps every joint.
+
+    Returns
+    -------
+    tuple of RegressorBlock
     """
     v = _velocity_index(velocities, "general_first_order_blocks")
     return (Constant(), Delta(), DeltaDot(index=v), DeltaDotDelta(index=v))
@@ -163,18 +200,52 @@ def general_second_order_blocks(velocities=None) -> tuple[RegressorBlock, ...]:
     ``1 + 2n + n^2 + n (n + 1)`` unknowns per output with every joint's
     velocity (default; see :func:`general_first_order_blocks` for what that
     implies); ``velocities`` restricts ``deltadot`` to some joints.
+
+    Parameters
+    ----------
+    velocities : array_like of int or bool (n,), optional
+        The joints whose velocity offsets ``deltadot`` enter (indices or a
+        bool mask); None (default) keeps every joint.
+
+    Returns
+    -------
+    tuple of RegressorBlock
     """
     v = _velocity_index(velocities, "general_second_order_blocks")
     return general_first_order_blocks(v) + (SymDeltaDelta(), SymDeltaDotDeltaDot(index=v))
 
 
 def n_unknowns(blocks: Sequence[RegressorBlock], n: int) -> int:
-    """Unknowns per output (design columns) of a block list for ``n`` shape variables."""
+    """Unknowns per output (design columns) of a block list for ``n`` shape variables.
+
+    Parameters
+    ----------
+    blocks : sequence of RegressorBlock
+        The design.
+    n : int
+        Number of shape variables.
+
+    Returns
+    -------
+    int
+    """
     return int(sum(b.n_columns(n) for b in blocks))
 
 
 def suds_unknowns(n: int, n_actuated: int) -> int:
-    """``(1 + n) + n_u (1 + n)``: the unknowns per output of eq. 4.20 (closed form of :func:`suds_blocks`)."""
+    """``(1 + n) + n_u (1 + n)``: the unknowns per output of eq. 4.20 (closed form of :func:`suds_blocks`).
+
+    Parameters
+    ----------
+    n : int
+        Number of shape variables.
+    n_actuated : int
+        Number of actuated joints, n_u.
+
+    Returns
+    -------
+    int
+    """
     return (1 + n) + n_actuated * (1 + n)
 
 
@@ -188,6 +259,17 @@ class SUDSCoefficients:
 
     Output rows are the model's outputs in order (body-velocity components,
     then the passive joints' velocities).
+
+    Attributes
+    ----------
+    C : ndarray (..., k)
+        ``C~(theta) + B(theta) thetadot_u`` (eq. 4.18): the outputs on the gait.
+    C_r : ndarray (..., k, n)
+        First-order shape dependence of ``C`` (eq. 4.19), per unit of shape.
+    B : ndarray (..., k, n_u)
+        ``B(theta)``: the affine map's linear part (eq. 4.16), per unit of actuated shape velocity.
+    B_r : ndarray (..., k, n_u, n)
+        ``B_r[k, i, j] = d B^k_i / d r_j``.
     """
 
     C: np.ndarray  # (..., k)            C~(theta) + B(theta) thetadot_u (eq. 4.18)
@@ -200,18 +282,29 @@ class SUDSCoefficients:
 class SUDSModel(PhaseLocalModel):
     """Phase-local SUDS model (eq. 4.20); outputs body velocity and passive shape velocity.
 
-    Parameters (keyword-only)
-    -------------------------
+    Parameters
+    ----------
     actuated : bool mask (n,), sequence of joint indices, or None
-        The actuated joints. None (default): :meth:`fit` takes them from the
+        The actuated joints (keyword-only). None (default): :meth:`fit` takes them from the
         trajectory (``Trajectory.actuated_mask``; a source that drives a
         :class:`~geogait.systems.PassiveJointPlant` records it). Needed here
         for :meth:`fit_arrays`. Given here and at fit time, they must agree.
     outputs : str or sequence of str
         Default :data:`SUDS_OUTPUTS`. ``"body_velocity"`` or ``"passive_rdot"``
         alone are fine too (the design does not depend on the outputs).
-    n_phases, order, radius_scale, delta_max, phase_window, min_samples_factor, ridge
-        As :class:`~geogait.models.PhaseLocalModel`.
+    **options
+        The keyword-only options of :class:`~geogait.models.PhaseLocalModel`:
+        ``outputs`` (above), ``n_phases``, ``order``, ``radius_scale``,
+        ``delta_max``, ``phase_window``, ``min_samples_factor``, ``ridge``.
+
+    Raises
+    ------
+    InputTypeError
+        If ``blocks`` is given (the design is eq. 4.20).
+    UnknownOptionError
+        For any other name that is not an option.
+    InputError
+        For an ``actuated`` that is empty or repeated, or an option out of its range.
 
     Fitted attributes, beyond :class:`~geogait.models.PhaseLocalModel`'s:
     ``actuated_`` (tuple of the actuated joints' indices). The configuration
@@ -226,6 +319,7 @@ class SUDSModel(PhaseLocalModel):
         if "blocks" in options:
             raise InputTypeError("SUDSModel: the design is eq. 4.20 (suds_blocks); for another block list use "
                                  "PhaseLocalModel(blocks=...), e.g. general_first_order_blocks()")
+        refuse_unknown("SUDSModel", options, _MODEL_OPTIONS + ("actuated",))
         super().__init__(**options)
         self.actuated = None if actuated is None else _actuated_indices(actuated, None, "SUDSModel")
         self._pending: tuple[int, ...] | None = None
@@ -236,7 +330,23 @@ class SUDSModel(PhaseLocalModel):
         return dict(cfg, actuated=None if self.actuated is None else list(self.actuated))
 
     def with_options(self, **changes) -> "SUDSModel":
-        """An unfitted copy with some options changed; a fitted model's copy keeps its actuated joints."""
+        """An unfitted copy with some options changed; a fitted model's copy keeps its actuated joints.
+
+        Parameters
+        ----------
+        **changes
+            Constructor arguments to replace (``actuated`` and the keys of :meth:`config`).
+
+        Returns
+        -------
+        SUDSModel
+            A new unfitted model.
+
+        Raises
+        ------
+        UnknownOptionError
+            For a name the constructor does not take.
+        """
         if self.actuated is None and getattr(self, "actuated_", None) is not None:
             changes.setdefault("actuated", list(self.actuated_))
         return super().with_options(**changes)
@@ -246,6 +356,22 @@ class SUDSModel(PhaseLocalModel):
         return f"SUDSModel(actuated={act}, outputs={list(self.outputs)}, n_phases={self.n_phases})"
 
     def default_blocks(self, n):
+        """Eq. 4.20's design for ``n`` shape variables and the actuated joints (:func:`suds_blocks`).
+
+        Parameters
+        ----------
+        n : int
+            Number of shape variables.
+
+        Returns
+        -------
+        tuple of RegressorBlock
+
+        Raises
+        ------
+        InputError
+            When the actuated joints are not known yet.
+        """
         act = self._pending if self._pending is not None else self.actuated
         if act is None:
             act = getattr(self, "actuated_", None)
@@ -258,8 +384,27 @@ class SUDSModel(PhaseLocalModel):
     def _needs_acceleration(self, n: int) -> bool:
         return False
 
-    def fit(self, trajectory, phase, gait) -> "SUDSModel":
-        """Fit to ``trajectory``'s :attr:`outputs`; the actuated joints come from its joint roles."""
+    def fit(self, trajectory, phase=None, gait=None) -> "SUDSModel":
+        """Fit to ``trajectory``'s :attr:`outputs`; the actuated joints come from its joint roles.
+
+        Parameters
+        ----------
+        trajectory : Trajectory
+            The training trial, with joint roles (``Trajectory(actuated=...)``).
+        phase, gait : optional
+            As :meth:`PhaseLocalModel.fit`: both given, or both estimated from ``trajectory``.
+
+        Returns
+        -------
+        SUDSModel
+            ``self``, fitted.
+
+        Raises
+        ------
+        InputError
+            When the configured actuated joints disagree with the trajectory's.
+        """
+        phase, gait = self._phase_and_gait(trajectory, phase, gait, "SUDSModel.fit")
         mask = trajectory.actuated_mask
         act = tuple(int(i) for i in np.flatnonzero(mask))
         if self.actuated is not None and act != self.actuated:
@@ -270,7 +415,43 @@ class SUDSModel(PhaseLocalModel):
                                group=trajectory.group, actuated=act)
 
     def fit_arrays(self, phase, r, rdot, y, gait, *, actuated=None, **kwargs) -> "SUDSModel":
-        """Fit from plain arrays (see :meth:`PhaseLocalModel.fit_arrays`); ``actuated`` as the constructor's."""
+        """Fit from plain arrays (see :meth:`PhaseLocalModel.fit_arrays`); ``actuated`` as the constructor's.
+
+        Parameters
+        ----------
+        phase : array_like (T,)
+            Phase of each sample, radians.
+        r : array_like (T, n)
+            Shapes (radians for joint angles).
+        rdot : array_like (T, n)
+            Shape velocities, per second.
+        y : array_like (T, k)
+            The outputs stacked as :attr:`outputs` (body velocity, then the passive joints' velocities).
+        gait : GaitEstimate
+            The gait estimate the offsets are taken from.
+        actuated : array_like of bool (n,) or of int, optional
+            The actuated joints (keyword-only); default the constructor's. Both
+            given, they must agree.
+        **kwargs
+            The keyword-only arguments of :meth:`PhaseLocalModel.fit_arrays`:
+            ``rddot``, ``output_names``, ``group``, ``sample_weight``.
+
+        Returns
+        -------
+        SUDSModel
+            ``self``, fitted.
+
+        Raises
+        ------
+        UnknownOptionError
+            For a keyword :meth:`PhaseLocalModel.fit_arrays` does not take.
+        InputError
+            When the actuated joints are unknown, do not fit ``r`` or disagree
+            with the constructor's, or as :meth:`PhaseLocalModel.fit_arrays`.
+        ModelFitError
+            As :meth:`PhaseLocalModel.fit_arrays`.
+        """
+        refuse_unknown("SUDSModel.fit_arrays", kwargs, _FIT_OPTIONS + ("actuated",))
         n = np.shape(r)[-1] if np.ndim(r) == 2 else None
         if actuated is None:
             actuated = self.actuated
@@ -318,7 +499,18 @@ class SUDSModel(PhaseLocalModel):
         return self._unpack(self.beta_)
 
     def coefficients(self, phase) -> SUDSCoefficients:
-        """Fourier-interpolated coefficients of eq. 4.20 at phases (...)."""
+        """Fourier-interpolated coefficients of eq. 4.20 at phases (...).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        SUDSCoefficients
+            With leading axes ``...``.
+        """
         return self._unpack(self._coef(phase))
 
     def affine_map(self, phase, r=None) -> tuple[np.ndarray, np.ndarray]:
@@ -326,6 +518,20 @@ class SUDSModel(PhaseLocalModel):
 
         ``B(r) = B + B_r delta`` and ``C~(r) = C + C_r delta - B(r) thetadot_u``
         (module docstring). ``r=None`` evaluates on the gait (``delta = 0``).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+        r : array_like (..., n), optional
+            Shapes near the gait (radians for joint angles); None (default) is the gait itself.
+
+        Returns
+        -------
+        C : ndarray (..., k)
+            The estimate of ``C~(r)``.
+        B : ndarray (..., k, n_u)
+            The estimate of ``B(r)``.
         """
         phase = np.asarray(phase, dtype=float)
         c = self.coefficients(phase)
@@ -337,7 +543,18 @@ class SUDSModel(PhaseLocalModel):
         return Ct, Br
 
     def template(self, phase) -> np.ndarray:
-        """The prediction on the gait itself (every offset zero): C(phi), (..., k)."""
+        """The prediction on the gait itself (every offset zero): C(phi), (..., k).
+
+        Parameters
+        ----------
+        phase : array_like (...)
+            Phases, radians.
+
+        Returns
+        -------
+        ndarray (..., k) or (...)
+            The outputs on the gait ((...) for a scalar-output model).
+        """
         y = self._coef(phase)[..., 0]
         return y[..., 0] if self.scalar_output_ else y
 
@@ -367,6 +584,27 @@ def fit_template(phase, trajectory, outputs=SUDS_OUTPUTS, *, order: int | None =
     velocity, then passive shape velocity: the order of :class:`SUDSModel`'s
     outputs). ``order`` is the series' order (default that of
     :class:`~geogait.models.PhaseAverageModel`).
+
+    Parameters
+    ----------
+    phase : array_like (T,)
+        Phase of each sample of ``trajectory``, radians.
+    trajectory : Trajectory
+        The training trial.
+    outputs : str or sequence of str
+        Output channels, stacked in order (default :data:`SUDS_OUTPUTS`).
+    order : int, optional
+        Fourier order of the series (keyword-only; default :data:`~geogait.models.quality.PHASE_AVERAGE_ORDER`).
+
+    Returns
+    -------
+    PhaseAverageModel
+        Fitted.
+
+    Raises
+    ------
+    InputError
+        For an unknown output channel or one the trajectory lacks.
     """
     parts = _output_parts((outputs,) if isinstance(outputs, str) else tuple(outputs), trajectory)
     y = np.concatenate([v for v, _ in parts.values()], axis=1)
@@ -382,6 +620,27 @@ def gamma_split(pred, truth, base, sizes) -> dict:
     "passive_rdot": 1}``), or to ``(count, names)``. Returns
     ``{name: {"names": [...], "per_component": [...], "pooled": float}}``;
     ``pooled`` sums the absolute errors over samples *and* components.
+
+    Parameters
+    ----------
+    pred : array_like (T, k)
+        The model's predictions.
+    truth : array_like (T, k)
+        The measured values.
+    base : array_like (T, k)
+        The template's (baseline's) predictions.
+    sizes : dict
+        Output name -> number of columns, or ``(count, names)``, in column order.
+
+    Returns
+    -------
+    dict
+        Per output name: ``{"names", "per_component", "pooled"}``.
+
+    Raises
+    ------
+    InputError
+        For arrays of different or non-2-D shapes, or sizes that do not add up to k.
     """
     pred, truth, base = (np.asarray(x, dtype=float) for x in (pred, truth, base))
     if pred.ndim != 2 or not (pred.shape == truth.shape == base.shape):
@@ -411,6 +670,22 @@ def gamma_by_output(model, template: PhaseAverageModel, trajectory, phase) -> di
     :meth:`predict` from the trajectory's ``r``, ``rdot``) with outputs stacked
     like the template's (:func:`fit_template`). Truth is the trajectory's own
     channels. Returns :func:`gamma_split`'s dict, one entry per output.
+
+    Parameters
+    ----------
+    model : PhaseLocalModel
+        A fitted model.
+    template : PhaseAverageModel
+        The fitted baseline (:func:`fit_template`) of the same stacked outputs.
+    trajectory : Trajectory
+        The data scored (e.g. held-out cycles).
+    phase : array_like (T,)
+        Phase of each sample of ``trajectory``, radians.
+
+    Returns
+    -------
+    dict
+        As :func:`gamma_split`.
     """
     parts = _output_parts(tuple(model.outputs), trajectory)
     truth = np.concatenate([v for v, _ in parts.values()], axis=1)
@@ -418,83 +693,3 @@ def gamma_by_output(model, template: PhaseAverageModel, trajectory, phase) -> di
     pred = np.asarray(model.predict(phase, trajectory.r, trajectory.rdot), dtype=float).reshape(truth.shape)
     base = np.asarray(template.predict(phase), dtype=float).reshape(truth.shape)
     return gamma_split(pred, truth, base, {name: (v.shape[1], names) for name, (v, names) in parts.items()})
-
-
-# --------------------------------------------------------------------------
-# ground truth (comparison code: reads the plant)
-# --------------------------------------------------------------------------
-
-def _plant_parts(plant, who):
-    for name in ("system", "actuated", "stiffness", "damping", "rest"):
-        if not hasattr(plant, name):
-            raise InputTypeError(f"{who}: expected a PassiveJointPlant (system, actuated, stiffness, damping, "
-                                 f"rest), got {type(plant).__name__}")
-    return plant.system, np.asarray(plant.actuated, dtype=bool)
-
-
-def true_affine_map(plant, r) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 4.16 of a :class:`~geogait.systems.PassiveJointPlant` at shapes ``r`` (..., n): ``(C~, B)``.
-
-    With ``H = M_pp + D`` the passive rows give
-    ``rdot_p = -H^-1 (M_pu rdot_u + K (r_p - rest))`` (eq. 4.14 with
-    ``f_o = K (r_p - rest)``, ``F_u = 0``, ``F_p = D``), and the connection
-    ``xi = A_u rdot_u + A_p rdot_p`` (eq. 4.13). Returns ``C~`` (..., k) and
-    ``B`` (..., k, n_u) with rows ordered like :class:`SUDSModel`'s outputs
-    (body-velocity components, then passive joints).
-    """
-    system, u = _plant_parts(plant, "true_affine_map")
-    p = ~u
-    r = np.asarray(r, dtype=float)
-    A, M = system.connection_and_metric(r)
-    H = M[..., p, :][..., :, p] + plant.damping
-    Mpu = M[..., p, :][..., :, u]
-    spring = (r[..., p] - plant.rest) @ np.asarray(plant.stiffness).T
-    Bp = -np.linalg.solve(H, Mpu)
-    Cp = -np.linalg.solve(H, spring[..., None])[..., 0]
-    Au, Ap = A[..., :, u], A[..., :, p]
-    Bx = Au + Ap @ Bp
-    Cx = np.einsum("...kj,...j->...k", Ap, Cp)
-    return np.concatenate([Cx, Cp], axis=-1), np.concatenate([Bx, Bp], axis=-2)
-
-
-@dataclass(frozen=True)
-class SudsTorques:
-    """Joint torques of a SUDS at some samples (leading axes ``...``); sign convention of eq. 4.3.
-
-    ``fluid`` (..., n) is ``tau = -M(r) rdot`` on every joint; ``actuated``
-    (..., n_u) its actuated rows, ``-M_uu rdot_u - M_up rdot_p`` (eq. 4.15),
-    the torque the actuators must supply against the fluid, and ``passive``
-    (..., n_p) the passive rows, ``-M_pu rdot_u - M_pp rdot_p`` (eq. 4.8).
-    ``elastic`` (..., n_p) is ``K (r_p - rest) + D rdot_p``, what the springs
-    and dampers carry; ``balance = passive - elastic`` is zero on the plant's
-    own velocities (the passive force balance, eqs. 4.8–4.12).
-    """
-
-    fluid: np.ndarray
-    actuated: np.ndarray
-    passive: np.ndarray
-    elastic: np.ndarray
-    balance: np.ndarray
-
-
-def suds_torques(plant, r, rdot=None) -> SudsTorques:
-    """Joint torques (eqs. 4.3, 4.8, 4.15) of a :class:`~geogait.systems.PassiveJointPlant` with known metric.
-
-    ``r`` and ``rdot`` (..., n) are shapes and shape velocities, or pass a
-    :class:`~geogait.data.trajectory.Trajectory` as ``r`` (its ``r`` and ``rdot``).
-    For reference: the estimator never needs the metric.
-    """
-    system, u = _plant_parts(plant, "suds_torques")
-    p = ~u
-    if rdot is None:
-        if not (hasattr(r, "r") and hasattr(r, "rdot")):
-            raise InputTypeError("suds_torques: give r and rdot arrays, or a Trajectory as r")
-        r, rdot = r.r, r.rdot
-    r, rdot = np.asarray(r, dtype=float), np.asarray(rdot, dtype=float)
-    if r.shape != rdot.shape or r.shape[-1] != u.size:
-        raise InputError(f"suds_torques: r and rdot must both have shape (..., {u.size}), got {r.shape}, {rdot.shape}")
-    M = system.metric(r)
-    tau = -np.einsum("...ij,...j->...i", M, rdot)
-    elastic = (r[..., p] - plant.rest) @ np.asarray(plant.stiffness).T + rdot[..., p] @ np.asarray(plant.damping).T
-    return SudsTorques(fluid=tau, actuated=tau[..., u], passive=tau[..., p], elastic=elastic,
-                       balance=tau[..., p] - elastic)

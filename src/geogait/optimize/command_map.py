@@ -94,13 +94,16 @@ gains 1 to ~1e-13), is the identity and returns its input bit for bit.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from geogait.errors import InputError, InputTypeError
 from geogait.data.fileio import FileFormatError, check_kind, state_array, state_value
+from geogait.optimize.frequency_response import (LEAD_TAPS, MAX_INFLATION, MIN_SERIES_PERIODS,  # noqa: F401
+                                                 UNIFORM_RTOL, VARIANCE_FLOOR, _grid_samples, _interpolate_gait,
+                                                 _positive_float, _positive_int, fir_response, harmonics,
+                                                 phase_derivative)
 from geogait.phase.gait import DEFAULT_ORDER, extract_gait, phase_grid, phase_offset
 
 __all__ = ["CommandMap", "GaitPair", "observed_pair", "phase_derivative", "harmonics", "fir_response",
@@ -125,178 +128,10 @@ DEFAULT_MEAN_NOISE = 0.03
 #: Gains within this distance of 1 are exactly 1: the rounding of the time-series fit on an exact copy
 #: of the set-points is ~1e-13 (measured), and no physical servo is this close to the identity.
 IDENTITY_TOLERANCE = 1e-9
-#: Non-causal taps of the impulse response (samples): tolerate set-points stamped up to 2 samples late.
-LEAD_TAPS = 2
-#: Fewest periods of samples a trial needs for the time-series estimate (b): the impulse response
-#: has one period of taps, so 3 periods leave twice as many equations as unknowns.
-MIN_SERIES_PERIODS = 3.0
-#: Relative spread of the sample steps above which a trial is resampled onto a uniform grid
-#: (linear interpolation, the same for set-points and executed joints) before the fit.
-UNIFORM_RTOL = 1e-6
-#: Largest factor by which the residual autocorrelation inflates the variance of (b).
-MAX_INFLATION = 100.0
-#: Least error variance of any estimate, so a zero residual does not divide by zero.
-VARIANCE_FLOOR = 1e-30
 
 _KIND = "CommandMap"
 _STATE_VERSION = 1
 _SOURCES = ("pair", "series", "small")
-
-
-# ---------------------------------------------------------------------------------------------
-# validation
-
-
-def _positive_int(name, value, who, *, minimum=1, optional=False):
-    if value is None and optional:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise InputTypeError(f"{who}: {name} must be an integer, got {type(value).__name__} {value!r}")
-    if value < minimum:
-        raise InputError(f"{who}: {name} must be >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def _positive_float(name, value, who, *, allow_zero=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputTypeError(f"{who}: {name} must be a number, got {type(value).__name__} {value!r}")
-    value = float(value)
-    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        raise InputError(f"{who}: {name} must be a {'non-negative' if allow_zero else 'positive'} finite "
-                         f"number, got {value!r}")
-    return value
-
-
-def _grid_samples(x, name, n_joints, who, *, batched=False) -> np.ndarray:
-    """``x`` as float (..., N, n_joints) samples on the uniform grid psi_j = 2 pi j / N, N even >= 4."""
-    try:
-        x = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise InputTypeError(f"{who}: {name} must be an array of gait samples (N, {n_joints}), "
-                             f"got {type(x).__name__}") from None
-    if n_joints == 1 and x.ndim == 1:
-        x = x[:, None]
-    if x.ndim < 2 or (x.ndim > 2 and not batched) or x.shape[-1] != n_joints:
-        want = f"(..., N, {n_joints})" if batched else f"(N, {n_joints})"
-        raise InputError(f"{who}: {name} must have shape {want} (samples on the uniform phase grid "
-                         f"2 pi j / N, one column per actuated joint), got {x.shape}")
-    N = x.shape[-2]
-    if N < 4 or N % 2:
-        raise InputError(f"{who}: {name} must have an even number N >= 4 of phase samples (the uniform "
-                         f"grid 2 pi j / N), got N = {N}")
-    if not np.all(np.isfinite(x)):
-        bad = np.argwhere(~np.isfinite(x))[0]
-        raise InputError(f"{who}: {name}{list(bad)} = {x[tuple(bad)]} is not finite; fix the gait")
-    return x
-
-
-def harmonics(x, axis: int = -2) -> np.ndarray:
-    """Complex Fourier coefficients ``rfft(x) / N`` of periodic samples along ``axis`` (k = 0 .. N/2).
-
-    A joint ``a cos(k psi) + b sin(k psi)`` has coefficient ``(a - i b) / 2`` at ``k`` (0 < k < N/2).
-    """
-    x = np.asarray(x, dtype=float)
-    return np.fft.rfft(x, axis=axis) / x.shape[axis]
-
-
-def phase_derivative(samples) -> np.ndarray:
-    """Spectral ``d/dpsi`` of periodic samples (..., N, n) on the uniform grid (N even).
-
-    Exact for trigonometric polynomials of degree below N/2; the Nyquist harmonic is dropped (its
-    derivative vanishes on the grid). Use the parametrization's analytic derivative where there is one.
-    """
-    x = np.asarray(samples, dtype=float)
-    if x.ndim < 2 or x.shape[-2] < 4 or x.shape[-2] % 2:
-        raise InputError(f"phase_derivative: samples must have shape (..., N, n) with N even >= 4, got {x.shape}")
-    N = x.shape[-2]
-    X = np.fft.rfft(x, axis=-2)
-    k = np.arange(N // 2 + 1, dtype=float)
-    k[-1] = 0.0
-    return np.fft.irfft(X * (1j * k)[:, None], n=N, axis=-2)
-
-
-def _interpolate_gait(grid_samples: np.ndarray, phase: np.ndarray) -> np.ndarray:
-    """The trigonometric interpolant of grid samples (N, n) at phases (T,): (T, n)."""
-    N = grid_samples.shape[0]
-    C = harmonics(grid_samples, axis=0)  # (N/2+1, n)
-    w = np.full(N // 2 + 1, 2.0)
-    w[0] = 1.0
-    w[-1] = 1.0  # Nyquist: C_{N/2} cos(N psi / 2), real
-    out = np.zeros((phase.size, grid_samples.shape[1]))
-    for start in range(0, phase.size, 4096):  # (block, N/2+1) complex at a time
-        ph = phase[start:start + 4096]
-        E = np.exp(1j * np.outer(ph, np.arange(N // 2 + 1)))
-        out[start:start + ph.size] = np.real(E @ (w[:, None] * C))
-    return out
-
-
-# ---------------------------------------------------------------------------------------------
-# the time-series estimate (b)
-
-
-def _uniform_series(t, u, y):
-    """Sample step and (u, y) on a uniform grid; resampled by linear interpolation if the steps vary."""
-    h = np.diff(t)
-    dt = float(np.median(h))
-    if np.max(np.abs(h - dt)) <= UNIFORM_RTOL * dt:
-        return dt, u, y
-    n = int(np.floor((t[-1] - t[0]) / dt)) + 1
-    tu = t[0] + dt * np.arange(n)
-    interp = lambda z: np.column_stack([np.interp(tu, t, z[:, j]) for j in range(z.shape[1])])  # noqa: E731
-    return dt, interp(u), interp(y)
-
-
-def fir_response(t, inputs, y, *, period: float, n_harmonics: int, lead: int = LEAD_TAPS):
-    """Frequency responses of ``inputs -> y`` at the harmonics ``w_k = 2 pi k / period``, k = 0..n_harmonics.
-
-    The time-series estimate (b) of the module docstring: per column ``j``, the least-squares fit
-    ``y_m = sum_i sum_l h_il x_i,m-l + c`` with one period of taps ``l = -lead .. P-1-lead`` for every
-    input ``x_i`` (a (T, n) array, or a list of them). ``t`` (T,), ``y`` (T, n). Returns one
-    ``(G, var)`` per input (a list when ``inputs`` is a list): complex (K+1, n) responses and their
-    error variances ``E|G_hat - G|^2`` (K+1, n), infinite at harmonics at or above the sampling's
-    Nyquist frequency; or ``None`` when the record is shorter than :data:`MIN_SERIES_PERIODS` periods.
-    """
-    single = not isinstance(inputs, (list, tuple))
-    xs = [np.asarray(x, dtype=float) for x in ([inputs] if single else inputs)]
-    t = np.asarray(t, dtype=float)
-    dt, stacked, y = _uniform_series(t, np.concatenate(xs, axis=1), np.asarray(y, dtype=float))
-    n = y.shape[1]
-    xs = [stacked[:, i * n:(i + 1) * n] for i in range(len(xs))]
-    P = int(round(period / dt))
-    T = y.shape[0]
-    if P < 2 or T < MIN_SERIES_PERIODS * P:
-        return None
-    taps = np.arange(-lead, P - lead)
-    first, last = P - 1 - lead, T - lead  # rows m with every x_{m-l} inside the record
-    rows, q = last - first, len(xs)
-    w = 2 * np.pi * np.arange(n_harmonics + 1) / period
-    E = np.exp(-1j * np.outer(w, taps * dt))  # (K+1, P)
-    out = [(np.empty((w.size, n), dtype=complex), np.empty((w.size, n))) for _ in xs]
-    for j in range(n):
-        X = np.empty((rows, q * P + 1))
-        for i, x in enumerate(xs):
-            for col, lag in enumerate(taps):  # column i P + col is x_i at m - lag, m = first .. last-1
-                X[:, i * P + col] = x[first - lag:last - lag, j]
-        X[:, -1] = 1.0
-        target = y[first:last, j]
-        U, s, Vt = np.linalg.svd(X, full_matrices=False)
-        keep = s > s[0] * 1e-12
-        coef = Vt[keep].T @ ((U[:, keep].T @ target) / s[keep])
-        resid = target - X @ coef
-        r0 = float(resid @ resid)
-        s2 = r0 / max(rows - int(keep.sum()), 1)
-        rho = float(resid[1:] @ resid[:-1]) / r0 if r0 > 0 else 0.0
-        inflation = MAX_INFLATION if rho >= 1 else (min((1 + rho) / (1 - rho), MAX_INFLATION) if rho > 0 else 1.0)
-        for i in range(q):
-            G, var = out[i]
-            G[:, j] = E @ coef[i * P:(i + 1) * P]
-            B = E @ Vt[keep, i * P:(i + 1) * P].T / s[keep]  # G's sensitivity to the whitened coefficients
-            var[:, j] = s2 * inflation * np.sum(np.abs(B) ** 2, axis=1)
-    for G, var in out:
-        G[0] = G[0].real
-        np.maximum(var, VARIANCE_FLOOR, out=var)
-        var[w * dt >= np.pi - 1e-12] = np.inf  # at or above the sampling Nyquist: not identified
-    return out[0] if single else out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -345,6 +180,30 @@ def observed_pair(trajectory, phase, commanded_gait, *, n_phases: int = DEFAULT_
     phase average (:func:`geogait.phase.gait.extract_gait`, Fourier ``order``) is the commanded half of the
     pair, so the driver's noise, shared by both halves, cancels through the map. Without recorded
     set-points the executed gait is aligned and the nominal gait is the commanded half.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The trial's record (``t``, ``r``, ``actuated_mask``, optionally ``commanded`` set-points).
+    phase : array_like, shape (T,)
+        The trial's estimated phase (rad), one per sample.
+    commanded_gait : callable
+        The commanded gait, phases (N,) in rad -> joint angles (N, n_u) in rad.
+    n_phases : int, default DEFAULT_N_PHASES (128)
+        ``N`` of the commanded-phase grid; at least 4.
+    order : int, default DEFAULT_ORDER
+        Fourier order of the phase averages (:func:`geogait.phase.gait.extract_gait`).
+
+    Returns
+    -------
+    GaitPair
+
+    Raises
+    ------
+    InputTypeError
+        If ``commanded_gait`` is not callable or a size is not an integer.
+    InputError
+        If ``phase`` is not one finite phase per sample, or a size is too small.
     """
     who = "observed_pair"
     if not callable(commanded_gait):
@@ -518,6 +377,30 @@ class CommandMap:
 
         ``phase`` is the trial's estimated phase (``FittedModels.phase``). The pair's ``commanded`` and
         ``executed`` are the ``commanded_now`` and ``executed_now`` of :meth:`predict_change`.
+
+        Parameters
+        ----------
+        trajectory : Trajectory
+            The trial's record.
+        phase : array_like, shape (T,)
+            Its estimated phase (rad), one per sample.
+        commanded_gait : callable
+            The commanded gait, phases (N,) in rad -> joint angles (N, n_joints) in rad.
+        period : float, default 2 pi
+            Time units per cycle of the trial.
+        n_phases : int, default DEFAULT_N_PHASES (128)
+            ``N`` of the commanded-phase grid (even).
+        order : int, default DEFAULT_ORDER
+            Fourier order of the phase averages.
+
+        Returns
+        -------
+        GaitPair
+
+        Raises
+        ------
+        InputError, InputTypeError
+            As :func:`observed_pair` and :meth:`update`.
         """
         pair = observed_pair(trajectory, phase, commanded_gait, n_phases=n_phases, order=order)
         self.update(pair.commanded, pair.executed, trajectory=trajectory, period=period,
@@ -627,7 +510,24 @@ class CommandMap:
 
     def apply(self, samples, *, linear: bool = False) -> np.ndarray:
         """The map's linear operator on periodic samples (..., N, n_joints): gains :attr:`gain`
-        (``linear=False``) or :attr:`linear_gain` (``linear=True``)."""
+        (``linear=False``) or :attr:`linear_gain` (``linear=True``).
+
+        Parameters
+        ----------
+        samples : array_like, shape (..., N, n_joints)
+            Periodic samples on the uniform grid (N even >= 4).
+        linear : bool, default False
+            Apply the small-signal gains instead of the from-scratch ones.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., N, n_joints)
+
+        Raises
+        ------
+        InputError, InputTypeError
+            If the samples are not such an array of finite values.
+        """
         x = _grid_samples(samples, "samples", self.n_joints, "CommandMap.apply", batched=True)
         return self._apply(x, self.linear_gain if linear else self.gain)
 
@@ -635,6 +535,21 @@ class CommandMap:
         """The executed gait (..., N, n_joints) of commanded gaits (..., N, n_joints), from scratch.
 
         The identity map returns a copy of its input, bit for bit.
+
+        Parameters
+        ----------
+        commanded : array_like, shape (..., N, n_joints)
+            Commanded gaits (rad) on the uniform commanded-phase grid (N even >= 4).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., N, n_joints)
+            The predicted executed gaits (rad).
+
+        Raises
+        ------
+        InputError, InputTypeError
+            If ``commanded`` is not such an array of finite values.
         """
         c = _grid_samples(commanded, "commanded", self.n_joints, "CommandMap.predict", batched=True)
         return self._apply(c, self.gain)
@@ -658,6 +573,25 @@ class CommandMap:
         ``commanded_now`` and ``executed_now`` (N, n_joints) are the current commanded gait and its
         executed estimate; ``commanded_new`` (..., N, n_joints) the candidates (leading axes broadcast).
         ``L`` uses :attr:`linear_gain`. Exact at ``commanded_new = commanded_now``.
+
+        Parameters
+        ----------
+        commanded_now : array_like, shape (N, n_joints)
+            The current commanded gait (rad).
+        executed_now : array_like, shape (N, n_joints)
+            Its executed gait estimate (rad).
+        commanded_new : array_like, shape (..., N, n_joints)
+            The candidate commanded gaits (rad).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., N, n_joints)
+            The predicted executed gaits (rad).
+
+        Raises
+        ------
+        InputError
+            If the three are not sampled on the same grid or do not broadcast.
         """
         return self._change(commanded_now, executed_now, commanded_new, "CommandMap.predict_change")
 
@@ -668,6 +602,25 @@ class CommandMap:
         Exact, because the map commutes with ``d/dpsi``. Pass analytic derivatives where there are
         (``parametrization.phase_derivative``, the gait estimate's derivative), or
         :func:`phase_derivative` of the samples.
+
+        Parameters
+        ----------
+        commanded_now_derivative : array_like, shape (N, n_joints)
+            ``d/dpsi`` of the current commanded gait (rad per rad).
+        executed_now_derivative : array_like, shape (N, n_joints)
+            ``d/dpsi`` of its executed gait estimate.
+        commanded_new_derivative : array_like, shape (..., N, n_joints)
+            ``d/dpsi`` of the candidate commanded gaits.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., N, n_joints)
+            ``d/dpsi`` of the predicted executed gaits.
+
+        Raises
+        ------
+        InputError
+            If the three are not sampled on the same grid or do not broadcast.
         """
         return self._change(commanded_now_derivative, executed_now_derivative, commanded_new_derivative,
                             "CommandMap.predict_change_derivative")
@@ -676,7 +629,18 @@ class CommandMap:
 
     def summary(self, harmonics_shown: int | None = 10) -> dict:
         """JSON-ready: per joint and harmonic 0..``harmonics_shown``, gain magnitude, phase lag (rad,
-        positive = executed lags), posterior std, and the small-signal gain's magnitude and lag."""
+        positive = executed lags), posterior std, and the small-signal gain's magnitude and lag.
+
+        Parameters
+        ----------
+        harmonics_shown : int or None, default 10
+            Highest harmonic listed; None lists every learned one.
+
+        Returns
+        -------
+        dict
+            JSON values; per-joint lists of per-harmonic numbers.
+        """
         G, Gl, std = self.gain, self.linear_gain, self.gain_std
         top = G.shape[0] if harmonics_shown is None else min(G.shape[0], harmonics_shown + 1)
         return {
@@ -705,7 +669,22 @@ class CommandMap:
 
     @classmethod
     def from_state(cls, state) -> "CommandMap":
-        """Rebuild a map from :meth:`to_state`'s dict (as :func:`geogait.data.fileio.load_state` returns it)."""
+        """Rebuild a map from :meth:`to_state`'s dict (as :func:`geogait.data.fileio.load_state` returns it).
+
+        Parameters
+        ----------
+        state : dict
+            What :meth:`to_state` wrote.
+
+        Returns
+        -------
+        CommandMap
+
+        Raises
+        ------
+        FileFormatError
+            If the state is of another kind or version, or holds invalid options or arrays.
+        """
         who = "CommandMap.from_state"
         state = check_kind(state, _KIND)
         version = state_value(state, "version", int, what=who)

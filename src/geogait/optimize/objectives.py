@@ -31,6 +31,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from geogait import registry
 from geogait.errors import InputError, InputTypeError
 
 from geogait.lie.groups import SE2, get_group
@@ -47,12 +48,37 @@ STRAIGHT_WEIGHT = 10.0
 
 
 def forward_displacement(net, group=SE2) -> np.ndarray:
-    """The x translation of net motions (...) in the body frame at the cycle's start."""
+    """The x translation of net motions (...) in the body frame at the cycle's start.
+
+    Parameters
+    ----------
+    net : array_like, shape (..., *group.pose_shape)
+        Net motions per cycle as poses of ``group`` (SE(2): ``(x, y, theta)``; body lengths, radians).
+    group : LieGroup or str or dict, default SE2
+        The group of the net motions (anything :func:`geogait.lie.groups.get_group` accepts).
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+        The forward displacement ``g_x``, in body lengths.
+    """
     return get_group(group).translation(np.asarray(net, dtype=float))[..., 0]
 
 
 def sidling_turning_penalty(net, weight: float = STRAIGHT_WEIGHT) -> np.ndarray:
-    """``weight (y^2 + theta^2)`` of SE(2) net motions (...): the one definition of the "straight" penalty."""
+    """``weight (y^2 + theta^2)`` of SE(2) net motions (...): the one definition of the "straight" penalty.
+
+    Parameters
+    ----------
+    net : array_like, shape (..., 3)
+        SE(2) net motions per cycle ``(x, y, theta)``: body lengths and radians.
+    weight : float, default STRAIGHT_WEIGHT (10)
+        Weight per body length^2 and rad^2.
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+    """
     net = np.asarray(net, dtype=float)
     return weight * (net[..., 1] ** 2 + net[..., 2] ** 2)
 
@@ -67,6 +93,11 @@ class Objective(ABC):
     """A goal to maximise for one gait; ``objective(net, cost)`` is vectorised over leading axes.
 
     ``group`` is the group of the net motions (default SE(2)).
+
+    Parameters
+    ----------
+    group : LieGroup or str or dict, default SE2
+        The group of the net motions (anything :func:`geogait.lie.groups.get_group` accepts).
     """
 
     name = "objective"
@@ -78,7 +109,21 @@ class Objective(ABC):
 
     @abstractmethod
     def __call__(self, net, cost) -> np.ndarray:
-        """Objective of cycles with net motion (..., *pose) and metric length (...)."""
+        """Objective of cycles with net motion (..., *pose) and metric length (...).
+
+        Parameters
+        ----------
+        net : array_like, shape (..., *group.pose_shape)
+            Net motion per cycle in the body frame at the cycle's start (SE(2): ``(x, y, theta)``, body
+            lengths and radians).
+        cost : array_like, shape (...)
+            Metric length ``s`` of each cycle (eq. 2.2); some objectives ignore it.
+
+        Returns
+        -------
+        numpy.ndarray, shape (...)
+            The value to maximise.
+        """
 
     def params(self) -> dict:
         """Configuration beyond the kind and group (JSON values)."""
@@ -87,6 +132,32 @@ class Objective(ABC):
     def to_dict(self) -> dict:
         """The objective's configuration; equal dicts mean the same objective."""
         return {"kind": self.kind or type(self).__name__, "group": self.group.to_dict(), **self.params()}
+
+    @classmethod
+    def from_dict(cls, spec: dict) -> "Objective":
+        """Rebuild the objective from :meth:`to_dict` (its ``kind`` is ignored; ``group`` defaults to SE(2)).
+
+        Parameters
+        ----------
+        spec : dict
+            What :meth:`to_dict` wrote: ``group`` and the keyword arguments of the constructor.
+
+        Returns
+        -------
+        Objective
+
+        Raises
+        ------
+        InputError
+            If the parameters are not the constructor's.
+        """
+        spec = dict(spec)
+        spec.pop("kind", None)
+        group = spec.pop("group", SE2.to_dict())
+        try:
+            return cls(**spec, group=group)
+        except TypeError as exc:
+            raise InputError(f"objective_from_dict: bad parameters for {cls.kind or cls.__name__!r}: {exc}") from None
 
     def __repr__(self):
         args = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
@@ -108,7 +179,20 @@ class Efficiency(Objective):
 
 
 class StraightEfficiency(Objective):
-    """``g_x / s - weight (y^2 + theta^2)``: efficiency with a quadratic penalty on sidling and turning."""
+    """``g_x / s - weight (y^2 + theta^2)``: efficiency with a quadratic penalty on sidling and turning.
+
+    Parameters
+    ----------
+    weight : float, default STRAIGHT_WEIGHT (10)
+        Weight of the penalty, per body length^2 and rad^2; finite and >= 0.
+    group : LieGroup or str or dict, default SE2
+        The group of the net motions (:func:`geogait.lie.groups.get_group`); must be SE(2).
+
+    Raises
+    ------
+    InputError
+        If ``weight`` is negative or not finite, or the group is not SE(2).
+    """
 
     name = kind = "straight_efficiency"
 
@@ -126,7 +210,23 @@ class StraightEfficiency(Objective):
 
 
 class PenalizedDisplacement(Objective):
-    """``x - w_y y^2 - w_theta theta^2`` per cycle (the cost is ignored)."""
+    """``x - w_y y^2 - w_theta theta^2`` per cycle (the cost is ignored).
+
+    Parameters
+    ----------
+    w_y : float, default 0
+        Weight of the sidling penalty, per body length^2; finite and >= 0.
+    w_theta : float, default 0
+        Weight of the turning penalty, per rad^2; finite and >= 0.
+    group : LieGroup or str or dict, default SE2
+        The group of the net motions (:func:`geogait.lie.groups.get_group`); must be SE(2) when a weight is
+        not zero.
+
+    Raises
+    ------
+    InputError
+        If a weight is negative or not finite, or a penalty is asked of a group other than SE(2).
+    """
 
     name = kind = "penalized_displacement"
 
@@ -149,7 +249,18 @@ class PenalizedDisplacement(Objective):
 
 
 def snake_objective(body_length: float = 1.0) -> PenalizedDisplacement:
-    """§2.9.1: displacement per cycle with a quadratic penalty ``(pi / L) theta^2`` on turning."""
+    """§2.9.1: displacement per cycle with a quadratic penalty ``(pi / L) theta^2`` on turning.
+
+    Parameters
+    ----------
+    body_length : float, default 1
+        The snake's length ``L``, in the units of the net motion's translation.
+
+    Returns
+    -------
+    PenalizedDisplacement
+        With ``w_theta = pi / body_length``.
+    """
     return PenalizedDisplacement(w_theta=np.pi / body_length)
 
 
@@ -163,6 +274,21 @@ class CustomObjective(Objective):
 
     Its configuration is its ``name``: give two different functions different
     names, or a checkpoint of one could be resumed with the other.
+
+    Parameters
+    ----------
+    func : callable
+        ``func(net, cost) -> (...)``: net motions (..., *pose) and metric lengths (...) to the values to
+        maximise.
+    name : str, default "custom"
+        The objective's name and its whole configuration (:meth:`to_dict`).
+    group : LieGroup or str or dict, default SE2
+        The group of the net motions (anything :func:`geogait.lie.groups.get_group` accepts).
+
+    Raises
+    ------
+    InputTypeError
+        If ``func`` is not callable.
     """
 
     kind = "custom"
@@ -189,6 +315,18 @@ class LibraryObjective(ABC):
 
     ``objective(nets (..., K, *pose), costs (..., K)) -> (...)``; the gaits
     share the group ``group``.
+
+    Parameters
+    ----------
+    n_gaits : int
+        ``K``, the number of gaits in the library; a positive integer.
+    group : LieGroup or str or dict, default SE2
+        The group of the net motions (anything :func:`geogait.lie.groups.get_group` accepts).
+
+    Raises
+    ------
+    InputError
+        If ``n_gaits`` is not a positive integer.
     """
 
     name = "library_objective"
@@ -210,7 +348,21 @@ class LibraryObjective(ABC):
 
     @abstractmethod
     def __call__(self, nets, costs) -> np.ndarray:
-        """Objective of libraries with net motions (..., K, *pose) and metric lengths (..., K)."""
+        """Objective of libraries with net motions (..., K, *pose) and metric lengths (..., K).
+
+        Parameters
+        ----------
+        nets : array_like, shape (..., K, *group.pose_shape)
+            Net motion per cycle of each of the ``K`` gaits (SE(2): ``(x, y, theta)``, body lengths and
+            radians).
+        costs : array_like, shape (..., K)
+            Metric length of each gait's cycle.
+
+        Returns
+        -------
+        numpy.ndarray, shape (...)
+            The value to maximise.
+        """
 
     def params(self) -> dict:
         return {}
@@ -225,7 +377,18 @@ class LibraryObjective(ABC):
 
 
 class SingleGait(LibraryObjective):
-    """One gait's :class:`Objective` as a library of one: how the optimizer treats every objective."""
+    """One gait's :class:`Objective` as a library of one: how the optimizer treats every objective.
+
+    Parameters
+    ----------
+    objective : Objective
+        The gait objective; the library's group is its group.
+
+    Raises
+    ------
+    InputTypeError
+        If ``objective`` is not an :class:`Objective`.
+    """
 
     kind = "single_gait"
     coupled = False
@@ -245,7 +408,22 @@ class SingleGait(LibraryObjective):
 
 
 class SumOverGaits(LibraryObjective):
-    """The sum of one gait objective over the K gaits of a library (each gait scored on its own)."""
+    """The sum of one gait objective over the K gaits of a library (each gait scored on its own).
+
+    Parameters
+    ----------
+    objective : Objective
+        The gait objective scoring each gait; the library's group is its group.
+    n_gaits : int
+        ``K``, the number of gaits; a positive integer.
+
+    Raises
+    ------
+    InputTypeError
+        If ``objective`` is not an :class:`Objective`.
+    InputError
+        If ``n_gaits`` is not a positive integer.
+    """
 
     kind = "sum_over_gaits"
     coupled = False
@@ -259,12 +437,42 @@ class SumOverGaits(LibraryObjective):
     def params(self):
         return {"objective": self.objective.to_dict()}
 
+    @classmethod
+    def from_dict(cls, spec: dict) -> "SumOverGaits":
+        """Rebuild from :meth:`to_dict`: ``objective`` (a gait objective's dict) and ``n_gaits``.
+
+        Parameters
+        ----------
+        spec : dict
+            What :meth:`to_dict` wrote.
+
+        Returns
+        -------
+        SumOverGaits
+        """
+        return cls(objective_from_dict(spec["objective"]), spec["n_gaits"])
+
     def __call__(self, nets, costs):
         return np.sum(self.objective(nets, costs), axis=-1)
 
 
 def as_library(objective) -> LibraryObjective:
-    """A library objective for ``objective`` (an Objective becomes a :class:`SingleGait`)."""
+    """A library objective for ``objective`` (an Objective becomes a :class:`SingleGait`).
+
+    Parameters
+    ----------
+    objective : Objective or LibraryObjective
+        A library objective is returned as it is.
+
+    Returns
+    -------
+    LibraryObjective
+
+    Raises
+    ------
+    InputTypeError
+        If ``objective`` is neither.
+    """
     if isinstance(objective, LibraryObjective):
         return objective
     if isinstance(objective, Objective):
@@ -272,28 +480,40 @@ def as_library(objective) -> LibraryObjective:
     raise InputTypeError(f"expected an Objective or a LibraryObjective, got {type(objective).__name__}")
 
 
-#: Built-in objectives by kind, for :func:`objective_from_dict`.
-OBJECTIVE_KINDS = {"efficiency": Efficiency, "straight_efficiency": StraightEfficiency,
-                   "penalized_displacement": PenalizedDisplacement}
+#: Objective classes by the ``kind`` their ``to_dict`` writes, for :func:`objective_from_dict`: a live view of
+#: the registry's kind ``"objective_kind"`` (:mod:`geogait.registry`; the coverage objective is found there,
+#: by name, so this module does not import :mod:`geogait.coverage`).
+OBJECTIVE_KINDS = registry.view("objective_kind")
 
 
 def objective_from_dict(spec: dict):
-    """Rebuild a built-in objective from :meth:`Objective.to_dict` (custom ones cannot be rebuilt)."""
+    """Rebuild an objective from its ``to_dict`` (kinds of the registry's ``"objective_kind"``).
+
+    Parameters
+    ----------
+    spec : dict
+        What :meth:`Objective.to_dict` (or a library objective's) wrote: a ``kind`` and its parameters.
+
+    Returns
+    -------
+    Objective or LibraryObjective
+
+    Raises
+    ------
+    InputError
+        If ``spec`` has no kind, a kind that is not registered (a :class:`CustomObjective` cannot be
+        rebuilt) or parameters its class does not take.
+    """
     if not isinstance(spec, dict) or not isinstance(spec.get("kind"), str):
         raise InputError(f"objective_from_dict: expected a dict with a 'kind', got {spec!r}")
     spec = dict(spec)
     kind = spec.pop("kind")
     group = spec.pop("group", SE2.to_dict())
-    if kind == "sum_over_gaits":
-        return SumOverGaits(objective_from_dict(spec["objective"]), spec["n_gaits"])
-    if kind == "coverage":
-        from geogait.coverage import CoverageObjective
-
-        return CoverageObjective.from_dict(dict(spec, group=group))
-    if kind not in OBJECTIVE_KINDS:
+    if kind not in registry.names("objective_kind"):
         raise InputError(f"objective_from_dict: cannot rebuild an objective of kind {kind!r}; "
-                         f"built-in kinds: {sorted(OBJECTIVE_KINDS) + ['sum_over_gaits', 'coverage']}")
+                         f"registered kinds: {sorted(registry.names('objective_kind'))}")
+    cls = registry.lookup("objective_kind", kind)
     try:
-        return OBJECTIVE_KINDS[kind](**spec, group=group)
+        return cls.from_dict(dict(spec, group=group))
     except TypeError as exc:
         raise InputError(f"objective_from_dict: bad parameters for {kind!r}: {exc}") from None

@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult, minimize
 
-from geogait.errors import InputError, InputTypeError
+from geogait.errors import InputError, InputTypeError, refuse_unknown
 from geogait.optimize.objectives import STRAIGHT_WEIGHT, Efficiency, sidling_turning_penalty
 from geogait.optimize.optimizer import finite_difference_gradient
 from geogait.optimize.predict import model_phases
@@ -65,7 +65,26 @@ SERVO_SUBSTEPS = 2
 
 
 def true_objective(system, parametrization, objective=None, *, n_phases: int = 128):
-    """Batched true objective ``f(p (..., P)) -> (...)`` of parametrised gaits on ``system``."""
+    """Batched true objective ``f(p (..., P)) -> (...)`` of parametrised gaits on ``system``.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The simulated system (:mod:`geogait.systems`) whose exact connection and metric score the gaits.
+    parametrization : GaitParametrization
+        The gait family (:mod:`geogait.optimize.parametrize`); ``parametrization.shapes(p, phi)`` gives the
+        joint angles (rad) of parameters ``p`` at phases ``phi``.
+    objective : Objective, optional
+        What is maximised, ``objective(net, length)`` (:mod:`geogait.optimize.objectives`); default
+        :class:`~geogait.optimize.objectives.Efficiency` (``g_x / s``).
+    n_phases : int, default 128
+        Samples of one cycle, at the phases ``2 pi j / n_phases`` (:func:`~geogait.optimize.predict.model_phases`).
+
+    Returns
+    -------
+    callable
+        ``f(p)``: parameters (..., P) -> objective (...) of each gait's net motion and metric length per cycle.
+    """
     objective = Efficiency() if objective is None else objective
     phi = model_phases(n_phases)
 
@@ -85,6 +104,36 @@ def optimize_oracle(system, parametrization, starts, objective=None, *, n_phases
     (penalised, when ``straight``) objective
     value, ``objective_value`` the plain objective of that gait, ``net`` its
     net motion per cycle and ``x`` its parameters; ``all`` lists every start's result.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The simulated system (:mod:`geogait.systems`) whose exact connection and metric score the gaits.
+    parametrization : GaitParametrization
+        The gait family (:mod:`geogait.optimize.parametrize`); ``parametrization.shapes(p, phi)`` gives the
+        joint angles (rad) of parameters ``p`` at phases ``phi``.
+    starts : array_like, shape (P,) or (k, P)
+        The parameter vector(s) to start from; each is optimised and the best result returned.
+    objective : Objective, optional
+        What is maximised, ``objective(net, length)`` (:mod:`geogait.optimize.objectives`); default
+        :class:`~geogait.optimize.objectives.Efficiency` (``g_x / s``).
+    n_phases : int, default 128
+        Samples of one cycle, at the phases ``2 pi j / n_phases``.
+    maxiter : int, default 500
+        L-BFGS-B iterations per start; 0 only scores the starts.
+    fd_step : float, default 1e-6
+        Step of the central finite differences of the gradient, in parameter units.
+    gtol : float, default 1e-8
+        L-BFGS-B's projected-gradient tolerance.
+    straight : bool, default False
+        Maximise ``objective - straight_weight (y^2 + theta^2)`` of the net motion instead of the objective.
+    straight_weight : float, default STRAIGHT_WEIGHT (10)
+        Weight of that penalty, per body length^2 and rad^2.
+
+    Returns
+    -------
+    scipy.optimize.OptimizeResult
+        The best start's result, with ``objective_value``, ``net`` (x, y, theta) and ``all`` added.
     """
     objective = Efficiency() if objective is None else objective
     plain = true_objective(system, parametrization, objective, n_phases=n_phases)
@@ -125,6 +174,14 @@ def _maximise(f, starts, *, maxiter, fd_step, gtol) -> OptimizeResult:
 
 
 # -- behind a servo ------------------------------------------------------------------
+#: The keywords of :func:`servo_executed_shapes` that the servo functions forward as ``**options``.
+_SERVO_OPTIONS = ("period", "samples_per_cycle", "substeps")
+
+
+def _refuse_servo_options(who, options):
+    refuse_unknown(who, options, _SERVO_OPTIONS)
+
+
 def _servo_system(servo, who):
     if not isinstance(servo, ServoPlant):
         raise InputTypeError(f"{who}: servo must be a ServoPlant, got {type(servo).__name__}")
@@ -142,6 +199,37 @@ def servo_executed_shapes(servo, parametrization, p, *, period: float = DEFAULT_
     The command is sampled at ``samples_per_cycle`` phases ``2 pi k / N``
     (time ``k period / N``) and streamed to ``servo``; the result is the
     servo's periodic steady state, starting at the commanded phase 0.
+
+    Parameters
+    ----------
+    servo : ServoPlant
+        The position servo (lag, rate limit) in front of a :class:`~geogait.systems.KinematicPlant`.
+    parametrization : GaitParametrization
+        The gait family (:mod:`geogait.optimize.parametrize`); ``parametrization.shapes(p, phi)`` gives the
+        joint angles (rad) of parameters ``p`` at phases ``phi``.
+    p : array_like, shape (..., P)
+        Commanded gait parameters; leading axes are a batch.
+    period : float, default DEFAULT_PERIOD (2 pi)
+        Duration of one cycle, in the simulator's time units.
+    samples_per_cycle : int, default SERVO_SAMPLES_PER_CYCLE (100)
+        Set-points streamed per cycle (the driver's rate).
+    substeps : int, default SERVO_SUBSTEPS (2)
+        Executed samples per set-point interval.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., samples_per_cycle * substeps, n)
+        Executed joint angles (rad) of one cycle of the steady state.
+
+    Raises
+    ------
+    InputTypeError
+        If ``servo`` is not a :class:`~geogait.systems.ServoPlant`.
+    InputError
+        If the servo does not drive a :class:`~geogait.systems.KinematicPlant`.
+    PlantError
+        If the servo does not settle into a periodic steady state
+        (:func:`~geogait.systems.plants.servo_periodic_steady_state`).
     """
     _servo_system(servo, "servo_executed_shapes")
     phi = 2 * np.pi * np.arange(int(samples_per_cycle)) / int(samples_per_cycle)
@@ -153,7 +241,31 @@ def servo_cycle_motion(servo, parametrization, p, **options):
     """Net motion per cycle and metric length of the executed steady state of commanded ``p`` (..., P).
 
     A :class:`~geogait.systems.CycleMotion`; ``options`` as :func:`servo_executed_shapes`.
+
+    Parameters
+    ----------
+    servo : ServoPlant
+        The position servo in front of a :class:`~geogait.systems.KinematicPlant`.
+    parametrization : GaitParametrization
+        The gait family (:mod:`geogait.optimize.parametrize`); ``parametrization.shapes(p, phi)`` gives the
+        joint angles (rad) of parameters ``p`` at phases ``phi``.
+    p : array_like, shape (..., P)
+        Commanded gait parameters; leading axes are a batch.
+    **options
+        ``period``, ``samples_per_cycle``, ``substeps`` of :func:`servo_executed_shapes`; any other name
+        raises :class:`~geogait.errors.UnknownOptionError`.
+
+    Returns
+    -------
+    CycleMotion
+        ``net`` (..., 3): x, y (body lengths), theta (rad) per cycle; ``length`` (...): metric length.
+
+    Raises
+    ------
+    UnknownOptionError
+        If ``options`` holds a name :func:`servo_executed_shapes` does not take.
     """
+    _refuse_servo_options("servo_cycle_motion", options)
     system = _servo_system(servo, "servo_cycle_motion")
     return cycle_motion(system, servo_executed_shapes(servo, parametrization, p, **options))
 
@@ -164,7 +276,36 @@ def servo_true_objective(servo, parametrization, objective=None, *, straight: bo
 
     ``straight=True`` subtracts the sidling-and-turning penalty as
     :func:`optimize_oracle` does; ``options`` as :func:`servo_executed_shapes`.
+
+    Parameters
+    ----------
+    servo : ServoPlant
+        The position servo in front of a :class:`~geogait.systems.KinematicPlant`.
+    parametrization : GaitParametrization
+        The gait family (:mod:`geogait.optimize.parametrize`); ``parametrization.shapes(p, phi)`` gives the
+        joint angles (rad) of parameters ``p`` at phases ``phi``.
+    objective : Objective, optional
+        What is maximised, ``objective(net, length)`` (:mod:`geogait.optimize.objectives`); default
+        :class:`~geogait.optimize.objectives.Efficiency` (``g_x / s``).
+    straight : bool, default False
+        Subtract ``straight_weight (y^2 + theta^2)`` of the executed net motion.
+    straight_weight : float, default STRAIGHT_WEIGHT (10)
+        Weight of that penalty, per body length^2 and rad^2.
+    **options
+        ``period``, ``samples_per_cycle``, ``substeps`` of :func:`servo_executed_shapes`; any other name
+        raises :class:`~geogait.errors.UnknownOptionError`.
+
+    Returns
+    -------
+    callable
+        ``f(p)``: commanded parameters (..., P) -> objective (...) of the executed gaits.
+
+    Raises
+    ------
+    UnknownOptionError
+        If ``options`` holds a name :func:`servo_executed_shapes` does not take.
     """
+    _refuse_servo_options("servo_true_objective", options)
     objective = Efficiency() if objective is None else objective
     _servo_system(servo, "servo_true_objective")
 
@@ -187,7 +328,44 @@ def optimize_servo_oracle(servo, parametrization, starts, objective=None, *, max
     The result's ``x`` is the best commanded gait, ``fun`` its (penalised,
     when ``straight``) objective, ``objective_value`` the plain objective of
     its executed gait, ``net`` the executed gait's net motion per cycle.
+
+    Parameters
+    ----------
+    servo : ServoPlant
+        The position servo in front of a :class:`~geogait.systems.KinematicPlant`.
+    parametrization : GaitParametrization
+        The gait family (:mod:`geogait.optimize.parametrize`); ``parametrization.shapes(p, phi)`` gives the
+        joint angles (rad) of parameters ``p`` at phases ``phi``.
+    starts : array_like, shape (P,) or (k, P)
+        The commanded parameter vector(s) to start from.
+    objective : Objective, optional
+        What is maximised, ``objective(net, length)`` (:mod:`geogait.optimize.objectives`); default
+        :class:`~geogait.optimize.objectives.Efficiency` (``g_x / s``).
+    maxiter : int, default 500
+        L-BFGS-B iterations per start; 0 only scores the starts.
+    fd_step : float, default 1e-6
+        Step of the central finite differences of the gradient, in parameter units.
+    gtol : float, default 1e-8
+        L-BFGS-B's projected-gradient tolerance.
+    straight : bool, default False
+        Maximise the objective minus ``straight_weight (y^2 + theta^2)`` of the executed net motion.
+    straight_weight : float, default STRAIGHT_WEIGHT (10)
+        Weight of that penalty, per body length^2 and rad^2.
+    **options
+        ``period``, ``samples_per_cycle``, ``substeps`` of :func:`servo_executed_shapes`; any other name
+        raises :class:`~geogait.errors.UnknownOptionError`.
+
+    Returns
+    -------
+    scipy.optimize.OptimizeResult
+        The best start's result, with ``objective_value``, ``net`` and ``all`` added.
+
+    Raises
+    ------
+    UnknownOptionError
+        If ``options`` holds a name :func:`servo_executed_shapes` does not take (before any work).
     """
+    _refuse_servo_options("optimize_servo_oracle", options)
     f = servo_true_objective(servo, parametrization, objective, straight=straight,
                              straight_weight=straight_weight, **options)
     best = _maximise(f, starts, maxiter=maxiter, fd_step=fd_step, gtol=gtol)
@@ -209,6 +387,29 @@ def passive_cycle_motion(plant, parametrization, p, *, period: float = DEFAULT_P
 
     The length counts the body's and the dampers' dissipation, as the plant's
     cost rate does: ``ds^2 = dr^T (M + D) dr`` on each chord.
+
+    Parameters
+    ----------
+    plant : PassiveJointPlant
+        The plant with passive (sprung, damped) joints (thesis §4.1).
+    parametrization : GaitParametrization
+        The family of the *actuated* joints' gait (angles in rad).
+    p : array_like, shape (..., P)
+        Actuated gait parameters; leading axes are a batch.
+    period : float, default DEFAULT_PERIOD (2 pi)
+        Duration of one cycle, in the simulator's time units (the passive response depends on it).
+    n_phases : int, default PASSIVE_N_PHASES (256)
+        Phases of the periodic response, ``2 pi j / n_phases``.
+
+    Returns
+    -------
+    CycleMotion
+        ``net`` (..., *pose_shape) per cycle in the plant's group and ``length`` (...).
+
+    Raises
+    ------
+    InputTypeError
+        If ``plant`` is not a :class:`~geogait.systems.PassiveJointPlant`.
     """
     if not isinstance(plant, PassiveJointPlant):
         raise InputTypeError(f"passive_cycle_motion: plant must be a PassiveJointPlant, got {type(plant).__name__}")
@@ -225,7 +426,27 @@ def passive_cycle_motion(plant, parametrization, p, *, period: float = DEFAULT_P
 
 def passive_true_objective(plant, parametrization, objective=None, *, period: float = DEFAULT_PERIOD,
                            n_phases: int = PASSIVE_N_PHASES):
-    """Batched ``f(p (..., P)) -> (...)``: the objective of the actuated gait ``p`` on the passive plant."""
+    """Batched ``f(p (..., P)) -> (...)``: the objective of the actuated gait ``p`` on the passive plant.
+
+    Parameters
+    ----------
+    plant : PassiveJointPlant
+        The plant with passive (sprung, damped) joints (thesis §4.1).
+    parametrization : GaitParametrization
+        The family of the *actuated* joints' gait (angles in rad).
+    objective : Objective, optional
+        What is maximised, ``objective(net, length)`` (:mod:`geogait.optimize.objectives`); default
+        :class:`~geogait.optimize.objectives.Efficiency` (``g_x / s``).
+    period : float, default DEFAULT_PERIOD (2 pi)
+        Duration of one cycle, in the simulator's time units (the passive response depends on it).
+    n_phases : int, default PASSIVE_N_PHASES (256)
+        Phases of the periodic response, ``2 pi j / n_phases``.
+
+    Returns
+    -------
+    callable
+        ``f(p)``: actuated parameters (..., P) -> objective (...) of the periodic response.
+    """
     objective = Efficiency() if objective is None else objective
 
     def f(p):
@@ -250,6 +471,40 @@ def optimize_passive_oracle(plant, parametrization, starts, objective=None, *, p
     ``|r_u| <= max_angle`` by a quadratic penalty (:data:`ANGLE_PENALTY`)
     on the excess: the Purcell models let links pass through each other, and
     without it the optimum may bend a joint past pi.
+
+    Parameters
+    ----------
+    plant : PassiveJointPlant
+        The plant with passive (sprung, damped) joints (thesis §4.1).
+    parametrization : GaitParametrization
+        The family of the *actuated* joints' gait (angles in rad).
+    starts : array_like, shape (P,) or (k, P)
+        The actuated parameter vector(s) to start from.
+    objective : Objective, optional
+        What is maximised, ``objective(net, length)`` (:mod:`geogait.optimize.objectives`); default
+        :class:`~geogait.optimize.objectives.Efficiency` (``g_x / s``).
+    period : float, default DEFAULT_PERIOD (2 pi)
+        Duration of one cycle, in the simulator's time units (the passive response depends on it).
+    n_phases : int, default PASSIVE_N_PHASES (256)
+        Phases of the periodic response, ``2 pi j / n_phases``.
+    maxiter : int, default 500
+        L-BFGS-B iterations per start; 0 only scores the starts.
+    fd_step : float, default 1e-6
+        Step of the central finite differences of the gradient, in parameter units.
+    gtol : float, default 1e-8
+        L-BFGS-B's projected-gradient tolerance.
+    max_angle : float, optional
+        Bound (rad) on ``|r_u|`` of the actuated joints, kept by the penalty; default none.
+
+    Returns
+    -------
+    scipy.optimize.OptimizeResult
+        The best start's result, with ``objective_value``, ``net`` and ``all`` added.
+
+    Raises
+    ------
+    InputError
+        If ``max_angle`` is not a positive finite angle.
     """
     f = passive_true_objective(plant, parametrization, objective, period=period, n_phases=n_phases)
     g = f

@@ -30,129 +30,15 @@ the phases ``phi_i`` of :class:`EllipseBumps`.
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-
 import numpy as np
 
-from geogait.errors import GeogaitError
 from geogait.data.trajectory import TrajectoryError, joint_mask
-
-#: Largest |parameter| a stored gait (a checkpoint's history, a library's gaits) may hold (issue 25,
-#: item 4). A gait parameter is an offset, an amplitude or a bump height in radians (bounded through the
-#: gait by :func:`geogait.sources.hardware.source.check_plausible_gait`, |r| <= 4 pi) or a phase in radians, which
-#: moves by a fraction of a radian per step; 1e3 rad is about 160 turns of a phase, beyond any run's drift.
-MAX_CHECKPOINT_PARAMETER = 1e3
-
-
-class ParametrizationError(GeogaitError, ValueError):
-    """A parameter mask, a locked joint or a parametrization description is not valid."""
+from geogait.optimize.parametrization_base import (MAX_CHECKPOINT_PARAMETER, GaitParametrization,  # noqa: F401
+                                                  ParametrizationError, _bump_basis, _check_sizes, bump_basis)
 
 __all__ = ["parametrization_to_dict", "parametrization_from_dict", "GaitParametrization", "EllipseBumps",
            "BasePointBumps", "FourierStroke", "MaskedParametrization", "ParametrizationError", "lock_joint",
            "drop_joint", "largest_amplitude_joint", "bump_basis", "MAX_CHECKPOINT_PARAMETER"]
-
-
-#: Bump bases kept for reuse: the optimizer samples every candidate on the same phase grid, and
-#: rebuilding the basis was most of the cost of ``shapes`` (``benchmarks/speed.py``).
-_BASIS_CACHE: dict = {}
-_BASIS_CACHE_SIZE = 64
-
-
-def bump_basis(phi, n_bumps: int, overlap: float = 2.0, *, derivative: bool = False) -> np.ndarray:
-    """Bump values w(phi - 2 pi k / N_o) (or their phase derivatives), shape (N, n_bumps).
-
-    Bases of phase grids of at most 4096 phases are cached (keyed by the
-    phases' bytes) and returned read-only.
-    """
-    phi = np.asarray(phi, dtype=float)
-    if phi.ndim == 1 and phi.size <= 4096:
-        key = (phi.tobytes(), int(n_bumps), float(overlap), bool(derivative))
-        hit = _BASIS_CACHE.get(key)
-        if hit is None:
-            if len(_BASIS_CACHE) >= _BASIS_CACHE_SIZE:
-                _BASIS_CACHE.clear()
-            hit = _bump_basis(phi, n_bumps, overlap, derivative)
-            hit.setflags(write=False)
-            _BASIS_CACHE[key] = hit
-        return hit
-    return _bump_basis(phi, n_bumps, overlap, derivative)
-
-
-def _bump_basis(phi, n_bumps, overlap, derivative):
-    centres = 2 * np.pi * np.arange(n_bumps) / n_bumps
-    x = (phi[:, None] - centres + np.pi) % (2 * np.pi) - np.pi  # wrapped distance to centre
-    s = n_bumps / overlap
-    inside = np.abs(x * s) < np.pi
-    if derivative:
-        return np.where(inside, -s * np.sin(x * s), 0.0)
-    return np.where(inside, 1.0 + np.cos(x * s), 0.0)
-
-
-def _check_sizes(who, shape_dim, n_bumps, overlap):
-    if int(shape_dim) != shape_dim or shape_dim < 1:
-        raise ValueError(f"{who}: shape_dim must be a positive integer, got {shape_dim!r}")
-    if int(n_bumps) != n_bumps or n_bumps < 0:
-        raise ValueError(f"{who}: n_bumps must be a non-negative integer, got {n_bumps!r}")
-    if not (np.isfinite(overlap) and overlap > 0):
-        raise ValueError(f"{who}: overlap must be positive and finite, got {overlap!r}")
-    if n_bumps and overlap > n_bumps:
-        raise ValueError(f"{who}: overlap must be at most n_bumps ({n_bumps}), got {overlap!r}: "
-                         "a wider bump would wrap around the whole cycle")
-
-
-class GaitParametrization(ABC):
-    """Maps parameters ``p`` (..., P) to shapes ``r(phi)`` (..., N, n); see the module docstring."""
-
-    shape_dim: int
-    n_params: int
-
-    @abstractmethod
-    def shapes(self, p, phi) -> np.ndarray:
-        """r(phi) for parameters p (..., P) at phases phi (N,): (..., N, n)."""
-
-    @abstractmethod
-    def phase_derivative(self, p, phi) -> np.ndarray:
-        """dr/dphi, (..., N, n)."""
-
-    def gait(self, p):
-        """The gait of one parameter vector as a callable of phase: phases (...) -> shapes (..., n)."""
-        p = self.check(p)
-        if p.ndim != 1:
-            raise ValueError(f"{type(self).__name__}.gait: one parameter vector (P,) expected, got {p.shape}")
-
-        def gait(phi):
-            phi = np.asarray(phi, dtype=float)
-            return self.shapes(p, phi.reshape(-1)).reshape(phi.shape + (self.shape_dim,))
-
-        return gait
-
-    def joint_parameters(self, i: int) -> np.ndarray:
-        """Indices (into the flat parameter vector) of the parameters of shape variable ``i``.
-
-        The families here lay parameters out as three per-joint scalars
-        (blocks of length n) followed by each joint's bumps; a subclass with
-        another layout overrides this.
-        """
-        if isinstance(i, bool) or int(i) != i or not -self.shape_dim <= i < self.shape_dim:
-            raise ParametrizationError(f"{type(self).__name__}.joint_parameters: joint must be an integer "
-                                       f"in [0, {self.shape_dim}), got {i!r}")
-        i, n = int(i) % self.shape_dim, self.shape_dim
-        k = (self.n_params - 3 * n) // n  # bumps per joint
-        return np.concatenate([np.arange(3) * n + i, 3 * n + i * k + np.arange(k)])
-
-    def check(self, p) -> np.ndarray:
-        p = np.asarray(p, dtype=float)
-        if p.shape[-1:] != (self.n_params,):
-            raise ValueError(f"{type(self).__name__}: parameters must have shape (..., {self.n_params}), got {p.shape}")
-        if not np.all(np.isfinite(p)):
-            raise ValueError(f"{type(self).__name__}: parameters contain NaN or inf")
-        return p
-
-    def _check_phi(self, phi):
-        phi = np.asarray(phi, dtype=float)
-        if phi.ndim != 1:
-            raise ValueError(f"{type(self).__name__}: phases must be a 1-D array, got shape {phi.shape}")
-        return phi
 
 
 class EllipseBumps(GaitParametrization):
@@ -161,6 +47,21 @@ class EllipseBumps(GaitParametrization):
     Parameter layout (flat, length ``n (3 + N_o)``): ``[c (n), a (n),
     phase (n), u (n, N_o) row by row]``; :meth:`pack` / :meth:`unpack`
     convert from and to named parts.
+
+    Parameters
+    ----------
+    shape_dim : int
+        ``n``, the number of shape variables (joints); a positive integer.
+    n_bumps : int, default 30
+        ``N_o``, the bumps per shape variable, centred every ``2 pi / N_o``; 0 for ellipses only.
+    overlap : float, default 2
+        ``f``, the bumps covering each phase (:func:`bump_basis`; 1 is the printed eq. 2.20); at most
+        ``n_bumps``.
+
+    Raises
+    ------
+    ValueError
+        If a size is not a valid integer or ``overlap`` is not positive, finite and at most ``n_bumps``.
     """
 
     def __init__(self, shape_dim: int, n_bumps: int = 30, overlap: float = 2.0):
@@ -172,6 +73,23 @@ class EllipseBumps(GaitParametrization):
         return f"EllipseBumps(shape_dim={self.shape_dim}, n_bumps={self.n_bumps}, overlap={self.overlap})"
 
     def pack(self, c=None, a=None, phase=None, u=None) -> np.ndarray:
+        """The flat parameter vector of named parts (a part not given is zeros).
+
+        Parameters
+        ----------
+        c : array_like, shape (n,), optional
+            Offsets ``c_i``, rad.
+        a : array_like, shape (n,), optional
+            Amplitudes ``a_i``, rad.
+        phase : array_like, shape (n,), optional
+            Phases ``phi_i``, rad.
+        u : array_like, shape (n, N_o), optional
+            Bump heights ``u_ik``, rad.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n (3 + N_o),)
+        """
         n, K = self.shape_dim, self.n_bumps
         parts = [np.zeros(n) if c is None else c, np.zeros(n) if a is None else a,
                  np.zeros(n) if phase is None else phase, np.zeros((n, K)) if u is None else u]
@@ -179,12 +97,36 @@ class EllipseBumps(GaitParametrization):
                                np.asarray(parts[2], float).reshape(n), np.asarray(parts[3], float).reshape(n * K)])
 
     def unpack(self, p):
+        """The named parts ``(c, a, phase, u)`` of parameters ``p``, the inverse of :meth:`pack`.
+
+        Parameters
+        ----------
+        p : array_like, shape (..., P)
+            Parameter vectors.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``c``, ``a``, ``phase`` (..., n) and ``u`` (..., n, N_o).
+        """
         p = self.check(p)
         n, K = self.shape_dim, self.n_bumps
         return (p[..., :n], p[..., n:2 * n], p[..., 2 * n:3 * n], p[..., 3 * n:].reshape(p.shape[:-1] + (n, K)))
 
     def reciprocal(self, joints, amplitude: float = 1.0) -> np.ndarray:
-        """Parameters of the thesis's reciprocal initial gait: ``r_j = amplitude sin(phi)`` on ``joints``."""
+        """Parameters of the thesis's reciprocal initial gait: ``r_j = amplitude sin(phi)`` on ``joints``.
+
+        Parameters
+        ----------
+        joints : iterable of int
+            The shape variables that move; the others stay at 0.
+        amplitude : float, default 1
+            The amplitude, rad.
+
+        Returns
+        -------
+        numpy.ndarray, shape (P,)
+        """
         a = np.zeros(self.shape_dim)
         a[list(joints)] = amplitude
         return self.pack(a=a)
@@ -200,6 +142,24 @@ class EllipseBumps(GaitParametrization):
         as the bumps and ``c`` overlap), then ``a = hypot(s, k)`` and
         ``phase = atan2(k, s)``. A gait of this parametrization is recovered
         to about ``sqrt(ridge)`` of its size.
+
+        Parameters
+        ----------
+        phi : array_like, shape (K,)
+            Phases of the samples, rad.
+        r : array_like, shape (K, n)
+            Joint angles at those phases, rad.
+        ridge : float, default 1e-6
+            Ridge weight, relative to the largest eigenvalue of the design's Gram matrix.
+
+        Returns
+        -------
+        numpy.ndarray, shape (P,)
+
+        Raises
+        ------
+        ValueError
+            If the samples have the wrong shape, are fewer than 3 or are not finite.
         """
         phi = self._check_phi(phi)
         r = np.asarray(r, dtype=float)
@@ -234,6 +194,21 @@ class BasePointBumps(GaitParametrization):
 
     Parameter layout: ``[c (n), b (n), a (n), u (n, K)]`` with ``K`` the
     bumps kept (those whose support misses phase 0).
+
+    Parameters
+    ----------
+    shape_dim : int
+        ``n``, the number of shape variables (joints); a positive integer.
+    n_bumps : int, default 18
+        ``N_o``, the bumps per shape variable, centred every ``2 pi / N_o``; 0 for no bumps.
+    overlap : float, default 2
+        ``f``, the bumps covering each phase (:func:`bump_basis`; 1 is the printed eq. 3.11); at most
+        ``n_bumps``.
+
+    Raises
+    ------
+    ValueError
+        If a size is not a valid integer or ``overlap`` is not positive, finite and at most ``n_bumps``.
     """
 
     def __init__(self, shape_dim: int, n_bumps: int = 18, overlap: float = 2.0):
@@ -248,12 +223,41 @@ class BasePointBumps(GaitParametrization):
         return f"BasePointBumps(shape_dim={self.shape_dim}, n_bumps={self.n_bumps}, overlap={self.overlap})"
 
     def pack(self, c=None, b=None, a=None, u=None) -> np.ndarray:
+        """The flat parameter vector of named parts (a part not given is zeros).
+
+        Parameters
+        ----------
+        c : array_like, shape (n,), optional
+            Centres ``c_i`` of the ellipses, rad.
+        b : array_like, shape (n,), optional
+            The base point ``b_i = r_i(0)``, rad.
+        a : array_like, shape (n,), optional
+            Amplitudes ``a_i`` of ``sin phi``, rad.
+        u : array_like, shape (n, K), optional
+            Heights of the kept bumps, rad.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n (3 + K),)
+        """
         n, K = self.shape_dim, self.n_kept
         z = np.zeros(n)
         return np.concatenate([np.asarray(z if v is None else v, float).reshape(n) for v in (c, b, a)]
                               + [np.asarray(np.zeros((n, K)) if u is None else u, float).reshape(n * K)])
 
     def unpack(self, p):
+        """The named parts ``(c, b, a, u)`` of parameters ``p``, the inverse of :meth:`pack`.
+
+        Parameters
+        ----------
+        p : array_like, shape (..., P)
+            Parameter vectors.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``c``, ``b``, ``a`` (..., n) and ``u`` (..., n, K).
+        """
         p = self.check(p)
         n, K = self.shape_dim, self.n_kept
         return (p[..., :n], p[..., n:2 * n], p[..., 2 * n:3 * n], p[..., 3 * n:].reshape(p.shape[:-1] + (n, K)))
@@ -329,24 +333,81 @@ class MaskedParametrization(GaitParametrization):
         return f"MaskedParametrization({self.base!r}, {self.n_params} of {self.base.n_params} parameters free)"
 
     def expand(self, q) -> np.ndarray:
-        """Full base parameters (..., P) from free parameters q (..., Q)."""
+        """Full base parameters (..., P) from free parameters q (..., Q).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., Q)
+            Free parameters.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., P)
+            The held values with the free entries set to ``q``.
+        """
         q = self.check(q)
         p = np.broadcast_to(self.values, q.shape[:-1] + self.values.shape).copy()
         p[..., self.free_indices] = q
         return p
 
     def restrict(self, p) -> np.ndarray:
-        """The free parameters (..., Q) of full base parameters p (..., P)."""
+        """The free parameters (..., Q) of full base parameters p (..., P).
+
+        Parameters
+        ----------
+        p : array_like, shape (..., P)
+            Parameters of the base.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., Q)
+        """
         return self.base.check(p)[..., self.free_indices]
 
     def shapes(self, q, phi):
+        """The base's shapes (rad) at the expanded parameters.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., Q)
+            Free parameters; leading axes are a batch.
+        phi : array_like, shape (N,)
+            Phases, in radians.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., N, n)
+        """
         return self.base.shapes(self.expand(q), phi)
 
     def phase_derivative(self, q, phi):
+        """The base's dr/dphi at the expanded parameters.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., Q)
+            Free parameters; leading axes are a batch.
+        phi : array_like, shape (N,)
+            Phases, in radians.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., N, n)
+        """
         return self.base.phase_derivative(self.expand(q), phi)
 
     def joint_parameters(self, i: int) -> np.ndarray:
-        """Indices into q of the free parameters of shape variable ``i`` (may be empty)."""
+        """Indices into q of the free parameters of shape variable ``i`` (may be empty).
+
+        Parameters
+        ----------
+        i : int
+            The shape variable (joint), ``-n <= i < n``.
+
+        Returns
+        -------
+        numpy.ndarray of int
+        """
         return np.flatnonzero(np.isin(self.free_indices, self.base.joint_parameters(i)))
 
 
@@ -362,6 +423,25 @@ def lock_joint(par: GaitParametrization, p, joint: int) -> MaskedParametrization
     be a :class:`MaskedParametrization` (joints locked one after another);
     ``p`` is then its free parameters. Start the locked study from
     ``locked.restrict(locked.values)``.
+
+    Parameters
+    ----------
+    par : EllipseBumps or BasePointBumps or MaskedParametrization
+        The family (a mask must have one of the two as its base).
+    p : array_like, shape (P,)
+        One parameter vector of ``par`` (its free parameters for a mask).
+    joint : int
+        The shape variable to lock, ``-n <= joint < n``.
+
+    Returns
+    -------
+    MaskedParametrization
+
+    Raises
+    ------
+    ParametrizationError
+        If ``p`` is not one vector, the layout is another family's, ``joint`` is out of range or no
+        parameter would stay free.
     """
     who = "lock_joint"
     if isinstance(par, MaskedParametrization):
@@ -393,6 +473,18 @@ class FourierStroke(GaitParametrization):
     ``r_i(phi) = c_i + sum_{k=1..K} (a_ik cos k phi + b_ik sin k phi)``;
     flat layout ``[c (n), a (K, n) row by row, b (K, n)]``, ``n (1 + 2K)``
     parameters, linear in all of them.
+
+    Parameters
+    ----------
+    shape_dim : int
+        ``n``, the number of shape variables (joints); an integer >= 1.
+    n_harmonics : int, default 5
+        ``K``, the harmonics per shape variable; an integer >= 1.
+
+    Raises
+    ------
+    ParametrizationError
+        If a size is not an integer >= 1.
     """
 
     def __init__(self, shape_dim: int, n_harmonics: int = 5):
@@ -429,7 +521,24 @@ class FourierStroke(GaitParametrization):
         return self._basis(self._check_phi(phi), derivative=True) @ self._coef(p)
 
     def fit(self, phi, r) -> np.ndarray:
-        """Least-squares parameters of samples ``r`` (N, n) at phases ``phi`` (N,)."""
+        """Least-squares parameters of samples ``r`` (N, n) at phases ``phi`` (N,).
+
+        Parameters
+        ----------
+        phi : array_like, shape (N,)
+            Phases of the samples, rad.
+        r : array_like, shape (N, n)
+            Joint angles at those phases, rad; ``N >= 1 + 2 n_harmonics``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (P,)
+
+        Raises
+        ------
+        ParametrizationError
+            If ``r`` has the wrong shape or there are too few samples.
+        """
         phi = self._check_phi(phi)
         r = np.asarray(r, dtype=float)
         if r.shape != (phi.size, self.shape_dim) or phi.size < 1 + 2 * self.n_harmonics:
@@ -453,6 +562,25 @@ def drop_joint(par: GaitParametrization, p, joint: int):
     ``joint``. Also returns the locked value ``r_joint(0)``, the joint's value at the
     base point: ``(reduced, q, value)``; for a batch of parameter vectors,
     the first one's.
+
+    Parameters
+    ----------
+    par : EllipseBumps or BasePointBumps or FourierStroke
+        The family (not a mask).
+    p : array_like, shape (..., P)
+        Parameter vectors of ``par``.
+    joint : int
+        The shape variable to drop, ``-n <= joint < n``.
+
+    Returns
+    -------
+    tuple
+        ``(reduced, q, value)``: the reduced parametrization, ``q`` (..., P'), and ``r_joint(0)`` in rad.
+
+    Raises
+    ------
+    ParametrizationError
+        If ``par`` is not one of the three families, has one shape variable, or ``joint`` is out of range.
     """
     who = "drop_joint"
     if isinstance(par, MaskedParametrization) or type(par).__name__ not in PARAMETRIZATIONS:
@@ -479,6 +607,20 @@ def largest_amplitude_joint(par: GaitParametrization, params, n_phases: int = 25
 
     §3.8: "found the joint that used the highest amplitude behavior"; the
     amplitude of a joint is its largest ``max - min`` over phase in any of the gaits.
+
+    Parameters
+    ----------
+    par : GaitParametrization
+        The family of the gaits.
+    params : array_like, shape (..., P)
+        The gaits' parameter vectors.
+    n_phases : int, default 256
+        Phases ``2 pi j / n_phases`` the excursion is measured at.
+
+    Returns
+    -------
+    int
+        The index of the shape variable.
     """
     phi = 2 * np.pi * np.arange(int(n_phases)) / n_phases
     r = par.shapes(par.check(params), phi)  # (..., N, n)
@@ -491,6 +633,22 @@ def parametrization_to_dict(par: GaitParametrization) -> dict:
 
     A :class:`MaskedParametrization` is described by its base's description,
     the indices of its free parameters and the held values.
+
+    Parameters
+    ----------
+    par : GaitParametrization
+        An :class:`EllipseBumps`, :class:`BasePointBumps`, :class:`FourierStroke` or a
+        :class:`MaskedParametrization` of one.
+
+    Returns
+    -------
+    dict
+        ``type`` and the constructor's sizes (or ``base``, ``free``, ``values`` for a mask).
+
+    Raises
+    ------
+    TypeError
+        If ``par`` is of another class.
     """
     if isinstance(par, MaskedParametrization):
         return {"type": "MaskedParametrization", "base": parametrization_to_dict(par.base),
@@ -505,7 +663,22 @@ def parametrization_to_dict(par: GaitParametrization) -> dict:
 
 
 def parametrization_from_dict(spec: dict) -> GaitParametrization:
-    """Rebuild a parametrization from :func:`parametrization_to_dict`'s description."""
+    """Rebuild a parametrization from :func:`parametrization_to_dict`'s description.
+
+    Parameters
+    ----------
+    spec : dict
+        What :func:`parametrization_to_dict` wrote.
+
+    Returns
+    -------
+    GaitParametrization
+
+    Raises
+    ------
+    ParametrizationError
+        If ``spec`` is not a dict, or its type or sizes are missing or unknown.
+    """
     known = sorted(PARAMETRIZATIONS) + ["MaskedParametrization"]
     if not isinstance(spec, dict):
         raise ParametrizationError(f"parametrization_from_dict: expected a dict, got {type(spec).__name__}")

@@ -40,7 +40,18 @@ class PredictionError(GeogaitError, ValueError):
 
 
 def model_phases(n_phases: int) -> np.ndarray:
-    """The phases 2 pi j / N, j = 0..N-1, at which candidates are sampled (:func:`geogait.phase.gait.phase_grid`)."""
+    """The phases 2 pi j / N, j = 0..N-1, at which candidates are sampled (:func:`geogait.phase.gait.phase_grid`).
+
+    Parameters
+    ----------
+    n_phases : int
+        ``N``, the number of phases.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        Phases in radians.
+    """
     return phase_grid(n_phases)
 
 
@@ -49,6 +60,18 @@ class GaitPrediction:
     """Predicted body velocity (..., N, dim), cost rate (..., N), net motion (..., *pose_shape), metric length (...).
 
     ``dim`` and ``pose_shape`` are the group's (SE(2): 3 and (3,)).
+
+    Parameters
+    ----------
+    body_velocity : numpy.ndarray, shape (..., N, dim)
+        Predicted body velocity ``xi = g^-1 gdot`` at each model phase (SE(2): body lengths and radians per
+        time unit).
+    cost_rate : numpy.ndarray, shape (..., N)
+        Predicted cost rate ``P`` (power) at each phase.
+    net : numpy.ndarray, shape (..., *pose_shape)
+        Net motion of one cycle, in the body frame at its start.
+    cost : numpy.ndarray, shape (...)
+        Metric length ``s = sum_j sqrt(max(P_j, 0)) T / N`` of the cycle.
     """
 
     body_velocity: np.ndarray
@@ -68,6 +91,33 @@ def predict_cycle(connection, metric, shapes, dshapes, *, period: float, phases=
     ``group`` (a LieGroup or anything :func:`geogait.lie.groups.get_group`
     accepts) defaults to ``getattr(connection, "group_", SE2)``; the
     connection's prediction must have ``group.dim`` components.
+
+    Parameters
+    ----------
+    connection : fitted model
+        Body-velocity model with ``predict(phase, r, rdot) -> (..., N, dim)`` (eq. 2.12).
+    metric : fitted model or None
+        Cost-rate model with ``predict(phase, r, rdot) -> (..., N)`` (eq. 2.14); None gives zero cost.
+    shapes : array_like, shape (..., N, n)
+        Candidates' joint angles (rad) at ``phases``.
+    dshapes : array_like, shape (..., N, n)
+        Their phase derivatives ``dr/dphi`` (rad per rad).
+    period : float
+        ``T``, the gait's period (time units): ``rdot = dr/dphi * 2 pi / T``.
+    phases : array_like, shape (N,), optional
+        The model phases (rad) the candidates are sampled at; default :func:`model_phases`.
+    group : LieGroup or str, optional
+        The group of the motion (:func:`geogait.lie.groups.get_group`); default the connection's ``group_``, or
+        SE(2).
+
+    Returns
+    -------
+    GaitPrediction
+
+    Raises
+    ------
+    PredictionError
+        If the connection's prediction does not have ``group.dim`` components.
     """
     shapes = np.asarray(shapes, dtype=float)
     N = shapes.shape[-2]
@@ -124,6 +174,38 @@ def predict_suds_cycle(suds, metric, gait, actuated, dactuated, *, period: float
     which the fitted passive rows do not settle (the cycle's monodromy does
     not contract; the model is far outside the data there) is NaN throughout,
     which the optimiser's step rules treat as worse than any other.
+
+    Parameters
+    ----------
+    suds : SUDSModel
+        The fitted SUDS model (outputs body velocity, then passive shape velocity).
+    metric : fitted model or None
+        Cost-rate model of all joints; None gives zero cost.
+    gait : GaitEstimate
+        The executed gait estimate the model was fitted around (all ``n`` joints).
+    actuated : array_like, shape (..., N, n_u)
+        Candidates' actuated joint angles (rad) at ``phases``.
+    dactuated : array_like, shape (..., N, n_u)
+        Their phase derivatives (rad per rad).
+    period : float
+        ``T``, the gait's period (time units): ``rdot = dr/dphi * 2 pi / T``.
+    phases : array_like, shape (N,), optional
+        The model phases (rad) the candidates are sampled at; default :func:`model_phases`.
+    group : LieGroup or str, optional
+        The group of the motion (:func:`geogait.lie.groups.get_group`); default the SUDS model's ``group_``, or
+        SE(2).
+
+    Returns
+    -------
+    tuple
+        ``(prediction, r, rdot)``: the :class:`GaitPrediction`, and whole shapes (rad) and shape
+        velocities (rad per time unit), each (..., N, n).
+
+    Raises
+    ------
+    PredictionError
+        If the candidates do not have the model's actuated joints, or its outputs do not match the group
+        and the passive joints.
     """
     from geogait.phase.periodic import periodic_linear_response
 

@@ -30,11 +30,17 @@ candidates of a finite-difference gradient, are predicted in one call.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 
+from geogait.errors import InputError
+from geogait.options import Options
 from geogait.phase.gait import mahalanobis_distance
 
-__all__ = ["STEP_RULES", "shape_jacobian", "parameter_metric", "whitening", "natural_step",
+__all__ = ["StepRule", "DEFAULT_THRESHOLD", "DEFAULT_RTOL", "DEFAULT_MIN_RADIUS", "DEFAULT_MAX_RADIUS",
+           "DEFAULT_INITIAL_RADIUS", "DEFAULT_MOMENTUM", "DEFAULT_STEP_RULE", "STEP_RULES", "shape_jacobian", "parameter_metric", "whitening", "natural_step",
            "trust_region_step", "quasi_newton_step", "TR_INNER_ITERATIONS", "TR_LINE_FRACTIONS", "METRIC_RCOND",
            "plausible_gain", "IMPLAUSIBLE_GAIN_FACTOR", "IMPLAUSIBLE_GAIN_HALVINGS"]
 
@@ -69,7 +75,22 @@ IMPLAUSIBLE_GAIN_HALVINGS = 4
 
 
 def shape_jacobian(shapes, p0, step: float) -> np.ndarray:
-    """Central-difference Jacobian ``d shapes / d p`` (N, n, P) of a batched ``shapes(p (B, P)) -> (B, N, n)``."""
+    """Central-difference Jacobian ``d shapes / d p`` (N, n, P) of a batched ``shapes(p (B, P)) -> (B, N, n)``.
+
+    Parameters
+    ----------
+    shapes : callable
+        Parameters (B, P) -> joint angles (B, N, n) at the model phases; called once with ``2 P`` candidates.
+    p0 : array_like, shape (P,)
+        Where the Jacobian is taken.
+    step : float
+        The difference step, in parameter units.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, n, P)
+        Radians of joint angle per parameter unit.
+    """
     p0 = np.asarray(p0, dtype=float)
     P = p0.size
     E = step * np.eye(P)
@@ -78,14 +99,39 @@ def shape_jacobian(shapes, p0, step: float) -> np.ndarray:
 
 
 def parameter_metric(jacobian, precision) -> np.ndarray:
-    """``M = mean_j J_j^T C_j^-1 J_j`` (P, P): eq. 2.22's Z of a small step is ``dp^T M dp``."""
+    """``M = mean_j J_j^T C_j^-1 J_j`` (P, P): eq. 2.22's Z of a small step is ``dp^T M dp``.
+
+    Parameters
+    ----------
+    jacobian : numpy.ndarray, shape (N, n, P)
+        ``d shapes / d p`` at the model phases (:func:`shape_jacobian`).
+    precision : numpy.ndarray, shape (N, n, n)
+        ``C_j^-1``: the inverse covariances of the gait estimate at each phase (per rad^2).
+
+    Returns
+    -------
+    numpy.ndarray, shape (P, P)
+    """
     N, n, P = jacobian.shape
     weighted = np.matmul(precision, jacobian)  # (N, n, P): C_j^-1 J_j
     return jacobian.reshape(N * n, P).T @ weighted.reshape(N * n, P) / N
 
 
 def whitening(M, rcond: float = METRIC_RCOND) -> np.ndarray:
-    """``W`` (P, r) with ``W^T M W = I_r`` on the range of ``M``: ``dp = W q`` has ``Z ~ |q|^2``."""
+    """``W`` (P, r) with ``W^T M W = I_r`` on the range of ``M``: ``dp = W q`` has ``Z ~ |q|^2``.
+
+    Parameters
+    ----------
+    M : numpy.ndarray, shape (P, P)
+        The parameter metric (:func:`parameter_metric`); symmetrised before use.
+    rcond : float, default METRIC_RCOND (1e-9)
+        Eigenvalues below this fraction of the largest are its null space, left out.
+
+    Returns
+    -------
+    numpy.ndarray, shape (P, r)
+        ``r`` the rank kept; (P, 0) when ``M`` has no positive eigenvalue.
+    """
     w, V = np.linalg.eigh(0.5 * (M + M.T))
     keep = w > rcond * max(w[-1], 0.0)
     if not np.any(keep):
@@ -94,7 +140,22 @@ def whitening(M, rcond: float = METRIC_RCOND) -> np.ndarray:
 
 
 def natural_step(grad, W, radius: float) -> np.ndarray:
-    """The linear subproblem's solution ``dp = W q``, ``q = sqrt(radius) W^T g / |W^T g|`` (P,)."""
+    """The linear subproblem's solution ``dp = W q``, ``q = sqrt(radius) W^T g / |W^T g|`` (P,).
+
+    Parameters
+    ----------
+    grad : array_like, shape (P,)
+        The model objective's gradient in the parameters.
+    W : numpy.ndarray, shape (P, r)
+        The whitening of the parameter metric (:func:`whitening`).
+    radius : float
+        The trust radius: the Mahalanobis distance Z (eq. 2.22) the step may reach.
+
+    Returns
+    -------
+    numpy.ndarray, shape (P,)
+        Zeros when the whitened gradient is zero or not finite.
+    """
     g = W.T @ np.asarray(grad, dtype=float)
     norm = np.linalg.norm(g)
     if norm == 0 or not np.isfinite(norm):
@@ -116,6 +177,32 @@ def trust_region_step(f, grad_of, p0, f0: float, grad0, M, radius: float, *,
     where the Mahalanobis-steepest direction (:func:`natural_step`) spends
     the region on them. Returns ``(dp, predicted value at p0 + dp)``;
     ``dp = 0`` when no candidate beats ``f0``.
+
+    Parameters
+    ----------
+    f : callable
+        The batched model objective, parameters (B, P) -> predicted values (B,).
+    grad_of : callable
+        ``grad_of(p (P,)) -> (P,)``, the model objective's gradient.
+    p0 : array_like, shape (P,)
+        The current gait's parameters.
+    f0 : float
+        The model's value at ``p0``.
+    grad0 : array_like, shape (P,)
+        The gradient at ``p0``.
+    M : numpy.ndarray, shape (P, P)
+        The parameter metric: ``Z(dp) ~ dp^T M dp``.
+    radius : float
+        The trust radius, in units of Z.
+    iterations : int, default TR_INNER_ITERATIONS (3)
+        Gradient steps after the first line search.
+    fractions : sequence of float, default TR_LINE_FRACTIONS
+        Fractions of the distance to the region's boundary tried by each line search.
+
+    Returns
+    -------
+    tuple
+        ``(dp (P,), predicted value at p0 + dp)``.
     """
     p0 = np.asarray(p0, dtype=float)
     fr = np.asarray(fractions, dtype=float)[:, None]
@@ -149,6 +236,30 @@ def quasi_newton_step(f, grad_of, p0, f0: float, M, radius: float, *, iterations
     builds the objective's curvature from its gradients, so on a ridge (the
     3-link swimmer near its optimum) it follows the ridge where a gradient
     step stalls. Returns ``(dp, predicted value)``, ``dp = 0`` without a gain.
+
+    Parameters
+    ----------
+    f : callable
+        The batched model objective, parameters (B, P) -> predicted values (B,).
+    grad_of : callable
+        ``grad_of(p (P,)) -> (P,)``, the model objective's gradient.
+    p0 : array_like, shape (P,)
+        The current gait's parameters.
+    f0 : float
+        The model's value at ``p0``.
+    M : numpy.ndarray, shape (P, P)
+        The parameter metric: ``Z(dp) ~ dp^T M dp``.
+    radius : float
+        The trust radius, in units of Z.
+    iterations : int, default QN_ITERATIONS (15)
+        L-BFGS-B iterations.
+    penalty : float, default QN_PENALTY (1e3)
+        Weight of the exterior penalty, relative to ``|f0|``.
+
+    Returns
+    -------
+    tuple
+        ``(dp (P,), predicted value at p0 + dp)``.
     """
     from scipy.optimize import minimize
 
@@ -218,3 +329,120 @@ def plausible_gain(measured: float, measured_se: float, cycles: float, z: float,
     noise = abs(float(measured_se)) * np.sqrt(max(float(cycles), 1.0))
     scale = max(abs(float(measured)), np.sqrt(max(float(z), 1.0)) * noise)
     return float(factor * scale) if scale > 0 else float("inf")
+
+
+# --------------------------------------------------------------------------
+# the step rule's options
+# --------------------------------------------------------------------------
+
+#: Mahalanobis threshold of the step (thesis §2.6.2).
+DEFAULT_THRESHOLD = 9.5
+#: Relative tolerance of the bisection on Z(alpha) = threshold (thesis §2.6.2).
+DEFAULT_RTOL = 0.05
+#: Floor of the adaptive trust radius, as a fraction of the threshold (keeps a run from freezing).
+DEFAULT_MIN_RADIUS = 1e-3
+#: Ceiling of the adaptive trust radius, as a multiple of the threshold: steps whose gains the
+#: trials confirm may grow past the single trial's threshold up to this factor (1: the thesis's cap).
+DEFAULT_MAX_RADIUS = 16.0
+#: The adaptive radius of the first step, as a multiple of the threshold.
+DEFAULT_INITIAL_RADIUS = 4.0
+#: Weight of the previous step's unit vector in the heavy-ball direction (0: the thesis's gradient).
+DEFAULT_MOMENTUM = 0.5
+#: Step rule ("auto": "trust_region" until the models pool a few trials, "quasi_newton" from then on).
+DEFAULT_STEP_RULE = "auto"
+
+
+def _positive_number(name: str, value, *, strict: bool = True) -> float:
+    """``value`` as a float that is finite and positive (``strict``) or non-negative; else InputError naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"StepRule: {name} must be a number, got {value!r}")
+    value = float(value)
+    if not (math.isfinite(value) and (value > 0 if strict else value >= 0)):
+        raise InputError(f"StepRule: {name} must be {'positive' if strict else '>= 0'}, got {value!r}")
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class StepRule(Options):
+    """How :class:`~geogait.optimize.optimizer.GaitOptimizer` steps (thesis §2.6.2 and issue 12's additions).
+
+    Parameters
+    ----------
+    step_rule : str, default "auto"
+        One of :data:`STEP_RULES`: ``"gradient"`` (the thesis's step to the
+        boundary Z = threshold, eq. 2.22), ``"natural"``, ``"trust_region"``,
+        ``"quasi_newton"``, or ``"auto"`` (trust region until the models pool
+        several trials, then quasi-Newton).
+    threshold : float, default 9.5
+        The Mahalanobis threshold of a step (eq. 2.22, thesis §2.6.2).
+    rtol : float, default 0.05
+        Relative tolerance of the bisection on ``Z(alpha) = threshold``.
+    adaptive : bool, default True
+        An adaptive trust radius on the threshold (False: the thesis's fixed threshold).
+    noise_aware : bool, default True
+        Judge a step's realised gain against the trials' standard errors.
+    min_radius : float, default 1e-3
+        Floor of the adaptive radius, a fraction of the threshold in (0, 1].
+    max_radius : float, default 16
+        Ceiling of the adaptive radius, a multiple of the threshold (>= 1).
+    initial_radius : float or None, default None
+        The first step's radius; None: ``min(4, max_radius)``. Between
+        ``min_radius`` and ``max_radius``.
+    momentum : float, default 0.5
+        Heavy-ball weight of the previous step's direction (``"gradient"`` rule; 0: the thesis's).
+    reject : bool, default True
+        Undo a step whose trial measured worse than the best gait beyond its noise.
+    backtrack : bool, default False
+        Halve a ``"gradient"`` step (at most 6 times) until the model predicts an improvement.
+
+    Raises
+    ------
+    InputError
+        Naming the field whose value is out of range or of the wrong kind.
+
+    Examples
+    --------
+    >>> rule = StepRule(step_rule="gradient", adaptive=False, momentum=0.0)
+    >>> StepRule.from_dict(rule.to_dict()) == rule
+    True
+    >>> rule.initial_radius
+    4.0
+    """
+
+    step_rule: str = DEFAULT_STEP_RULE
+    threshold: float = DEFAULT_THRESHOLD
+    rtol: float = DEFAULT_RTOL
+    adaptive: bool = True
+    noise_aware: bool = True
+    min_radius: float = DEFAULT_MIN_RADIUS
+    max_radius: float = DEFAULT_MAX_RADIUS
+    initial_radius: float | None = None
+    momentum: float = DEFAULT_MOMENTUM
+    reject: bool = True
+    backtrack: bool = False
+
+    def __post_init__(self):
+        if self.step_rule not in STEP_RULES:
+            raise InputError(f"StepRule: step_rule must be one of {list(STEP_RULES)}, got {self.step_rule!r}")
+        for name in ("adaptive", "noise_aware", "reject", "backtrack"):
+            value = getattr(self, name)
+            if not isinstance(value, (bool, np.bool_)):
+                raise InputError(f"StepRule: {name} must be True or False, got {value!r}")
+            object.__setattr__(self, name, bool(value))
+        for name in ("threshold", "rtol"):
+            object.__setattr__(self, name, _positive_number(name, getattr(self, name)))
+        min_radius = _positive_number("min_radius", self.min_radius)
+        if min_radius > 1:
+            raise InputError(f"StepRule: min_radius must be in (0, 1], got {self.min_radius!r}")
+        max_radius = _positive_number("max_radius", self.max_radius)
+        if max_radius < 1:
+            raise InputError(f"StepRule: max_radius must be >= 1, got {self.max_radius!r}")
+        momentum = _positive_number("momentum", self.momentum, strict=False)
+        initial = min(DEFAULT_INITIAL_RADIUS, max_radius) if self.initial_radius is None else self.initial_radius
+        initial = _positive_number("initial_radius", initial)
+        if not (min_radius <= initial <= max_radius):
+            raise InputError(f"StepRule: initial_radius must be between min_radius and max_radius, "
+                             f"got {self.initial_radius!r}")
+        for name, value in (("min_radius", min_radius), ("max_radius", max_radius), ("momentum", momentum),
+                            ("initial_radius", initial)):
+            object.__setattr__(self, name, value)

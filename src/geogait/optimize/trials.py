@@ -29,15 +29,18 @@ thesis's rule: each step from the newest trial alone).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from geogait.errors import InputError
+from geogait.options import Options
 from geogait.phase.gait import mahalanobis_distance
 from geogait.models import ModelFitError
 from geogait.optimize.predict import model_phases
 
-__all__ = ["TrialData", "gait_distance", "pool_weights", "pooled_models", "POOL_MIN_WEIGHT"]
+__all__ = ["Pooling", "RunMemory", "DEFAULT_POOL", "DEFAULT_POOL_SCALE", "TrialData", "gait_distance", "pool_weights", "pooled_models", "POOL_MIN_WEIGHT"]
 
 #: Trials whose pooling weight falls below this are left out of a pooled fit (exp(-3): Z_j > 6 s).
 POOL_MIN_WEIGHT = float(np.exp(-3.0))
@@ -47,7 +50,28 @@ POOL_N_PHASES = 64
 
 @dataclass
 class TrialData:
-    """One trial of a run: what was commanded, what was recorded, and what was fitted and measured."""
+    """One trial of a run: what was commanded, what was recorded, and what was fitted and measured.
+
+    Attributes
+    ----------
+    params : numpy.ndarray, shape (P,)
+        The commanded parameters.
+    trajectory : Trajectory
+        The recorded trial.
+    fitted : FittedModels
+        The models fitted to this trial alone.
+    offset : float
+        Commanded minus estimated phase, rad: commanded phase = estimated phase + offset.
+    regularised : bool
+        Whether the fit needed the ridge fallback.
+    nets : numpy.ndarray, shape (c, *pose_shape)
+        Net motion of each of the trial's ``c`` cycles.
+    lengths : numpy.ndarray, shape (c,)
+        Metric length of each cycle.
+    pair : GaitPair, optional
+        Its commanded and executed gaits (:class:`~geogait.optimize.command_map.GaitPair`), when the
+        command map is learned; default None.
+    """
 
     params: np.ndarray  # (P,) commanded parameters
     trajectory: object  # the recorded Trajectory
@@ -64,23 +88,77 @@ class TrialData:
         return self.fitted.phase + self.offset
 
     def executed(self, psi) -> np.ndarray:
-        """The executed gait estimate of the actuated joints at commanded phases ``psi`` (N,) -> (N, n_u)."""
+        """The executed gait estimate of the actuated joints at commanded phases ``psi`` (N,) -> (N, n_u).
+
+        Parameters
+        ----------
+        psi : array_like, shape (N,)
+            Commanded phases, rad.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, n_u)
+            Joint angles, rad.
+        """
         return self.fitted.command_gait(np.asarray(psi, dtype=float) - self.offset)
 
     def precision(self, psi) -> np.ndarray:
-        """Inverse noise covariance of this trial's actuated gait at commanded phases ``psi`` -> (N, n_u, n_u)."""
+        """Inverse noise covariance of this trial's actuated gait at commanded phases ``psi`` -> (N, n_u, n_u).
+
+        Parameters
+        ----------
+        psi : array_like, shape (N,)
+            Commanded phases, rad.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, n_u, n_u)
+            Per rad^2.
+        """
         return np.linalg.inv(self.fitted.command_gait.covariance_at(np.asarray(psi, dtype=float) - self.offset))
 
 
 def gait_distance(trial: TrialData, base: TrialData, n_phases: int = POOL_N_PHASES) -> float:
-    """Mahalanobis distance (eq. 2.22) of ``trial``'s executed gait from ``base``'s, in ``base``'s covariance."""
+    """Mahalanobis distance (eq. 2.22) of ``trial``'s executed gait from ``base``'s, in ``base``'s covariance.
+
+    Parameters
+    ----------
+    trial : TrialData
+        The trial whose gait is measured.
+    base : TrialData
+        The trial whose gait and noise covariance are the reference.
+    n_phases : int, default POOL_N_PHASES (64)
+        Commanded phases ``2 pi j / n_phases`` the gaits are compared at.
+
+    Returns
+    -------
+    float
+        Z, dimensionless.
+    """
     psi = model_phases(n_phases)
     return float(mahalanobis_distance(trial.executed(psi) - base.executed(psi), base.precision(psi)))
 
 
 def pool_weights(trials, base: TrialData, *, pool: int, scale: float) -> list[tuple[TrialData, float]]:
     """The trials pooled with ``base`` and their weights: ``base`` (weight 1) first, then up to ``pool``
-    others with ``exp(-Z / (2 scale)) >= POOL_MIN_WEIGHT``, nearest first."""
+    others with ``exp(-Z / (2 scale)) >= POOL_MIN_WEIGHT``, nearest first.
+
+    Parameters
+    ----------
+    trials : sequence of TrialData
+        The run's trials (``base`` among them or not).
+    base : TrialData
+        The trial the models are centred on.
+    pool : int
+        At most this many other trials are kept (0: ``base`` alone).
+    scale : float
+        The pooling scale ``s``, in units of Z (the optimizer passes ``pool_scale * threshold``).
+
+    Returns
+    -------
+    list of tuple
+        ``(trial, weight)`` pairs.
+    """
     chosen = [(base, 1.0)]
     if pool <= 0:
         return chosen
@@ -107,6 +185,27 @@ def pooled_models(trials, base: TrialData, *, pool: int, scale: float, ridge_fal
     the best held-out Gamma on the pooled samples, by folds of whole cycles
     (:func:`geogait.models.selection.choose_model`), and ``choice`` its
     :meth:`~geogait.models.selection.ModelChoice.to_dict`.
+
+    Parameters
+    ----------
+    trials : sequence of TrialData
+        The run's trials (``base`` among them or not).
+    base : TrialData
+        The trial the models are centred on.
+    pool : int
+        At most this many other trials are kept (0: ``base`` alone).
+    scale : float
+        The pooling scale ``s``, in units of Z (the optimizer passes ``pool_scale * threshold``).
+    ridge_fallback : float
+        The relative ridge of a refit whose design is rank-deficient without one.
+    candidates : dict, optional
+        Unfitted connection models by name, to choose among by held-out Gamma; default None (the base's
+        connection model is refitted).
+
+    Returns
+    -------
+    tuple
+        ``(fitted, n_trials, regularised, choice)`` as above.
     """
     chosen = pool_weights(trials, base, pool=pool, scale=scale)
     if len(chosen) == 1 and candidates is None:
@@ -169,3 +268,124 @@ def pooled_models(trials, base: TrialData, *, pool: int, scale: float, ridge_fal
         met = fitted.metric
     return (dataclasses.replace(fitted, connection=conn, metric=met, extra=extra), len(chosen),
             base.regularised or refitted or extra_refitted, record)
+
+
+#: Earlier trials pooled into each step's models at most (0: the newest alone, the thesis's rule).
+DEFAULT_POOL = 10
+#: Pooling scale, in units of the threshold: trial j's samples weigh exp(-Z_j / (2 pool_scale threshold)).
+DEFAULT_POOL_SCALE = 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Pooling(Options):
+    """Which earlier trials enter each step's models (:func:`pooled_models`), as an option bag.
+
+    Parameters
+    ----------
+    pool : int, default 10
+        At most this many earlier trials are pooled (0: the newest trial alone, the thesis's rule).
+    pool_scale : float, default 1
+        The pooling scale in units of the step threshold: trial j's samples
+        weigh ``exp(-Z_j / (2 pool_scale threshold))`` (Z_j of eq. 2.22).
+
+    Raises
+    ------
+    InputError
+        Naming ``pool`` (not a whole number >= 0) or ``pool_scale`` (not positive and finite).
+
+    Examples
+    --------
+    >>> Pooling(pool=0).to_dict()
+    {'pool': 0, 'pool_scale': 1.0}
+    """
+
+    pool: int = DEFAULT_POOL
+    pool_scale: float = DEFAULT_POOL_SCALE
+
+    def __post_init__(self):
+        pool = self.pool
+        if isinstance(pool, bool) or not isinstance(pool, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(pool) or int(pool) != pool or pool < 0:
+            raise InputError(f"Pooling: pool must be a number of trials >= 0, got {pool!r}")
+        scale = self.pool_scale
+        if isinstance(scale, bool) or not isinstance(scale, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(scale) and scale > 0):
+            raise InputError(f"Pooling: pool_scale must be positive, got {scale!r}")
+        object.__setattr__(self, "pool", int(pool))
+        object.__setattr__(self, "pool_scale", float(scale))
+
+
+@dataclass
+class RunMemory:
+    """What a run remembers between iterations: every round of trials and the incumbent.
+
+    ``rounds[i]`` holds the K :class:`~geogait.optimize.trials.TrialData` of iteration
+    i, ``params[i]`` its (K, P) parameters, ``measured[i]`` and
+    ``measured_se[i]`` its measured library objective; ``incumbent`` is the
+    index of the round the next step starts from, ``last_step`` (K, P) the
+    step proposed last, ``last_record`` its record, ``command_map`` the
+    commanded -> executed map learned from every trial so far.
+
+    Attributes
+    ----------
+    rounds : list of list of TrialData, default []
+        The K trials of each iteration.
+    params : list of numpy.ndarray, default []
+        Each iteration's (K, P) parameters.
+    measured : list of float, default []
+        Each iteration's measured library objective.
+    measured_se : list of float, default []
+        Its standard error.
+    incumbent : int or None, default None
+        The round the next step starts from.
+    last_step : numpy.ndarray or None, default None
+        The (K, P) step proposed last.
+    last_record : IterationRecord or None, default None
+        The record of the last step.
+    command_map : CommandMap or None, default None
+        The commanded -> executed map learned from every trial (``command_map=True``).
+    accepted : list of int, default []
+        The rounds that became the incumbent.
+    precision : dict, default {}
+        Cache: ``(round, gait) -> C^-1`` on the phase grid.
+    shapes : dict, default {}
+        Cache: ``(round, gait) ->`` commanded shapes on that grid.
+    same : dict, default {}
+        Cache: ``(round, round) ->`` whether they commanded the same gait.
+    """
+
+    rounds: list = dataclasses.field(default_factory=list)
+    params: list = dataclasses.field(default_factory=list)
+    measured: list = dataclasses.field(default_factory=list)
+    measured_se: list = dataclasses.field(default_factory=list)
+    incumbent: int | None = None
+    last_step: np.ndarray | None = None
+    last_record: object = None  # the IterationRecord of the last step
+    command_map: object = None  # the CommandMap learned from every trial (command_map=True)
+    accepted: list = dataclasses.field(default_factory=list)  # rounds that became the incumbent
+    precision: dict = dataclasses.field(default_factory=dict)  # (round, gait) -> C^-1 on the phase grid, cached
+    shapes: dict = dataclasses.field(default_factory=dict)  # (round, gait) -> commanded shapes on that grid
+    same: dict = dataclasses.field(default_factory=dict)  # (round, round) -> same commanded gait?
+
+    def add(self, params, trials, measured: float, measured_se: float) -> int:
+        """Append a round of trials (K TrialData) at ``params`` (K, P) with its measured objective; its index.
+
+        Parameters
+        ----------
+        params : array_like (K, P)
+        trials : list of TrialData
+        measured, measured_se : float
+            The round's measured library objective and its standard error.
+
+        Returns
+        -------
+        int
+            The round's index (0-based).
+        """
+        self.rounds.append(list(trials))
+        self.params.append(np.array(params, dtype=float))
+        self.measured.append(float(measured))
+        self.measured_se.append(float(measured_se))
+        return len(self.rounds) - 1
+
+

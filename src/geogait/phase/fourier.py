@@ -31,9 +31,29 @@ class FourierError(GeogaitError, ValueError):
 
 
 def fourier_basis(phi, order: int) -> np.ndarray:
-    """Design matrix ``[1, cos phi, sin phi, ..., cos K phi, sin K phi]``.
+    """Design matrix ``[1, cos phi, sin phi, ..., cos K phi, sin K phi]`` (the basis of thesis eq. 2.3).
 
-    ``phi`` of shape ``(...)`` gives an array of shape ``(..., 2K+1)``.
+    Parameters
+    ----------
+    phi : array_like (...)
+        Phases in radians.
+    order : int
+        The highest harmonic ``K`` (0 = the constant alone).
+
+    Returns
+    -------
+    ndarray (..., 2K+1)
+        The columns in the order of :attr:`FourierSeries.coef`.
+
+    Raises
+    ------
+    FourierError
+        When ``order`` is not a non-negative integer.
+
+    Examples
+    --------
+    >>> fourier_basis([0.0], 1).tolist()
+    [[1.0, 1.0, 0.0]]
     """
     order = _check_order(order)
     phi = np.asarray(phi, dtype=float)
@@ -82,7 +102,24 @@ class FourierSeries:
     # -- construction -------------------------------------------------------
     @classmethod
     def from_cos_sin(cls, mean, cos, sin) -> "FourierSeries":
-        """Build from ``mean`` (n,), ``cos`` (K, n) and ``sin`` (K, n)."""
+        """Build from the mean and the cosine and sine coefficients.
+
+        Parameters
+        ----------
+        mean : array_like (n,) or float
+            ``c_0``.
+        cos, sin : array_like (K, n)
+            ``a_k`` and ``b_k``, k = 1..K.
+
+        Returns
+        -------
+        FourierSeries
+
+        Raises
+        ------
+        FourierError
+            When ``cos`` and ``sin`` differ in shape.
+        """
         mean = np.atleast_1d(np.asarray(mean, dtype=float))
         cos = np.asarray(cos, dtype=float).reshape(-1, mean.size)
         sin = np.asarray(sin, dtype=float).reshape(-1, mean.size)
@@ -101,9 +138,35 @@ class FourierSeries:
     def fit(cls, phi, y, order: int, *, weights=None, ridge: float = 0.0):
         """Least-squares fit to samples ``y`` (N, n) at irregular phases ``phi`` (N,).
 
-        ``weights`` (N,) weights the squared residuals; ``ridge`` adds
-        ``ridge * |coef|^2`` (not on the mean) to regularise high orders.
-        Raises ``ValueError`` when there are fewer samples than coefficients.
+        Parameters
+        ----------
+        phi : array_like (N,)
+            Phases in radians.
+        y : array_like (N, n) or (N,)
+            Values at those phases.
+        order : int
+            The highest harmonic ``K``.
+        weights : array_like (N,), optional
+            Non-negative weights of the squared residuals.
+        ridge : float, default 0
+            Adds ``ridge * |coef|^2`` (not on the mean) to regularise high orders.
+
+        Returns
+        -------
+        FourierSeries
+
+        Raises
+        ------
+        FourierError
+            (a ``ValueError``) when there are fewer samples than coefficients,
+            when data or weights are not finite, or shapes disagree.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> phi = np.linspace(0, 2 * np.pi, 50, endpoint=False)
+        >>> FourierSeries.fit(phi, 1 + np.cos(phi), 2).coef[:2, 0].round(6).tolist()
+        [1.0, 1.0]
         """
         order = _check_order(order)
         phi = np.asarray(phi, dtype=float).reshape(-1)
@@ -148,7 +211,20 @@ class FourierSeries:
     def from_state(cls, state) -> "FourierSeries":
         """Rebuild a series from :meth:`to_state`; a malformed state raises ``FileFormatError``.
 
-        ``coef`` must be a finite float array of shape ``(2K+1, n)``.
+        Parameters
+        ----------
+        state : dict
+            ``{"kind": "FourierSeries", "coef": ...}``; ``coef`` must be a finite float
+            array of shape ``(2K+1, n)``.
+
+        Returns
+        -------
+        FourierSeries
+
+        Raises
+        ------
+        FileFormatError
+            When the state is malformed.
         """
         what = "FourierSeries.from_state"
         coef = state_array(check_kind(state, "FourierSeries"), "coef", what=what, kind="f", ndim=2)
@@ -159,31 +235,61 @@ class FourierSeries:
     # -- properties ---------------------------------------------------------
     @property
     def order(self) -> int:
+        """The highest harmonic ``K``."""
         return (self.coef.shape[0] - 1) // 2
 
     @property
     def dim(self) -> int:
+        """The number ``n`` of components."""
         return self.coef.shape[1]
 
     @property
     def mean(self) -> np.ndarray:
+        """``c_0`` (n,)."""
         return self.coef[0]
 
     @property
     def cos(self) -> np.ndarray:
+        """``a_k`` (K, n)."""
         return self.coef[1::2]
 
     @property
     def sin(self) -> np.ndarray:
+        """``b_k`` (K, n)."""
         return self.coef[2::2]
 
     # -- evaluation ---------------------------------------------------------
     def __call__(self, phi) -> np.ndarray:
-        """Values at phases ``phi`` (...) as an array of shape (..., n)."""
+        """Values at phases ``phi``.
+
+        Parameters
+        ----------
+        phi : array_like (...)
+            Phases in radians.
+
+        Returns
+        -------
+        ndarray (..., n)
+        """
         return fourier_basis(phi, self.order) @ self.coef
 
     def derivative(self, n: int = 1) -> "FourierSeries":
-        """The ``n``-th derivative with respect to phase, as a series."""
+        """The ``n``-th derivative with respect to phase, as a series.
+
+        Parameters
+        ----------
+        n : int, default 1
+            The order of the derivative (0 = the series itself).
+
+        Returns
+        -------
+        FourierSeries
+
+        Raises
+        ------
+        FourierError
+            When ``n`` is not a non-negative integer.
+        """
         n = _check_order(n)
         k = np.arange(1, self.order + 1)[:, None]
         a, b = self.cos, self.sin
@@ -204,7 +310,17 @@ class FourierSeries:
         )
 
     def with_order(self, order: int) -> "FourierSeries":
-        """Truncate or zero-pad to ``order``."""
+        """Truncate or zero-pad to ``order``.
+
+        Parameters
+        ----------
+        order : int
+            The new highest harmonic.
+
+        Returns
+        -------
+        FourierSeries
+        """
         order = _check_order(order)
         coef = np.zeros((2 * order + 1, self.dim))
         m = min(order, self.order)
@@ -212,7 +328,17 @@ class FourierSeries:
         return FourierSeries(coef)
 
     def shifted(self, offset: float) -> "FourierSeries":
-        """The series ``phi -> f(phi + offset)``."""
+        """The series ``phi -> f(phi + offset)``.
+
+        Parameters
+        ----------
+        offset : float
+            Radians.
+
+        Returns
+        -------
+        FourierSeries
+        """
         k = np.arange(1, self.order + 1)[:, None]
         c, s = np.cos(k * offset), np.sin(k * offset)
         a, b = self.cos, self.sin

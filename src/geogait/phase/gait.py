@@ -103,19 +103,18 @@ phase.
 from __future__ import annotations
 
 import dataclasses
-import numbers
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
-from scipy.optimize import minimize_scalar
-from scipy.signal import fftconvolve
 
-from geogait.errors import GeogaitError
 from geogait.data.fileio import FileFormatError, check_kind, state_array, state_value
+from geogait.phase.alignment import DEFAULT_GRID, phase_offset
 from geogait.phase.fourier import FourierSeries, fourier_basis
-from geogait.data.trajectory import differentiate
+from geogait.phase.known_gait import KnownGait
+from geogait.phase.gait_fit import _fit_covariance, _hac_variance, _integrate_velocity, _matched_filter
+from geogait.phase.gait_inputs import (GAIT_MIN_CYCLES, GaitError, GaitTypeError, _as_phase, _as_samples, _check_int,
+                                       extraction_inputs)
 
 __all__ = [
     "GaitEstimate",
@@ -131,18 +130,6 @@ __all__ = [
 ]
 
 
-class GaitError(GeogaitError, ValueError):
-    """Bad input to gait extraction, alignment or the Mahalanobis distance (a ``ValueError``)."""
-
-
-class GaitTypeError(GeogaitError, TypeError):
-    """An argument of the wrong type (e.g. a non-callable reference gait) (a ``TypeError``)."""
-
-
-#: Fewest cycles (``(phase[-1] - phase[0]) / 2 pi``) :func:`extract_gait` accepts: the gait
-#: extraction rule (three cycles give the two Fourier fits and the phase bins of C(phi) samples
-#: from more than one pass), not the Phaser's :data:`geogait.phase.phaser.PHASER_MIN_CYCLES`.
-GAIT_MIN_CYCLES = 3.0
 #: Default Fourier order of the gait fits: enough for the 5th harmonic of the
 #: 3-link x-extremal gait with margin; raise it for gaits with sharp corners.
 DEFAULT_ORDER = 8
@@ -163,8 +150,6 @@ GAIT_COVARIANCE_RTOL = 0.05
 DEFAULT_BANDWIDTH = 4.0
 #: Default number of phases of the quadrature of eq. 2.22 and of alignment.
 DEFAULT_N_PHASES = 256
-#: Default number of candidate offsets of the coarse alignment search.
-DEFAULT_GRID = 128
 
 
 def phase_grid(n_phases: int) -> np.ndarray:
@@ -172,6 +157,21 @@ def phase_grid(n_phases: int) -> np.ndarray:
 
     The grid on which :meth:`GaitEstimate.mahalanobis` expects arrays of gait
     samples.
+
+    Parameters
+    ----------
+    n_phases : int
+        Number of phases, at least 1.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_phases,)
+        The phases, radians in ``[0, 2 pi)``.
+
+    Raises
+    ------
+    GaitError
+        If ``n_phases`` is not an integer of at least 1.
     """
     n_phases = _check_int("n_phases", n_phases, "phase_grid", minimum=1)
     return 2 * np.pi * np.arange(n_phases) / n_phases
@@ -219,7 +219,7 @@ def mahalanobis_distance(delta, precision) -> np.ndarray | float:
 # the estimate
 # --------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class GaitEstimate:
     """The gait as executed, as functions of phase ``phi`` (radians, period 2 pi).
 
@@ -293,6 +293,24 @@ class GaitEstimate:
         object.__setattr__(self, "order", int(self.order))
         object.__setattr__(self, "n_cycles", float(self.n_cycles))
 
+    def summary(self) -> str:
+        """A few lines: joints, period, cycles, order, the gait's range per joint and the noise level.
+
+        Returns
+        -------
+        str
+        """
+        phi = phase_grid(64)
+        theta = self.theta(phi)
+        amp = 0.5 * (theta.max(axis=0) - theta.min(axis=0))
+        noise = np.sqrt(np.maximum(np.mean(np.diagonal(self.covariance_at(phi), axis1=-2, axis2=-1), axis=0), 0))
+        return (f"GaitEstimate: {self.shape_dim} joints, period {self.period:.4g} s, {self.n_cycles:.3g} cycles, "
+                f"order {self.order}\n  half-range (rad) {np.array2string(amp, precision=3)}\n"
+                f"  rms noise (rad)  {np.array2string(noise, precision=3)}")
+
+    def __repr__(self) -> str:
+        return f"<{self.summary()}>"
+
     # -- derived series -----------------------------------------------------
     @property
     def shape_dim(self) -> int:
@@ -318,6 +336,22 @@ class GaitEstimate:
         The covariance is the marginal one (the sub-block of ``C(phi)``): what
         the noise of those joints alone explores, e.g. the actuated joints of
         a plant with passive ones, whose gait is the one commanded.
+
+        Parameters
+        ----------
+        joints : array_like of int or bool
+            Distinct indices into the shape ``(n,)``, in the order wanted, or a boolean mask of ``n`` entries.
+
+        Returns
+        -------
+        GaitEstimate
+            The estimate of those shape variables; ``period``, ``order``, ``covariance_floor`` and
+            ``n_cycles`` unchanged.
+
+        Raises
+        ------
+        GaitError
+            If ``joints`` is empty, a mask of the wrong length, or holds repeated or out-of-range indices.
         """
         n = self.shape_dim
         idx = np.asarray(joints)
@@ -341,11 +375,40 @@ class GaitEstimate:
 
     # -- evaluation ---------------------------------------------------------
     def __call__(self, phi) -> np.ndarray:
-        """``theta(phi)``: shapes (..., n) at phases (...)."""
+        """``theta(phi)``: shapes (..., n) at phases (...).
+
+        Parameters
+        ----------
+        phi : array_like
+            Phases, radians (any shape ``...``).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., n)
+            The shapes of the gait at ``phi``.
+        """
         return self.theta(phi)
 
     def offsets(self, phase, r) -> np.ndarray:
-        """Offsets ``delta = r - theta(phase)`` (T, n) of shapes ``r`` (T, n) at ``phase`` (T,)."""
+        """Offsets ``delta = r - theta(phase)`` (T, n) of shapes ``r`` (T, n) at ``phase`` (T,).
+
+        Parameters
+        ----------
+        phase : array_like, shape (T,)
+            Phases of the samples, radians.
+        r : array_like, shape (T, n)
+            Shapes at those phases, one row per phase.
+
+        Returns
+        -------
+        numpy.ndarray, shape (T, n)
+            ``r - theta(phase)``, in the shapes' units.
+
+        Raises
+        ------
+        GaitError
+            If ``phase`` is not a finite 1-D array or ``r`` has not shape (T, n).
+        """
         where = "GaitEstimate.offsets"
         phase = _as_phase(phase, where)
         r = _as_samples("r", r, phase.size, where, self.shape_dim)
@@ -358,6 +421,16 @@ class GaitEstimate:
         eigenvalues are then clipped from below at :attr:`covariance_floor`
         (the Fourier interpolation of positive semi-definite bin covariances
         need not be positive definite between or even at the bins).
+
+        Parameters
+        ----------
+        phi : array_like
+            Phases, radians (any shape ``...``).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., n, n)
+            ``C(phi)``, in the shapes' units squared (rad^2 for joint angles).
         """
         w, v = self._covariance_eig(phi)
         c = (v * w[..., None, :]) @ np.swapaxes(v, -1, -2)
@@ -380,6 +453,21 @@ class GaitEstimate:
         (``V diag(1/w) V^T``), so it is exactly symmetric and as accurate as
         the eigenvalues. Raises :class:`GaitError` when the covariance is
         singular (noise-free data with ``covariance_floor = 0``).
+
+        Parameters
+        ----------
+        phi : array_like
+            Phases, radians (any shape ``...``).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., n, n)
+            ``C(phi)^-1``, in the inverse of the shapes' units squared.
+
+        Raises
+        ------
+        GaitError
+            If the clipped covariance has an eigenvalue of 0 or less at one of the phases.
         """
         w, v = self._covariance_eig(phi)
         if np.any(w <= 0):
@@ -454,6 +542,21 @@ class GaitEstimate:
         positive period, non-negative floor), and the noise covariance as data
         (:meth:`_check_covariance_data`: its cycle average positive
         semi-definite); ``n_cycles`` may be NaN (unknown).
+
+        Parameters
+        ----------
+        state : dict
+            A state dict as :meth:`to_state` writes it (``kind`` ``"GaitEstimate"``).
+
+        Returns
+        -------
+        GaitEstimate
+            The rebuilt estimate.
+
+        Raises
+        ------
+        FileFormatError
+            If the state is malformed or inconsistent.
         """
         what = "GaitEstimate.from_state"
         check_kind(state, "GaitEstimate")
@@ -505,6 +608,16 @@ class GaitEstimate:
         :attr:`filter_weight` is kept as it was: it describes the filter in
         the phase the estimate was built in (a shift mixes each harmonic's
         cos and sin coefficients).
+
+        Parameters
+        ----------
+        offset : float
+            The phase offset, radians.
+
+        Returns
+        -------
+        GaitEstimate
+            The estimate as a function of ``psi``.
         """
         offset = float(offset)
         return GaitEstimate(
@@ -528,6 +641,30 @@ class GaitEstimate:
         :func:`phase_offset` (default 128); ``n_phases`` the number of phases
         on which ``theta`` and ``reference`` are compared (default 256, at
         least 8).
+
+        Parameters
+        ----------
+        reference : callable
+            A gait, phases (T,) in radians to shapes (T, n) (a FourierSeries, a GaitEstimate, ...).
+        n_phases : int, default ``DEFAULT_N_PHASES`` (256)
+            Phases on which ``theta`` and ``reference`` are compared, at least 8.
+        grid : int, default ``DEFAULT_GRID`` (128)
+            Candidate offsets of :func:`phase_offset`'s coarse search.
+
+        Returns
+        -------
+        aligned : GaitEstimate
+            ``self.shifted(-c)``.
+        c : float
+            The offset, radians.
+
+        Raises
+        ------
+        GaitError
+            If ``n_phases`` is not an integer of at least 8.
+        ValueError
+            If ``grid`` is less than 8 or ``reference`` does not map phases to shapes (T, n)
+            (:func:`phase_offset`).
         """
         phi = phase_grid(_check_int("n_phases", n_phases, "GaitEstimate.aligned_to", minimum=8))
         c = phase_offset(reference, phi, self.theta(phi), grid=grid)
@@ -537,39 +674,6 @@ class GaitEstimate:
 # --------------------------------------------------------------------------
 # extraction
 # --------------------------------------------------------------------------
-
-class KnownGait:
-    """A gait known exactly (e.g. a commanded reference), with an isotropic offset covariance.
-
-    Has what the phase-local models read from a :class:`GaitEstimate`:
-    ``theta(phi)``, ``theta_dot(phi)``, ``covariance_at(phi)`` (``variance``
-    times the identity) and ``period``. It isolates a later stage (the
-    regression, the step search) from phase and gait estimation errors, in
-    tests, benchmarks and comparisons with a simulator's own driver.
-    """
-
-    def __init__(self, series: FourierSeries, variance: float, period: float = 2 * np.pi):
-        if not isinstance(series, FourierSeries):
-            raise GaitTypeError(f"KnownGait: series must be a FourierSeries, got {type(series).__name__}")
-        if not (np.isfinite(variance) and variance >= 0 and np.isfinite(period) and period > 0):
-            raise GaitError(f"KnownGait: variance must be >= 0 and period positive, got {variance!r}, {period!r}")
-        self.theta, self.variance, self.period = series, float(variance), float(period)
-        self._theta_dot = series.derivative() * (2 * np.pi / self.period)
-
-    @property
-    def shape_dim(self) -> int:
-        return self.theta.dim
-
-    def theta_dot(self, phi) -> np.ndarray:
-        """``d theta / dt`` at phases (...): (..., n)."""
-        return self._theta_dot(phi)
-
-    def covariance_at(self, phi) -> np.ndarray:
-        """``variance * I`` at phases (...): (..., n, n)."""
-        phi = np.asarray(phi, dtype=float)
-        n = self.shape_dim
-        return np.broadcast_to(self.variance * np.eye(n), phi.shape + (n, n))
-
 
 def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
                  n_bins: int = DEFAULT_N_BINS, cov_order: int = DEFAULT_COV_ORDER,
@@ -620,7 +724,7 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
         is omitted (default ``"central"``).
     cycles : float, optional
         How many cycles the samples cover, when the phase jumps over samples
-        that are not given (bouts joined by :func:`geogait.models.fitting.join_phases`,
+        that are not given (bouts joined by :func:`geogait.phase.choice.join_phases`,
         held-out folds); default ``(phase[-1] - phase[0]) / 2 pi``. It sets
         the cycle count of the checks, the samples per cycle and the HAC
         window; give ``period`` with it.
@@ -636,76 +740,11 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
         phase that does not advance, an order or bin count the data cannot
         support, or missing ``t``.
     """
-    where = "extract_gait"
-    order = _check_int("order", order, where, minimum=1)
-    n_bins = _check_int("n_bins", n_bins, where, minimum=1)
-    cov_order = _check_int("cov_order", cov_order, where, minimum=0)
-    if 2 * cov_order + 1 > n_bins:
-        raise GaitError(f"{where}: cov_order={cov_order} needs at least {2 * cov_order + 1} "
-                         f"phase bins, got n_bins={n_bins}; raise n_bins or lower cov_order")
-    bandwidth = _check_nonneg("bandwidth", bandwidth, where)
-    floor = _check_nonneg("floor", floor, where)
-
-    phase = _as_phase(phase, where)
-    T = phase.size
-    r = _as_samples("r", r, T, where)
-    n = r.shape[1]
-    if t is not None:
-        t = np.asarray(t, dtype=float)
-        if t.shape != (T,):
-            raise GaitError(f"{where}: t must have shape ({T},) like phase, got {t.shape}")
-        if not np.all(np.isfinite(t)):
-            raise GaitError(f"{where}: t contains NaN or inf")
-        if not np.all(np.diff(t) > 0):
-            k = int(np.flatnonzero(~(np.diff(t) > 0))[0]) + 1
-            raise GaitError(f"{where}: t is not strictly increasing at sample {k}; "
-                             f"sort the samples by time")
-    if rdot is None:
-        if t is None:
-            raise GaitError(f"{where}: give rdot (shape velocities) or t (sample times, "
-                             f"to differentiate r)")
-        rdot = differentiate(t, r, differentiation)
-    else:
-        rdot = _as_samples("rdot", rdot, T, where, n)
-
-    advance = float(phase[-1] - phase[0])
-    if not advance > 0:
-        raise GaitError(f"{where}: the phase must advance over the record, but "
-                         f"phase[-1] - phase[0] = {advance!r} rad; pass an increasing "
-                         f"(unwrapped) phase, e.g. -phase if it runs backwards")
-    n_cycles = advance / (2 * np.pi)
-    if cycles is not None:
-        if isinstance(cycles, bool) or not (isinstance(cycles, numbers.Real) and np.isfinite(cycles) and cycles > 0):
-            raise GaitError(f"{where}: cycles must be a positive number, got {cycles!r}")
-        if period is None:
-            raise GaitError(f"{where}: give period with cycles (the samples do not span the record)")
-        n_cycles = float(cycles)
-    if n_cycles < GAIT_MIN_CYCLES:
-        raise GaitError(f"{where}: the record holds only {n_cycles:.3g} cycles "
-                         f"(phase advances {advance:.3g} rad); at least {GAIT_MIN_CYCLES:g} "
-                         f"cycles are needed; record more cycles")
-    samples_per_cycle = T / n_cycles
-    if 2 * order + 1 > samples_per_cycle:
-        raise GaitError(f"{where}: order={order} is too high for the data: harmonic "
-                         f"{order} needs at least {2 * order + 1} samples per cycle, got "
-                         f"{samples_per_cycle:.3g}; lower order to at most "
-                         f"{max(int((samples_per_cycle - 1) // 2), 0)}")
-    wrapped = np.mod(phase, 2 * np.pi)
-    gap = _largest_gap(wrapped)
-    if gap > np.pi / order:
-        raise GaitError(f"{where}: order={order} is too high for the data: the phases "
-                         f"leave a gap of {gap:.3g} rad in the cycle, longer than half a "
-                         f"period of harmonic {order} ({np.pi / order:.3g} rad); lower the order")
-
-    if period is None:
-        if t is None:
-            raise GaitError(f"{where}: t (sample times) is needed to estimate the period; "
-                             f"pass t or period")
-        period = 2 * np.pi * float(t[-1] - t[0]) / advance
-    else:
-        period = float(period)
-        if not (np.isfinite(period) and period > 0):
-            raise GaitError(f"{where}: period must be positive and finite, got {period!r}")
+    x = extraction_inputs(phase, r, rdot, t, order=order, n_bins=n_bins, cov_order=cov_order, period=period,
+                          bandwidth=bandwidth, floor=floor, differentiation=differentiation, cycles=cycles)
+    phase, r, rdot, order, n_cycles, period, wrapped = x.phase, x.r, x.rdot, x.order, x.n_cycles, x.period, x.wrapped
+    n_bins, cov_order, bandwidth, floor = x.n_bins, x.cov_order, x.bandwidth, x.floor
+    where, T, samples_per_cycle = "extract_gait", phase.size, x.samples_per_cycle
 
     # --- the two fits (ordinary least squares on one design matrix, as
     # FourierSeries.fit; normal equations, which are well conditioned for a
@@ -722,19 +761,7 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
     v0 = _hac_variance(G, r - X @ theta0.coef, window)  # (p, n)
     v_omega = _hac_variance(G, rdot - X @ omega.coef, window)
 
-    # --- integral of omega and the matched filter
-    theta1 = _integrate_velocity(omega, period, theta0.mean)
-    k = np.arange(1, order + 1)[:, None]
-    scale2 = (period / (2 * np.pi * k)) ** 2
-    v1 = np.zeros_like(v0)
-    v1[1::2] = scale2 * v_omega[2::2]  # a_k[theta1] from b_k[omega]
-    v1[2::2] = scale2 * v_omega[1::2]  # b_k[theta1] from a_k[omega]
-    total = v0 + v1
-    w = np.ones_like(v0)
-    ok = total > 0
-    w[ok] = v1[ok] / total[ok]
-    w[0] = 1.0
-    theta = FourierSeries(w * theta0.coef + (1 - w) * theta1.coef)
+    theta, w = _matched_filter(theta0, omega, v0, v_omega, period, order)
 
     # --- noise covariance C(phi)
     delta = r - X @ theta.coef
@@ -742,170 +769,3 @@ def extract_gait(phase, r, rdot=None, t=None, *, order: int = DEFAULT_ORDER,
     return GaitEstimate(theta=theta, period=period, covariance=covariance, theta0=theta0,
                         omega=omega, order=order, filter_weight=w,
                         covariance_floor=cov_floor, n_cycles=n_cycles)
-
-
-def _integrate_velocity(omega: FourierSeries, period: float, mean) -> FourierSeries:
-    """``(period / 2 pi) * integral omega d phi`` with the given mean."""
-    integral = omega.integral() * (period / (2 * np.pi))
-    coef = np.array(integral.coef)
-    coef[0] = mean
-    return FourierSeries(coef)
-
-
-def _hac_variance(G: np.ndarray, e: np.ndarray, window: int) -> np.ndarray:
-    """Tapered HAC variance of the coefficient errors ``G @ e``; shape (p, n).
-
-    For each component ``i`` the score series ``s_n = G[:, n] e[n, i]``
-    (T, p) is convolved with the Hann taper ``h_j = sin^2(pi (j+1) / (L+1))``,
-    ``j = 0 .. L-1`` (full convolution); the variance is
-    ``sum_m (h * s)_m^2 / sum_j h_j^2``, i.e. the sum of the score's
-    autocovariances weighted by the taper's normalised autocorrelation (a
-    positive lag window whose spectral side lobes decay fast, so the large
-    low-frequency power of slowly varying shape noise does not leak into the
-    variance of the harmonics). ``L = 1`` gives White's ``sum_n s_n^2``.
-    """
-    L = int(window)
-    h = np.sin(np.pi * (np.arange(L) + 1) / (L + 1)) ** 2
-    out = np.empty((G.shape[0], e.shape[1]))
-    for i in range(e.shape[1]):
-        scores = G.T * e[:, i:i + 1]  # (T, p)
-        tapered = fftconvolve(scores, h[:, None], axes=0) if L > 1 else scores
-        out[:, i] = np.sum(tapered**2, axis=0) / np.sum(h**2)
-    return out
-
-
-def _fit_covariance(wrapped, delta, n_bins, cov_order, floor, where):
-    n = delta.shape[1]
-    width = 2 * np.pi / n_bins
-    idx = np.minimum((wrapped / width).astype(int), n_bins - 1)
-    counts = np.bincount(idx, minlength=n_bins)
-    if np.any(counts == 0):
-        empty = np.flatnonzero(counts == 0)
-        raise GaitError(f"{where}: {empty.size} of the n_bins={n_bins} phase bins receive no "
-                         f"samples (first: bin {int(empty[0])}); lower n_bins or give more data")
-    iu = np.triu_indices(n)
-    outer = delta[:, iu[0]] * delta[:, iu[1]]  # (T, m) unique entries of delta delta^T
-    sums = np.zeros((n_bins, outer.shape[1]))
-    np.add.at(sums, idx, outer)
-    entries = sums / counts[:, None]
-    centres = (np.arange(n_bins) + 0.5) * width
-    covariance = FourierSeries.fit(centres, entries, cov_order, weights=counts)
-    diag = np.flatnonzero(iu[0] == iu[1])
-    mean_trace = float(np.sum(entries[:, diag] * counts[:, None]) / counts.sum())
-    return covariance, floor * mean_trace / n
-
-
-# --------------------------------------------------------------------------
-# alignment
-# --------------------------------------------------------------------------
-
-def phase_offset(reference: Callable, phase, r, *, grid: int = DEFAULT_GRID) -> float:
-    """The constant phase offset ``c`` such that ``reference(phase + c)`` best matches ``r``.
-
-    Minimises the mean squared mismatch ``J(c) = mean_n |r_n - reference(phase_n + c)|^2``:
-    a coarse search over ``grid`` evenly spaced ``c`` in ``[0, 2 pi)``, then
-    :func:`scipy.optimize.minimize_scalar` (bounded) within one grid step
-    either side of the best candidate (the window may cross 0, as ``J`` is
-    2 pi-periodic).
-
-    Parameters
-    ----------
-    reference : callable
-        A gait: maps phases (T,) to shapes (T, n) (a FourierSeries, a
-        GaitEstimate, ...).
-    phase : array_like (T,)
-        Phases of the samples (radians; any offset, wrapped or unwrapped).
-    r : array_like (T, n)
-        Shapes at those phases (data, or another gait sampled on a grid).
-    grid : int
-        Number of candidate offsets of the coarse search (default 128, at
-        least 8). It must resolve the gait's highest important harmonic.
-
-    Returns
-    -------
-    float
-        ``c`` wrapped to ``[-pi, pi)``. A phase estimate ``phase`` is turned
-        into the reference's phase by ``phase + c``.
-    """
-    where = "phase_offset"
-    if not callable(reference):
-        raise GaitTypeError(f"{where}: reference must be a callable of phase, got "
-                        f"{type(reference).__name__}")
-    grid = _check_int("grid", grid, where, minimum=8)
-    phase = _as_phase(phase, where)
-    r = _as_samples("r", r, phase.size, where)
-    probe = np.asarray(reference(phase[:2]), dtype=float)
-    if probe.shape != (min(2, phase.size), r.shape[1]):
-        raise GaitError(f"{where}: reference(phi) must map phases (T,) to shapes (T, "
-                         f"{r.shape[1]}) like r; for 2 phases it gave shape {probe.shape}")
-
-    def cost(c):
-        return float(np.mean((np.asarray(reference(phase + c), dtype=float) - r) ** 2))
-
-    candidates = 2 * np.pi * np.arange(grid) / grid
-    costs = np.array([cost(c) for c in candidates])
-    if not np.all(np.isfinite(costs)):
-        raise GaitError(f"{where}: the reference gait gives NaN or inf values")
-    best = candidates[int(np.argmin(costs))]
-    step = 2 * np.pi / grid
-    res = minimize_scalar(cost, bounds=(best - step, best + step), method="bounded",
-                          options={"xatol": 1e-9})
-    c = float(res.x) if res.fun <= costs.min() else float(best)
-    return float(np.mod(c + np.pi, 2 * np.pi) - np.pi)
-
-
-# --------------------------------------------------------------------------
-# validation helpers
-# --------------------------------------------------------------------------
-
-def _check_int(name, value, where, *, minimum):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise GaitError(f"{where}: {name} must be an integer, got {value!r}")
-    if value < minimum:
-        raise GaitError(f"{where}: {name} must be >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def _check_nonneg(name, value, where):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise GaitError(f"{where}: {name} must be a number, got {value!r}") from None
-    if not (np.isfinite(v) and v >= 0):
-        raise GaitError(f"{where}: {name} must be finite and >= 0, got {value!r}")
-    return v
-
-
-def _as_phase(phase, where):
-    phase = np.asarray(phase, dtype=float)
-    if phase.ndim != 1 or phase.size == 0:
-        raise GaitError(f"{where}: phase must be a non-empty 1-D array (T,), "
-                         f"got shape {phase.shape}")
-    bad = np.flatnonzero(~np.isfinite(phase))
-    if bad.size:
-        raise GaitError(f"{where}: phase has NaN or inf at sample {int(bad[0])}; remove "
-                         f"or interpolate missing samples")
-    return phase
-
-
-def _as_samples(name, value, T, where, n=None):
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 1 and n in (None, 1):
-        arr = arr[:, None]
-    if arr.ndim != 2 or arr.shape[0] != T or (n is not None and arr.shape[1] != n):
-        want = f"({T}, {n if n is not None else 'n'})"
-        raise GaitError(f"{where}: {name} must have shape {want}, one row per phase "
-                         f"sample, got shape {arr.shape}")
-    bad = np.argwhere(~np.isfinite(arr))
-    if bad.size:
-        i, j = (int(x) for x in bad[0])
-        raise GaitError(f"{where}: {name} has NaN or inf at sample {i}, column {j}; "
-                         f"remove or interpolate missing samples")
-    return arr
-
-
-def _largest_gap(wrapped: np.ndarray) -> float:
-    """Largest empty arc of the circle between the wrapped phases."""
-    s = np.sort(wrapped)
-    gaps = np.diff(np.concatenate([s, [s[0] + 2 * np.pi]]))
-    return float(gaps.max())

@@ -78,6 +78,27 @@ def periodic_linear_response(alpha, gamma, *, invalid: str = "raise") -> np.ndar
     1 or more, or a step is singular, ``invalid="raise"`` raises
     :class:`PeriodicSolveError` and ``invalid="nan"`` returns NaN for that
     candidate (a batch's other candidates are solved as usual).
+
+    Parameters
+    ----------
+    alpha : array_like (..., N, m)
+        The forcing at the grid's phases.
+    gamma : array_like (..., N, m, m)
+        The linear coefficient ``Gamma`` at the grid's phases.
+    invalid : {"raise", "nan"}, default "raise"
+        What an unsettled or singular candidate gives.
+
+    Returns
+    -------
+    ndarray (..., N, m)
+        The periodic response at the grid's phases.
+
+    Raises
+    ------
+    PeriodicSolveError
+        For an unsettled or singular response with ``invalid="raise"``.
+    InputError
+        For bad shapes or a bad ``invalid``.
     """
     if invalid not in ("raise", "nan"):
         raise InputError(f"periodic_linear_response: invalid must be 'raise' or 'nan', got {invalid!r}")
@@ -127,6 +148,29 @@ def periodic_response(rate: Callable[[np.ndarray], np.ndarray], y0, *, tol: floa
     ``rate(y)`` maps states (..., N, m) at the grid's phases to their phase
     derivatives (same shape); the phase dependence is the caller's (the
     ``j``-th row belongs to ``phi_j``). ``y0`` (..., N, m) is the first guess.
+
+    Parameters
+    ----------
+    rate : callable
+        ``rate(y)`` (..., N, m) -> (..., N, m): the phase derivative of the states.
+    y0 : array_like (..., N, m)
+        The first guess.
+    tol : float, default :data:`NEWTON_TOLERANCE`
+        Newton stops when the largest change of an iteration is below ``tol * (1 + max |y|)``.
+    max_iterations : int, default :data:`NEWTON_MAX_ITERATIONS`
+        Newton steps at most.
+
+    Returns
+    -------
+    ndarray (..., N, m)
+        The periodic solution.
+
+    Raises
+    ------
+    PeriodicSolveError
+        When Newton does not converge or a linearised step is singular.
+    InputError
+        For a ``y0`` that is not (..., N, m).
     """
     y = np.array(y0, dtype=float)
     if y.ndim < 2:

@@ -1,7 +1,7 @@
 """A MuJoCo model as a trial source (extra ``geogait[mujoco]``).
 
 :class:`MuJoCoTrialSource` runs the optimizer's trials (the
-:class:`~geogait.sources.runners.TrialSource` protocol, ``run(gait, cycles, rng) ->
+:class:`~geogait.sources.base.TrialSource` protocol, ``run(gait, cycles, rng) ->
 Trajectory``) on any MJCF model: named joints follow the gait through
 position servos, and the trial records what a robot's sensors would, at a
 fixed number of samples per cycle:
@@ -39,8 +39,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from geogait.errors import GeogaitError, InputError, InputTypeError
-from geogait.sources.hardware.source import JointLimits, SetpointClampWarning, check_plausible_gait, safety_clamp
+from geogait.errors import GeogaitError, InputError, InputTypeError, refuse_unknown
+from geogait.sources.base import gait_callable, trial_rng
+from geogait.sources.hardware.limits import JointLimits, SetpointClampWarning, check_plausible_gait, safety_clamp
 from geogait.data.trajectory import Trajectory
 
 __all__ = ["MuJoCoTrialSource", "MuJoCoTrialReport", "MuJoCoNotInstalledError", "MuJoCoSimulationError",
@@ -65,6 +66,10 @@ _SERVO_RTOL = 1e-9
 _BAD_STATE_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
 #: How many names an error message lists at most.
 _MAX_NAMES = 40
+
+#: The keyword options of :class:`MuJoCoTrialSource` (anything else is refused by name).
+_OPTION_NAMES = ("body", "site", "chain", "point", "control", "kp", "kv", "power", "period", "samples_per_cycle",
+                 "alpha", "eta", "joint_limits", "max_rate", "body_length", "keyframe")
 
 
 class MuJoCoNotInstalledError(GeogaitError, ImportError):
@@ -246,6 +251,9 @@ class MuJoCoTrialSource:
     keyframe : str, optional
         Name of a keyframe to start every trial from (default: the model's
         ``qpos0`` at rest).
+    **unknown
+        Any other keyword is refused with :class:`~geogait.errors.UnknownOptionError`
+        (naming it and the options above); none is accepted.
 
     Every trial starts from the same state (the keyframe or ``qpos0``, at
     rest) with the named joints at the first set-point, so trials differ only
@@ -262,6 +270,17 @@ class MuJoCoTrialSource:
         The limits the clamp enforces.
     last_report : MuJoCoTrialReport or None
         Tracking error, power and time of the last trial.
+    last_seed : int or None
+        The seed of the last trial's set-point noise (None when it was given an ``rng``).
+
+    Raises
+    ------
+    UnknownOptionError
+        For a keyword option the source does not take.
+    InputError, InputTypeError
+        For a bad model, joint, pose, control, gain, timing or limit option (the message names it).
+    MuJoCoNotInstalledError
+        Without the ``mujoco`` package.
     """
 
     def __init__(self, model, joints: Sequence[str], *, body: str | None = None, site: str | None = None,
@@ -269,8 +288,9 @@ class MuJoCoTrialSource:
                  kp=None, kv=None, power: str = "abs", period: float = DEFAULT_PERIOD_S,
                  samples_per_cycle: int = DEFAULT_SAMPLES_PER_CYCLE, alpha: float | None = None,
                  eta: float | None = None, joint_limits="model", max_rate=None, body_length: float = 1.0,
-                 keyframe: str | None = None):
+                 keyframe: str | None = None, **unknown):
         who = "MuJoCoTrialSource"
+        refuse_unknown(who, unknown, _OPTION_NAMES)
         mujoco = self._mujoco = _import_mujoco()
         self.model = self._load(mujoco, model, who)
         m = self.model
@@ -312,7 +332,35 @@ class MuJoCoTrialSource:
             self.kp = _gains(who, "kp", kp, n, allow_zero=False)
             self.kv = _gains(who, "kv", kv, n, allow_zero=True)
             self._act, self._gear = None, np.ones(n)
-        # -- pose --------------------------------------------------------------
+        self._init_pose(mujoco, who, body, site, chain, point)
+        # -- power, timing, noise ---------------------------------------------
+        if power not in POWER_MODES:
+            raise InputError(f"{who}: power must be one of {POWER_MODES}, got {power!r}")
+        self.power = power
+        self._period = self._positive(who, "period", period)
+        if isinstance(samples_per_cycle, bool) or int(samples_per_cycle) != samples_per_cycle \
+                or samples_per_cycle < 4:
+            raise InputError(f"{who}: samples_per_cycle must be an integer >= 4, got {samples_per_cycle!r}")
+        self.samples_per_cycle = int(samples_per_cycle)
+        h = float(m.opt.timestep)
+        if self._period / self.samples_per_cycle < h * (1 - 1e-9):
+            raise InputError(f"{who}: {self.samples_per_cycle} samples per {self._period:g} s cycle are "
+                             f"{self._period / self.samples_per_cycle:.3g} s apart, less than the model's "
+                             f"timestep {h:g} s; lower samples_per_cycle or the model's timestep")
+        self.alpha, self.eta = alpha, eta
+        self.body_length = self._positive(who, "body_length", body_length)
+        self.limits = self._init_limits(who, names, ctrl_lo, ctrl_hi, joint_limits, max_rate)
+        # -- start state -------------------------------------------------------
+        self._key = None
+        if keyframe is not None:
+            self._key = _lookup(mujoco, m, mujoco.mjtObj.mjOBJ_KEY, m.nkey, keyframe, "keyframe", who)
+        self._bad_warnings = [int(getattr(mujoco.mjtWarning, w)) for w in _BAD_STATE_WARNINGS]
+        self.last_report: MuJoCoTrialReport | None = None
+        self.last_seed: int | None = None
+
+    def _init_pose(self, mujoco, who, body, site, chain, point) -> None:
+        """Where the pose comes from: exactly one of ``body``, ``site``, ``chain`` (see the class docstring)."""
+        m = self.model
         given = [k for k, v in (("body", body), ("site", site), ("chain", chain)) if v is not None]
         if len(given) != 1:
             raise InputError(f"{who}: give exactly one of body=, site= or chain= for the pose, got "
@@ -336,23 +384,10 @@ class MuJoCoTrialSource:
             self._pose_kind = "body" if body is not None else "chain"
             self._pose_ids = np.array(ids, dtype=int)
         self.pose_source = {"body": body, "site": site, "chain": None if chain is None else tuple(chain)}
-        # -- power, timing, noise ---------------------------------------------
-        if power not in POWER_MODES:
-            raise InputError(f"{who}: power must be one of {POWER_MODES}, got {power!r}")
-        self.power = power
-        self._period = self._positive(who, "period", period)
-        if isinstance(samples_per_cycle, bool) or int(samples_per_cycle) != samples_per_cycle \
-                or samples_per_cycle < 4:
-            raise InputError(f"{who}: samples_per_cycle must be an integer >= 4, got {samples_per_cycle!r}")
-        self.samples_per_cycle = int(samples_per_cycle)
-        h = float(m.opt.timestep)
-        if self._period / self.samples_per_cycle < h * (1 - 1e-9):
-            raise InputError(f"{who}: {self.samples_per_cycle} samples per {self._period:g} s cycle are "
-                             f"{self._period / self.samples_per_cycle:.3g} s apart, less than the model's "
-                             f"timestep {h:g} s; lower samples_per_cycle or the model's timestep")
-        self.alpha, self.eta = alpha, eta
-        self.body_length = self._positive(who, "body_length", body_length)
-        # -- limits ------------------------------------------------------------
+
+    def _init_limits(self, who, names, ctrl_lo, ctrl_hi, joint_limits, max_rate) -> JointLimits:
+        """The limits the clamp enforces: the model's joint and control ranges, intersected with ``joint_limits``."""
+        m, n = self.model, len(names)
         lo = np.where(m.jnt_limited[self._jid].astype(bool), m.jnt_range[self._jid, 0], -np.inf)
         hi = np.where(m.jnt_limited[self._jid].astype(bool), m.jnt_range[self._jid, 1], np.inf)
         lo, hi = np.maximum(lo, ctrl_lo), np.minimum(hi, ctrl_hi)
@@ -362,7 +397,7 @@ class MuJoCoTrialSource:
                 raise InputError(f"{who}: joint_limits must be 'model', None, a scalar, a pair (lower, "
                                  f"upper) or a JointLimits, got {joint_limits!r}")
         elif joint_limits is not None:
-            from geogait.sources.hardware.source import _split_joint_limits  # the one parser of joint_limits= in geogait
+            from geogait.sources.hardware.limits import _split_joint_limits  # the one parser of joint_limits= in geogait
 
             if isinstance(joint_limits, JointLimits):
                 if joint_limits.n_u != n:
@@ -388,13 +423,7 @@ class MuJoCoTrialSource:
                              f"{limits.upper[j]:g}] after combining the model's ranges with joint_limits")
         if not np.all(limits.max_rate > 0):
             raise InputError(f"{who}: max_rate must be positive (rad/s), got {limits.max_rate}")
-        self.limits = limits
-        # -- start state -------------------------------------------------------
-        self._key = None
-        if keyframe is not None:
-            self._key = _lookup(mujoco, m, mujoco.mjtObj.mjOBJ_KEY, m.nkey, keyframe, "keyframe", who)
-        self._bad_warnings = [int(getattr(mujoco.mjtWarning, w)) for w in _BAD_STATE_WARNINGS]
-        self.last_report: MuJoCoTrialReport | None = None
+        return limits
 
     # -- construction helpers ----------------------------------------------------
     @staticmethod
@@ -489,6 +518,31 @@ class MuJoCoTrialSource:
         The noisy set-points of eq. 2.18 (:func:`geogait.systems.noisy_setpoints`)
         pass :func:`~geogait.sources.hardware.source.safety_clamp` with :attr:`limits`; a
         :class:`~geogait.sources.hardware.source.SetpointClampWarning` is issued when any changed.
+
+        Parameters
+        ----------
+        gait : callable or Proposal
+            Phase in radians (K,) -> set-points (K, n) of :attr:`joint_names`, radians.
+        cycles : float
+            Cycles of :attr:`period` seconds (> 0).
+        rng : numpy.random.Generator
+            The set-point noise of eq. 2.18.
+
+        Returns
+        -------
+        t : ndarray, shape (K,)
+            Set-point times, seconds.
+        setpoints : ndarray, shape (K, n)
+            The noisy set-points after the safety clamp, radians.
+        clamped : int
+            How many of the K set-points the clamp changed.
+
+        Raises
+        ------
+        InputError, InputTypeError
+            For bad ``cycles`` or ``rng``, or a gait with the wrong number of shape variables.
+        PlausibilityError
+            For a gait far beyond the limits (:func:`~geogait.sources.hardware.source.check_plausible_gait`).
         """
         from geogait.systems.driver import noisy_setpoints
 
@@ -512,14 +566,40 @@ class MuJoCoTrialSource:
                 f"({self.limits.describe()}); the model runs the clamped gait"), stacklevel=3)
         return t, safe, clamped
 
-    def run(self, gait, cycles: float, rng: np.random.Generator) -> Trajectory:
+    def run(self, gait, cycles: float, rng: np.random.Generator | None = None, *,
+            seed: int | None = None) -> Trajectory:
         """Run ``cycles`` cycles of ``gait`` (phase in radians -> (K, n) set-points); the recorded trial.
 
-        Raises InputError / InputTypeError for a bad gait, cycles or rng,
-        :class:`~geogait.sources.hardware.source.PlausibilityError` for a gait far beyond the
-        limits, and :class:`MuJoCoSimulationError` if the simulation becomes
-        non-finite (nothing is returned then).
+        Parameters
+        ----------
+        gait : callable or Proposal
+            Phase in radians (K,) -> set-points (K, n) of :attr:`joint_names`, radians.
+        cycles : float
+            Cycles of :attr:`period` seconds.
+        rng : numpy.random.Generator, optional
+            The set-point noise of eq. 2.18.
+        seed : int, optional, keyword-only
+            Instead of ``rng``: the seed of a fresh generator. With neither, a fresh seed is drawn; the
+            seed used is recorded as :attr:`last_seed`.
+
+        Returns
+        -------
+        Trajectory
+            Time (s), joint angles, planar poses (body lengths, rad), servo power, and the clamped
+            set-points as ``commanded``.
+
+        Raises
+        ------
+        InputError, InputTypeError
+            For a bad gait, cycles, rng or seed.
+        PlausibilityError
+            For a gait far beyond the limits.
+        MuJoCoSimulationError
+            If the simulation becomes non-finite (nothing is returned then).
         """
+        who = "MuJoCoTrialSource.run"
+        gait = gait_callable(who, gait)
+        rng, self.last_seed = trial_rng(who, rng, seed)
         t, safe, clamped = self.setpoints(gait, cycles, rng)
         wall0 = time.perf_counter()
         rec = self._simulate(t, safe)

@@ -33,10 +33,37 @@ __all__ = [
 
 
 def simulate_gait(system, reference, cycles, rng, **driver_options) -> Simulation:
-    """Drive ``system`` along a noisy copy of ``reference`` (eq. 2.18) for ``cycles`` cycles."""
+    """Drive ``system`` along a noisy copy of ``reference`` (eq. 2.18) for ``cycles`` cycles.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The simulated system.
+    reference : callable
+        The reference gait ``theta_ref(phi)`` (phases in radians -> shapes (..., n)).
+    cycles : float
+        Cycles to simulate.
+    rng : numpy.random.Generator
+        The noise of the driver.
+    **driver_options
+        Options of :class:`NoisyGaitDriver` (``eta``, ``alpha``, ``period``, ...).
+
+    Returns
+    -------
+    Simulation
+
+    Raises
+    ------
+    UnknownOptionError
+        If a driver option is not one :class:`NoisyGaitDriver` takes (a :class:`~geogait.errors.GeogaitError`).
+    InputError
+        If the gait and the system have different numbers of shape variables.
+    """
+    from geogait.errors import InputError
+
     driver = NoisyGaitDriver(reference, **driver_options)
     if driver.shape_dim != system.shape_dim:
-        raise ValueError(
+        raise InputError(
             f"simulate_gait: the reference gait has {driver.shape_dim} shape variables "
             f"but {system!r} has {system.shape_dim}"
         )

@@ -37,6 +37,25 @@ def check_shapes(r, n: int, who: str) -> np.ndarray:
     Real (and integer, boolean, ...) input becomes a float array; complex
     input stays complex (at least double precision), so that complex-step
     differentiation, ``A(r + i h e_j).imag / h``, flows through the systems.
+
+    Parameters
+    ----------
+    r : array_like
+        Shapes; the last axis must have length ``n``.
+    n : int
+        The number of shape variables expected.
+    who : str
+        The caller, prefixing the error message.
+
+    Returns
+    -------
+    ndarray, shape (..., n)
+        ``r`` as a float array (complex input: a complex array of at least double precision).
+
+    Raises
+    ------
+    ValueError
+        If ``r`` is a scalar or its last axis is not of length ``n``.
     """
     if np.iscomplexobj(r):
         r = np.asarray(r)
@@ -61,22 +80,95 @@ class StokesianSystem(ABC):
 
     @abstractmethod
     def connection(self, r) -> np.ndarray:
-        """Local connection A(r), shape (..., 3, n)."""
+        """Local connection A(r), shape (..., 3, n).
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Shapes (``n = shape_dim``; joint angles in radians, slider extensions in body
+            lengths), any leading batch axes; may be complex (complex step, see the module
+            docstring).
+
+        Returns
+        -------
+        ndarray, shape (..., group.dim, n)
+            ``A(r)``, with body velocity ``xi = A(r) @ rdot`` (3 rows on SE(2): forward and
+            lateral speed in body lengths per unit shape change, rotation in rad per unit).
+        """
 
     @abstractmethod
     def metric(self, r) -> np.ndarray:
-        """Metric M(r), shape (..., n, n)."""
+        """Metric M(r), shape (..., n, n).
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Shapes (``n = shape_dim``; joint angles in radians, slider extensions in body
+            lengths), any leading batch axes; may be complex (complex step, see the module
+            docstring).
+
+        Returns
+        -------
+        ndarray, shape (..., n, n)
+            ``M(r)``, symmetric positive definite; the cost rate is ``rdot^T M(r) rdot``.
+        """
 
     def connection_and_metric(self, r) -> tuple[np.ndarray, np.ndarray]:
-        """Both fields at once (subclasses override when that saves work)."""
+        """Both fields at once (subclasses override when that saves work).
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Shapes (``n = shape_dim``; joint angles in radians, slider extensions in body
+            lengths), any leading batch axes; may be complex (complex step, see the module
+            docstring).
+
+        Returns
+        -------
+        A : ndarray, shape (..., group.dim, n)
+            The local connection, as :meth:`connection`.
+        M : ndarray, shape (..., n, n)
+            The metric, as :meth:`metric`.
+        """
         return self.connection(r), self.metric(r)
 
     def body_velocity(self, r, rdot) -> np.ndarray:
-        """xi = A(r) rdot, shape (..., 3)."""
+        """xi = A(r) rdot, shape (..., 3).
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Shapes (``n = shape_dim``; joint angles in radians, slider extensions in body
+            lengths), any leading batch axes; may be complex (complex step, see the module
+            docstring).
+        rdot : array_like, shape (..., n)
+            Shape velocities (rad/s for joints), broadcastable with ``r``.
+
+        Returns
+        -------
+        ndarray, shape (..., group.dim)
+            Body velocity ``xi`` (on SE(2): forward and lateral speed in body lengths/s,
+            turning rate in rad/s), in the body frame.
+        """
         return np.einsum("...ij,...j->...i", self.connection(r), rdot)
 
     def power(self, r, rdot) -> np.ndarray:
-        """Cost rate rdot^T M(r) rdot, shape (...)."""
+        """Cost rate rdot^T M(r) rdot, shape (...).
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Shapes (``n = shape_dim``; joint angles in radians, slider extensions in body
+            lengths), any leading batch axes; may be complex (complex step, see the module
+            docstring).
+        rdot : array_like, shape (..., n)
+            Shape velocities (rad/s for joints), broadcastable with ``r``; real.
+
+        Returns
+        -------
+        ndarray, shape (...)
+            The dissipated power ``rdot^T M(r) rdot``.
+        """
         rdot = np.asarray(rdot, dtype=float)
         return np.einsum("...i,...ij,...j->...", rdot, self.metric(r), rdot)
 
@@ -106,6 +198,18 @@ class LinkedDragSwimmer(StokesianSystem):
     ``A = -(sum T^T D T)^{-1} sum T^T D J``, and the dissipated power
     ``sum |T_i xi + J_i rdot|^2_{D_i}`` gives
     ``M = sum (T_i A + J_i)^T D_i (T_i A + J_i)`` (thesis eq. 2.2 metric).
+
+    Parameters
+    ----------
+    lengths : array_like, shape (N,)
+        Length of each link, body lengths; positive and finite.
+    drag_ratio : float
+        ``k``, the lateral / longitudinal drag per unit length of every link; positive.
+
+    Raises
+    ------
+    ValueError
+        For a non-positive or non-finite length or drag ratio.
     """
 
     def __init__(self, lengths, drag_ratio: float):
@@ -128,10 +232,42 @@ class LinkedDragSwimmer(StokesianSystem):
         Returns ``p`` (..., N, 2), ``beta`` (..., N), ``dp`` (..., N, 2, n),
         ``dbeta`` (..., N, n). ``r`` may be complex (complex step; see the
         module docstring): the results must then be complex-analytic in ``r``.
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Shapes (``n = shape_dim``; joint angles in radians, slider extensions in body
+            lengths), any leading batch axes; may be complex (complex step, see the module
+            docstring).
+
+        Returns
+        -------
+        p : ndarray, shape (..., N, 2)
+            Link centres in the body frame, body lengths.
+        beta : ndarray, shape (..., N)
+            Link directions relative to the body frame's x axis, radians.
+        dp : ndarray, shape (..., N, 2, n)
+            ``dp / dr``.
+        dbeta : ndarray, shape (..., N, n)
+            ``dbeta / dr``.
         """
 
     def link_endpoints(self, r) -> np.ndarray:
-        """End points of each link in the body frame, shape (..., N, 2, 2)."""
+        """End points of each link in the body frame, shape (..., N, 2, 2).
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Shapes (``n = shape_dim``; joint angles in radians, slider extensions in body
+            lengths), any leading batch axes; may be complex (complex step, see the module
+            docstring).
+
+        Returns
+        -------
+        ndarray, shape (..., N, 2, 2)
+            For each link its two end points ``(x, y)`` (body lengths), the one at
+            ``p - L/2`` along the link first.
+        """
         p, beta, _, _ = self.link_frames(check_shapes(r, self.shape_dim, type(self).__name__))
         half = 0.5 * self.lengths[:, None] * np.stack([np.cos(beta), np.sin(beta)], -1)
         return np.stack([p - half, p + half], axis=-2)
@@ -149,7 +285,22 @@ class LinkedDragSwimmer(StokesianSystem):
 
     def resistance(self, r):
         """The drag wrench's linear maps ``(K (..., 3, 3), B (..., 3, n))``: the total drag on the body,
-        in the body frame, is ``-(K xi + B rdot)``; ``A = -K^{-1} B`` (the balance ``K xi + B rdot = 0``)."""
+        in the body frame, is ``-(K xi + B rdot)``; ``A = -K^{-1} B`` (the balance ``K xi + B rdot = 0``).
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Shapes (``n = shape_dim``; joint angles in radians, slider extensions in body
+            lengths), any leading batch axes; may be complex (complex step, see the module
+            docstring).
+
+        Returns
+        -------
+        K : ndarray, shape (..., 3, 3)
+            Drag wrench per unit body velocity ``xi``.
+        B : ndarray, shape (..., 3, n)
+            Drag wrench per unit shape velocity ``rdot``.
+        """
         T, J = self._link_maps(check_shapes(r, self.shape_dim, type(self).__name__))
         return self._resistance(T, J)
 

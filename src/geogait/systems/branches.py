@@ -146,7 +146,18 @@ class Branch:
         return float(self.stem_lengths.sum())
 
     def scaled(self, factor: float) -> "Branch":
-        """The same branch with every length multiplied by ``factor``."""
+        """The same branch with every length multiplied by ``factor``.
+
+        Parameters
+        ----------
+        factor : float
+            Scale of the stem lengths, twig positions and twig lengths (> 0); angles are kept.
+
+        Returns
+        -------
+        Branch
+            A new branch; this one is unchanged.
+        """
         return Branch(self.stem_lengths * factor, self.kinks, self.twig_positions * factor,
                       self.twig_angles, self.twig_lengths * factor)
 
@@ -336,6 +347,18 @@ class TreeBranchRobot(LinkedDragSwimmer):
         """Origin (stem start) (..., B, 2) and x-axis angle (chord direction) (..., B) of every body.
 
         In the body frame of the robot (see the module docstring), body lengths and radians.
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n_joints)
+            Joint angles, radians (may be complex: complex step).
+
+        Returns
+        -------
+        origins : ndarray, shape (..., n_joints + 1, 2)
+            Each body's stem start, body lengths.
+        gamma : ndarray, shape (..., n_joints + 1)
+            Each body's chord direction, radians.
         """
         r = check_shapes(r, self.shape_dim, "TreeBranchRobot.body_frames")
         gamma, _, _, origins = self._frames(r)

@@ -51,7 +51,23 @@ class LockedJointSystem(StokesianSystem):
         return f"LockedJointSystem({self.system!r}, joint={self.joint}, value={self.value:.6g})"
 
     def full_shape(self, r) -> np.ndarray:
-        """The original system's shape (..., n): ``r`` (..., n - 1) with the locked value inserted."""
+        """The original system's shape (..., n): ``r`` (..., n - 1) with the locked value inserted.
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n - 1)
+            Shapes of the free joints, in the original system's units (radians for joints).
+
+        Returns
+        -------
+        ndarray, shape (..., n)
+            ``r`` at the free joints' indices and :attr:`value` at :attr:`joint`.
+
+        Raises
+        ------
+        ValueError
+            If the last axis of ``r`` is not ``n - 1`` long.
+        """
         r = check_shapes(r, self.shape_dim, "LockedJointSystem")
         full = np.empty(r.shape[:-1] + (self.shape_dim + 1,), dtype=r.dtype)
         full[..., self.free] = r
@@ -69,5 +85,17 @@ class LockedJointSystem(StokesianSystem):
         return A[..., self.free], M[..., self.free[:, None], self.free]
 
     def link_endpoints(self, r):
-        """The original's link end points (for drawing), when it has them."""
+        """The original's link end points (for drawing), when it has them.
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n - 1)
+            Shapes of the free joints.
+
+        Returns
+        -------
+        ndarray, shape (..., N, 2, 2)
+            The original system's ``link_endpoints`` at :meth:`full_shape` ``(r)``
+            (an AttributeError if it has none).
+        """
         return self.system.link_endpoints(self.full_shape(r))

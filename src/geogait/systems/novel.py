@@ -86,6 +86,20 @@ class ThreeBranchSwimmer(LinkedDragSwimmer):
     triangle's own drag is three fixed links of length equal to the
     circumradius from the centre to the corners. All links use the same
     resistive-force drag as the Purcell swimmer (``drag_ratio``, default 2).
+
+    Parameters
+    ----------
+    side : float
+        Side of the triangle, body lengths (> 0; default 1).
+    branch_length : float
+        Length of each of the three branches, body lengths (> 0; default 1).
+    drag_ratio : float
+        Lateral / longitudinal drag per unit length of every link (> 0; default 2).
+
+    Raises
+    ------
+    ValueError
+        For a non-positive ``side``, ``branch_length`` or ``drag_ratio``.
     """
 
     shape_dim = 3

@@ -129,6 +129,23 @@ class PaddleBoat(LinkedDragSwimmer):
         paddle rotates every segment ``j >= m`` of it about the joint's
         position ``q_m``, so ``dp_j / dr_m = e_z x (p_j - q_m)`` and
         ``dbeta_j / dr_m = 1``.
+
+        Parameters
+        ----------
+        r : array_like, shape (..., 2n)
+            Joint angles of the two paddles' ``n`` segments each, radians (may be complex:
+            complex step).
+
+        Returns
+        -------
+        p : ndarray, shape (..., N, 2)
+            Link centres in the body frame, body lengths.
+        beta : ndarray, shape (..., N)
+            Link directions, radians.
+        dp : ndarray, shape (..., N, 2, 2n)
+            ``dp / dr``.
+        dbeta : ndarray, shape (..., N, 2n)
+            ``dbeta / dr``.
         """
         r = check_shapes(r, self.shape_dim, "PaddleBoat")
         n, step_len = self.n_segments, self.segment_length

@@ -205,14 +205,44 @@ class InertialPaddleBoat(Plant):
         return K / self.system.drag_coefficient, -np.linalg.solve(K, B)
 
     def body_acceleration(self, r, rdot, xi):
-        """``xi_dot`` of the module docstring's body-frame form of eq. 4.37, at (..., n), (..., n), (..., 3)."""
+        """``xi_dot`` of the module docstring's body-frame form of eq. 4.37, at (..., n), (..., n), (..., 3).
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Paddle joint angles, radians.
+        rdot : array_like, shape (..., n)
+            Their rates, rad per time unit.
+        xi : array_like, shape (..., 3)
+            Body velocity ``(v_x, v_y, w)`` in the body frame (body lengths and radians per time unit).
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+            ``xi_dot = -(1 / epsilon) D K_bar (xi - A(r) rdot) + (w v_y, -w v_x, 0)``.
+        """
         K, A = self._resistance(np.asarray(r, dtype=float))
         lag = np.asarray(xi, dtype=float) - np.einsum("...ij,...j->...i", A, np.asarray(rdot, dtype=float))
         return (-self._D * np.einsum("...ij,...j->...i", K, lag) / self.epsilon
                 + _rotation_term(np.asarray(xi, dtype=float)))
 
     def first_order_correction(self, r, rdot, rddot) -> np.ndarray:
-        """``xi_1 = Q(r)(rdot, rdot) + P(r) rddot`` (..., 3): the slow manifold ``xi = A rdot + epsilon xi_1 + O(eps^2)``."""
+        """``xi_1 = Q(r)(rdot, rdot) + P(r) rddot`` (..., 3): the slow manifold ``xi = A rdot + epsilon xi_1 + O(eps^2)``.
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Paddle joint angles, radians.
+        rdot : array_like, shape (..., n)
+            Their rates, rad per time unit.
+        rddot : array_like, shape (..., n)
+            Their accelerations, rad per time unit squared.
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+            The first-order correction ``xi_1`` (multiply by ``epsilon`` for the velocity change).
+        """
         from geogait.models.derivatives import connection_jacobian  # geometry imports systems: resolved at call time
 
         r, rdot, rddot = (np.asarray(v, dtype=float) for v in (r, rdot, rddot))

@@ -36,28 +36,21 @@ units for a simulator); shapes in radians; poses in body lengths and radians.
 from __future__ import annotations
 
 import dataclasses
-from abc import ABC, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
-from scipy.signal import lfilter
 
-from geogait.errors import GeogaitError
-from geogait.lie.groups import SE2, LieGroup, get_group
-from geogait.data.trajectory import Trajectory, TrajectoryError, check_uniform_step, differentiate, joint_mask
+from geogait.data.trajectory import differentiate
 from geogait.systems.base import StokesianSystem
+from geogait.systems.plant_base import (UNIFORM_STEP_RTOL, Plant, PlantError, PlantIntegrationError,  # noqa: F401
+                                        PlantRecord, _check_system, _linear_recursion, _uniform)
 from geogait.systems.simulate import chord_steps, poses_from_steps, simulate
 
 __all__ = [
     "Plant", "PlantRecord", "PlantError", "KinematicPlant", "PassiveJointPlant", "InertialPlant",
     "ServoPlant",
 ]
-
-#: Relative spread of the sample steps below which a grid counts as uniform, so a
-#: constant-coefficient recursion can run as one IIR filter (scipy.signal.lfilter).
-UNIFORM_STEP_RTOL = 1e-12
 
 #: Fixed-point iterations of one implicit-midpoint step of :class:`PassiveJointPlant` (the metric at
 #: the unknown midpoint), and their relative tolerance; the stiff spring term is solved exactly.
@@ -68,176 +61,22 @@ MIDPOINT_TOLERANCE = 1e-14
 PASSIVE_METHODS = ("midpoint", "Radau", "BDF", "LSODA", "RK45", "RK23", "DOP853")
 
 
-class PlantError(GeogaitError, ValueError):
-    """Bad input to a plant (its configuration or the set-points it is asked to execute)."""
-
-
-class PlantIntegrationError(GeogaitError, RuntimeError):
-    """A plant's ODE solver failed (e.g. a stiffness the method cannot resolve)."""
-
-
-@dataclass(frozen=True)
-class PlantRecord:
-    """What a plant executed, at the sample times of the set-points.
-
-    Attributes
-    ----------
-    t : (T,)
-        Sample times.
-    r : (T, n)
-        Executed shape, every joint (actuated and passive).
-    g : (T, *pose_shape)
-        World poses of the body frame (SE(2): ``(x, y, theta)``).
-    cost_rate : (T,)
-        Instantaneous cost (dissipated power) of the plant.
-    commanded : (T, n_u)
-        The set-points of the actuated joints the plant was given.
-    actuated : (n,) bool
-        Which joints are actuated (``r[:, actuated]`` follows ``commanded``).
-    group : LieGroup
-        The group of the poses (default SE(2)).
-    rdot, body_velocity : optional
-        Ground-truth shape velocity (T, n) and body velocity (T, dim) where
-        the plant knows them; for comparison code only (a sensor does not
-        record them; :meth:`trajectory` recomputes both from ``r`` and ``g``).
-    """
-
-    t: np.ndarray
-    r: np.ndarray
-    g: np.ndarray
-    cost_rate: np.ndarray
-    commanded: np.ndarray
-    actuated: np.ndarray
-    group: LieGroup = SE2
-    rdot: np.ndarray | None = None
-    body_velocity: np.ndarray | None = None
-
-    @property
-    def n_actuated(self) -> int:
-        return int(np.count_nonzero(self.actuated))
-
-    def trajectory(self, differentiation="central") -> Trajectory:
-        """What a sensor records: time, executed shape, poses, cost rate, set-points and joint roles."""
-        return Trajectory(self.t, self.r, self.g, self.cost_rate, differentiation, group=self.group,
-                          commanded=self.commanded, actuated=self.actuated)
-
-
-class Plant(ABC):
-    """The stage between the set-point driver and the body; see the module docstring.
-
-    Attributes
-    ----------
-    group : LieGroup
-        The group the body moves on (``group=None``: SE(2)).
-    shape_dim : int
-        Number of joints n.
-    actuated : (n,) bool
-        Which joints the set-points drive.
-    n_actuated : int
-        Number of set-point channels n_u.
-
-    Subclasses call ``Plant.__init__(self, shape_dim, actuated, group)`` and
-    implement :meth:`_run`; :meth:`run` validates the input once.
-    """
-
-    def __init__(self, shape_dim: int, actuated=None, group=None):
-        who = type(self).__name__
-        if isinstance(shape_dim, bool) or int(shape_dim) != shape_dim or shape_dim < 1:
-            raise PlantError(f"{who}: shape_dim must be a positive integer, got {shape_dim!r}")
-        self.shape_dim = int(shape_dim)
-        try:
-            mask = joint_mask(actuated, self.shape_dim, what="actuated", where=who)
-        except TrajectoryError as exc:
-            raise PlantError(str(exc)) from None
-        if not mask.any():
-            raise PlantError(f"{who}: at least one joint must be actuated (actuated={mask.tolist()})")
-        mask.setflags(write=False)
-        self.actuated = mask
-        self.group = SE2 if group is None else get_group(group)
-
-    @property
-    def n_actuated(self) -> int:
-        return int(np.count_nonzero(self.actuated))
-
-    @property
-    def passive(self) -> np.ndarray:
-        """(n,) bool, the joints no set-point drives."""
-        return ~self.actuated
-
-    def run(self, t, r_commanded) -> PlantRecord:
-        """Execute the set-points ``r_commanded`` (T, n_u) given at times ``t`` (T,).
-
-        Returns a :class:`PlantRecord` at the same times. ``t`` must be
-        strictly increasing with at least 3 samples; for one actuated joint
-        ``r_commanded`` may be (T,).
-        """
-        who = f"{type(self).__name__}.run"
-        t = np.asarray(t, dtype=float)
-        u = np.asarray(r_commanded, dtype=float)
-        if u.ndim == 1 and self.n_actuated == 1:
-            u = u[:, None]
-        if t.ndim != 1 or u.ndim != 2 or u.shape != (t.size, self.n_actuated):
-            raise PlantError(f"{who}: t must have shape (T,) and r_commanded (T, {self.n_actuated}) "
-                             f"(one column per actuated joint); got {t.shape} and {u.shape}")
-        if t.size < 3 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-            raise PlantError(f"{who}: need at least 3 finite samples at strictly increasing times, "
-                             f"got {t.size} samples")
-        if not np.all(np.isfinite(u)):
-            k = int(np.flatnonzero(~np.isfinite(u).all(axis=1))[0])
-            raise PlantError(f"{who}: r_commanded[{k}] = {u[k]} is not finite; fix the gait or driver")
-        return self._run(t, u)
-
-    @abstractmethod
-    def _run(self, t: np.ndarray, commanded: np.ndarray) -> PlantRecord:
-        """Execute validated set-points: ``t`` (T,) increasing, ``commanded`` (T, n_u) finite."""
-
-    def _full_shape(self, actuated_part, passive_part) -> np.ndarray:
-        """Interleave actuated (..., n_u) and passive (..., n_p) values into (..., n)."""
-        r = np.empty(actuated_part.shape[:-1] + (self.shape_dim,))
-        r[..., self.actuated] = actuated_part
-        r[..., self.passive] = passive_part
-        return r
-
-
-def _check_system(who: str, system) -> StokesianSystem:
-    if not all(hasattr(system, name) for name in ("connection_and_metric", "shape_dim", "group")):
-        raise PlantError(f"{who}: system must be a StokesianSystem (connection_and_metric, shape_dim, "
-                         f"group), got {type(system).__name__}")
-    return system
-
-
-def _uniform(t: np.ndarray) -> bool:
-    """Whether the sample times are uniform to :data:`UNIFORM_STEP_RTOL`."""
-    try:
-        check_uniform_step(t, UNIFORM_STEP_RTOL, "plant")
-    except TrajectoryError:
-        return False
-    return True
-
-
-def _linear_recursion(a: np.ndarray, b: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """x_{k+1} = a_k x_k + b_k for k = 0..K-1: (K+1, m) from a (K,), b (K, m), x0 (m,).
-
-    One IIR filter when ``a`` is constant (uniform sample steps), else a loop
-    over the steps, vectorised over the components.
-    """
-    if a.size == 0:
-        return x0[None].copy()
-    if np.all(a == a[0]):
-        return lfilter([1.0], [1.0, -a[0]], np.concatenate([x0[None], b], axis=0), axis=0)
-    x = np.empty((a.size + 1,) + x0.shape)
-    x[0] = x0
-    for k in range(a.size):  # non-uniform grid: the coefficients change every step
-        x[k + 1] = a[k] * x[k] + b[k]
-    return x
-
-
 class KinematicPlant(Plant):
     """Every joint actuated and executed exactly: ``r = commanded`` (today's simulated robot).
 
     Poses, shape velocities and power come from :func:`geogait.systems.simulate`
     (chord rule, second-order central differences), so a trial through this
     plant is bit-identical to ``simulate(system, t, r)``.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        Gives ``A(r)`` and ``M(r)``; its ``shape_dim`` and ``group`` are the plant's.
+
+    Raises
+    ------
+    PlantError
+        If ``system`` lacks ``connection_and_metric``, ``shape_dim`` or ``group``.
     """
 
     def __init__(self, system: StokesianSystem):
@@ -312,6 +151,9 @@ class PassiveJointPlant(Plant):
         same grid. Midpoint is the default because the trial is recorded on
         the sample grid anyway: one second-order step per sample, the same
         chords as the poses, no step-size control.
+    rtol, atol : float
+        Relative and absolute (radians) tolerances (> 0) of a ``solve_ivp`` method
+        (default 1e-8 and 1e-10); unused by ``"midpoint"``.
     substeps : int
         Steps per sample interval (default 1). The poses use the chords of the
         same grid.
@@ -391,7 +233,21 @@ class PassiveJointPlant(Plant):
                 f"damping={np.diag(self.damping).tolist()})")
 
     def passive_rate(self, r, rdot_u) -> np.ndarray:
-        """rdot_p from the passive force balance at shapes r (..., n) and actuated rates (..., n_u)."""
+        """rdot_p from the passive force balance at shapes r (..., n) and actuated rates (..., n_u).
+
+        Parameters
+        ----------
+        r : array_like, shape (..., n)
+            Full shapes (actuated and passive joints), radians.
+        rdot_u : array_like, shape (..., n_u)
+            Rates of the actuated joints, rad per time unit.
+
+        Returns
+        -------
+        ndarray, shape (..., n_p)
+            The passive joints' rates solving
+            ``M_pu rdot_u + (M_pp + D) rdot_p = -K (r_p - rest)``.
+        """
         M = self.system.metric(r)
         p, u = self.passive, self.actuated
         Mpp = M[..., p, :][..., :, p] + self.damping
@@ -409,6 +265,27 @@ class PassiveJointPlant(Plant):
         ``dr_p/dphi = passive_rate / omega``, ``omega = 2 pi / period``, solved
         periodically by the trapezoid rule (:func:`geogait.phase.periodic.periodic_response`).
         Returns the full shapes and shape velocities ``(r, rdot)``, each (..., N, n).
+
+        Parameters
+        ----------
+        u : array_like, shape (..., N, n_u)
+            Actuated joint angles at the phases ``2 pi j / N`` (radians), N >= 3.
+        du : array_like, shape (..., N, n_u)
+            Their derivatives with respect to phase (radians per radian of phase).
+        period : float
+            Duration of one cycle, time units (> 0).
+
+        Returns
+        -------
+        r : ndarray, shape (..., N, n)
+            Full shapes of the periodic steady state, radians.
+        rdot : ndarray, shape (..., N, n)
+            Full shape velocities, rad per time unit.
+
+        Raises
+        ------
+        PlantError
+            For mismatched shapes, N < 3 or a bad ``period``.
         """
         from geogait.phase.periodic import periodic_response
 
@@ -522,6 +399,20 @@ class InertialPlant(Plant):
     rate is the Stokes power of the shape change, ``rdot^T M rdot`` (central
     differences, as the kinematic plant): the extra dissipation of the body's
     lag is of order ``epsilon`` and not modelled.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        Gives ``A(r)`` and ``M(r)``; its ``shape_dim`` and ``group`` are the plant's.
+    epsilon : float
+        The relaxation time, time units of ``t`` (finite, >= 0; 0 is the kinematic plant).
+    initial : {"stokes", "rest"}, keyword-only
+        The first body velocity: on the Stokes connection (default) or zero.
+
+    Raises
+    ------
+    PlantError
+        For a bad ``system``, ``epsilon`` or ``initial``.
     """
 
     def __init__(self, system: StokesianSystem, epsilon: float, *, initial: str = "stokes"):
@@ -611,7 +502,21 @@ class ServoPlant(Plant):
         return f"ServoPlant({self.plant!r}, time_constant={self.time_constant}, max_rate={self.max_rate})"
 
     def executed(self, t, commanded) -> np.ndarray:
-        """The servo's output y (T, n_u) for set-points ``commanded`` (T, n_u) at times ``t``."""
+        """The servo's output y (T, n_u) for set-points ``commanded`` (T, n_u) at times ``t``.
+
+        Parameters
+        ----------
+        t : ndarray, shape (T,)
+            Sample times, time units of ``time_constant``, strictly increasing (not checked here;
+            :meth:`run` checks them).
+        commanded : ndarray, shape (T, n_u)
+            Set-points of the actuated joints, radians.
+
+        Returns
+        -------
+        ndarray, shape (T, n_u)
+            The executed shapes, starting at ``commanded[0]`` (see the class docstring).
+        """
         tau = self.time_constant
         h = np.diff(t)
         if self.max_rate is None:

@@ -24,6 +24,17 @@ def purcell_x_extremal_gait(scale: float = 1.0) -> FourierSeries:
     evaluated at ``-t`` so that it runs in the direction that moves the swimmer
     towards +x. ``scale`` shrinks it about the origin (``scale < 1`` gives a
     smaller, more efficient-per-effort stroke).
+
+    Parameters
+    ----------
+    scale : float, optional
+        Factor on every Fourier coefficient (the joint angles, radians); default 1,
+        the thesis's gait.
+
+    Returns
+    -------
+    FourierSeries
+        The gait, phase in radians -> shapes (..., 2), radians.
     """
     a1, b1, a3, b3, a5, b5 = PURCELL_X_EXTREMAL
     cos = np.zeros((5, 2))
@@ -42,6 +53,21 @@ def serpenoid_gait(n_joints: int, amplitude: float = 0.6, waves: float = 1.0) ->
     The last link of the chain is at the body frame's +x end (the head); the
     wave travels from the head (last joint) to the tail (joint 0), which
     pushes the swimmer towards +x.
+
+    Parameters
+    ----------
+    n_joints : int
+        Number of joints (shape variables).
+    amplitude : float, optional
+        Amplitude of every joint's sine, radians (default 0.6).
+    waves : float, optional
+        Body waves along the body: the phase lag between consecutive joints is
+        ``2 pi waves / n_joints`` (default 1).
+
+    Returns
+    -------
+    FourierSeries
+        The gait, phase in radians -> shapes (..., n_joints), radians.
     """
     i = np.arange(n_joints)
     lag = 2 * np.pi * waves * i / n_joints
@@ -51,7 +77,22 @@ def serpenoid_gait(n_joints: int, amplitude: float = 0.6, waves: float = 1.0) ->
 
 
 def reciprocal_gait(n_joints: int, joints, amplitude: float = 0.5) -> FourierSeries:
-    """The same sine on the given joints, the others held at 0 (a reciprocal stroke)."""
+    """The same sine on the given joints, the others held at 0 (a reciprocal stroke).
+
+    Parameters
+    ----------
+    n_joints : int
+        Number of joints (shape variables).
+    joints : iterable of int
+        Indices of the joints that move, all with ``amplitude * sin(phi)``.
+    amplitude : float, optional
+        Amplitude, radians (default 0.5).
+
+    Returns
+    -------
+    FourierSeries
+        The gait, phase in radians -> shapes (..., n_joints), radians.
+    """
     sin = np.zeros((1, n_joints))
     sin[0, list(joints)] = amplitude
     return FourierSeries.from_cos_sin(np.zeros(n_joints), np.zeros((1, n_joints)), sin)

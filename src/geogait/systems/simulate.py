@@ -21,9 +21,12 @@ import numpy as np
 from geogait.lie.groups import SE2, LieGroup, get_group
 from geogait.lie.core import se2_cumprod, se2_exp, se2_product
 from geogait.data.trajectory import Trajectory, differentiate
+from geogait.errors import InputError, InputTypeError
 from geogait.systems.base import StokesianSystem, check_shapes
+from geogait.systems.driver import DriverOptions, NoisyGaitDriver
+from geogait.systems.driver import driver_options as _driver_options
 
-__all__ = ["Simulation", "simulate", "CycleMotion", "cycle_motion", "gait_motion", "chord_steps",
+__all__ = ["Simulation", "simulate", "simulate_gait", "CycleMotion", "cycle_motion", "gait_motion", "chord_steps",
            "poses_from_steps"]
 
 
@@ -37,6 +40,25 @@ class Simulation:
     reconstruction above, so it does not depend on ``rdot``. ``phase`` is the
     driver's (unwrapped, radians) phase when the shapes came from a driver.
     ``group`` is the Lie group of the poses (the one :func:`simulate` was given).
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+        Sample times.
+    r : ndarray, shape (T, n)
+        Shapes, radians.
+    g : ndarray, shape (T, *pose_shape)
+        World poses of the body frame (SE(2): ``(x, y, theta)``, body lengths and radians).
+    rdot : ndarray, shape (T, n)
+        Shape velocities (central differences).
+    body_velocity : ndarray, shape (T, dim)
+        ``A(r) rdot``, body frame.
+    power : ndarray, shape (T,)
+        ``rdot^T M(r) rdot``.
+    phase : ndarray, shape (T,), optional
+        The driver's unwrapped phase, radians; None without a driver.
+    group : LieGroup
+        The group of the poses (default SE(2)).
     """
 
     t: np.ndarray
@@ -58,6 +80,20 @@ def chord_steps(system: StokesianSystem, r: np.ndarray):
 
     The midpoint rule of the module docstring; every plant of
     :mod:`geogait.systems.plants` reconstructs poses from these steps.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        Gives ``A(r)`` and ``M(r)`` at the chords' midpoints.
+    r : ndarray, shape (..., T, n)
+        Sampled shapes, radians; the chords join consecutive samples.
+
+    Returns
+    -------
+    step : ndarray, shape (..., T-1, dim)
+        Body displacement ``A(r_mid) (r_{k+1} - r_k)`` of each chord.
+    length : ndarray, shape (..., T-1)
+        Metric length ``sqrt(dr^T M(r_mid) dr)`` of each chord.
     """
     dr = np.diff(r, axis=-2)
     mid = 0.5 * (r[..., 1:, :] + r[..., :-1, :])
@@ -76,6 +112,20 @@ def poses_from_steps(steps, g0=None, *, group: LieGroup | str | dict = SE2) -> n
     anything :func:`~geogait.lie.groups.get_group` accepts); SE(2) uses
     :func:`geogait.lie.core.se2_cumprod` (closed form, no loop).
     ``g0`` defaults to the identity. Returns (T, *pose_shape).
+
+    Parameters
+    ----------
+    steps : array_like, shape (T-1, dim)
+        Body displacements (Lie algebra elements; SE(2): ``(x, y, theta)``, body lengths and radians).
+    g0 : array_like, shape pose_shape, optional
+        The first pose (default the group's identity).
+    group : LieGroup, str or dict, keyword-only
+        The Lie group (default SE(2)).
+
+    Returns
+    -------
+    ndarray, shape (T, *pose_shape)
+        The poses.
     """
     steps = np.asarray(steps, dtype=float)
     group = get_group(group)
@@ -97,6 +147,30 @@ def simulate(system: StokesianSystem, t, r, *, g0=None, phase=None,
     SE(2) for the built-in swimmers; see :func:`poses_from_steps`). The
     :class:`Simulation` keeps the group, and its :meth:`~Simulation.trajectory`
     records the poses on it.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The swimmer.
+    t : array_like, shape (T,)
+        Sample times, strictly increasing, T >= 3.
+    r : array_like, shape (T, n)
+        Shapes at those times, radians.
+    g0 : array_like, keyword-only, optional
+        The first pose (default the identity).
+    phase : array_like, shape (T,), keyword-only, optional
+        The driver's phase (radians), stored in the result (default None).
+    group : LieGroup, str or dict, keyword-only, optional
+        The group of the poses (default: the system's).
+
+    Returns
+    -------
+    Simulation
+
+    Raises
+    ------
+    ValueError
+        For shapes that do not match, fewer than 3 samples or times not strictly increasing.
     """
     t = np.asarray(t, dtype=float)
     r = check_shapes(r, system.shape_dim, "simulate")
@@ -117,7 +191,16 @@ def simulate(system: StokesianSystem, t, r, *, g0=None, phase=None,
 
 @dataclass(frozen=True)
 class CycleMotion:
-    """Net motion (x, y, theta) of one cycle (body frame at its start) and its metric length s."""
+    """Net motion (x, y, theta) of one cycle (body frame at its start) and its metric length s.
+
+    Attributes
+    ----------
+    net : ndarray, shape (..., 3)
+        Net displacement ``(x, y, theta)`` over the cycle in the body frame at its start
+        (body lengths, radians).
+    length : ndarray, shape (...)
+        The cycle's metric length ``s = sum sqrt(dr^T M(r_mid) dr)`` (eq. 2.2).
+    """
 
     net: np.ndarray
     length: np.ndarray
@@ -134,6 +217,23 @@ def cycle_motion(system: StokesianSystem, r_cycle) -> CycleMotion:
     ``r_cycle`` (..., N, n) holds one cycle without repeating the first point;
     the chord from the last point back to the first closes it. The error is
     second order in ``1/N`` for a smooth cycle.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The swimmer (its poses on SE(2)).
+    r_cycle : array_like, shape (..., N, n)
+        One cycle of shapes (radians), N >= 3, the first point not repeated.
+
+    Returns
+    -------
+    CycleMotion
+        Net motion and metric length of each cycle of the batch.
+
+    Raises
+    ------
+    ValueError
+        For a wrong shape or N < 3.
     """
     r = check_shapes(r_cycle, system.shape_dim, "cycle_motion")
     if r.ndim < 2 or r.shape[-2] < 3:
@@ -147,8 +247,93 @@ def gait_motion(system: StokesianSystem, gait, n_steps: int = 256) -> CycleMotio
     """Net motion and metric length of ``gait`` (a callable of phase in radians).
 
     The gait is sampled at ``n_steps`` uniformly spaced phases on [0, 2 pi).
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The swimmer.
+    gait : callable
+        Phase in radians (N,) -> shapes (N, n), radians.
+    n_steps : int, optional
+        Phases sampled over the cycle (an integer >= 3; default 256).
+
+    Returns
+    -------
+    CycleMotion
+        As :func:`cycle_motion` of the sampled cycle.
+
+    Raises
+    ------
+    ValueError
+        For a bad ``n_steps``.
     """
     if int(n_steps) != n_steps or n_steps < 3:
         raise ValueError(f"gait_motion: n_steps must be an integer >= 3, got {n_steps!r}")
     phi = 2 * np.pi * np.arange(int(n_steps)) / n_steps
     return cycle_motion(system, np.asarray(gait(phi), dtype=float))
+
+
+def simulate_gait(system: StokesianSystem, reference, cycles: float, rng: np.random.Generator | None = None, *,
+                  seed: int | None = None, options: DriverOptions | None = None, **driver_options) -> Simulation:
+    """Drive ``system`` along a noisy copy of ``reference`` (eq. 2.18) for ``cycles`` cycles.
+
+    The shapes are sampled by :class:`~geogait.systems.driver.NoisyGaitDriver`
+    and the body's motion reconstructed by :func:`simulate` (exact SE(2)
+    steps, eq. 2.1).
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The swimmer; every joint follows the reference.
+    reference : callable
+        Phase in radians (T,) -> shapes (T, n), one column per joint of ``system``.
+    cycles : float
+        Nominal cycles of the driver.
+    rng : numpy.random.Generator, optional
+        The driver's noise. Give ``rng`` or ``seed`` (neither: ``numpy.random.default_rng()``, fresh entropy).
+    seed : int, optional, keyword-only
+        The seed of a fresh generator, instead of ``rng``.
+    options : DriverOptions, optional, keyword-only
+        The driver's options (default: the thesis's).
+    **driver_options
+        Fields of :class:`~geogait.systems.driver.DriverOptions` replacing those of ``options``
+        (``alpha``, ``eta``, ``period``, ``samples_per_cycle``).
+
+    Returns
+    -------
+    Simulation
+        Ground truth at the sample times, with the driver's phase.
+
+    Raises
+    ------
+    UnknownOptionError
+        For a driver option that is not a field of DriverOptions.
+    InputError
+        If the reference's number of shape variables is not the system's, or both ``rng`` and ``seed``
+        are given.
+    InputTypeError
+        If ``rng`` is not a Generator.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from geogait.systems import PurcellSwimmer, serpenoid_gait
+    >>> sim = simulate_gait(PurcellSwimmer(3), serpenoid_gait(2, 1.0), 2, seed=0)
+    >>> sim.r.shape
+    (201, 2)
+    """
+    opts = _driver_options("simulate_gait", options, **driver_options)
+    if rng is not None and seed is not None:
+        raise InputError("simulate_gait: give rng or seed, not both")
+    if rng is None:
+        rng = np.random.default_rng(seed)
+    elif not isinstance(rng, np.random.Generator):
+        raise InputTypeError(f"simulate_gait: rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    driver = NoisyGaitDriver(reference, options=opts)
+    if driver.shape_dim != system.shape_dim:
+        raise InputError(
+            f"simulate_gait: the reference gait has {driver.shape_dim} shape variables "
+            f"but {system!r} has {system.shape_dim}"
+        )
+    rec = driver.sample(cycles, rng)
+    return simulate(system, rec.t, rec.r, phase=rec.phase)

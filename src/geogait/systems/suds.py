@@ -157,11 +157,13 @@ selects other joints.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+from geogait import registry
+from geogait.errors import refuse_unknown
 from geogait.lie.groups import R1, LieGroup
 from geogait.systems.base import StokesianSystem, check_shapes
 from geogait.systems.plants import PassiveJointPlant
@@ -216,7 +218,19 @@ class LinearPassiveSwimmer(StokesianSystem):
                 f"payload_length={self.payload_length}, drag={self.drag}, drag_ratio={self.drag_ratio})")
 
     def paddle_drag(self, a):
-        """``mu_p(a) = c (rho (L - a) + a)``: the paddle's drag coefficient along x."""
+        """``mu_p(a) = c (rho (L - a) + a)``: the paddle's drag coefficient along x.
+
+        Parameters
+        ----------
+        a : float or array_like
+            The paddle's stem length (the actuated shape ``r_u``), in the units of ``L``;
+            valid for ``0 < a < L``.
+
+        Returns
+        -------
+        float or ndarray
+            ``mu_p(a)``, the same shape as ``a``: drag force per unit velocity along x.
+        """
         c, L, rho = self.drag, self.paddle_length, self.drag_ratio
         return c * (rho * (L - a) + a)
 
@@ -333,7 +347,36 @@ def _sin_cos(phi):
 
 def linear_passive_case(*, stiffness: float = 1.0, damping: float = 1.0, rest: float = 1.0,
                         **system_options) -> SudsCase:
-    """§4.1.5.1: L = 2, l = 0.5, c = 1, d = 1, l_k = 1 (k = 1: the thesis gives none); r_u = 1 + sin(t)/2."""
+    """§4.1.5.1: L = 2, l = 0.5, c = 1, d = 1, l_k = 1 (k = 1: the thesis gives none); r_u = 1 + sin(t)/2.
+
+    Parameters
+    ----------
+    stiffness : float, keyword-only
+        ``k``, the spring constant of the passive spring-damper, force per unit length
+        (> 0; default 1, our choice: the thesis gives none).
+    damping : float, keyword-only
+        ``d``, its damping, force per unit rate of length (>= 0; default 1).
+    rest : float, keyword-only
+        ``l_k``, its rest length, in the units of ``L`` (default 1).
+    **system_options
+        Keywords of :class:`LinearPassiveSwimmer` (``paddle_length``, ``payload_length``,
+        ``drag``, ``drag_ratio``) replacing the thesis's constants.
+
+    Returns
+    -------
+    SudsCase
+        The plant (stem length ``a`` actuated, spring length ``s`` passive) and the drive
+        ``a = 1 + sin(phi) / 2``.
+
+    Raises
+    ------
+    UnknownOptionError
+        For a keyword that is none of the above (before anything is built).
+    ValueError
+        For a non-positive constant (``PlantError`` for a bad spring or damper).
+    """
+    refuse_unknown("linear_passive_case", system_options,
+                   ("stiffness", "damping", "rest", "paddle_length", "payload_length", "drag", "drag_ratio"))
     system = LinearPassiveSwimmer(**system_options)
     plant = PassiveJointPlant(system, [True, False], stiffness=stiffness, rest=rest, damping=damping)
     return SudsCase(
@@ -345,7 +388,35 @@ def linear_passive_case(*, stiffness: float = 1.0, damping: float = 1.0, rest: f
 
 def pushmepullyou_case(*, stiffness: float = 1.0, rest: float = 0.5, damping: float = 0.0,
                        **system_options) -> SudsCase:
-    """§4.1.5.2: L = 1, k = 1, r_k = 0.5 rad, no damper; front pair r_u = 2 + sin(t)/2, rear pair passive."""
+    """§4.1.5.2: L = 1, k = 1, r_k = 0.5 rad, no damper; front pair r_u = 2 + sin(t)/2, rear pair passive.
+
+    Parameters
+    ----------
+    stiffness : float, keyword-only
+        ``k``, the torsional spring constant on the rear pair's angle (> 0; default 1).
+    rest : float, keyword-only
+        ``r_k``, the spring's rest angle, radians (default 0.5).
+    damping : float, keyword-only
+        Joint damping of the rear pair (>= 0; default 0: the thesis mentions no damper).
+    **system_options
+        Keywords of :class:`PushmepullyouSwimmer` (``link_length``, ``drag_ratio``) replacing
+        the thesis's constants.
+
+    Returns
+    -------
+    SudsCase
+        The plant (front pair actuated, rear pair passive) and the drive ``r_u = 2 + sin(phi) / 2``
+        (radians).
+
+    Raises
+    ------
+    UnknownOptionError
+        For a keyword that is none of the above (before anything is built).
+    ValueError
+        For a non-positive constant (``PlantError`` for a bad spring or damper).
+    """
+    refuse_unknown("pushmepullyou_case", system_options,
+                   ("stiffness", "rest", "damping", "link_length", "drag_ratio"))
     system = PushmepullyouSwimmer(**system_options)
     plant = PassiveJointPlant(system, [True, False], stiffness=stiffness, rest=rest, damping=damping)
     return SudsCase(
@@ -381,7 +452,37 @@ PURCELL_SUBSTEPS = (4, 8)
 def purcell3_passive_case(*, stiffness: float = 5.0, damping: float = 0.0, link_length=None,
                           drag_ratio: float = 2.0, actuated=(True, False), method: str = "midpoint",
                           substeps: int = PURCELL_SUBSTEPS[0]) -> SudsCase:
-    """§4.1.5.3: 3-link Purcell swimmer, joint 0 driven with sin(t), joint 1 passive (k = 5, rest 0)."""
+    """§4.1.5.3: 3-link Purcell swimmer, joint 0 driven with sin(t), joint 1 passive (k = 5, rest 0).
+
+    Parameters
+    ----------
+    stiffness : float, (n_p,) or (n_p, n_p), keyword-only
+        Torsional spring constant(s) of the passive joints (> 0; default 5, thesis §4.1.5.3);
+        rest angle 0.
+    damping : float, (n_p,) or (n_p, n_p), keyword-only
+        Damping of the passive joints (>= 0; default 0: no damper).
+    link_length : float, keyword-only, optional
+        Length of every link, body lengths (> 0); None (default): ``1 / N``, total length 1.
+    drag_ratio : float, keyword-only
+        Lateral / longitudinal drag per unit length (default 2).
+    actuated : bool mask or indices, keyword-only
+        The driven joints (default: ``(True, False)``, joint 0); the others are passive.
+    method : str, keyword-only
+        The integrator of :class:`~geogait.systems.plants.PassiveJointPlant`: ``"midpoint"``
+        (default) or a :func:`scipy.integrate.solve_ivp` method name.
+    substeps : int, keyword-only
+        Midpoint steps per sample interval (default 4, see :data:`PURCELL_SUBSTEPS`).
+
+    Returns
+    -------
+    SudsCase
+        The plant and the drive ``sin(phi)`` of the actuated joints.
+
+    Raises
+    ------
+    ValueError
+        For a bad link length or drag ratio (``PlantError`` for a bad plant option).
+    """
     return _purcell_case("purcell3-passive", 3, list(actuated), _offset_sine(0.0, 1.0), stiffness, damping,
                          link_length, drag_ratio, method, substeps)
 
@@ -389,15 +490,41 @@ def purcell3_passive_case(*, stiffness: float = 5.0, damping: float = 0.0, link_
 def purcell9_passive_case(*, stiffness: float = 5.0, damping: float = 0.0, link_length=None,
                           drag_ratio: float = 2.0, actuated=(0, 1), method: str = "midpoint",
                           substeps: int = PURCELL_SUBSTEPS[1]) -> SudsCase:
-    """§4.1.5.3: 9-link Purcell swimmer, joints 0, 1 driven with [sin(t), cos(t)], joints 2-7 passive (k = 5)."""
+    """§4.1.5.3: 9-link Purcell swimmer, joints 0, 1 driven with [sin(t), cos(t)], joints 2-7 passive (k = 5).
+
+    Parameters
+    ----------
+    stiffness : float, (n_p,) or (n_p, n_p), keyword-only
+        Torsional spring constant(s) of the passive joints (> 0; default 5, thesis §4.1.5.3);
+        rest angle 0.
+    damping : float, (n_p,) or (n_p, n_p), keyword-only
+        Damping of the passive joints (>= 0; default 0: no damper).
+    link_length : float, keyword-only, optional
+        Length of every link, body lengths (> 0); None (default): ``1 / N``, total length 1.
+    drag_ratio : float, keyword-only
+        Lateral / longitudinal drag per unit length (default 2).
+    actuated : bool mask or indices, keyword-only
+        The driven joints (default: ``(0, 1)``); the others are passive.
+    method : str, keyword-only
+        The integrator of :class:`~geogait.systems.plants.PassiveJointPlant`: ``"midpoint"``
+        (default) or a :func:`scipy.integrate.solve_ivp` method name.
+    substeps : int, keyword-only
+        Midpoint steps per sample interval (default 8, see :data:`PURCELL_SUBSTEPS`).
+
+    Returns
+    -------
+    SudsCase
+        The plant and the drive ``[sin(phi), cos(phi)]`` of the actuated joints.
+
+    Raises
+    ------
+    ValueError
+        For a bad link length or drag ratio (``PlantError`` for a bad plant option).
+    """
     return _purcell_case("purcell9-passive", 9, list(actuated), _sin_cos, stiffness, damping, link_length,
                          drag_ratio, method, substeps)
 
 
-#: name -> factory of the :class:`SudsCase` (keyword arguments override the thesis's constants).
-SUDS_SYSTEMS: dict[str, Callable[..., SudsCase]] = {
-    "linear-passive": linear_passive_case,
-    "pushmepullyou": pushmepullyou_case,
-    "purcell3-passive": purcell3_passive_case,
-    "purcell9-passive": purcell9_passive_case,
-}
+#: name -> factory of the :class:`SudsCase` (keyword arguments override the thesis's constants): a live view
+#: of the registry's kind ``"suds_system"`` (:mod:`geogait.registry`; plug-ins through ``geogait.suds_system``).
+SUDS_SYSTEMS: Mapping[str, Callable[..., SudsCase]] = registry.view("suds_system")

@@ -33,6 +33,22 @@ def shape_projection(gaits: np.ndarray, reference: np.ndarray | None = None):
     The components are those of ``reference`` (N, n) (default the last gait),
     centred on its mean. Returns ``(coords (k, N, 2), labels, explained)``
     with ``explained`` the fraction of the reference's variance on the axes.
+
+    Parameters
+    ----------
+    gaits : array_like, shape (k, N, n)
+        ``k`` gaits, each sampled at ``N`` phases (shapes in radians).
+    reference : array_like, shape (N, n), optional
+        The gait whose principal components give the axes (default ``gaits[-1]``); unused for n <= 2.
+
+    Returns
+    -------
+    coords : ndarray, shape (k, N, 2)
+        The projected gaits (radians; for n = 1 the second coordinate is 0).
+    labels : tuple of str
+        The two axis labels.
+    explained : float
+        Fraction of the reference's variance on the two axes (1 for n <= 2).
     """
     gaits = np.asarray(gaits, dtype=float)
     n = gaits.shape[-1]
@@ -52,6 +68,21 @@ def body_path(net_per_cycle: np.ndarray, cycles_per_trial, group=SE2) -> np.ndar
 
     ``net_per_cycle`` (k, *pose) is each trial's mean net motion per cycle and
     ``cycles_per_trial`` (k,) how many cycles it ran (rounded down).
+
+    Parameters
+    ----------
+    net_per_cycle : array_like, shape (k, *pose_shape)
+        Each trial's mean net motion per cycle, a pose in the frame at the cycle's start
+        (SE(2): ``(x, y, theta)``, body lengths and radians).
+    cycles_per_trial : float or array_like, shape (k,)
+        Cycles each trial ran; rounded down, broadcast over the trials.
+    group : LieGroup, str or dict, optional
+        The group of the poses (default SE(2)).
+
+    Returns
+    -------
+    ndarray, shape (M + 1, *pose_shape)
+        The identity, then the pose after each of the ``M`` whole cycles.
     """
     group = get_group(group)
     net = np.asarray(net_per_cycle, dtype=float).reshape((-1,) + group.pose_shape)
@@ -76,6 +107,26 @@ def run_summary(system, parametrization, objective, result) -> dict:
 
     The true (noiseless) net motion, efficiency and objective of every
     iterate come from the simulator's exact cycle reconstruction.
+
+    Parameters
+    ----------
+    system : StokesianSystem
+        The simulated swimmer the run optimised, for the true motion of each iterate.
+    parametrization : GaitParametrization
+        Maps the run's parameters to shapes (its ``shapes(params, phases)``).
+    objective : callable
+        ``objective(net, length)``: the objective of net motions (k, 3) per cycle and metric
+        lengths (k,), as the run used it.
+    result : OptimizationResult
+        The run (:class:`~geogait.optimize.optimizer.OptimizationResult`).
+
+    Returns
+    -------
+    dict
+        Plain lists and numbers (JSON-ready): ``iterations``, ``cycles_used``,
+        ``measured_objective``, ``predicted_objective``, ``true_efficiency``, ``true_objective``,
+        ``true_net_per_cycle``, ``step_size``; with the run's incumbents also the recommended
+        and best gaits' true efficiency, the best iteration and the rejected trials.
     """
     from geogait.systems import cycle_motion
 
@@ -106,16 +157,48 @@ def optimization_report(result, parametrization, path, *, title: str = "gait opt
     ``cycles_used``); ``true_objective`` optionally the true value of each
     iterate (k+1,), e.g. on the noiseless simulator; ``group`` that of the
     net motions.
-    """
-    from matplotlib import colormaps
 
+    Parameters
+    ----------
+    result : OptimizationResult
+        The run.
+    parametrization : GaitParametrization
+        Maps the run's parameters to shapes (its ``shapes(params, phases)``).
+    path : str or path-like
+        The PNG to write (replaced atomically).
+    title : str, optional, keyword-only
+        The figure's title (default ``"gait optimisation"``).
+    true_objective : array_like, shape (k + 1,), optional, keyword-only
+        The true value of each iterate, drawn on a second axis (default None: not drawn).
+    true_label : str, optional, keyword-only
+        Label of that curve and axis (default ``"true efficiency (noiseless)"``).
+    group : LieGroup, str or dict, optional, keyword-only
+        The group of the measured net motions (default SE(2)).
+
+    Returns
+    -------
+    str
+        ``path``.
+    """
     params = np.asarray(result.params)
     records = result.records
     group = get_group(group)
     library = params.ndim == 3  # (iterations + 1, K, P)
-    phi = model_phases(200)
     fig, axes = new_figure(2, 2, figsize=(12, 9))
-    ax = axes[0, 0]
+    colors = _gaits_panel(axes[0, 0], params, parametrization, library)
+    _body_path_panel(axes[0, 1], records, colors, library, group)
+    _objective_panel(axes[1, 0], result, true_objective, true_label)
+    _step_panel(axes[1, 1], result, records, colors, library)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def _gaits_panel(ax, params, parametrization, library: bool):
+    """Top left of an optimisation report: the gaits in the shape projection; returns their colours."""
+    from matplotlib import colormaps
+
+    phi = model_phases(200)
     if library:
         K = params.shape[1]
         gaits = parametrization.shapes(params[[0, -1]], phi)  # (2, K, N, n)
@@ -142,8 +225,11 @@ def optimization_report(result, parametrization, path, *, title: str = "gait opt
     ax.set_aspect("equal", adjustable="datalim")
     sub = "" if explained == 1.0 else f" ({100 * explained:.0f} % of the final gait's variance)"
     ax.set_title(f"{title_gaits}{sub}", fontsize=10)
+    return colors
 
-    ax = axes[0, 1]
+
+def _body_path_panel(ax, records, colors, library: bool, group) -> None:
+    """Top right of an optimisation report: the body paths of the measured net motions."""
     if library and records:
         final = np.asarray(records[-1]["measured_net"], dtype=float)  # (K, *pose)
         for k in range(len(final)):
@@ -166,7 +252,9 @@ def optimization_report(result, parametrization, path, *, title: str = "gait opt
     ax.set_xlabel("x (body lengths)")
     ax.set_ylabel("y (body lengths)")
 
-    ax = axes[1, 0]
+
+def _objective_panel(ax, result, true_objective, true_label: str) -> None:
+    """Bottom left of an optimisation report: measured, predicted (and true) objective against cycles used."""
     used = np.asarray(result.cycles_used)
     ax.plot(used, result.measured_objective, "o-", label="measured on the trial", color="tab:blue")
     ax.plot(used, result.predicted_objective, "s--", label="predicted by its model", color="tab:orange", ms=4)
@@ -181,7 +269,9 @@ def optimization_report(result, parametrization, path, *, title: str = "gait opt
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title("objective against cycles used", fontsize=10)
 
-    ax = axes[1, 1]
+
+def _step_panel(ax, result, records, colors, library: bool) -> None:
+    """Bottom right of an optimisation report: step sizes and trust radius per iteration."""
     it = np.arange(1, len(records) + 1)
     steps = np.maximum(np.asarray(result.step_size, dtype=float).reshape(len(records), -1), 1e-12)
     for k in range(steps.shape[1]):
@@ -191,9 +281,6 @@ def optimization_report(result, parametrization, path, *, title: str = "gait opt
     ax.set_xlabel("iteration")
     ax.legend(fontsize=8)
     ax.set_title("step search", fontsize=10)
-    fig.suptitle(title)
-    fig.tight_layout()
-    return save_figure(fig, path)
 
 
 def _gamma_panels(axes, comps, gamma, cost_gamma, what: str, header: str) -> None:
@@ -220,6 +307,27 @@ def model_report(fitted, trajectory, scores, path, *, title: str = "fitted model
 
     ``scores`` is :func:`~geogait.models.fitting.score_models` of ``fitted`` on
     ``trajectory``.
+
+    Parameters
+    ----------
+    fitted : FittedModels
+        The fitted model (:func:`~geogait.models.fitting.fit_models`).
+    trajectory : Trajectory
+        The (held-out) trial it predicts.
+    scores : Score
+        :func:`~geogait.models.fitting.score_models` of ``fitted`` on ``trajectory`` (read by key:
+        ``scores["phase"]``, ``scores["gamma_abs"]`` and, if present, ``"cost_gamma_abs"``).
+    path : str or path-like
+        The PNG to write (replaced atomically).
+    title : str, optional, keyword-only
+        The figure's title (default ``"fitted model"``).
+    cycles_shown : float, optional, keyword-only
+        Cycles of the gait's period drawn from the trial's start (default 4).
+
+    Returns
+    -------
+    str
+        ``path``.
     """
     xi_pred, cost_pred = fitted.predict(trajectory)
     xi = trajectory.body_velocity
@@ -260,6 +368,22 @@ def validation_report(validation, path, *, title: str = "fitted model", cycles_s
     phase average over the first ``cycles_shown`` cycles that were scored
     (gaps between bouts and filled-in samples are breaks in the lines);
     right: Gamma per component.
+
+    Parameters
+    ----------
+    validation : Validation
+        The result of :func:`geogait.models.validation.validate`.
+    path : str or path-like
+        The PNG to write (replaced atomically).
+    title : str, optional, keyword-only
+        The figure's title (default ``"fitted model"``).
+    cycles_shown : float, optional, keyword-only
+        Cycles of the gait's period drawn from the first scored sample (default 4).
+
+    Returns
+    -------
+    str
+        ``path``.
     """
     v = validation
     fitted = v.fitted

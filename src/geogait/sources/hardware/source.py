@@ -71,31 +71,42 @@ fallback directory (default ``tempfile.gettempdir()/geogait-trials``), a
 :class:`TrialSaveWarning` names it and the report records it: the data is
 never lost to a failed save. Files of complete trials are written by
 :meth:`geogait.data.trajectory.Trajectory.save_npz` (readable
-by ``Trajectory.load_npz`` and :class:`geogait.sources.runners.RecordedTrialSource`);
+by ``Trajectory.load_npz`` and :class:`geogait.sources.recorded.RecordedTrialSource`);
 files of aborted trials carry the suffix ``.aborted.npz``.
 """
+
 
 from __future__ import annotations
 
 import concurrent.futures
-import csv
 import math
 import os
-import queue
 import tempfile
 import threading
 import time
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from geogait.errors import GeogaitError, InputError, InputTypeError
 from geogait.data.fileio import atomic_writer
-from geogait.data.sanity import PLAUSIBLE_BODY_SPEED  # one definition: the fastest plausible body, body lengths/s
 from geogait.data.trajectory import MIN_SAMPLES, Trajectory, TrajectoryError, joint_mask
+from geogait.errors import InputError, InputTypeError, refuse_unknown
+from geogait.sources.base import gait_callable, trial_rng
+from geogait.sources.hardware.limits import (  # noqa: F401  (re-exported: the old home of these names)
+    _LIMIT_NAMES, GAIT_LIMIT_TOLERANCE, GAIT_RATE_TOLERANCE, LIMIT_MARGIN, PLAUSIBLE_ANGLE, PLAUSIBLE_JOINT_RATE,
+    RATE_FACTOR, JointLimits, PlausibilityError, SetpointClampWarning, _evaluate_gait, _limit_arrays,
+    _plausible_arrays, _positive, _split_joint_limits, check_plausible_gait, check_plausible_limits,
+    limits_from_trajectory, safety_clamp)
+from geogait.sources.hardware.files import _TrialFiles
+from geogait.sources.hardware.report import ABORTED_SUFFIX, TrialAborted, TrialReport, TrialSaveWarning
+from geogait.sources.hardware.samples import (  # noqa: F401
+    MAX_IMPLAUSIBLE_IN_A_ROW, MAX_INVALID_IN_A_ROW, MEASUREMENT_JUMP_ALLOWANCE, MEASUREMENT_RATE_FACTOR,
+    PLAUSIBLE_BODY_SPEED, PLAUSIBLE_TURN_RATE, _Samples)
+from geogait.sources.hardware.setpoints import (  # noqa: F401
+    PERIODIC_CLAMP_COPIES, PERIODIC_RATE_RTOL, periodic_clamp, periodic_rows, setpoint_table, write_setpoint_table)
+from geogait.sources.hardware.watchdog import WATCHDOG_GRACE, WATCHDOG_SLICES, _Stop, _Worker, _wait_watched  # noqa: F401
 
 __all__ = [
     "HardwareTrialSource",
@@ -128,35 +139,12 @@ __all__ = [
     "periodic_rows",
     "write_setpoint_table",
     "ABORTED_SUFFIX",
+    "periodic_clamp",
+    "PERIODIC_CLAMP_COPIES",
+    "PERIODIC_RATE_RTOL",
 ]
 
-#: File-name suffix of the partial record of an aborted trial; readers of a
-#: directory of trials (:class:`geogait.sources.runners.RecordedTrialSource`) skip these.
-ABORTED_SUFFIX = ".aborted.npz"
-_LIMIT_NAMES = ("joint_limits lower", "joint_limits upper")
 _EPS = 1e-9  # seconds: what counts as "now" when comparing schedule times
-
-
-#: Measured joint speed (a factor on ``max_rate``) beyond which a sample is implausible: a
-#: servo that follows rate-limited set-points overshoots its commanded speed by well under 2x
-#: (first-order lag, backlash); 3x leaves margin, while the glitches seen in practice (a
-#: wrapped encoder, a corrupted byte, a 50 rad spike) are orders of magnitude faster.
-MEASUREMENT_RATE_FACTOR = 3.0
-#: Fastest plausible body turning rate, rad/s (same reasoning as PLAUSIBLE_JOINT_RATE).
-PLAUSIBLE_TURN_RATE = 50.0
-#: Jump between two samples always accepted, in radians (joints, heading) or body lengths
-#: (position): sensor noise and quantisation (encoders ~0.002 rad, motion capture ~0.01
-#: body length) with margin, so samples close together in time are not refused for noise.
-MEASUREMENT_JUMP_ALLOWANCE = 0.05
-#: Implausible samples in a row after which the trial is aborted (reason ``"implausible"``):
-#: isolated glitches are dropped and counted; ten in a row (0.1 s at 100 Hz) mean the sensor
-#: or the robot is not doing what the checks assume, and the gait must not go on.
-MAX_IMPLAUSIBLE_IN_A_ROW = 10
-#: Unusable samples in a row (NaN or infinite values, or implausible ones) after which the trial is
-#: aborted (reason ``"invalid"``), the same limit as :data:`MAX_IMPLAUSIBLE_IN_A_ROW` for the same
-#: reason: a sensor that reports NaN ten times in a row has failed, and set-points must not go on
-#: blind (with ``timeout=None`` nothing else would stop them: all 101 of 101 were sent, issue 25).
-MAX_INVALID_IN_A_ROW = MAX_IMPLAUSIBLE_IN_A_ROW
 #: Longest pre-trial ramp, seconds of set-points. A ramp from the reported pose to the gait's
 #: start that would take longer means a wrong max_rate or a robot far from the gait; the
 #: trial is refused (nothing sent) rather than creeping for minutes.
@@ -166,958 +154,11 @@ MAX_RAMP_DURATION = 120.0
 UNLIMITED_RAMP_RATE = 1.0
 #: How long ``run`` waits for a valid pre-trial sample when ``timeout`` is None, seconds.
 STATE_WAIT = 1.0
-#: Real seconds the watchdog first waits for a callback before it starts to advance the
-#: injected clock with ``sleep``: a callback that returns within it never costs host-clock
-#: time in the watchdog, so simulated-clock trials stay deterministic.
-WATCHDOG_GRACE = 0.2
-#: Slices of the timeout in which the watchdog polls a slow callback (each ``sleep`` is
-#: ``timeout / WATCHDOG_SLICES``).
-WATCHDOG_SLICES = 20
 _RATE_RTOL = 1e-9  # relative rounding allowed on a rate-limited step
 
-
-class SetpointClampWarning(UserWarning):
-    """Some set-points of a trial were changed by the safety clamp (out of range or too fast)."""
-
-
-class TrialSaveWarning(UserWarning):
-    """A trial's file could not be written where configured; it went to the fallback location."""
-
-
-@dataclass(frozen=True)
-class TrialReport:
-    """What happened during one hardware trial (``HardwareTrialSource.last_report``).
-
-    Attributes
-    ----------
-    path : Path or None
-        File the trial's data was written to (None when saving is off or failed).
-    aborted : str or None
-        None for a complete trial, else the reason (see :class:`TrialAborted`).
-    n_setpoints : int
-        Set-points planned for the trial.
-    n_sent : int
-        Set-points actually sent.
-    n_skipped : int
-        Set-points not sent because the loop fell behind (the next due one was
-        sent instead; the clamp's rate limit still holds per unit time).
-    n_clamped : int
-        Set-points the safety clamp changed.
-    n_samples : int
-        Samples kept.
-    n_duplicates : int
-        Samples dropped because their time stamp was not newer than the last
-        kept one (duplicates or out of order).
-    n_invalid : int
-        Samples dropped because they held NaN or infinite values.
-    wall_time : float
-        Duration of the trial on the host's clock, seconds.
-    n_ramp : int
-        Set-points of the pre-trial ramp sent (from the robot's reported
-        joint angles to the gait's first set-point; not part of ``n_sent``).
-    n_implausible : int
-        Samples dropped by the measurement sanity checks (a joint or pose
-        jump faster than physically plausible, or an absurd angle).
-    save_error : str or None
-        Why saving to the configured location failed (the data then went to
-        the fallback location, ``path``), else None.
-    """
-
-    path: Path | None
-    aborted: str | None
-    n_setpoints: int
-    n_sent: int
-    n_skipped: int
-    n_clamped: int
-    n_samples: int
-    n_duplicates: int
-    n_invalid: int
-    wall_time: float
-    n_ramp: int = 0
-    n_implausible: int = 0
-    save_error: str | None = None
-
-
-class TrialAborted(GeogaitError, RuntimeError):
-    """A hardware trial stopped early; the data recorded so far was saved.
-
-    Attributes
-    ----------
-    reason : str
-        ``"abort"`` (signalled), ``"timeout"`` (no new sample, or a callback
-        blocked, for ``timeout`` seconds), ``"error"`` (a callback raised),
-        ``"interrupted"`` (KeyboardInterrupt), ``"too few samples"``,
-        ``"implausible"`` (too many implausible measurements in a row),
-        ``"invalid"`` (too many unusable measurements, NaN or infinite, in a row),
-        ``"no state"`` (no valid joint angles before the trial: nothing was
-        sent), ``"refused"`` (the pre-trial ramp would take longer than
-        :data:`MAX_RAMP_DURATION`: nothing was sent) or ``"hung"`` (a
-        callback of an earlier trial is still blocked: nothing was called).
-        For ``"error"`` and ``"interrupted"`` the original exception is
-        ``__cause__``.
-    path : Path or None
-        The ``.aborted.npz`` file holding the samples so far (None when no
-        save location was configured, nothing was sent, or writing failed
-        also at the fallback location). With at least
-        :data:`~geogait.data.trajectory.MIN_SAMPLES` samples it is a
-        ``Trajectory.save_npz`` file, otherwise a plain ``.npz`` of the arrays
-        ``t``, ``r``, ``g``, ``commanded`` (and ``cost_rate``; ``actuated``
-        when some joints are passive).
-    trajectory : Trajectory or None
-        The partial trajectory (None with too few samples).
-    n_samples : int
-        Samples recorded before the abort.
-    report : TrialReport
-        Counts of set-points and samples.
-    """
-
-    def __init__(self, message: str, *, reason: str, path: Path | None,
-                 trajectory: Trajectory | None, n_samples: int, report: TrialReport):
-        super().__init__(message)
-        self.reason, self.path, self.trajectory = reason, path, trajectory
-        self.n_samples, self.report = int(n_samples), report
-
-    def __reduce__(self):  # keyword-only fields: pickle (e.g. across joblib workers) explicitly
-        return (_rebuild_trial_aborted, (str(self), self.reason, self.path, self.trajectory,
-                                         self.n_samples, self.report))
-
-
-def _rebuild_trial_aborted(message, reason, path, trajectory, n_samples, report):
-    return TrialAborted(message, reason=reason, path=path, trajectory=trajectory,
-                        n_samples=n_samples, report=report)
-
-
-# --------------------------------------------------------------------------
-# validation helpers
-# --------------------------------------------------------------------------
-
-def _positive(who: str, name: str, value: Any, *, allow_inf: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputTypeError(f"{who}: {name} must be a number, got {type(value).__name__} {value!r}")
-    v = float(value)
-    if not (v > 0 and (allow_inf or np.isfinite(v))):
-        raise InputError(f"{who}: {name} must be a positive{'' if allow_inf else ' finite'} number, "
-                         f"got {value!r}")
-    return v
-
-
-def _per_joint(who: str, name: str, value: Any, n: int) -> np.ndarray:
-    """A scalar or (n,) array as a float array of shape (n,)."""
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputTypeError(f"{who}: {name} must be a number or an array of {n} numbers, "
-                        f"got {value!r}") from None
-    if a.ndim == 0:
-        return np.full(n, float(a))
-    if a.shape != (n,):
-        raise InputError(f"{who}: {name} must be a scalar or have shape ({n},) (one value per "
-                         f"shape variable), got shape {a.shape}")
-    return a
-
-
-def _limit_arrays(who: str, lower, upper, max_rate, n: int, names=("lower", "upper")):
-    """Validated (lower, upper, max_rate) arrays of shape (n,); None means unlimited."""
-    lo = np.full(n, -np.inf) if lower is None else _per_joint(who, names[0], lower, n)
-    hi = np.full(n, np.inf) if upper is None else _per_joint(who, names[1], upper, n)
-    if np.isnan(lo).any() or np.isnan(hi).any():
-        raise InputError(f"{who}: joint limits contain NaN (lower={lo}, upper={hi})")
-    bad = np.flatnonzero(lo > hi)
-    if bad.size:
-        j = int(bad[0])
-        raise InputError(f"{who}: lower limit {lo[j]!r} is above the upper limit {hi[j]!r} for "
-                         f"shape variable {j}; give (lower, upper) with lower <= upper")
-    if max_rate is None:
-        mr = np.full(n, np.inf)
-    else:
-        mr = _per_joint(who, "max_rate", max_rate, n)
-        if not np.all(mr > 0):  # also rejects NaN
-            raise InputError(f"{who}: max_rate must be positive (rad/s; np.inf for no limit), got {mr}")
-    return lo, hi, mr
-
-
-def _split_joint_limits(who: str, joint_limits):
-    """``joint_limits`` -> (lower, upper): None, a scalar L (-> (-L, L)) or a pair (lower, upper)."""
-    if joint_limits is None:
-        return None, None
-    if isinstance(joint_limits, JointLimits):
-        return joint_limits.lower, joint_limits.upper
-    if isinstance(joint_limits, (tuple, list)):
-        if len(joint_limits) == 2:
-            return joint_limits[0], joint_limits[1]
-    elif isinstance(joint_limits, np.ndarray) and joint_limits.ndim > 0:
-        if joint_limits.shape[0] != 2:
-            raise InputError(f"{who}: joint_limits as an array must have shape (2,) or (2, n) "
-                             f"as (lower, upper), got shape {joint_limits.shape}")
-        return joint_limits[0], joint_limits[1]
-    elif isinstance(joint_limits, (int, float, np.integer, np.floating, np.ndarray)) \
-            and not isinstance(joint_limits, bool):
-        L = float(joint_limits)
-        if not L > 0:
-            raise InputError(f"{who}: a scalar joint_limits L means (-L, L) and must be positive, "
-                             f"got {joint_limits!r}")
-        return -L, L
-    raise InputError(f"{who}: joint_limits must be None, a positive scalar L (meaning (-L, L)) or a "
-                     f"pair (lower, upper) of scalars or per-joint arrays, got {joint_limits!r}")
-
-
-def _evaluate_gait(who: str, gait, phi: np.ndarray) -> np.ndarray:
-    if not callable(gait):
-        raise InputTypeError(f"{who}: gait must be a callable of phase (radians, shape (K,)) returning "
-                        f"shapes (K, n), got {type(gait).__name__}")
-    r = np.asarray(gait(phi), dtype=float)
-    if r.ndim == 1 and r.shape[0] == phi.shape[0]:
-        r = r[:, None]
-    if r.ndim != 2 or r.shape[0] != phi.shape[0] or r.shape[1] < 1:
-        raise InputError(f"{who}: gait(phi) for phases of shape {phi.shape} must return shapes of "
-                         f"shape ({phi.shape[0]}, n), got shape {r.shape}")
-    bad = np.flatnonzero(~np.isfinite(r).all(axis=1))
-    if bad.size:
-        k = int(bad[0])
-        raise InputError(f"{who}: gait returned a non-finite shape {r[k]} at phase {phi[k]!r}; "
-                         f"check the gait's parameters")
-    return r
-
-
-# --------------------------------------------------------------------------
-# plausibility bounds: limits from a recorded trial, checks before anything is sent
-# --------------------------------------------------------------------------
-
-#: Margin (radians, about 6 degrees) added on each side of the joint range seen in a recorded
-#: trial by :func:`limits_from_trajectory`. Reason: the optimizer's next gait is one bounded
-#: step (Mahalanobis distance 9.5) from the recorded one, so it may reach a little beyond the
-#: recorded range, but not far: the robot was seen to be safe, and the model has data, only
-#: near that range.
-LIMIT_MARGIN = 0.1
-#: Factor on the peak joint speed seen in a recorded trial (:func:`limits_from_trajectory`).
-#: Reason: a step may speed the gait up modestly (a larger amplitude at the same period);
-#: one and a half times the fastest speed the robot was seen to follow allows that and
-#: nothing like the 10-300x speed-ups of a runaway proposal.
-RATE_FACTOR = 1.5
-#: Largest joint angle (radians, absolute) geogait commands: joint limits, gaits, and the samples
-#: streamed back from a robot it commands (recordings from elsewhere are judged by the wider
-#: :data:`geogait.data.sanity.MEASURED_MAX_ANGLE`, since geogait sends them nothing). Two full turns either way: no revolute joint of a locomoting robot needs
-#: more, while the faults seen in practice (degrees taken as radians, a 50 rad amplitude, an
-#: encoder glitch) are far beyond it.
-PLAUSIBLE_ANGLE = 4 * math.pi
-#: Largest joint speed (rad/s) geogait commands (limits, gaits; streamed samples of passive or
-#: unlimited joints); recordings are judged by :data:`geogait.data.sanity.MEASURED_MAX_JOINT_RATE`. Hobby
-#: servos reach about 10 rad/s (0.1 s per 60 degrees), fast industrial joints 10-20 rad/s;
-#: 50 rad/s leaves room for the fastest direct-drive actuators and still catches a
-#: set-point table of hundreds of rad/s.
-PLAUSIBLE_JOINT_RATE = 50.0
-#: How far (radians) a gait may leave the joint limits and still be run, bent by the safety
-#: clamp (:func:`check_plausible_gait`). A gait a little outside is clipped flat there and
-#: is still nearly the gait the optimizer proposed; one that leaves them by more than about
-#: 30 degrees would run as a different gait (and usually signals a bad step or wrong limits).
-GAIT_LIMIT_TOLERANCE = 0.5
-#: How much faster than ``max_rate`` (a factor) a gait may be and still be run, slowed by the
-#: rate limiter (:func:`check_plausible_gait`). Up to twice too fast the limiter lags the gait
-#: and flattens its fastest parts; beyond it, the executed gait loses much of its amplitude
-#: and is no longer the proposed one.
-GAIT_RATE_TOLERANCE = 2.0
-
-
-class PlausibilityError(InputError):
-    """Joint limits or a gait beyond geogait's plausibility bounds; refused before anything is sent.
-
-    An :class:`~geogait.errors.InputError` (so also a ``ValueError``); the message names the
-    value, the bound it breaks and what to do.
-    """
-
-
-def _float_vector(where: str, name: str, value: Any) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputTypeError(f"{where}: {name} must be numbers, got {type(value).__name__} "
-                             f"{value!r:.100}") from None
-    if a.ndim > 1:
-        raise InputError(f"{where}: {name} must be a scalar or a 1-D array (one value per "
-                         f"actuated joint), got shape {a.shape}")
-    return a
-
-
-def _fmt(values: np.ndarray, digits: int = 4) -> str:
-    return "[" + ", ".join(f"{v:.{digits}g}" for v in np.asarray(values, dtype=float)) + "]"
-
-
-@dataclass(frozen=True, eq=False)
-class JointLimits:
-    """Joint and rate limits of the ``n_u`` actuated joints, the input of the safety clamp.
-
-    Attributes
-    ----------
-    lower, upper : ndarray (n_u,)
-        Joint limits, radians (``-inf``/``inf``: unlimited on that side).
-    max_rate : ndarray (n_u,)
-        Largest joint speed, rad/s (``inf``: unlimited).
-
-    Scalars are broadcast to the length of the 1-D entries. The arrays are
-    read-only. Nothing here judges plausibility; :func:`check_plausible_limits`
-    does. ``joint_limits=`` of :func:`setpoint_table` and
-    :class:`HardwareTrialSource` accept a ``JointLimits`` (its ``max_rate``
-    is then used unless ``max_rate=`` is given).
-    """
-
-    lower: np.ndarray
-    upper: np.ndarray
-    max_rate: np.ndarray
-
-    def __post_init__(self) -> None:
-        where = "JointLimits"
-        arrays = [_float_vector(where, k, getattr(self, k)) for k in ("lower", "upper", "max_rate")]
-        sizes = {a.size for a in arrays if a.ndim == 1}
-        if len(sizes) > 1:
-            raise InputError(f"{where}: lower, upper and max_rate have different lengths "
-                             f"{[a.size for a in arrays]}; give one value per actuated joint")
-        n = sizes.pop() if sizes else 1
-        if n < 1:
-            raise InputError(f"{where}: limits for at least one joint are needed, got empty arrays")
-        for key, a in zip(("lower", "upper", "max_rate"), arrays):
-            a = np.array(np.broadcast_to(a, (n,)), dtype=float)
-            a.setflags(write=False)
-            object.__setattr__(self, key, a)
-
-    def __eq__(self, other) -> bool:
-        if not isinstance(other, JointLimits):
-            return NotImplemented
-        return all(np.array_equal(getattr(self, k), getattr(other, k))
-                   for k in ("lower", "upper", "max_rate"))
-
-    __hash__ = None  # arrays: not hashable
-
-    @property
-    def n_u(self) -> int:
-        """Number of actuated joints."""
-        return int(self.lower.size)
-
-    @property
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(lower, upper)``, as ``joint_limits=`` takes it."""
-        return self.lower, self.upper
-
-    def describe(self) -> str:
-        """One line for people: each joint's range (rad) and largest speed (rad/s)."""
-        parts = [f"r{j} [{lo:.4g}, {hi:.4g}] rad, <= {mr:.4g} rad/s"
-                 for j, (lo, hi, mr) in enumerate(zip(self.lower, self.upper, self.max_rate))]
-        return "joint limits: " + "; ".join(parts)
-
-    def to_dict(self) -> dict:
-        """``{"lower": [...], "upper": [...], "max_rate": [...]}`` as plain floats (radians, rad/s)."""
-        return {"lower": [float(v) for v in self.lower], "upper": [float(v) for v in self.upper],
-                "max_rate": [float(v) for v in self.max_rate]}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "JointLimits":
-        """The inverse of :meth:`to_dict`; the message names a missing key."""
-        if not isinstance(d, dict):
-            raise InputTypeError(f"JointLimits.from_dict: expected a dict with lower, upper and "
-                                 f"max_rate, got {type(d).__name__}")
-        missing = [k for k in ("lower", "upper", "max_rate") if k not in d]
-        if missing:
-            raise InputError(f"JointLimits.from_dict: missing {', '.join(missing)} (have "
-                             f"{sorted(map(str, d))[:10]})")
-        return cls(d["lower"], d["upper"], d["max_rate"])
-
-
-def limits_from_trajectory(trajectory: Trajectory, *, margin: float = LIMIT_MARGIN,
-                           rate_factor: float = RATE_FACTOR) -> JointLimits:
-    """Joint and rate limits of the actuated joints from a recorded trial.
-
-    For each actuated joint, the values are the trajectory's ``commanded``
-    set-points if it has them, else the measured ``r[:, trajectory.actuated_mask]``;
-    ``lower = min - margin``, ``upper = max + margin`` and
-    ``max_rate = rate_factor * peak |rate|``, the rate being the derivative of
-    those values by the trajectory's own differentiation method (for measured
-    joints: ``trajectory.rdot``). Defaults :data:`LIMIT_MARGIN` (0.1 rad) and
-    :data:`RATE_FACTOR` (1.5); see them for the reasons. The result is not
-    checked for plausibility; call :func:`check_plausible_limits`.
-
-    Raises :class:`~geogait.errors.InputError` for a bad ``margin`` /
-    ``rate_factor`` or a trial whose actuated joints never move (no rate to
-    scale).
-    """
-    where = "limits_from_trajectory"
-    if not isinstance(trajectory, Trajectory):
-        raise InputTypeError(f"{where}: trajectory must be a geogait Trajectory, got "
-                             f"{type(trajectory).__name__}")
-    for name, v, ok in (("margin", margin, lambda x: x >= 0), ("rate_factor", rate_factor, lambda x: x > 0)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not (math.isfinite(float(v)) and ok(float(v))):
-            raise InputError(f"{where}: {name} must be a finite number "
-                             f"{'>= 0' if name == 'margin' else '> 0'}, got {v!r}")
-    mask = trajectory.actuated_mask
-    if trajectory.commanded is not None:
-        values = np.asarray(trajectory.commanded, dtype=float)
-        rates = np.asarray(trajectory.differentiation.derivative(trajectory.t, values), dtype=float)
-        what = "commanded set-points"
-    else:
-        values = np.asarray(trajectory.r, dtype=float)[:, mask]
-        rates = np.asarray(trajectory.rdot, dtype=float)[:, mask]
-        what = "measured actuated joints"
-    peak = np.abs(rates).max(axis=0)
-    still = np.flatnonzero(~(peak > 0))
-    if still.size:
-        raise InputError(f"{where}: the {what} of joint {int(still[0])} never move in this trial "
-                         f"(peak rate {peak[still[0]]!r} rad/s), so no rate limit can be derived "
-                         f"from it; give the limits explicitly")
-    return JointLimits(values.min(axis=0) - float(margin), values.max(axis=0) + float(margin),
-                       float(rate_factor) * peak)
-
-
-def _plausible_arrays(lo: np.ndarray, hi: np.ndarray, mr: np.ndarray, where: str,
-                      allow_unlimited: bool) -> None:
-    """The checks of :func:`check_plausible_limits` on arrays (inf allowed if ``allow_unlimited``)."""
-    for name, a in (("lower", lo), ("upper", hi), ("max_rate", mr)):
-        bad = np.flatnonzero(np.isnan(a) if allow_unlimited else ~np.isfinite(a))
-        if bad.size:
-            j = int(bad[0])
-            raise PlausibilityError(f"{where}: {name} limit of joint {j} is {a[j]!r}; limits must be "
-                                    f"finite numbers" + (" (inf for no limit)" if allow_unlimited else ""))
-    for name, a in (("lower", lo), ("upper", hi)):
-        bad = np.flatnonzero(np.isfinite(a) & (np.abs(a) > PLAUSIBLE_ANGLE))
-        if bad.size:
-            j = int(bad[0])
-            raise PlausibilityError(
-                f"{where}: {name} joint limit of joint {j} is {a[j]:.6g} rad, beyond the plausible "
-                f"|angle| <= PLAUSIBLE_ANGLE = {PLAUSIBLE_ANGLE:.4g} rad (two turns); are the limits "
-                f"in degrees? give them in radians" + (", or None for no limit" if allow_unlimited else ""))
-    bad = np.flatnonzero(~(lo < hi))
-    if bad.size:
-        j = int(bad[0])
-        raise PlausibilityError(f"{where}: lower limit {lo[j]:.6g} rad is not below the upper limit "
-                                f"{hi[j]:.6g} rad for joint {j}; give lower < upper")
-    bad = np.flatnonzero(~(mr > 0))
-    if bad.size:
-        j = int(bad[0])
-        raise PlausibilityError(f"{where}: max_rate of joint {j} is {mr[j]!r} rad/s; it must be positive")
-    bad = np.flatnonzero(np.isfinite(mr) & (mr > PLAUSIBLE_JOINT_RATE))
-    if bad.size:
-        j = int(bad[0])
-        raise PlausibilityError(
-            f"{where}: max_rate of joint {j} is {mr[j]:.6g} rad/s, beyond the plausible "
-            f"PLAUSIBLE_JOINT_RATE = {PLAUSIBLE_JOINT_RATE:g} rad/s (fast servos reach ~10 rad/s); "
-            f"give the joint's real top speed in rad/s" + (", or None for no limit" if allow_unlimited else ""))
-
-
-def check_plausible_limits(limits: JointLimits, *, where: str, allow_unlimited: bool = False) -> None:
-    """Refuse joint limits no robot has; returns None when they are plausible.
-
-    Refused (:class:`PlausibilityError`, an InputError/ValueError, the
-    message naming the value and the bound): a non-finite entry (unless
-    ``allow_unlimited``, which accepts ``inf`` meaning "no limit", never NaN),
-    ``|lower|`` or ``|upper|`` beyond :data:`PLAUSIBLE_ANGLE` (4 pi rad),
-    ``lower >= upper``, ``max_rate <= 0`` or beyond
-    :data:`PLAUSIBLE_JOINT_RATE` (50 rad/s). ``where`` prefixes the message
-    (e.g. ``"propose --joint-limits"``).
-    """
-    if not isinstance(limits, JointLimits):
-        raise InputTypeError(f"{where}: limits must be a JointLimits, got {type(limits).__name__}")
-    _plausible_arrays(limits.lower, limits.upper, limits.max_rate, where, allow_unlimited)
-
-
-def check_plausible_gait(gait, limits: JointLimits | None, *, period: float, where: str,
-                         n_phases: int = 256, tolerance: float = GAIT_LIMIT_TOLERANCE,
-                         rate_tolerance: float = GAIT_RATE_TOLERANCE) -> None:
-    """Refuse a gait that no safety clamp should be asked to bend into a safe one.
-
-    The gait is sampled at ``n_phases`` phases over one cycle; its joint speed
-    is the forward difference over the circle times ``2 pi / period`` (rad/s).
-    Refused with :class:`PlausibilityError` (message: which joint, at which
-    phase, by how much, what to do): any ``|angle|`` beyond
-    :data:`PLAUSIBLE_ANGLE` or speed beyond :data:`PLAUSIBLE_JOINT_RATE` (even
-    without limits); with ``limits``, a set-point more than ``tolerance`` rad
-    (:data:`GAIT_LIMIT_TOLERANCE`) outside ``[lower, upper]`` or a speed above
-    ``rate_tolerance * max_rate`` (:data:`GAIT_RATE_TOLERANCE`). Within
-    these, :func:`safety_clamp` makes the gait safe (clipping and rate
-    limiting what is left over). A gait that is not a callable returning
-    finite (K, n_u) shapes raises InputError / InputTypeError. Use it before
-    anything is sent to a robot or written as a set-point table.
-    """
-    period = _positive(where, "period", period)
-    if isinstance(n_phases, bool) or not isinstance(n_phases, (int, np.integer)) or n_phases < 8:
-        raise InputError(f"{where}: n_phases must be an integer >= 8, got {n_phases!r}")
-    tolerance = float(tolerance)
-    rate_tolerance = float(rate_tolerance)
-    if not (tolerance >= 0 and math.isfinite(tolerance)) or not (rate_tolerance >= 1 and
-                                                                  math.isfinite(rate_tolerance)):
-        raise InputError(f"{where}: tolerance must be finite >= 0 rad and rate_tolerance finite >= 1, "
-                         f"got {tolerance!r} and {rate_tolerance!r}")
-    if limits is not None and not isinstance(limits, JointLimits):
-        raise InputTypeError(f"{where}: limits must be a JointLimits or None, got {type(limits).__name__}")
-    phi = 2 * np.pi * np.arange(int(n_phases)) / int(n_phases)
-    r = _evaluate_gait(where, gait, phi)
-    n_u = r.shape[1]
-    rate = np.abs(np.roll(r, -1, axis=0) - r) * (int(n_phases) / period)  # (K, n_u), rad/s
-
-    def refuse(what: str, values: np.ndarray, fix: str):
-        k, j = np.unravel_index(int(np.argmax(values)), values.shape)
-        raise PlausibilityError(f"{where}: the gait {what(k, j)}; {fix}")
-
-    if np.abs(r).max() > PLAUSIBLE_ANGLE:
-        refuse(lambda k, j: f"reaches {r[k, j]:.6g} rad on joint {j} at phase {phi[k]:.3f} rad, beyond "
-                            f"the plausible |angle| <= PLAUSIBLE_ANGLE = {PLAUSIBLE_ANGLE:.4g} rad",
-               np.abs(r), "check the gait's parameters (radians, not degrees) and reduce its amplitude")
-    if rate.max() > PLAUSIBLE_JOINT_RATE:
-        refuse(lambda k, j: f"moves joint {j} at {rate[k, j]:.6g} rad/s near phase {phi[k]:.3f} rad "
-                            f"(period {period:g} s), beyond the plausible PLAUSIBLE_JOINT_RATE = "
-                            f"{PLAUSIBLE_JOINT_RATE:g} rad/s",
-               rate, "reduce the amplitude, lengthen the period or smooth the gait")
-    if limits is None:
-        return
-    if limits.n_u != n_u:
-        raise InputError(f"{where}: the gait has {n_u} shape variables but the limits are for "
-                         f"{limits.n_u} joints; give limits for the gait's actuated joints")
-    excess = np.maximum(limits.lower - r, r - limits.upper)  # > 0 outside, rad
-    if excess.max() > tolerance:
-        refuse(lambda k, j: f"leaves the joint limits [{limits.lower[j]:.4g}, {limits.upper[j]:.4g}] "
-                            f"rad of joint {j} by {excess[k, j]:.4g} rad (reaching {r[k, j]:.4g} rad at "
-                            f"phase {phi[k]:.3f} rad), more than the tolerance {tolerance:g} rad",
-               excess, "reduce the gait's amplitude or offset, or widen the joint limits if the "
-                       "robot can safely go there")
-    over = rate / (rate_tolerance * limits.max_rate)
-    if over.max() > 1:
-        refuse(lambda k, j: f"moves joint {j} at {rate[k, j]:.4g} rad/s near phase {phi[k]:.3f} rad "
-                            f"(period {period:g} s), {rate[k, j] / limits.max_rate[j]:.3g} times its "
-                            f"max_rate {limits.max_rate[j]:.4g} rad/s (tolerated: {rate_tolerance:g} times)",
-               over, "lengthen the period, reduce the amplitude, or raise max_rate if the joint is "
-                     "that fast")
-
-
-# --------------------------------------------------------------------------
-# pure functions: the clamp and the set-point table
-# --------------------------------------------------------------------------
-
-def safety_clamp(setpoints, dt: float, lower=None, upper=None, max_rate=None, start=None) -> np.ndarray:
-    """Clip set-points to joint limits and limit their rate of change.
-
-    Parameters
-    ----------
-    setpoints : array_like, shape (T, n) or (T,)
-        Shape set-points in sending order, one row per step of ``dt``.
-    dt : float
-        Seconds between consecutive set-points (``1 / rate``).
-    lower, upper : float, array_like (n,) or None
-        Joint limits (radians); None is unlimited on that side.
-    max_rate : float, array_like (n,) or None
-        Largest joint speed (rad/s); None (or ``np.inf``) is unlimited. No
-        set-point differs from the one before by more than ``max_rate * dt``.
-    start : array_like (n,), optional
-        The set-point (or measured joint angles) before the first one; the
-        first output is then also within ``max_rate * dt`` of ``start``
-        (clipped into the limits). Without it the first set-point is only
-        clipped.
-
-    Returns
-    -------
-    ndarray, same shape as ``setpoints``
-        ``y`` with ``lower <= y <= upper`` and ``|y[k] - y[k-1]| <= max_rate * dt``
-        (to rounding) for every joint and step. Each output row moves from the
-        previous one towards the clipped set-point by as much as the rate limit
-        allows, so a slow, in-range sequence is returned unchanged, exactly,
-        and a sequence that jumps is followed at the largest allowed speed.
-
-    Notes
-    -----
-    Clipping is vectorised over time. The rate limiter is a recursion (each
-    row depends on the one before); it runs row by row (vectorised over
-    joints) only from a step that violates the limit until the output has
-    caught up with the clipped set-points; the rest is checked vectorised.
-    Once caught up, the output equals the clipped set-points exactly.
-    """
-    who = "safety_clamp"
-    dt = _positive(who, "dt", dt)
-    x = np.array(setpoints, dtype=float)
-    one_d = x.ndim == 1
-    if one_d:
-        x = x[:, None]
-    if x.ndim != 2 or x.shape[1] < 1:
-        raise ValueError(f"{who}: setpoints must have shape (T, n) or (T,), got {np.shape(setpoints)}")
-    if not np.isfinite(x).all():
-        k = int(np.flatnonzero(~np.isfinite(x).all(axis=1))[0])
-        raise ValueError(f"{who}: setpoints[{k}] = {x[k]} is not finite; a NaN or inf set-point "
-                         f"cannot be made safe; fix the gait")
-    n = x.shape[1]
-    lo, hi, mr = _limit_arrays(who, lower, upper, max_rate, n)
-    y = np.clip(x, lo, hi)
-    prev = None
-    if start is not None:
-        prev = np.array(start, dtype=float).reshape(-1)
-        if prev.shape != (n,) or not np.isfinite(prev).all():
-            raise ValueError(f"{who}: start must be {n} finite numbers (the set-point before the "
-                             f"first), got {start!r}")
-        prev = np.clip(prev, lo, hi)
-    step = mr * dt  # (n,), inf where unlimited
-    if np.isfinite(step).any():
-        k, last = 0, prev  # next row to check; the output before it (None: no constraint on row 0)
-        while k < y.shape[0]:
-            # vectorised: the first row from k on that the rate limit changes
-            # (without a start, row 0 is compared with itself: it is never rate-limited)
-            head = y[k:k + 1] if last is None else last[None]
-            jumps = (np.abs(np.diff(np.concatenate([head, y[k:]]), axis=0)) > step).any(axis=1)
-            rows = np.flatnonzero(jumps)
-            if not rows.size:
-                break
-            k0 = k + int(rows[0])
-            if k0 > k:
-                last = y[k0 - 1].copy()
-            # the recursion, until the output has caught up with the clipped set-points again
-            j = k0
-            for j in range(k0, y.shape[0]):
-                delta = y[j] - last
-                ok = np.abs(delta) <= step
-                last = np.clip(np.where(ok, y[j], last + np.clip(delta, -step, step)), lo, hi)
-                y[j] = last
-                if ok.all():
-                    break
-            k = j + 1
-    return y[:, 0] if one_d else y
-
-
-def periodic_rows(period: float, rate: float) -> int:
-    """Rows per cycle of a periodic set-point table: ``N = ceil(period * rate)`` (at least 2).
-
-    A table meant to be repeated must span a whole cycle in whole rows, or
-    each repetition stretches the cycle: rows ``1 / rate`` apart span
-    ``ceil(period * rate) / rate`` seconds, up to one row more than ``period``
-    (1.7 % at 1.2 s and 50 Hz). With ``N`` rows of ``period / N`` seconds the
-    table plays ``period`` exactly, at ``N / period`` Hz: never slower than
-    ``rate``, faster by less than one row per cycle, so each row's step under
-    a rate limit is never larger than at ``rate``.
-
-    Parameters
-    ----------
-    period : float
-        Seconds per cycle (positive, finite).
-    rate : float
-        The requested set-point rate, Hz (positive, finite).
-
-    Returns
-    -------
-    int
-        ``N``, the rows per cycle; the row interval is ``period / N``.
-
-    Raises
-    ------
-    InputError, InputTypeError
-        If ``period`` or ``rate`` is not a positive finite number (or not a number).
-    """
-    who = "periodic_rows"
-    period = _positive(who, "period", period)
-    rate = _positive(who, "rate", rate)
-    return max(2, int(math.ceil(period * rate * (1 - 1e-9))))
-
-
-def setpoint_table(gait, period: float, rate: float, cycles: float, *, joint_limits=None,
-                   max_rate=None, start=None, periodic: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """The set-point stream of ``cycles`` cycles of ``gait``, sampled at ``rate``.
-
-    Parameters
-    ----------
-    gait : callable
-        Phase in radians (K,) -> shapes (K, n), e.g.
-        :meth:`geogait.optimize.parametrize.GaitParametrization.gait`.
-    period : float
-        Seconds per cycle; the phase of time ``t`` is ``2 pi t / period``.
-    rate : float
-        Set-points per second (Hz).
-    cycles : float
-        Number of cycles; the table covers ``0 <= t <= cycles * period``.
-    joint_limits, max_rate, start : optional
-        If either limit is given the table is passed through
-        :func:`safety_clamp` (``joint_limits`` as in
-        :class:`HardwareTrialSource`, or a :class:`JointLimits`, whose
-        ``max_rate`` is used unless ``max_rate`` is given), so the table can be
-        played as it is. With ``start`` (the robot's joint angles before the
-        table) the first set-point is also within ``max_rate / rate`` of
-        ``start``.
-    periodic : bool
-        False (default): rows ``1 / rate`` apart covering
-        ``0 <= t <= cycles * period`` (a one-off stream, as
-        :class:`HardwareTrialSource` plays). True: a table to be repeated
-        cycle after cycle, which plays ``period`` exactly: ``N =``
-        :func:`periodic_rows` rows per cycle, ``period / N`` seconds apart
-        (the actual rate is ``N / period`` Hz, at least ``rate``), and
-        ``round(cycles * N)`` rows, without the closing row at
-        ``cycles * period`` (row 0 of the next repetition). The rate limit of
-        the clamp then applies per ``period / N`` seconds.
-
-    Returns
-    -------
-    t : ndarray (K,)
-        ``k / rate`` seconds (``periodic``: ``k * period / N``) for ``k = 0 .. K-1``.
-    r : ndarray (K, n)
-        Set-points, radians.
-
-    Raises
-    ------
-    InputError, InputTypeError
-        If ``period``, ``rate`` or ``cycles`` is not a positive finite number (or not a number).
-    ValueError
-        If the table would have fewer than two set-points.
-    """
-    who = "setpoint_table"
-    period = _positive(who, "period", period)
-    rate = _positive(who, "rate", rate)
-    cycles = _positive(who, "cycles", cycles)
-    if periodic:
-        rows = periodic_rows(period, rate)
-        dt = period / rows
-        K = int(round(cycles * rows))
-    else:
-        dt = 1.0 / rate
-        K = int(math.floor(cycles * period * rate + 1e-9)) + 1
-    if K < 2:
-        raise ValueError(f"{who}: cycles * period * rate = {cycles * period * rate:g} gives fewer than "
-                         f"two set-points; raise the rate or the number of cycles")
-    t = np.arange(K) * dt if periodic else np.arange(K) / rate
-    r = _evaluate_gait(who, gait, 2 * np.pi * t / period)
-    if isinstance(joint_limits, JointLimits) and max_rate is None:
-        max_rate = joint_limits.max_rate
-    if joint_limits is not None or max_rate is not None:
-        lower, upper = _split_joint_limits(who, joint_limits)
-        _limit_arrays(who, lower, upper, max_rate, r.shape[1], _LIMIT_NAMES)
-        r = safety_clamp(r, dt, lower, upper, max_rate, start=start)
-    return t, r
-
-
-def write_setpoint_table(path, t, r, *, delimiter: str = ",") -> Path:
-    """Write a set-point table as CSV with header ``t,r0,...,r{n-1}``; returns the path.
-
-    Values are written in their shortest exact form (``repr``), so reading
-    the file back (e.g. ``numpy.loadtxt(path, delimiter=",", skiprows=1)``)
-    gives identical numbers. The file is written to a temporary name and
-    renamed, so an existing table is never left half written.
-    """
-    who = "write_setpoint_table"
-    t = np.asarray(t, dtype=float)
-    r = np.asarray(r, dtype=float)
-    if r.ndim == 1:
-        r = r[:, None]
-    if t.ndim != 1 or r.ndim != 2 or r.shape[0] != t.shape[0] or t.shape[0] == 0:
-        raise ValueError(f"{who}: t must have shape (K,) and r (K, n) with K >= 1, got {t.shape} "
-                         f"and {r.shape}")
-    if not (np.isfinite(t).all() and np.isfinite(r).all()):
-        raise ValueError(f"{who}: t and r must be finite")
-    if np.any(np.diff(t) <= 0):
-        raise ValueError(f"{who}: t must be strictly increasing")
-    path = Path(path)
-    with atomic_writer(path, "w", newline="") as fh:
-        writer = csv.writer(fh, delimiter=delimiter, lineterminator="\n")
-        writer.writerow(["t"] + [f"r{i}" for i in range(r.shape[1])])
-        writer.writerows([repr(v) for v in row] for row in np.column_stack([t, r]).tolist())
-    return path
-
-
-# --------------------------------------------------------------------------
-# the trial source
-# --------------------------------------------------------------------------
-
-class _Stop(Exception):
-    """Internal: leave the streaming loop for ``reason``."""
-
-    def __init__(self, reason: str, message: str):
-        super().__init__(message)
-        self.reason = reason
-
-
-# --------------------------------------------------------------------------
-# the watchdog: user callbacks in a worker thread, timed by the injected clock
-# --------------------------------------------------------------------------
-
-class _Worker:
-    """One daemon thread that runs the user's callbacks in turn (a daemon: a hung call never
-    keeps the interpreter from exiting)."""
-
-    def __init__(self):
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self._thread = threading.Thread(target=self._loop, name="geogait-robot-callbacks", daemon=True)
-        self._thread.start()
-
-    def _loop(self):
-        while True:
-            item = self._queue.get()
-            if item is None:
-                return
-            fut, fn, args = item
-            if not fut.set_running_or_notify_cancel():
-                continue
-            try:
-                fut.set_result(fn(*args))
-            except BaseException as exc:  # KeyboardInterrupt too: handed back to the caller
-                fut.set_exception(exc)
-
-    def submit(self, fn, *args) -> concurrent.futures.Future:
-        fut: concurrent.futures.Future = concurrent.futures.Future()
-        self._queue.put((fut, fn, args))
-        return fut
-
-    def close(self):
-        self._queue.put(None)
-
-
-def _wait_watched(fut: concurrent.futures.Future, name: str, timeout: float, clock, sleep):
-    """The callback's result, or _Stop("timeout") once it blocked ``timeout`` s of ``clock``."""
-    start = clock()
-    concurrent.futures.wait([fut], timeout=min(WATCHDOG_GRACE, timeout))
-    while not fut.done():
-        if clock() - start >= timeout * (1 - 1e-9):  # (rounding of a simulated clock's sums)
-            raise _Stop("timeout", f"{name} did not return within the timeout of {timeout:g} s; the "
-                                   f"call is abandoned (a Python thread cannot be killed) and nothing "
-                                   f"more is sent")
-        sleep(timeout / WATCHDOG_SLICES)  # fixed slices: at most one slice late, never a Zeno loop
-        concurrent.futures.wait([fut], timeout=0.01)
-    return fut.result()
-
-
-# --------------------------------------------------------------------------
-# samples
-# --------------------------------------------------------------------------
-
-def _wrap(a):
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
-
-
-class _Samples:
-    """Collects samples from ``read_state``: validation, dropping duplicates, invalid and
-    implausible ones.
-
-    ``joint_speed`` (n,) is the fastest plausible speed of each joint (rad/s); a sample whose
-    joints, position or heading moved further from the last accepted sample than physically
-    plausible (speed * time + :data:`MEASUREMENT_JUMP_ALLOWANCE`), or with an angle beyond
-    :data:`PLAUSIBLE_ANGLE`, is dropped and counted (``implausible``). While ``keep`` is False
-    (the pre-trial ramp) accepted samples only move the reference, they are not recorded.
-    """
-
-    def __init__(self, n: int, last_t: float = -np.inf, actuated: np.ndarray | None = None,
-                 joint_speed: np.ndarray | None = None, step_allowance: np.ndarray | None = None):
-        self.n, self.last_t = n, last_t
-        # a servo may reach a new set-point (one rate step away) between two reads at any read rate
-        self.step_allowance = np.zeros(n) if step_allowance is None else step_allowance
-        self.actuated = np.ones(n, dtype=bool) if actuated is None else actuated
-        self.joint_speed = np.full(n, PLAUSIBLE_JOINT_RATE) if joint_speed is None else joint_speed
-        self.t: list[float] = []
-        self.g: list[np.ndarray] = []
-        self.r: list[np.ndarray] = []
-        self.cmd: list[np.ndarray] = []  # the set-point in force when each kept sample arrived
-        self.cost: list[float] = []  # NaN where a sample had no cost rate
-        self.duplicates = self.invalid = self.implausible = 0
-        self.implausible_run = 0  # implausible samples since the last accepted one
-        self.unusable_run = 0  # invalid (NaN/inf) or implausible samples since the last accepted one
-        self.last_invalid = ""
-        self.last_bad = ""
-        self.ref: tuple[np.ndarray, np.ndarray] | None = None  # (r, g) of the last accepted sample
-        self.keep = True
-
-    def __len__(self):
-        return len(self.t)
-
-    def _parse(self, sample):
-        if not isinstance(sample, (tuple, list)) or len(sample) not in (3, 4):
-            raise InputTypeError(f"HardwareTrialSource: read_state must return (t, g, r), (t, g, r, "
-                                 f"cost_rate) or None, got {type(sample).__name__} {sample!r:.200}")
-        try:
-            t = float(sample[0])
-            g = np.asarray(sample[1], dtype=float).reshape(-1)
-            r = np.asarray(sample[2], dtype=float).reshape(-1)
-            c = float(sample[3]) if len(sample) == 4 and sample[3] is not None else np.nan
-        except (TypeError, ValueError) as exc:
-            raise InputTypeError(f"HardwareTrialSource: read_state returned a sample that is not "
-                                 f"numeric ({exc}): {sample!r:.200}") from None
-        if g.shape != (3,):
-            raise InputError(f"HardwareTrialSource: read_state's pose g must be (x, y, theta), 3 "
-                             f"numbers, got {g.size}")
-        if r.shape != (self.n,):
-            raise InputError(f"HardwareTrialSource: read_state's joint angles r have {r.size} "
-                             f"values but the gait has {self.n} shape variables"
-                             if self.actuated.all() else
-                             f"HardwareTrialSource: read_state's joint angles r have {r.size} "
-                             f"values but the robot has {self.n} joints (actuated mask of length "
-                             f"{self.n})")
-        return t, g, r, c
-
-    def _implausible(self, t: float, g: np.ndarray, r: np.ndarray) -> str:
-        """Why the sample is physically implausible, or '' if it is not."""
-        big = np.flatnonzero(np.abs(r) > PLAUSIBLE_ANGLE)
-        if big.size:
-            j = int(big[0])
-            return f"joint {j} at {r[j]:.6g} rad (|angle| > PLAUSIBLE_ANGLE = {PLAUSIBLE_ANGLE:.4g})"
-        if self.ref is None or not np.isfinite(self.last_t):
-            return ""
-        dt = t - self.last_t
-        r0, g0 = self.ref
-        jump = np.abs(r - r0)
-        allowed = self.joint_speed * dt + self.step_allowance + MEASUREMENT_JUMP_ALLOWANCE
-        bad = np.flatnonzero(jump > allowed)
-        if bad.size:
-            j = int(bad[0])
-            return (f"joint {j} jumped {jump[j]:.4g} rad in {dt:.4g} s (plausible: {self.joint_speed[j]:.4g} "
-                    f"rad/s)")
-        d = float(np.hypot(*(g[:2] - g0[:2])))
-        if d > PLAUSIBLE_BODY_SPEED * dt + MEASUREMENT_JUMP_ALLOWANCE:
-            return (f"the pose moved {d:.4g} body lengths in {dt:.4g} s (PLAUSIBLE_BODY_SPEED = "
-                    f"{PLAUSIBLE_BODY_SPEED:g} body lengths/s)")
-        turn = abs(float(_wrap(g[2] - g0[2])))
-        if turn > PLAUSIBLE_TURN_RATE * dt + MEASUREMENT_JUMP_ALLOWANCE:
-            return (f"the heading turned {turn:.4g} rad in {dt:.4g} s (PLAUSIBLE_TURN_RATE = "
-                    f"{PLAUSIBLE_TURN_RATE:g} rad/s)")
-        return ""
-
-    def add(self, sample, commanded: np.ndarray | None = None, *, check_jumps: bool = True) -> bool:
-        """Validate one sample; accept it if finite, newer than the last accepted and plausible.
-
-        Returns True if accepted (recorded when ``keep``); ``commanded`` is the set-point in force
-        (n_u,), recorded beside a kept sample. ``check_jumps=False`` checks only absurd values
-        (for the first sample of the pre-trial state).
-        """
-        t, g, r, c = self._parse(sample)
-        if not (np.isfinite(t) and np.isfinite(g).all() and np.isfinite(r).all()) or np.isinf(c):
-            self.invalid += 1
-            self.unusable_run += 1
-            bad = [name for name, ok in (("t", np.isfinite(t)), ("g", np.isfinite(g).all()),
-                                         ("r", np.isfinite(r).all()), ("cost_rate", not np.isinf(c))) if not ok]
-            self.last_invalid = f"{', '.join(bad)} not finite"
-            return False
-        if not t > self.last_t:
-            self.duplicates += 1
-            return False
-        why = self._implausible(t, g, r) if check_jumps else (
-            "" if np.abs(r).max() <= PLAUSIBLE_ANGLE else
-            f"an angle of {r[np.argmax(np.abs(r))]:.6g} rad (|angle| > PLAUSIBLE_ANGLE)")
-        if why:
-            self.implausible += 1
-            self.implausible_run += 1
-            self.unusable_run += 1
-            self.last_bad = f"sample at t = {t:.6g}: {why}"
-            return False
-        self.implausible_run = self.unusable_run = 0
-        self.last_t = t
-        self.ref = (r, g)
-        if self.keep:
-            self.t.append(t)
-            self.g.append(g)
-            self.r.append(r)
-            self.cmd.append(r[self.actuated] if commanded is None else np.asarray(commanded, dtype=float))
-            self.cost.append(c)
-        return True
-
-    def arrays(self):
-        t = np.array(self.t, dtype=float)
-        r = np.array(self.r, dtype=float).reshape(-1, self.n)
-        g = np.array(self.g, dtype=float).reshape(-1, 3)
-        cost = np.array(self.cost, dtype=float)
-        return t, r, g, (cost if cost.size and not np.isnan(cost).any() else None)
-
-    def commanded(self) -> np.ndarray:
-        return np.array(self.cmd, dtype=float).reshape(-1, int(np.count_nonzero(self.actuated)))
-
-    def trajectory(self) -> Trajectory | None:
-        """The samples as a Trajectory, or None if there are too few; may raise TrajectoryError."""
-        if len(self) < MIN_SAMPLES:
-            return None
-        t, r, g, cost = self.arrays()
-        return Trajectory(t, r, g, cost, commanded=self.commanded(), actuated=self.actuated)
+#: The keyword options of :class:`HardwareTrialSource` (anything else is refused by name).
+_OPTION_NAMES = ("period", "rate", "actuated", "joint_limits", "max_rate", "clock", "sleep", "save_dir", "save_path",
+                 "fallback_dir", "abort", "on_abort", "timeout", "drain", "poll_interval")
 
 
 def _ramp(start: np.ndarray, target: np.ndarray, step: np.ndarray) -> np.ndarray:
@@ -1137,7 +178,7 @@ def _ramp(start: np.ndarray, target: np.ndarray, step: np.ndarray) -> np.ndarray
     return start[None, :] + (target - start)[None, :] * frac
 
 
-class HardwareTrialSource:
+class HardwareTrialSource(_TrialFiles):
     """Run gaits on a robot through two user callables; see the module docstring.
 
     Parameters
@@ -1215,11 +256,23 @@ class HardwareTrialSource:
         the samples still in flight (latency) are recorded (default 0.2).
     poll_interval : float, optional
         Longest sleep between polls of ``read_state`` (default ``1 / (4 rate)``).
+    **unknown
+        Any other keyword is refused with :class:`~geogait.errors.UnknownOptionError`
+        (naming it and the options above); none is accepted.
 
     Attributes
     ----------
     last_report : TrialReport or None
         Counts of the most recent trial (complete or aborted).
+    last_seed : int or None
+        The seed given to the last :meth:`run` (unused: the robot's noise is real; kept for the protocol).
+
+    Raises
+    ------
+    UnknownOptionError
+        For a keyword option the source does not take.
+    InputError, InputTypeError, PlausibilityError
+        For a bad callable, limit, rate or timing option (the message names it).
 
     Notes
     -----
@@ -1275,8 +328,10 @@ class HardwareTrialSource:
                  actuated=None, joint_limits=None, max_rate=None, clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep, save_dir=None, save_path=None,
                  fallback_dir=None, abort=None, on_abort: Callable[[], None] | None = None,
-                 timeout: float | None = 1.0, drain: float = 0.2, poll_interval: float | None = None):
+                 timeout: float | None = 1.0, drain: float = 0.2, poll_interval: float | None = None,
+                 **unknown):
         who = "HardwareTrialSource"
+        refuse_unknown(who, unknown, _OPTION_NAMES)
         for name, fn in (("send_setpoint", send_setpoint), ("read_state", read_state),
                          ("clock", clock), ("sleep", sleep)):
             if not callable(fn):
@@ -1334,64 +389,11 @@ class HardwareTrialSource:
         self._worker: _Worker | None = None
         self._hung: tuple[str, concurrent.futures.Future] | None = None
         self._cancel = threading.Event()  # set by cancel(), cleared when a run starts
+        self.last_seed: int | None = None
 
     def __repr__(self):
         return (f"HardwareTrialSource(period={self.period}, rate={self.rate}, "
                 f"joint_limits=({self.lower}, {self.upper}), max_rate={self.max_rate})")
-
-    # -- file names --------------------------------------------------------
-    def _paths(self) -> tuple[Path | None, Path | None]:
-        """(complete, aborted) file names of the next trial."""
-        if self.save_dir is not None:
-            k = self._trial
-            while True:
-                done = self.save_dir / f"trial_{k:04d}.npz"
-                aborted = self.save_dir / f"trial_{k:04d}{ABORTED_SUFFIX}"
-                if not done.exists() and not aborted.exists():
-                    self._trial = k + 1
-                    return done, aborted
-                k += 1
-        if self.save_path is not None:
-            name = self.save_path.format(trial=self._trial)
-            self._trial += 1
-            done = Path(name)
-            stem = done.name[:-4] if done.name.endswith(".npz") else done.name
-            return done, done.with_name(stem + ABORTED_SUFFIX)
-        self._trial += 1
-        return None, None
-
-    def _fallback_path(self, path: Path) -> Path:
-        """A free name in ``fallback_dir`` for ``path``'s file (keeps ``.npz``/``.aborted.npz``)."""
-        name = path.name
-        suffix = next((s for s in (ABORTED_SUFFIX, ".npz") if name.endswith(s)), "")
-        base = name[:len(name) - len(suffix)] if suffix else name
-        k = 0
-        while True:
-            candidate = self.fallback_dir / (f"{base}{suffix}" if k == 0 else f"{base}-{k}{suffix}")
-            if not candidate.exists():
-                return candidate
-            k += 1
-
-    def _save(self, path: Path, write: Callable[[Path], None]) -> tuple[Path | None, str | None]:
-        """Write with ``write(path)``; on failure, to the fallback location. (saved path, error)."""
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            write(path)
-            return path, None
-        except OSError as exc:
-            error = f"saving to {path} failed ({type(exc).__name__}: {exc})"
-        fallback = self._fallback_path(path)
-        try:
-            fallback.parent.mkdir(parents=True, exist_ok=True)
-            write(fallback)
-        except OSError as exc:
-            error += f"; the fallback {fallback} failed too ({type(exc).__name__}: {exc})"
-            warnings.warn(TrialSaveWarning(f"HardwareTrialSource: {error}; the trial's data is NOT "
-                                           f"on disk"), stacklevel=3)
-            return None, error
-        warnings.warn(TrialSaveWarning(f"HardwareTrialSource: {error}; saved to {fallback} instead"),
-                      stacklevel=3)
-        return fallback, error
 
     # -- callbacks, through the watchdog -----------------------------------
     def _call(self, name: str, fn, *args):
@@ -1509,19 +511,45 @@ class HardwareTrialSource:
             self.sleep(self.poll_interval)
 
     # -- the trial -----------------------------------------------------------
-    def run(self, gait, cycles: float, rng: np.random.Generator | None = None) -> Trajectory:
+    def run(self, gait, cycles: float, rng: np.random.Generator | None = None, *,
+            seed: int | None = None) -> Trajectory:
         """Run ``cycles`` cycles of ``gait`` on the robot and return the recorded trajectory.
 
-        ``rng`` is accepted for the :class:`~geogait.sources.runners.TrialSource`
-        protocol and unused (the robot's noise is real). Raises
-        :class:`TrialAborted` (after saving the samples so far) if the trial
-        cannot be completed; invalid arguments (a gait that does not return
-        finite shapes, joint limits that do not fit it) raise InputError or
-        InputTypeError, and a gait beyond the limits' tolerance or the
-        plausibility bounds :class:`PlausibilityError`, before anything is sent.
+        Parameters
+        ----------
+        gait : callable or Proposal
+            Phase in radians (K,) -> set-points of the actuated joints (K, n_u), radians.
+        cycles : float
+            Cycles of the gait to play (at :attr:`period` seconds each).
+        rng : numpy.random.Generator, optional
+            Accepted for the :class:`~geogait.sources.base.TrialSource` protocol and unused (the robot's
+            noise is real).
+        seed : int, optional, keyword-only
+            Unused likewise; recorded as :attr:`last_seed`.
+
+        Returns
+        -------
+        Trajectory
+            The robot's samples (its clock's time stamps), with the set-points in force as ``commanded``.
+
+        Raises
+        ------
+        TrialAborted
+            (After saving the samples so far) if the trial cannot be completed.
+        InputError, InputTypeError
+            For invalid arguments (a gait that does not return finite shapes, joint limits that do not fit
+            it), before anything is sent.
+        PlausibilityError
+            For a gait beyond the limits' tolerance or the plausibility bounds, before anything is sent.
+
         See the class Notes for the ramp, the watchdog and the checks.
         """
         who = "HardwareTrialSource.run"
+        gait = gait_callable(who, gait)
+        if rng is not None or seed is not None:
+            _, self.last_seed = trial_rng(who, rng, seed)
+        else:
+            self.last_seed = None
         cycles = _positive(who, "cycles", cycles)
         t_sp, r_sp = setpoint_table(gait, self.period, self.rate, cycles)
         mask = self._joint_roles(who, r_sp.shape[1])
@@ -1546,10 +574,7 @@ class HardwareTrialSource:
             self._hung = None
         self._cancel.clear()
         path, aborted_path = self._paths()
-        dt = 1.0 / self.rate
-        step = mr * dt
-        # the ramp moves at most max_rate (UNLIMITED_RAMP_RATE where the rate is unlimited) per set-point
-        ramp_step = np.where(np.isfinite(mr), mr, UNLIMITED_RAMP_RATE) * dt
+        step = mr * (1.0 / self.rate)  # max_rate * dt, dt = 1 / rate, exactly as the clamp's step
         try:
             samples.keep = False
             try:
@@ -1557,37 +582,8 @@ class HardwareTrialSource:
             except _Stop as exc:  # nothing was sent: nothing to hold or save
                 raise self._aborted(exc.reason, str(exc), samples, counts, K, None, wall0,
                                     stop=False) from exc.__cause__
-            outside = np.maximum(lo - state, state - hi)
-            if np.any(outside > ramp_step * (1 + 1e-9)):
-                j = int(np.argmax(outside - ramp_step))
-                raise self._aborted(
-                    "refused", f"the robot reports joint {j} at {state[j]:.6g} rad, outside its limits "
-                               f"[{lo[j]:.6g}, {hi[j]:.6g}] by more than one step of the rate limit; no "
-                               f"set-point can be both within the limits and within the rate of the "
-                               f"robot's pose, so nothing was sent; bring the joint inside its limits "
-                               f"first (or widen joint_limits)", samples, counts, K, None, wall0, stop=False)
-            target = np.clip(r_sp[0], lo, hi)
-            ramp = np.clip(_ramp(state, target, ramp_step), lo, hi)  # clipping keeps each step <= ramp_step
-            if ramp.shape[0] * dt > MAX_RAMP_DURATION:
-                raise self._aborted(
-                    "refused", f"the ramp from the reported joint angles {np.round(state, 4)} to the "
-                               f"gait's start {np.round(target, 4)} would take {ramp.shape[0] * dt:.4g} s "
-                               f"at max_rate {mr} rad/s (unlimited: {UNLIMITED_RAMP_RATE:g} rad/s; "
-                               f"MAX_RAMP_DURATION = {MAX_RAMP_DURATION:g} s); "
-                               f"nothing was sent; move the robot near the gait's start or check max_rate",
-                    samples, counts, K, None, wall0, stop=False)
-            # the table's first set-point is the ramp's target: within one step of the ramp's last
-            # point by construction (to rounding, which the online limiter in _stream absorbs)
-            safe = safety_clamp(r_sp, dt, lo, hi, mr, start=ramp[-1] if ramp.shape[0] else state)
-            counts["clamped"] = set(np.flatnonzero((safe != r_sp).any(axis=1)).tolist())
-            if counts["clamped"]:
-                warnings.warn(SetpointClampWarning(
-                    f"HardwareTrialSource: the safety clamp changed {len(counts['clamped'])} of {K} "
-                    f"set-points (joint limits {lo}..{hi} rad, max_rate {mr} rad/s); the robot runs "
-                    f"the clamped gait"), stacklevel=2)
-            t_all = np.concatenate([(np.arange(ramp.shape[0]) - ramp.shape[0]) * dt, t_sp])
-            plan = np.vstack([ramp, safe]) if ramp.shape[0] else safe
-            self._stream(t_all, plan, ramp.shape[0], state, (lo, hi, step), samples, counts)
+            t_all, plan, n_ramp = self._plan(t_sp, r_sp, state, (lo, hi, mr), samples, counts, wall0)
+            self._stream(t_all, plan, n_ramp, state, (lo, hi, step), samples, counts)
         except TrialAborted:
             raise
         except (Exception, KeyboardInterrupt) as exc:
@@ -1613,6 +609,51 @@ class HardwareTrialSource:
             saved, error = self._save(path, trajectory.save_npz)  # atomic
         self.last_report = self._report(saved, None, samples, counts, K, wall0, error)
         return trajectory
+
+    def _plan(self, t_sp: np.ndarray, r_sp: np.ndarray, state: np.ndarray, limits: tuple, samples: _Samples,
+              counts: dict, wall0: float) -> tuple[np.ndarray, np.ndarray, int]:
+        """The ramp from ``state`` to the gait's start and the clamped table: ``(t_all, plan, n_ramp)``.
+
+        Refuses the trial (``TrialAborted``, reason ``"refused"``, nothing sent) when the robot stands
+        outside its limits by more than one rate step, or the ramp would take longer than
+        :data:`MAX_RAMP_DURATION`. Records the clamped rows in ``counts["clamped"]``.
+        """
+        lo, hi, mr = limits
+        K = t_sp.shape[0]
+        dt = 1.0 / self.rate
+        # the ramp moves at most max_rate (UNLIMITED_RAMP_RATE where the rate is unlimited) per set-point
+        ramp_step = np.where(np.isfinite(mr), mr, UNLIMITED_RAMP_RATE) * dt
+        outside = np.maximum(lo - state, state - hi)
+        if np.any(outside > ramp_step * (1 + 1e-9)):
+            j = int(np.argmax(outside - ramp_step))
+            raise self._aborted(
+                "refused", f"the robot reports joint {j} at {state[j]:.6g} rad, outside its limits "
+                           f"[{lo[j]:.6g}, {hi[j]:.6g}] by more than one step of the rate limit; no "
+                           f"set-point can be both within the limits and within the rate of the "
+                           f"robot's pose, so nothing was sent; bring the joint inside its limits "
+                           f"first (or widen joint_limits)", samples, counts, K, None, wall0, stop=False)
+        target = np.clip(r_sp[0], lo, hi)
+        ramp = np.clip(_ramp(state, target, ramp_step), lo, hi)  # clipping keeps each step <= ramp_step
+        if ramp.shape[0] * dt > MAX_RAMP_DURATION:
+            raise self._aborted(
+                "refused", f"the ramp from the reported joint angles {np.round(state, 4)} to the "
+                           f"gait's start {np.round(target, 4)} would take {ramp.shape[0] * dt:.4g} s "
+                           f"at max_rate {mr} rad/s (unlimited: {UNLIMITED_RAMP_RATE:g} rad/s; "
+                           f"MAX_RAMP_DURATION = {MAX_RAMP_DURATION:g} s); "
+                           f"nothing was sent; move the robot near the gait's start or check max_rate",
+                samples, counts, K, None, wall0, stop=False)
+        # the table's first set-point is the ramp's target: within one step of the ramp's last
+        # point by construction (to rounding, which the online limiter in _stream absorbs)
+        safe = safety_clamp(r_sp, dt, lo, hi, mr, start=ramp[-1] if ramp.shape[0] else state)
+        counts["clamped"] = set(np.flatnonzero((safe != r_sp).any(axis=1)).tolist())
+        if counts["clamped"]:
+            warnings.warn(SetpointClampWarning(
+                f"HardwareTrialSource: the safety clamp changed {len(counts['clamped'])} of {K} "
+                f"set-points (joint limits {lo}..{hi} rad, max_rate {mr} rad/s); the robot runs "
+                f"the clamped gait"), stacklevel=3)
+        t_all = np.concatenate([(np.arange(ramp.shape[0]) - ramp.shape[0]) * dt, t_sp])
+        plan = np.vstack([ramp, safe]) if ramp.shape[0] else safe
+        return t_all, plan, ramp.shape[0]
 
     def _stream(self, t_all: np.ndarray, plan: np.ndarray, n_ramp: int, state: np.ndarray,
                 guard: tuple, samples: _Samples, counts: dict) -> None:
