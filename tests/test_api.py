@@ -319,7 +319,6 @@ def _model(name):
 RECIPES = {
     "recording_from_midline": lambda c, f: (f, (c.midline,), {"fps": 50.0}),
     "check_recording": lambda c, f: (f, (c.trajectory,), {}),
-    "Trajectory.from_midline": lambda c, f: (_owner(f).from_midline, (c.midline,), {"fps": 50.0}),
     "differentiate": lambda c, f: (f, (c.trajectory.t, c.trajectory.r), {}),
     "body_velocity_from_poses": lambda c, f: (f, (c.trajectory.t, c.trajectory.g), {}),
     "run_experiment": lambda c, f: (f, ("fig2_2", "quick"), {}),
@@ -342,6 +341,11 @@ RECIPES = {
     "GaitOptimizer.run": lambda c, f: (_owner(f)(*_optimizer_args(), iterations=1, progress=False).run,
                                        (_optimizer_args()[1].reciprocal([0, 1]),), {"seed": 0}),
     "propose": lambda c, f: (f, (c.trajectory,), {}),
+    "AskTellMixin.tell": lambda c, f: (_started_optimizer().tell, (c.trajectory,), {}),
+    "GaitModelEstimator.fit": lambda c, f: (_owner(f)().fit, (c.trajectory,), {}),
+    "GaitModelEstimator.predict": lambda c, f: (_owner(f)().predict, (c.trajectory,), {}),
+    "GaitModelEstimator.score": lambda c, f: (_owner(f)().score, (c.trajectory,), {}),
+    "fit_models": lambda c, f: (f, (c.trajectory,), {}),
     "HardwareTrialSource.__init__": lambda c, f: (_owner(f), (lambda t, r: None, lambda: None), {"period": 1.0}),
     "MuJoCoTrialSource.__init__": lambda c, f: (_owner(f), _mujoco_args(), {}),
     "NoisyGaitDriver.__init__": lambda c, f: (_owner(f), (_gait(),), {}),
@@ -362,6 +366,15 @@ def _mujoco_args():
     from geogait.experiments.mujoco_swimmer import swimmer_xml
 
     return swimmer_xml(3), ["j1", "j2"]
+
+
+def _started_optimizer():
+    """A started optimizer of the 3-link swimmer's gaits, for ``tell`` (which refuses unknown options first)."""
+    from geogait.optimize.optimizer import GaitOptimizer
+    from geogait.optimize.parametrize import EllipseBumps
+
+    par = EllipseBumps(2, 0)
+    return GaitOptimizer(None, par, "straight", progress=False).start(par.reciprocal([0, 1], 1.0), seed=0)
 
 
 def _owner(function):

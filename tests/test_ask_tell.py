@@ -5,13 +5,13 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 from geogait.data.trajectory import Trajectory
-from geogait.errors import InputError, InputTypeError
+from geogait.errors import InputError, InputTypeError, UnknownOptionError
 from geogait.optimize.asktell import AskTellError
 from geogait.optimize.objectives import StraightEfficiency, SumOverGaits
 from geogait.optimize.optimizer import GaitOptimizer
 from geogait.optimize.parametrize import EllipseBumps
 from geogait.optimize.result import Status
-from geogait.sources.hardware.limits import JointLimits
+from geogait.sources.hardware.limits import JointLimits, PlausibilityError
 from geogait.sources.runners import SimulatedTrialSource
 from geogait.systems import KinematicPlant, NoisyGaitDriver, PurcellSwimmer
 
@@ -207,3 +207,110 @@ def test_a_step_is_the_same_with_one_and_with_two_blas_threads():
     np.testing.assert_array_equal(x_one, x_two)
     assert _same_records([one], [two])
     assert one.predicted_objective == two.predicted_objective and one.gradient_norm == two.gradient_norm
+
+
+# -- review findings of issue 26 -------------------------------------------------------------------------------
+
+def test_a_trial_told_with_other_params_is_recorded_under_them_and_resumes(tmp_path):
+    """The user's robot ran X, not the asked gait: memory, history, result and checkpoint all name X."""
+    other = PAR.pack(a=[0.8, 0.8], phase=[0.0, 1.0])
+    opt = _optimizer(3, checkpoint=tmp_path / "ck.json").start(_start(), seed=11)
+    opt.ask()
+    opt.tell(my_simulator(PAR.gait(other), np.random.default_rng(11)), params=other)
+    res = opt.result()
+    np.testing.assert_array_equal(res.params[0], other)
+    np.testing.assert_array_equal(res.x, other)
+    again = _optimizer(3, checkpoint=tmp_path / "ck.json").start(resume=True)  # replays the trial of X
+    assert again.nit == 1
+    np.testing.assert_array_equal(again.result().params, res.params)
+    np.testing.assert_array_equal(again.ask().params, opt.ask().params)
+
+
+def test_a_tell_interrupted_in_its_step_keeps_nothing_and_can_be_told_again(monkeypatch):
+    trial = my_simulator(PAR.gait(_start()), np.random.default_rng(12))
+    reference = _optimizer(2).start(_start(), seed=12)
+    expected = reference.tell(trial, params=_start())
+    opt = _optimizer(2).start(_start(), seed=12)
+    proposal = opt.ask()
+    propose = opt._propose
+
+    def interrupted(*args, **kwargs):
+        monkeypatch.setattr(opt, "_propose", propose)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(opt, "_propose", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        opt.tell(trial)
+    memory = opt._state.memory
+    assert opt.nit == 0 and memory.rounds == [] and memory.accepted == [] and memory.incumbent is None
+    assert memory.command_map is None and not memory.precision and opt.ask() is proposal
+    record = opt.tell(trial)  # told again, as if the interrupted tell never happened
+    assert _same_records([record], [expected])
+    np.testing.assert_array_equal(opt.result().x_last, reference.result().x_last)
+
+
+def test_a_trial_with_other_joints_than_the_runs_is_refused_before_anything_is_kept(tmp_path):
+    opt = GaitOptimizer(None, PAR, "straight", iterations=3, cycles=CYCLES, progress=False,
+                        checkpoint=tmp_path / "ck.json").start(_start(), seed=13)
+    rng = np.random.default_rng(13)
+    opt.tell(my_simulator(opt.ask().gait, rng))
+    gait = opt.ask().gait
+    four = my_simulator(lambda phi: np.column_stack([gait(phi), 0.3 * np.sin(np.asarray(phi) + 1)]), rng, n_links=4)
+    passive = Trajectory(four.t, four.r, four.g, four.cost_rate, actuated=[True, True, False])
+    with pytest.raises(InputError, match=r"actuated joints \[0, 1\] of 3.*first trial has \[0, 1\] of 2"):
+        opt.tell(passive)
+    assert opt.nit == 1 and len(opt._state.memory.rounds) == 1 and opt._state.failure is None
+    opt.tell(my_simulator(opt.ask().gait, rng))
+    again = GaitOptimizer(None, PAR, "straight", iterations=3, cycles=CYCLES, progress=False,
+                          checkpoint=tmp_path / "ck.json").start(resume=True)
+    assert again.nit == 2
+
+
+def test_ask_checks_the_gait_at_the_period_of_its_table():
+    limits = JointLimits(lower=np.full(2, -1.2), upper=np.full(2, 1.2), max_rate=np.full(2, 1.0))
+    p = PAR.pack(a=[0.8, 0.8], phase=[0.0, 1.2])
+    opt = GaitOptimizer(None, PAR, "straight", limits=limits, progress=False).start(p, seed=0)
+    with pytest.raises(PlausibilityError, match="period 1 s"):
+        opt.ask(period=1.0)
+    assert opt.ask(period=60.0).setpoints is not None  # slow enough
+
+
+def test_asking_again_for_another_table_rebuilds_it_and_draws_nothing():
+    limits = JointLimits(lower=np.full(2, -0.9), upper=np.full(2, 0.9), max_rate=np.full(2, 3.0))
+    opt = _optimizer(1, limits=limits).start(PAR.pack(a=[0.5, 0.5], phase=[0.0, 1.2]), seed=14)
+    state = opt.rng.bit_generator.state
+    first = opt.ask(rate=50.0, period=20.0)
+    second = opt.ask(rate=25.0, period=30.0)
+    np.testing.assert_array_equal(second.params, first.params)
+    assert len(first.times) == 1000 and len(second.times) == 750 and second.times[1] == pytest.approx(0.04)
+    assert opt.ask(rate=25.0, period=30.0) is second and opt.rng.bit_generator.state == state
+
+
+def test_after_run_stops_the_result_says_stopped():
+    def stop(intermediate_result):
+        raise StopIteration
+
+    opt = _optimizer(3, callback=stop)
+    res = opt.run(_start(), seed=15)
+    assert res.status == Status.STOPPED and res.nit == 1
+    assert opt.result().status == Status.STOPPED
+
+
+def test_start_names_itself_in_its_errors():
+    with pytest.raises(InputError, match=r"GaitOptimizer\.start: give rng or seed"):
+        _optimizer(1).start(_start(), seed=1, rng=np.random.default_rng(1))
+    with pytest.raises(InputError, match=r"GaitOptimizer\.run: give rng or seed"):
+        _optimizer(1).run(_start(), seed=1, rng=np.random.default_rng(1))
+
+
+def test_start_ask_and_tell_refuse_unknown_keywords():
+    opt = _optimizer(1)
+    with pytest.raises(UnknownOptionError, match="'sed'.*did you mean 'seed'"):
+        opt.start(_start(), sed=1)
+    opt.start(_start(), seed=16)
+    with pytest.raises(UnknownOptionError, match="'rates'"):
+        opt.ask(rates=10.0)
+    proposal = opt.ask()
+    with pytest.raises(UnknownOptionError, match="'param'"):
+        opt.tell(my_simulator(proposal.gait, np.random.default_rng(16)), param=_start())
+    assert opt.nit == 0 and opt.ask() is proposal

@@ -203,3 +203,37 @@ def test_validation_scores_through_the_scoring_module(trials):
     m = val.scored
     np.testing.assert_array_equal(val.gamma_rms, gamma_rms(val.prediction[m], val.truth[m], val.baseline[m]))
     assert s.n_scored == int(m.sum()) and "Validation" in repr(val)
+
+
+def test_exact_channels_of_the_wrong_shape_are_refused_by_name(trials):
+    """rdot= / body_velocity= with the wrong number of rows (or columns) name the expected shape; they used to
+    raise a raw IndexError from the pooled boolean mask (or a GaitError about phase samples)."""
+    trial = trials[1][0]
+    T, n = trial.r.shape
+    d = trial.body_velocity.shape[1]
+    bad = [({"rdot": trial.rdot[:-3]}, rf"rdot must have the shape \({T}, {n}\)"),
+           ({"rdot": trial.rdot[:, :1]}, rf"rdot must have the shape \({T}, {n}\)"),
+           ({"rdot": trial.rdot.ravel()}, rf"rdot must have the shape \({T}, {n}\)"),
+           ({"body_velocity": trial.body_velocity[:-3]}, rf"body_velocity must have the shape \({T}, {d}\)"),
+           ({"body_velocity": trial.body_velocity[:, :2]}, rf"body_velocity must have the shape \({T}, {d}\)")]
+    for kwargs, message in bad:
+        with pytest.raises(InputError, match=message):
+            GaitModelEstimator().fit(trial, **kwargs)
+        with pytest.raises(InputError, match=message):
+            fit_models(trial, **kwargs)
+
+
+def test_unknown_keywords_are_refused_before_any_work(trials, estimator):
+    """The constructor, fit, predict, score and fit_models refuse a misspelt keyword with UnknownOptionError
+    (a GeogaitError naming the closest keyword), not a bare TypeError, fitted or not."""
+    trial = trials[1][0]
+    calls = [(lambda: GaitModelEstimator(phasor=None), "phasor", "phaser"),
+             (lambda: GaitModelEstimator().fit(trial, body_velocities=None), "body_velocities", "body_velocity"),
+             (lambda: GaitModelEstimator().predict(trial, r_dot=None), "r_dot", "rdot"),
+             (lambda: estimator.predict(trial, r_dot=None), "r_dot", "rdot"),
+             (lambda: GaitModelEstimator().score(trial, bodyvelocity=None), "bodyvelocity", "body_velocity"),
+             (lambda: estimator.score(trial, bodyvelocity=None), "bodyvelocity", "body_velocity"),
+             (lambda: fit_models(trial, min_cycle=5), "min_cycle", "min_cycles")]
+    for call, name, close in calls:
+        with pytest.raises(UnknownOptionError, match=rf"'{name}' \(did you mean '{close}'\?\)"):
+            call()

@@ -39,3 +39,19 @@ def test_the_old_paths_name_modules_that_exist_and_are_not_shadowed():
                 if spec is not None:
                     break
         assert spec is None, f"{old} is a real module again; drop it from MOVED"
+
+
+#: The public names of the single-module ``geogait.cli`` before issue 26.
+OLD_CLI_NAMES = ("main", "load_trial", "OBJECTIVES", "CommandFailed", "OutputLocked", "output_lock",
+                 "MAX_SETPOINT_RATE", "MAX_TABLE_SETPOINTS", "MIN_THRESHOLD", "MAX_THRESHOLD", "MAX_BUMPS",
+                 "MIN_BUMPS", "LOCK_FILE_NAME", "RUN_FILE_NAME", "STARTUP_HANDSHAKE_ENV", "Terminated",
+                 "remove_stale_temp_files", "EXIT_TERMINATED")
+
+
+def test_the_command_line_package_keeps_the_names_of_the_old_module():
+    import geogait.cli as cli
+    import geogait.cli.app as app
+
+    for name in OLD_CLI_NAMES:
+        assert getattr(cli, name) is getattr(app, name), name
+    assert set(OLD_CLI_NAMES) == set(cli.__all__)

@@ -176,3 +176,11 @@ def test_an_objective_that_needs_a_cost_rate_refuses_a_trial_without_one(trial):
     without = dataclasses.replace(trial, cost_rate=None)
     with pytest.raises(InputError, match="cost rate"):
         propose(without, None, "straight")
+
+
+def test_a_library_objective_by_name_is_refused_with_its_own_message(trial):
+    """``"coverage"`` is registered but needs goals: propose names it a library objective, before building it
+    (it used to raise CoverageObjective's raw TypeError for the missing ``goals``)."""
+    with pytest.raises(InputError, match="cannot propose one gait") as exc:
+        propose(trial, None, "coverage")
+    assert "CoverageObjective" in str(exc.value) and not isinstance(exc.value, TypeError)

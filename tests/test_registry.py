@@ -222,3 +222,54 @@ def test_plug_ins_are_gone_after_the_distribution_is(plugin):
 
 def test_after_the_plug_in_fixture_the_table_is_back():
     assert "wiggle" not in registry.names("objective")
+
+
+def test_create_names_the_options_a_factory_needs():
+    """The registered objective "coverage" needs goals and a library size: create binds the options to the
+    factory's signature and says so (it used to be CoverageObjective's raw TypeError about 'goals')."""
+    from geogait.optimize.optimizer import GaitOptimizer
+    from geogait.optimize.parametrize import EllipseBumps
+
+    with pytest.raises(InputError, match=r"objective 'coverage'.* needs goals=\.\.\., n_gaits=\.\.\.") as exc:
+        registry.create("objective", "coverage")
+    message = str(exc.value)
+    assert not isinstance(exc.value, TypeError)
+    assert "CoverageObjective(goals" in message and "geogait optimize --objective coverage" in message
+    assert "library of gaits" in message  # what the entry is: its description
+    with pytest.raises(InputError, match=r"needs n_gaits=\.\.\."):
+        registry.create("objective", "coverage", goals=np.zeros((1, 3)))
+    assert registry.create("objective", "coverage", goals=np.zeros((1, 3)), n_gaits=2).n_gaits == 2
+    with pytest.raises(InputError, match="needs goals=") as exc:
+        GaitOptimizer(None, EllipseBumps(2, 4), "coverage")
+    assert not isinstance(exc.value, TypeError)
+    from geogait.errors import UnknownOptionError
+
+    with pytest.raises(UnknownOptionError, match="gaols"):  # unknown names are still refused first
+        registry.create("objective", "coverage", gaols=np.zeros((1, 3)))
+
+
+def test_reload_plugins_restores_an_unregistered_built_in():
+    """unregister removes a built-in until reload_plugins, which puts it back in its place; explicit
+    registrations survive the reload."""
+    before = registry.names("objective")
+    removed = registry.unregister("objective", "forward")
+    registry.register("objective", "_probe_kept", object)
+    try:
+        assert "forward" not in registry.names("objective")
+        registry.reload_plugins("objective")
+        assert registry.names("objective") == before + ("_probe_kept",)
+        assert registry.entries("objective")["forward"] == removed
+        assert type(registry.create("objective", "forward")).__name__ == type(removed.load()()).__name__
+        registry.unregister("system", "paddle-boat")
+        registry.reload_plugins()  # every kind
+        assert "paddle-boat" in registry.names("system")
+    finally:
+        registry.unregister("objective", "_probe_kept")
+        if "forward" not in registry.names("objective"):
+            registry.register("objective", "forward", removed.target, removed.description)
+
+
+def test_create_on_a_table_entry_says_it_is_not_a_factory():
+    with pytest.raises(InputError, match="not a factory.*registry.lookup"):
+        registry.create("candidate", "body_velocity")
+    assert "stokes" in registry.lookup("candidate", "body_velocity")

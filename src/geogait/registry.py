@@ -107,10 +107,12 @@ class Entry:
 _TABLE: dict[str, dict[str, Entry]] = {kind: {} for kind in KINDS}
 _PLUGINS_LOADED: set[str] = set()
 _FROM_PLUGINS: set[tuple[str, str]] = set()
+#: The built-in entries, by kind, in order: :func:`reload_plugins` restores those :func:`unregister` removed.
+_BUILTINS: dict[str, dict[str, Entry]] = {kind: {} for kind in KINDS}
 
 
 def _builtin(kind: str, name: str, target: str, description: str) -> None:
-    _TABLE[kind][name] = Entry(kind, name, target, description)
+    _TABLE[kind][name] = _BUILTINS[kind][name] = Entry(kind, name, target, description)
 
 
 # -- built-in entries ----------------------------------------------------------------------------------
@@ -209,10 +211,13 @@ def _load_plugins(kind: str) -> None:
 
 
 def reload_plugins(kind: str | None = None) -> None:
-    """Forget the plug-ins read so far and read the entry points again on next use.
+    """Forget the plug-ins read so far, restore the built-ins, and read the entry points again on next use.
 
     Entry points are read once per kind, on first use; a distribution installed
-    while Python runs (a notebook) is seen after this call.
+    while Python runs (a notebook) is seen after this call. A built-in entry
+    removed by :func:`unregister` is back after it (in its place, before
+    registrations and plug-ins); an explicit :func:`register` is kept, one
+    that replaced a built-in too.
 
     Parameters
     ----------
@@ -230,6 +235,11 @@ def reload_plugins(kind: str | None = None) -> None:
         for name in [n for (kk, n) in _FROM_PLUGINS if kk == k]:
             _TABLE[k].pop(name, None)
             _FROM_PLUGINS.discard((k, name))
+        table = _TABLE[k]
+        restored = {name: table.get(name, entry) for name, entry in _BUILTINS[k].items()}
+        restored.update((name, entry) for name, entry in table.items() if name not in restored)
+        table.clear()
+        table.update(restored)
         _PLUGINS_LOADED.discard(k)
 
 
@@ -283,8 +293,11 @@ def register(kind: str, name: str, target: Any, description: str = "", *, replac
 
 
 def unregister(kind: str, name: str) -> Entry:
-    """Remove ``name`` of ``kind`` (a built-in, a registration or a plug-in) until :func:`reload_plugins` or a new
-    :func:`register`; returns the entry removed.
+    """Remove ``name`` of ``kind`` (a built-in, a registration or a plug-in); returns the entry removed.
+
+    A removed built-in comes back with :func:`reload_plugins` (or a new :func:`register`); a removed plug-in
+    comes back with :func:`reload_plugins` while its distribution is installed; a removed registration is
+    gone until it is registered again.
 
     Parameters
     ----------
@@ -396,6 +409,10 @@ def create(kind: str, name: str, /, **options: Any) -> Any:
     UnknownOptionError
         If ``options`` holds a name the factory's signature does not take (checked before the call; a
         factory that takes ``**kwargs`` itself is left to refuse its own unknown names).
+    InputError
+        If ``options`` lack a parameter the factory requires (``create("objective", "coverage")`` needs
+        ``goals`` and ``n_gaits``), or cannot otherwise be bound to its signature; the message names the
+        missing options and what the entry is (checked before the call).
 
     Examples
     --------
@@ -404,8 +421,56 @@ def create(kind: str, name: str, /, **options: Any) -> Any:
     'StraightEfficiency'
     """
     factory = lookup(kind, name)
+    if not callable(factory):
+        raise InputError(f"the {kind} {name!r} is a {type(factory).__name__}, not a factory: nothing to create; "
+                         f"registry.lookup({kind!r}, {name!r}) gives it")
     _refuse_unknown_options(f"{kind} {name!r}", factory, options)
+    _require_options(kind, name, factory, options)
     return factory(**options)
+
+
+#: How to build an entry that needs options :func:`create` was not given, other than by calling its factory.
+_NEEDS_HINTS: dict[tuple[str, str], str] = {
+    ("objective", "coverage"): "or use geogait optimize --objective coverage (--gaits, --goals, --words)",
+}
+
+
+def _factory_name(factory: Any) -> str:
+    return getattr(factory, "__qualname__", None) or getattr(factory, "__name__", None) or type(factory).__name__
+
+
+def _require_options(kind: str, name: str, factory: Any, options: Mapping[str, Any]) -> None:
+    """Raise InputError when ``options`` lack a required parameter of ``factory`` (or cannot be bound to it).
+
+    The options are bound to the factory's signature before the call, so a factory that needs options
+    (``"coverage"`` needs ``goals`` and ``n_gaits``) is refused by name, not with the factory's own
+    TypeError. A factory whose signature cannot be read is called as it is.
+    """
+    import inspect
+
+    try:
+        sig = inspect.signature(factory)
+    except (TypeError, ValueError):
+        return
+    try:
+        sig.bind(**options)
+        return
+    except TypeError as exc:
+        reason = str(exc)
+    what = _TABLE[kind][name].description if name in _TABLE[kind] else ""
+    what = f" ({what})" if what else ""
+    missing = [p.name for p in sig.parameters.values()
+               if p.default is p.empty and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD) and p.name not in options]
+    call = _factory_name(factory)
+    if missing:
+        positional = [p for p in missing if sig.parameters[p].kind is not inspect.Parameter.KEYWORD_ONLY]
+        keyword = [f"{p}=..." for p in missing if p not in positional]
+        shown = ", ".join(positional + keyword + ["..."])
+        hint = _NEEDS_HINTS.get((kind, name), "")
+        raise InputError(f"the {kind} {name!r}{what} needs {', '.join(f'{p}=...' for p in missing)}; build it "
+                         f"as {call}({shown})" + (f" {hint}" if hint else ""))
+    raise InputError(f"the {kind} {name!r}{what} cannot be built from these options ({reason}); build it as "
+                     f"{call}(...)")
 
 
 def _refuse_unknown_options(where: str, factory: Any, options: Mapping[str, Any]) -> None:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from geogait.errors import InputError, InputTypeError, NotFittedError
+from geogait.errors import InputError, InputTypeError, NotFittedError, refuse_unknown
 from geogait.data.trajectory import Trajectory
 from geogait.models.fit_options import GAIT_OPTION_NAMES, FitOptions
 from geogait.models.fitted import FittedModels
@@ -79,6 +79,20 @@ def _bouts(trajectory, check):
     return bouts
 
 
+def _exact(name, value, shape, what):
+    """An exact channel as a float array of the trajectory's ``shape`` (one row per sample), else InputError."""
+    try:
+        value = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputTypeError(f"fit_models: {name} must be an array of numbers ({what}), got "
+                             f"{type(value).__name__} ({exc})") from None
+    if value.shape != shape:
+        raise InputError(f"fit_models: {name} must have the shape {shape} of the trajectory's own {name} (one row "
+                         f"per sample, one column per {'joint' if name == 'rdot' else 'component'}: {what}), got "
+                         f"shape {value.shape}")
+    return value
+
+
 def _pool(bouts, rdot, body_velocity, keep, single_only):
     """Pooled channels (exact ones where given) and the fitted samples: measured and kept."""
     if len(bouts) > 1 and (single_only or rdot is not None or body_velocity is not None):
@@ -86,8 +100,10 @@ def _pool(bouts, rdot, body_velocity, keep, single_only):
                          f"{len(bouts)} bouts")
     cat = lambda name: np.concatenate([getattr(b, name) for b in bouts])  # noqa: E731
     r = cat("r")
-    rdot = cat("rdot") if rdot is None else np.asarray(rdot, dtype=float)
-    xi = cat("body_velocity") if body_velocity is None else np.asarray(body_velocity, dtype=float)
+    rdot = cat("rdot") if rdot is None else _exact("rdot", rdot, (r.shape[0], r.shape[1]), "shape velocities, rad/s")
+    xi = cat("body_velocity") if body_velocity is None else _exact(
+        "body_velocity", body_velocity, (r.shape[0], len(bouts[0].group.velocity_names)),
+        f"body velocity {', '.join(bouts[0].group.velocity_names)}")
     cost = None if bouts[0].cost_rate is None else cat("cost_rate")
     use = cat("measured_mask")
     if keep is not None:
@@ -112,8 +128,10 @@ class GaitModelEstimator:
     Parameters
     ----------
     phaser : Phaser, optional
-        A configured, unfitted phase estimator (its ``section_channel`` indexes the oscillating
-        joints); default: the phase choice of :mod:`geogait.phase.choice`.
+        A configured, unfitted phase estimator; default: the phase choice of :mod:`geogait.phase.choice`.
+        Its ``section_channel`` is a joint index of the trajectory's own joints (a column of ``r``; the
+        pipeline hands the Phaser the oscillating joints, :meth:`Phaser.for_channels`), and its
+        ``expected_period`` is in seconds (the Phaser is given the trajectory's time axis).
     connection : PhaseLocalModel, optional
         Unfitted model of the body velocity (default :class:`StokesConnectionModel`, eq. 2.13).
     metric : PhaseLocalModel, optional
@@ -124,6 +142,8 @@ class GaitModelEstimator:
         :class:`~geogait.models.PerturbedStokesModel`, ...), fitted on the same phase and gait.
     options : FitOptions or dict, optional
         Gait-extraction options, the Phaser's fewest cycles, the section joint and the recording check.
+    **unknown
+        Any other keyword is refused with :class:`~geogait.errors.UnknownOptionError`.
 
     Raises
     ------
@@ -132,7 +152,7 @@ class GaitModelEstimator:
     InputError
         For a connection or metric model with other outputs.
     UnknownOptionError
-        For an unknown name in a dict of ``options``.
+        For an unknown keyword, or an unknown name in a dict of ``options``.
 
     Examples
     --------
@@ -143,7 +163,8 @@ class GaitModelEstimator:
 
     def __init__(self, *, phaser: Phaser | None = None, connection: PhaseLocalModel | None = None,
                  metric: PhaseLocalModel | None = None, models: dict | None = None,
-                 options: FitOptions | dict | None = None):
+                 options: FitOptions | dict | None = None, **unknown):
+        refuse_unknown("GaitModelEstimator", unknown, ("phaser", "connection", "metric", "models", "options"))
         if phaser is not None and not isinstance(phaser, Phaser):
             raise InputTypeError(f"GaitModelEstimator: phaser must be a Phaser, got {type(phaser).__name__}")
         _check_model("connection", connection, "body_velocity")
@@ -165,7 +186,7 @@ class GaitModelEstimator:
 
     # -- fitting ---------------------------------------------------------------
     def fit(self, trajectory, *, rdot=None, body_velocity=None, keep=None,
-            reuse_phase: FittedModels | None = None) -> "GaitModelEstimator":
+            reuse_phase: FittedModels | None = None, **unknown) -> "GaitModelEstimator":
         """Fit phase, gait and every model to ``trajectory``; returns ``self`` (``fitted_`` is set).
 
         Parameters
@@ -173,13 +194,17 @@ class GaitModelEstimator:
         trajectory : Trajectory, Recording or list of Trajectory
             One trial, or bouts of one gait (one Phaser on all of them; pooled fits).
         rdot : array_like (T, n), optional
-            Exact shape velocities (rad/s) replacing the differentiated ones, for every model.
+            Exact shape velocities (rad/s) replacing the differentiated ones, for every model; one row per
+            sample and one column per joint of the (single) trajectory, the shape of its own ``rdot``.
         body_velocity : array_like (T, d), optional
-            Exact body velocity replacing the differentiated one, for every model (extra models too).
+            Exact body velocity replacing the differentiated one, for every model (extra models too); the
+            shape of the (single) trajectory's own ``body_velocity`` (``d`` components of its group).
         keep : array_like of bool (T,), optional
             Samples to fit on (False: held out); gaps' filled-in samples are left out anyway.
         reuse_phase : FittedModels, optional
             The fit of the same data, lending its Phaser and phases.
+        **unknown
+            Any other keyword is refused with :class:`~geogait.errors.UnknownOptionError` (before any work).
 
         Returns
         -------
@@ -191,8 +216,12 @@ class GaitModelEstimator:
         MeasurementError
             For impossible data (``options.check``).
         InputError
-            For bad arguments, or data too short to fit.
+            For bad arguments (``rdot`` or ``body_velocity`` of another shape than the trajectory's own),
+            or data too short to fit.
+        UnknownOptionError
+            For an unknown keyword.
         """
+        refuse_unknown("GaitModelEstimator.fit", unknown, ("rdot", "body_velocity", "keep", "reuse_phase"))
         self.fitted_, self.extra_baselines_ = self._fit(trajectory, rdot, body_velocity, keep, reuse_phase,
                                                         exact_extra=True)
         return self
@@ -267,7 +296,7 @@ class GaitModelEstimator:
             raise NotFittedError.of(self, "call fit(trajectory) first")
         return self.fitted_
 
-    def predict(self, trajectory, *, rdot=None) -> Prediction:
+    def predict(self, trajectory, *, rdot=None, **unknown) -> Prediction:
         """The models' predictions at ``trajectory``'s samples (phased by the training Phaser).
 
         Parameters
@@ -276,6 +305,8 @@ class GaitModelEstimator:
             The trial(s) to predict.
         rdot : array_like (T, n), optional
             Exact shape velocities (rad/s) to predict from.
+        **unknown
+            Any other keyword is refused with :class:`~geogait.errors.UnknownOptionError`.
 
         Returns
         -------
@@ -286,10 +317,13 @@ class GaitModelEstimator:
         ------
         NotFittedError
             Before :meth:`fit`.
+        UnknownOptionError
+            For an unknown keyword (fitted or not).
         """
+        refuse_unknown("GaitModelEstimator.predict", unknown, ("rdot",))
         return predict_fitted(self._require_fitted(), trajectory, rdot=rdot)
 
-    def score(self, trajectory, *, rdot=None, body_velocity=None) -> Score:
+    def score(self, trajectory, *, rdot=None, body_velocity=None, **unknown) -> Score:
         """Held-out Gamma (eq. 4.32 and §4.2.4) of every model on ``trajectory``, per named channel.
 
         Parameters
@@ -298,6 +332,8 @@ class GaitModelEstimator:
             The trial(s) to score (measured samples only).
         rdot, body_velocity : array_like, optional
             Exact channels of a single trajectory (predict from ``rdot``; score against ``body_velocity``).
+        **unknown
+            Any other keyword is refused with :class:`~geogait.errors.UnknownOptionError`.
 
         Returns
         -------
@@ -308,7 +344,10 @@ class GaitModelEstimator:
         ------
         NotFittedError
             Before :meth:`fit`.
+        UnknownOptionError
+            For an unknown keyword (fitted or not).
         """
+        refuse_unknown("GaitModelEstimator.score", unknown, ("rdot", "body_velocity"))
         return score_fitted(self._require_fitted(), trajectory, rdot=rdot, body_velocity=body_velocity,
                             extra_baselines=self.extra_baselines_)
 

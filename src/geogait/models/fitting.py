@@ -17,6 +17,7 @@ fitted on the training trial. Both are thin wrappers: the work is done by
 from __future__ import annotations
 
 from geogait.data.spectra import oscillating_channels, spectral_cycles
+from geogait.errors import refuse_unknown
 from geogait.models.estimator import MIN_FIT_SAMPLES, GaitModelEstimator, estimator_from_fit_options
 from geogait.models.fit_options import FitOptions
 from geogait.models.fitted import FittedModels
@@ -33,13 +34,17 @@ __all__ = ["FittedModels", "fit_models", "score_models", "oscillating_channels",
            "save_models", "load_models", "FitOptions", "GaitModelEstimator", "Score", "OSCILLATING_RETRY",
            "PHASE_ADVANCE_RATIO", "MIN_FIT_SAMPLES"]
 
+#: The keywords of :func:`fit_models`.
+_FIT_MODELS_OPTIONS = ("phaser", "connection", "metric", "models", "gait_options", "rdot", "body_velocity",
+                       "min_cycles", "keep", "reuse_phase", "check", "options")
+
 
 def fit_models(trajectory, *, phaser: Phaser | None = None,
                connection: PhaseLocalModel | None = None,
                metric: PhaseLocalModel | None = None, models: dict | None = None,
                gait_options: dict | None = None, rdot=None, body_velocity=None,
                min_cycles: float | None = None, keep=None, reuse_phase: FittedModels | None = None,
-               check: bool = True, options: FitOptions | None = None) -> FittedModels:
+               check: bool = True, options: FitOptions | None = None, **unknown) -> FittedModels:
     """Phase, gait and phase-local models from one trial of noisy cycles (or several bouts of one gait).
 
     ``phaser``, ``connection`` and ``metric`` are unfitted configured objects
@@ -103,7 +108,9 @@ def fit_models(trajectory, *, phaser: Phaser | None = None,
     trajectory : Trajectory, Recording or list of Trajectory
         The training data.
     phaser, connection, metric, models, gait_options, rdot, body_velocity, min_cycles, keep, reuse_phase, check, options
-        As described above.
+        As described above (``rdot`` and ``body_velocity`` of the shape of the trajectory's own).
+    **unknown
+        Any other keyword is refused with :class:`~geogait.errors.UnknownOptionError` (before any work).
 
     Returns
     -------
@@ -114,15 +121,17 @@ def fit_models(trajectory, *, phaser: Phaser | None = None,
     MeasurementError
         For impossible data (``check=True``).
     InputError
-        For bad arguments, or data too short to fit.
+        For bad arguments (``rdot`` or ``body_velocity`` of another shape than the trajectory's own), or
+        data too short to fit.
     UnknownOptionError
-        For an unknown name in ``gait_options``.
+        For an unknown keyword, or an unknown name in ``gait_options``.
 
     Examples
     --------
     >>> fitted = fit_models(trajectory)               # doctest: +SKIP
     >>> score_models(fitted, held_out).gamma_rms      # doctest: +SKIP
     """
+    refuse_unknown("fit_models", unknown, _FIT_MODELS_OPTIONS)
     estimator = estimator_from_fit_options(phaser=phaser, connection=connection, metric=metric, models=models,
                                            gait_options=gait_options, min_cycles=min_cycles, check=check,
                                            options=options)

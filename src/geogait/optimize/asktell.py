@@ -28,6 +28,7 @@ machine setting.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import numbers
 import time
@@ -35,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from geogait.errors import GeogaitError, InputError, InputTypeError
+from geogait.errors import GeogaitError, InputError, InputTypeError, refuse_unknown
 from geogait.optimize.proposal import Proposal
 from geogait.optimize.result import (NonFiniteStepError, OptimizationResult, Status, completion_status,
                                      make_result)
@@ -68,7 +69,7 @@ class RunState:
         The run's trials so far (:class:`~geogait.optimize.trials.RunMemory`).
     history : dict
         ``records`` (the :class:`~geogait.optimize.result.IterationRecord` of each round) and ``params``
-        (the parameters each round proposed), as checkpoints store them.
+        (the parameters each round ran: the proposed ones, or those given to ``tell``), as checkpoints store them.
     rng : numpy.random.Generator
         The run's generator (trial noise).
     seed : int or None
@@ -79,6 +80,8 @@ class RunState:
         Trials of that round told so far.
     asked : Proposal or None, default None
         The proposal handed out and not yet told.
+    asked_for : tuple or None, default None
+        The ``(rate, period)`` its set-point table was made for (None: made by :meth:`GaitOptimizer.run`).
     cycles_used : float, default 0
         Cycles of every trial so far.
     t0 : float or None, default None
@@ -96,6 +99,7 @@ class RunState:
     p: np.ndarray
     pending: list = dataclasses.field(default_factory=list)
     asked: Proposal | None = None
+    asked_for: tuple | None = None
     cycles_used: float = 0.0
     t0: float | None = None
     status: Status | None = None
@@ -108,13 +112,42 @@ def _check_seed(seed, where: str) -> int:
     return int(seed)
 
 
+def _snapshot(state: RunState) -> dict:
+    """What a tell may change of ``state`` (undone by :func:`_restore` when the tell fails)."""
+    memory = state.memory
+    return {"n_rounds": len(memory.rounds), "incumbent": memory.incumbent, "last_step": memory.last_step,
+            "last_record": memory.last_record, "accepted": list(memory.accepted),
+            "command_map": copy.deepcopy(memory.command_map), "pending": list(state.pending),
+            "asked": state.asked, "asked_for": state.asked_for, "p": state.p,
+            "params": list(state.history["params"]), "n_records": len(state.history["records"]),
+            "cycles_used": state.cycles_used, "t0": state.t0, "status": state.status}
+
+
+def _restore(state: RunState, saved: dict) -> None:
+    """Put ``state`` back as :func:`_snapshot` found it (in place: the memory and history are the run's own)."""
+    memory, n = state.memory, saved["n_rounds"]
+    for name in ("rounds", "params", "measured", "measured_se"):
+        del getattr(memory, name)[n:]
+    memory.accepted[:] = saved["accepted"]
+    memory.incumbent, memory.last_step = saved["incumbent"], saved["last_step"]
+    memory.last_record, memory.command_map = saved["last_record"], saved["command_map"]
+    for cache in (memory.precision, memory.shapes, memory.same):  # keyed by round indices: forget the undone
+        for key in [key for key in cache if key[0] >= n or (cache is memory.same and key[1] >= n)]:
+            del cache[key]
+    state.pending[:] = saved["pending"]
+    state.history["params"][:] = saved["params"]
+    del state.history["records"][saved["n_records"]:]
+    state.asked, state.asked_for, state.p = saved["asked"], saved["asked_for"], saved["p"]
+    state.cycles_used, state.t0, state.status = saved["cycles_used"], saved["t0"], saved["status"]
+
+
 class AskTellMixin:
     """The ask/tell methods of :class:`~geogait.optimize.optimizer.GaitOptimizer` (see the module docstring)."""
 
     _state: RunState | None = None
 
     def start(self, p0=None, *, seed: int | None = None, rng: np.random.Generator | None = None,
-              resume: bool = False):
+              resume: bool = False, **unknown):
         """Begin a run at ``p0`` (or resume the checkpoint's); returns the optimizer, for chaining.
 
         Parameters
@@ -129,6 +162,8 @@ class AskTellMixin:
         resume : bool, default False
             Continue the run of :attr:`checkpoint` when it exists (its start,
             history and generator state replace ``p0`` and the generator's state).
+        **unknown
+            Refused: any other keyword raises :class:`~geogait.errors.UnknownOptionError` naming it.
 
         Returns
         -------
@@ -139,16 +174,23 @@ class AskTellMixin:
         ------
         InputError
             Both ``seed`` and ``rng``, a bad seed, no ``p0`` for a new run, or parameters of the wrong shape.
+        UnknownOptionError
+            An unknown keyword.
         CheckpointError
             A checkpoint that is damaged or belongs to another run.
         """
+        refuse_unknown("GaitOptimizer.start", unknown, ("seed", "rng", "resume"))
+        return self._start(p0, seed=seed, rng=rng, resume=resume, where="GaitOptimizer.start")
+
+    def _start(self, p0, *, seed, rng, resume, where):
+        """:meth:`start` (``where`` names the public method in messages: ``start`` or ``run``)."""
         if rng is not None and seed is not None:
-            raise InputError("GaitOptimizer.run: give rng or seed, not both")
+            raise InputError(f"{where}: give rng or seed, not both")
         if rng is None:
-            seed = int(np.random.SeedSequence().entropy) if seed is None else _check_seed(seed, "GaitOptimizer")
+            seed = int(np.random.SeedSequence().entropy) if seed is None else _check_seed(seed, where)
             rng = np.random.default_rng(seed)
         elif not isinstance(rng, np.random.Generator):
-            raise InputTypeError(f"GaitOptimizer: rng must be a numpy.random.Generator, got {type(rng).__name__}")
+            raise InputTypeError(f"{where}: rng must be a numpy.random.Generator, got {type(rng).__name__}")
         memory = RunMemory()
         if resume and self.checkpoint is not None and self.checkpoint.exists():
             history, rng_state = self.load_checkpoint(rng)
@@ -158,7 +200,7 @@ class AskTellMixin:
             seed = history.get("seed")
         else:
             if p0 is None:
-                raise InputError("GaitOptimizer.start: give the start's parameters p0 (or resume=True with an "
+                raise InputError(f"{where}: give the start's parameters p0 (or resume=True with an "
                                  "existing checkpoint)")
             p = self._as_library_params(p0)
             p = p[0] if not self.is_library else p
@@ -212,20 +254,26 @@ class AskTellMixin:
         """
         return self.nit >= self.iterations
 
-    def ask(self, *, rate: float = DEFAULT_SETPOINT_RATE, period: float | None = None) -> Proposal:
+    def ask(self, *, rate: float = DEFAULT_SETPOINT_RATE, period: float | None = None, **unknown) -> Proposal:
         """The next gait to run, as a :class:`~geogait.optimize.proposal.Proposal`.
 
-        Asking again before :meth:`tell` returns the same proposal (nothing
-        is computed or drawn twice). The gait is checked against plausibility
-        and ``limits`` first, as :meth:`run` does before every trial.
+        Asking again before :meth:`tell` with the same ``rate`` and ``period``
+        returns the same proposal (nothing is computed or drawn twice); with
+        others, the same gait with a table made for them (nothing is drawn).
+        The gait is checked against plausibility and ``limits`` first, as
+        :meth:`run` does before every trial, at ``period`` when it is given
+        (the table's), else at the source's period.
 
         Parameters
         ----------
         rate : float, default 50
             Set-point rate (Hz) of the proposal's table (made only when ``limits`` are known).
         period : float, optional
-            Seconds per cycle of that table; default the source's ``period``
+            Seconds per cycle of that table, and the period at which the
+            gait's joint speeds are checked; default the source's ``period``
             (no table when neither is known).
+        **unknown
+            Refused: any other keyword raises :class:`~geogait.errors.UnknownOptionError` naming it.
 
         Returns
         -------
@@ -242,11 +290,16 @@ class AskTellMixin:
         AskTellError
             Before :meth:`start`, or after a failed step.
         PlausibilityError
-            If the gait is beyond plausibility or the limits.
+            If the gait is beyond plausibility or the limits (at ``period`` when it is given).
+        UnknownOptionError
+            An unknown keyword.
         """
+        refuse_unknown("GaitOptimizer.ask", unknown, ("rate", "period"))
         state = self._require_state("ask")
-        if state.asked is None:
+        wanted = (rate, period)
+        if state.asked is None or state.asked_for is None or state.asked_for != wanted:
             state.asked = self._make_proposal(state, rate=rate, period=period, table=True)
+            state.asked_for = wanted
             if state.t0 is None:
                 state.t0 = time.perf_counter()
         return state.asked
@@ -256,7 +309,7 @@ class AskTellMixin:
         k = len(state.pending)
         params = self._as_library_params(state.p)[k]
         gait = self.parametrization.gait(params)
-        self._check_gait(gait, k)
+        self._check_gait(gait, k, period=None if period is None else float(period))
         records = state.history["records"]
         details = {"gait_index": k, "n_gaits": self.n_gaits}
         predicted = None
@@ -283,16 +336,31 @@ class AskTellMixin:
         times, raw = setpoint_table(gait, period=period, rate=rate, cycles=1, periodic=True)
         return times, periodic_clamp(raw, period / rows, self.limits)
 
-    def tell(self, trajectory, params=None):
+    def tell(self, trajectory, params=None, **unknown):
         """Take the trial that ran a gait; after a round's last gait, take the step.
+
+        A tell is all or nothing: if anything in it fails (a check, a fit, the
+        step, the checkpoint, a ``KeyboardInterrupt``), the run is left as it
+        was before the call (the trial, its round, the commanded -> executed
+        map, the pending :meth:`ask`), and the exception is raised.
+
+        The trial is recorded under the parameters it ran: with ``params``
+        that differ from the asked gait's (the user's robot ran another gait),
+        those parameters replace the asked ones in the run's memory, its
+        history (``result().params``, ``x``) and its checkpoint, so a resumed
+        run replays what was run. The step that led to the asked gait is then
+        judged (the trust radius) by the trial of the gait that ran.
 
         Parameters
         ----------
         trajectory : Trajectory
             The recorded trial (:class:`~geogait.data.trajectory.Trajectory`),
-            with the actuated joints of the parametrization.
+            with the actuated joints of the parametrization and the same
+            joints (actuated mask) as the run's earlier trials of that gait.
         params : array_like (P,), optional
             The parameters of the gait it ran; default those of the last :meth:`ask`.
+        **unknown
+            Refused: any other keyword raises :class:`~geogait.errors.UnknownOptionError` naming it.
 
         Returns
         -------
@@ -307,16 +375,48 @@ class AskTellMixin:
             ``params``, or after a failed step.
         InputTypeError, InputError
             A ``trajectory`` that is not a Trajectory, with another number of
-            actuated joints, or ``params`` of the wrong shape.
+            actuated joints or other joints than the earlier trials, or
+            ``params`` of the wrong shape.
+        UnknownOptionError
+            An unknown keyword.
         MeasurementError, ModelFitError, NonFiniteStepError
-            As :meth:`run` raises them for the same trial (nothing of the trial is kept).
+            As :meth:`run` raises them for the same trial (nothing of the trial is kept;
+            a failed step also marks the run failed).
         """
-        from geogait.data.trajectory import Trajectory
         from geogait.models import ModelFitError
         from geogait.optimize.gradient import StepSearchError
 
+        refuse_unknown("GaitOptimizer.tell", unknown, ("trajectory", "params"))
         state = self._require_state("tell")
         params = self._told_params(state, params)
+        self._check_told_trial(state, trajectory)
+        undo = _snapshot(state)
+        stepping = False
+        try:
+            with one_blas_thread():
+                trial = self._trial_data(params, trajectory, state.memory)
+            self._use_told_params(state, params)
+            state.pending.append(trial)
+            state.asked = state.asked_for = None
+            if len(state.pending) < self.n_gaits:
+                return None
+            trials, state.pending = state.pending, []
+            P = np.stack([t.params for t in trials])
+            stepping = True
+            with one_blas_thread():
+                p_next, record = self._finish_round(P, trials, state.memory)
+            stepping = False
+            return self._record_round(state, p_next, record)
+        except BaseException as exc:
+            _restore(state, undo)
+            if stepping and isinstance(exc, (ModelFitError, NonFiniteStepError, StepSearchError)):
+                state.status, state.failure = Status.MODEL_FAILURE, exc
+            raise
+
+    def _check_told_trial(self, state: RunState, trajectory) -> None:
+        """Refuse, before anything is kept, a trial that is not a Trajectory of the run's joints."""
+        from geogait.data.trajectory import Trajectory
+
         if not isinstance(trajectory, Trajectory):
             raise InputTypeError(f"GaitOptimizer.tell: the trial must be a geogait Trajectory, got "
                                  f"{type(trajectory).__name__}")
@@ -324,21 +424,25 @@ class AskTellMixin:
         if n_u != self.parametrization.shape_dim:
             raise InputError(f"GaitOptimizer.tell: the trial has {n_u} actuated joints, but the gaits command "
                              f"{self.parametrization.shape_dim}; tell the trial of the asked gait")
-        with one_blas_thread():
-            trial = self._trial_data(params, trajectory, state.memory)
-        state.pending.append(trial)
-        state.asked = None
-        if len(state.pending) < self.n_gaits:
-            return None
-        trials, state.pending = state.pending, []
-        P = np.stack([t.params for t in trials])
-        try:
-            with one_blas_thread():
-                p_next, record = self._finish_round(P, trials, state.memory)
-        except (ModelFitError, NonFiniteStepError, StepSearchError) as exc:
-            state.status, state.failure = Status.MODEL_FAILURE, exc
-            raise
-        return self._record_round(state, p_next, record)
+        k = len(state.pending)
+        if state.memory.rounds:  # as a resumed run checks its saved trials (CheckpointMixin._check_saved_trial)
+            first = state.memory.rounds[0][k].trajectory
+            if not np.array_equal(first.actuated_mask, trajectory.actuated_mask):
+                raise InputError(f"GaitOptimizer.tell: the trial has actuated joints "
+                                 f"{np.flatnonzero(trajectory.actuated_mask).tolist()} of {trajectory.shape_dim}, "
+                                 f"but the run's first trial has {np.flatnonzero(first.actuated_mask).tolist()} of "
+                                 f"{first.shape_dim}; every trial of a run must record the same joints")
+
+    def _use_told_params(self, state: RunState, params) -> None:
+        """Record the told gait's parameters as the round's (state and history), when they differ from the asked."""
+        k = len(state.pending)
+        P = self._as_library_params(state.p)
+        if np.array_equal(P[k], params):
+            return
+        P = P.copy()
+        P[k] = params
+        state.p = P if self.is_library else P[0]
+        state.history["params"][-1] = state.p.tolist()
 
     def _told_params(self, state: RunState, params) -> np.ndarray:
         if params is None:
@@ -362,6 +466,8 @@ class AskTellMixin:
         state.history["records"].append(record)
         state.history["params"].append(p_next.tolist())
         state.p, state.t0 = p_next, None
+        if state.failure is None:
+            state.status = None  # a run continued after a stop or an interruption is under way again
         if self.checkpoint is not None:
             iteration = len(state.history["records"]) - 1
             self._save_trials(iteration, state.memory.rounds[iteration])  # before the checkpoint that refers to them

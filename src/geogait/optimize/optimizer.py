@@ -546,16 +546,17 @@ class GaitOptimizer(AskTellMixin, CheckpointMixin, StepperMixin):
         return pooled_models(others, trial, pool=self.pool, scale=self.pool_scale * self.threshold,
                              ridge_fallback=RIDGE_FALLBACK, candidates=candidates)
 
-    def _check_gait(self, gait, k):
+    def _check_gait(self, gait, k, period=None):
         """Refuse, before the trial, a gait beyond plausibility or beyond ``limits`` (:func:`~geogait.sources.hardware.source.check_plausible_gait`).
 
-        The joint speed is judged with the source's ``period`` (a robot's, or a
-        simulator's nominal one); a source without one is judged on its angles
-        only, at a nominal period of one time unit per radian of phase.
+        The joint speed is judged at ``period`` when it is given (the period of
+        the table :meth:`ask` makes), else with the source's ``period`` (a
+        robot's, or a simulator's nominal one); a source without one is judged
+        on its angles only, at a nominal period of one time unit per radian of phase.
         """
         from geogait.sources.hardware.source import check_plausible_gait
 
-        period = getattr(self.source, "period", None)
+        period = getattr(self.source, "period", None) if period is None else period
         check_plausible_gait(gait, self.limits, period=2 * np.pi if period is None else float(period),
                              where=f"GaitOptimizer (gait {k + 1} of {self.n_gaits})" if self.is_library
                              else "GaitOptimizer")
@@ -701,7 +702,7 @@ class GaitOptimizer(AskTellMixin, CheckpointMixin, StepperMixin):
         if self.source is None:
             raise InputTypeError("GaitOptimizer.run: this optimizer has no trial source (source=None); drive it with "
                                  "start(), ask() and tell(), or give it a source with a run(gait, cycles, rng) method")
-        self.start(p0, rng=rng, seed=seed, resume=resume)
+        self._start(p0, rng=rng, seed=seed, resume=resume, where="GaitOptimizer.run")
         state = self._state
         style = None if self.callback is None else _callback_style(self.callback)
         status = None
@@ -712,6 +713,7 @@ class GaitOptimizer(AskTellMixin, CheckpointMixin, StepperMixin):
                     record = self._run_round(state)
                     if self._report(k, record, style, state):
                         status = Status.STOPPED if k + 1 < self.iterations else None
+                        state.status = status  # result() then says what run() returned
                         break
         except KeyboardInterrupt:
             state.status = Status.INTERRUPTED
@@ -730,8 +732,9 @@ class GaitOptimizer(AskTellMixin, CheckpointMixin, StepperMixin):
         """One round of the loop: ask, run on the source, tell, for each of the K gaits; the round's record."""
         record = None
         for _ in range(self.n_gaits):
-            proposal = state.asked if state.asked is not None else self._make_proposal(state, table=False)
-            state.asked = proposal
+            if state.asked is None:
+                state.asked, state.asked_for = self._make_proposal(state, table=False), None
+            proposal = state.asked
             if state.t0 is None:
                 state.t0 = time.perf_counter()
             record = self.tell(self._run_trial(proposal.gait, state.rng))

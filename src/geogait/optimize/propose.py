@@ -111,10 +111,16 @@ def _numbers(options: dict) -> tuple[float, float, float, float | None, int]:
 def _objective(objective):
     """An :class:`Objective` from a registered name or an Objective; the name shown in messages."""
     if isinstance(objective, str):
+        def refuse(kind_name):
+            raise InputError(f"propose: objective {objective!r} is a {kind_name}, not a single-gait "
+                             f"Objective; a library objective (coverage) cannot propose one gait")
+
+        factory = registry.lookup("objective", objective)
+        if isinstance(factory, type) and not issubclass(factory, Objective):  # before building it: a library
+            refuse(factory.__name__)                                           # objective needs goals to be built
         made = registry.create("objective", objective)
         if not isinstance(made, Objective):
-            raise InputError(f"propose: objective {objective!r} is a {type(made).__name__}, not a single-gait "
-                             f"Objective; a library objective (coverage) cannot propose one gait")
+            refuse(type(made).__name__)
         return made, objective
     if isinstance(objective, Objective):
         return objective, repr(objective)

@@ -212,7 +212,7 @@ def phaser_candidates(r, phaser=None, min_cycles=None, *, section_joint=None, dt
 
     if phaser is not None and section_joint is not None:
         raise InputError("give a configured phaser or a section joint, not both (the phaser's section_channel "
-                         "indexes the oscillating joints)")
+                         "is the section joint: a joint index of the trajectory's own joints)")
     if phaser is not None or section_joint is not None:
         yield _configured(bouts, phaser, min_cycles, phases, section_joint, dt)
         return
@@ -285,7 +285,8 @@ def phase_and_gait(bouts, r, rdot, use, *, phaser=None, min_cycles=None, gait_op
     use : ndarray of bool (T,)
         Samples the gait is fitted on.
     phaser : Phaser, optional
-        A configured Phaser (then the only candidate).
+        A configured Phaser (then the only candidate): its ``section_channel`` a joint index of the
+        trajectory's own joints (a column of ``r``), its ``expected_period`` in seconds (the bouts' time axis).
     min_cycles : float, optional
         Overrides Phaser's minimum number of cycles.
     gait_options : dict, optional
