@@ -508,6 +508,7 @@ def test_every_parameter_is_documented(module):
     _report(module, undocumented_violations(module), "leave parameters out of their docstring's Parameters")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module", MODULES)
 def test_unknown_keywords_are_refused(module, ctx, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # a callable that does work before refusing writes nothing into the checkout

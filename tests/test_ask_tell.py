@@ -55,6 +55,7 @@ def test_an_ask_tell_loop_with_its_own_simulator_reaches_the_result_of_run():
     assert mine.nit == 10 and mine.status == reference.status and mine.seed == 5
 
 
+@pytest.mark.slow
 def test_a_proposal_carries_the_gait_and_the_models_prediction():
     opt = _optimizer(3).start(_start(), seed=1)
     first = opt.ask()
@@ -77,6 +78,7 @@ def test_ask_twice_returns_the_same_proposal_and_draws_nothing():
     assert opt.rng.bit_generator.state == state
 
 
+@pytest.mark.slow
 def test_ask_and_tell_out_of_order_are_refused():
     opt = _optimizer(2)
     with pytest.raises(AskTellError, match="start"):
@@ -170,6 +172,7 @@ def test_a_proposal_has_a_clamped_repeatable_setpoint_table_when_the_limits_are_
     assert len(proposal.times) * dt == pytest.approx(period)
 
 
+@pytest.mark.slow
 def test_without_a_seed_one_is_drawn_and_recorded_so_the_run_can_be_repeated(tmp_path):
     opt = _optimizer(1, checkpoint=tmp_path / "ck.json")
     res = opt.run(_start())
@@ -181,6 +184,7 @@ def test_without_a_seed_one_is_drawn_and_recorded_so_the_run_can_be_repeated(tmp
     assert json.loads((tmp_path / "ck.json").read_text())["seed"] == res.seed
 
 
+@pytest.mark.slow
 def test_the_result_reports_the_measured_objective_at_x_and_a_status():
     res = _optimizer(2).run(_start(), seed=10)
     best = res.best_iteration
@@ -191,6 +195,7 @@ def test_the_result_reports_the_measured_objective_at_x_and_a_status():
     assert len(repr(res).splitlines()) == 1 and len(res.summary().splitlines()) <= 6
 
 
+@pytest.mark.slow
 def test_a_step_is_the_same_with_one_and_with_two_blas_threads():
     """A multithreaded BLAS changes the last bits of the fits (and, unpinned, this step's predicted objective,
     its gradient and the radius rule's inputs); the optimizer pins the BLAS to one thread while it computes."""
@@ -211,6 +216,7 @@ def test_a_step_is_the_same_with_one_and_with_two_blas_threads():
 
 # -- review findings of issue 26 -------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_a_trial_told_with_other_params_is_recorded_under_them_and_resumes(tmp_path):
     """The user's robot ran X, not the asked gait: memory, history, result and checkpoint all name X."""
     other = PAR.pack(a=[0.8, 0.8], phase=[0.0, 1.0])
@@ -226,6 +232,7 @@ def test_a_trial_told_with_other_params_is_recorded_under_them_and_resumes(tmp_p
     np.testing.assert_array_equal(again.ask().params, opt.ask().params)
 
 
+@pytest.mark.slow
 def test_a_tell_interrupted_in_its_step_keeps_nothing_and_can_be_told_again(monkeypatch):
     trial = my_simulator(PAR.gait(_start()), np.random.default_rng(12))
     reference = _optimizer(2).start(_start(), seed=12)
@@ -249,6 +256,7 @@ def test_a_tell_interrupted_in_its_step_keeps_nothing_and_can_be_told_again(monk
     np.testing.assert_array_equal(opt.result().x_last, reference.result().x_last)
 
 
+@pytest.mark.slow
 def test_a_trial_with_other_joints_than_the_runs_is_refused_before_anything_is_kept(tmp_path):
     opt = GaitOptimizer(None, PAR, "straight", iterations=3, cycles=CYCLES, progress=False,
                         checkpoint=tmp_path / "ck.json").start(_start(), seed=13)
@@ -286,6 +294,7 @@ def test_asking_again_for_another_table_rebuilds_it_and_draws_nothing():
     assert opt.ask(rate=25.0, period=30.0) is second and opt.rng.bit_generator.state == state
 
 
+@pytest.mark.slow
 def test_after_run_stops_the_result_says_stopped():
     def stop(intermediate_result):
         raise StopIteration

@@ -193,6 +193,7 @@ def test_the_optimizer_steps_a_1d_swimmer_and_refuses_a_mismatched_objective():
         wrong.step(p0, np.random.default_rng(0))
 
 
+@pytest.mark.slow
 def test_a_crafted_model_state_is_refused_with_a_file_format_error():
     from geogait.data.fileio import FileFormatError
 

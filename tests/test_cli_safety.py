@@ -164,6 +164,7 @@ def _amplitude_gait_file(path, amplitude):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["threshold-huge", "threshold-zero", "threshold-nan", "rate-huge", "rate-zero",
                                   "table-too-long", "limits-huge", "max-rate-huge", "params-50-rad"])
 def test_implausible_propose_requests_are_refused(case, trial, tmp_path, capsys):
@@ -188,6 +189,7 @@ def test_implausible_propose_requests_are_refused(case, trial, tmp_path, capsys)
 
 
 # -- 2. gait files of the wrong structure -------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("content", ["[1, 2, 3]", '"a gait"', "null", "{}", '{"params": [0.1]}',
                                      '{"parametrization": [], "params": []}',
                                      '{"parametrization": {"type": "EllipseBumps", "shape_dim": 2, "n_bumps": 6}}',
@@ -236,6 +238,7 @@ def test_an_impossible_measurement_is_bad_input(command, trial, tmp_path, capsys
     assert not out.exists()  # nothing written, not even an empty folder
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command, column", [("fit", "r0"), ("propose", "r0"), ("propose", "cmd_r1")])
 def test_an_overflowing_cell_is_a_clean_refusal(command, column, trial, tmp_path, capsys):
     """A cell of -1e308 overflows the derivative of its column (a NumPy RuntimeWarning: an error under this
@@ -336,6 +339,7 @@ def _copy_run(src, dst):
     return dst
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("change", [("--cycles", "13"), ("--system", "two-slider"), ("--seed", "4"),
                                     ("--objective", "forward"), ("--bumps", "7"), ("--eta", "0.05")])
 def test_resume_with_another_configuration_is_refused_naming_both(change, optimize_run, tmp_path, capsys):
@@ -415,6 +419,7 @@ def _lock_holder(folder):
     return holder
 
 
+@pytest.mark.slow
 def test_a_second_writer_on_one_output_folder_is_refused(trial, tmp_path, capsys):
     """Another process holding the folder's OS lock (a real geogait lock, not a file that says so) refuses this run,
     naming its pid; its lock file is left alone; once it ends, the folder is free again."""
@@ -514,6 +519,7 @@ def _default_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("when", ["blocked at start-up", "released: importing and computing"])
 def test_sigint_at_start_up_exits_130_without_a_traceback(when, tmp_path):
     """SIGINT before the numerical stack is imported exited -2 (killed) with a traceback; now 130.
@@ -620,6 +626,7 @@ def test_one_bump_per_joint_is_refused_naming_the_option(command, trial, tmp_pat
     assert f"{cli.MIN_BUMPS} to {cli.MAX_BUMPS}" in " ".join(capsys.readouterr().out.split())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fraction, code", [("0.999", 2), ("1e-5", 2), ("1", 2), ("0", 2), ("0.95", 1)])
 def test_holdout_fraction_messages_name_the_option(fraction, code, trial, tmp_path, capsys):
     """Out of range, leaving too few samples to fit or to score (before: 'Trajectory: too few samples'), or

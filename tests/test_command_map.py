@@ -164,6 +164,7 @@ def test_time_series_matches_freqz_of_a_known_filter():
     assert np.isinf(var2[50, 0]) and np.all(np.isfinite(var2[:50]))
 
 
+@pytest.mark.slow
 def test_time_series_error_variance_is_calibrated_under_sensor_noise():
     plant = servo()
     z = []

@@ -49,6 +49,7 @@ def test_se2_closed_form_matches_brute_force_at_k4_with_three_gaits():
         assert CoverageObjective(goals, w, n_gaits=3, k=4).cost(nets) == pytest.approx(expect, abs=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("group", [SE2, SE3], ids=["SE2", "SE3"])
 def test_reduced_words_reach_exactly_as_close_as_all_words(group):
     rng = np.random.default_rng(5)
@@ -104,6 +105,7 @@ def test_custom_goals_are_checked(goals, weights, match):
         goal_design("everywhere")
 
 
+@pytest.mark.slow
 def test_chain_gradient_equals_the_direct_finite_difference_gradient():
     """Through the nets (2 dim + 2 library evaluations) = through the parameters (2P), on a smooth
     (soft-minimum) and on the hard-minimum coverage cost, for a nonlinear stand-in of a gait model."""

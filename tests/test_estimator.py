@@ -45,6 +45,7 @@ def _same_model(a, b):
     return np.array_equal(a.beta_, b.beta_) and np.array_equal(a.series_.coef, b.series_.coef)
 
 
+@pytest.mark.slow
 def test_fit_models_is_the_estimator_bit_for_bit(trials, estimator):
     fitted = fit_models(trials[1][0])
     est = estimator.fitted_
@@ -98,6 +99,7 @@ def test_stokes_model_fits_a_trajectory_alone(trials, estimator):
         StokesConnectionModel().fit(trials[1][0], estimator.fitted_.phase)
 
 
+@pytest.mark.slow
 def test_exact_channels_reach_the_perturbed_extra_model(trials):
     sims, trajs = trials
     sim, traj = sims[0], trajs[0]
@@ -118,6 +120,7 @@ def test_exact_channels_reach_the_perturbed_extra_model(trials):
     assert min(c.gamma_rms for c in score.extra["perturbed"]) > 0.9  # exact velocities: near-perfect on a Stokes body
 
 
+@pytest.mark.slow
 def test_exact_channels_reach_a_suds_model():
     case = SUDS_SYSTEMS["linear-passive"]()
     rec = NoisyGaitDriver(case.actuated_gait, period=2.0, eta=0.025).sample(16, np.random.default_rng(2))
@@ -196,6 +199,7 @@ def test_not_fitted_and_bad_models():
         GaitModelEstimator(models={"x": object()})
 
 
+@pytest.mark.slow
 def test_validation_scores_through_the_scoring_module(trials):
     val = validate(trials[1][0], scheme="kfold", folds=3)
     s = val.score

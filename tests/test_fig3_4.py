@@ -70,6 +70,7 @@ def test_three_branch_gaits_follow_eqs_3_4_to_3_6():
         np.testing.assert_array_equal(three_branch_gait(k, 0.0), np.zeros(3))
 
 
+@pytest.mark.slow
 def test_three_branch_gaits_related_by_threefold_symmetry(quick):
     """Gait k+1 is gait k with each branch's angle handed to the next branch, i.e. gait k seen from a
     body turned by 120 degrees: equal rotation and translation length, directions 120 degrees apart."""

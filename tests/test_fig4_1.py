@@ -65,6 +65,7 @@ def test_comparison_designs_count_their_unknowns():
     assert [uses for _, uses in designs.values()] == [False, False, True, True, False]
 
 
+@pytest.mark.slow
 def test_one_system_row_scores_the_suds_model_on_held_out_cycles():
     res = fig4_1.study_case("linear-passive", 12, np.random.default_rng(3))
     f = res["figures"]

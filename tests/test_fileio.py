@@ -426,6 +426,7 @@ def test_fileio_re_exports_every_name_of_the_concept_modules_as_the_same_object(
     assert set(fileio.__all__) == seen  # nothing lost in the split, nothing only in the facade
 
 
+@pytest.mark.slow
 def test_file_modules_import_only_errors_and_each_other_without_circles():
     import ast
     import graphlib

@@ -127,6 +127,7 @@ def test_matched_filter_beats_theta0_with_estimated_phase(name):
     assert ex[:, 0].mean() < 0.93 * ex[:, 1].mean()
 
 
+@pytest.mark.slow
 def test_matched_filter_with_the_drivers_exact_phase():
     """With the driver's own phase: the serpenoid gains; the 3-link gait does not, but is not hurt.
 
@@ -416,6 +417,7 @@ def _circ(a, b):
     return abs(np.angle(np.exp(1j * (a - b))))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("true", [1.3, -0.003, -0.02, 2 * np.pi - 0.004, np.pi - 0.002,
                                   np.pi + 0.002, 7.5, -4.0])
 def test_phase_offset_recovers_known_offsets_including_wraps(true):

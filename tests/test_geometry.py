@@ -169,6 +169,7 @@ def test_extremal_gait_and_curvature_integral_on_the_3_link_swimmer(purcell_mp):
     assert errors["mp"] < 0.05 and errors["mp"] < errors["body"], errors
 
 
+@pytest.mark.slow
 def test_efficient_fourier_stroke_reaches_the_reference_efficiency():
     from geogait.optimize.oracle import optimize_oracle
 
@@ -193,6 +194,7 @@ def test_enclosed_integral_is_exact_for_polynomials_and_counts_winding():
     assert abs(enclosed_integral(lambda q: np.ones(q.shape[:-1]), eight)) < 1e-12
 
 
+@pytest.mark.slow
 def test_stokes_theorem_on_the_paddle_boat_extremal_gaits():
     """∮ A dr = ∬ dA exactly (Stokes): the dA-extremal diamonds of Fig. 4.4 enclose what the loop integral gives."""
     boat = PaddleBoat(1)
@@ -259,6 +261,7 @@ def test_data_driven_curvature_agrees_with_the_truth_within_its_uncertainty():
     assert np.all(np.median(mc.total_se[:, [0, 2], 0, 1], axis=0) < 0.2 * rng_[[0, 2]])
 
 
+@pytest.mark.slow
 def test_data_driven_curvature_bands_are_calibrated_over_trials():
     """Over 8 trials the 1-s.e. band holds the truth at about 68 % of phases, the 1.96 band at about 95 %."""
     one, two = [], []

@@ -171,6 +171,7 @@ def test_get_group_names():
 # group axioms and maps (property tests)
 # ---------------------------------------------------------------------------
 
+@pytest.mark.slow
 @FAST
 @given(group_and_twists(n=3))
 def test_associativity(args):
@@ -179,6 +180,7 @@ def test_associativity(args):
     assert_same_pose(G, G.compose(G.compose(ga, gb), gc), G.compose(ga, G.compose(gb, gc)))
 
 
+@pytest.mark.slow
 @FAST
 @given(group_and_twists(n=1))
 def test_inverse(args):
@@ -204,6 +206,7 @@ def test_exp_log_round_trip(args):
     assert_same_pose(G, G.exp(out), g, atol=1e-12)
 
 
+@pytest.mark.slow
 @FAST
 @given(group_and_twists(n=2))
 def test_adjoint_identity(args):
@@ -216,6 +219,7 @@ def test_adjoint_identity(args):
     assert_same_pose(G, lhs, rhs, atol=1e-9)
 
 
+@pytest.mark.slow
 @FAST
 @given(group_and_twists(n=3), st.sampled_from([0.0, 1 / math.pi, 1.0, 2.5]))
 def test_distance_left_invariant_symmetric_and_weighted(args, w):
@@ -246,6 +250,7 @@ def test_distance_half_turn_weighs_one_body_length():
             G.distance(G.identity(), G.identity(), rotation_weight=-1.0)
 
 
+@pytest.mark.slow
 @FAST
 @given(st.sampled_from(GROUPS), st.integers(0, 7), st.integers(0, 3), st.data())
 def test_product_and_cumprod_equal_sequential_composition(G, T, m, data):
@@ -283,6 +288,7 @@ def test_product_axis_errors(G):
 # SE(2): the group object is geogait.lie.core, bit for bit
 # ---------------------------------------------------------------------------
 
+@pytest.mark.slow
 @FAST
 @given(batch_shapes, st.data())
 def test_se2_bit_identical_to_lie(shape, data):
@@ -326,6 +332,7 @@ def _hat_se3(xi):
     return m
 
 
+@pytest.mark.slow
 @FAST
 @given(twists(SE3, shape=(4,)))
 def test_se3_exp_matches_matrix_exponential(xi):
@@ -334,6 +341,7 @@ def test_se3_exp_matches_matrix_exponential(xi):
         np.testing.assert_allclose(got[k], scipy.linalg.expm(_hat_se3(xi[k])), atol=1e-13)
 
 
+@pytest.mark.slow
 @FAST
 @given(twists(SE3, shape=(3,)), twists(SE3, shape=(3,)))
 def test_se3_compose_inverse_match_scipy_rigid_transform(a, b):
@@ -393,6 +401,7 @@ def test_se3_long_cumprod_stays_a_rigid_motion():
 # R^k: the trivial group
 # ---------------------------------------------------------------------------
 
+@pytest.mark.slow
 @FAST
 @given(st.integers(1, 4), st.data())
 def test_translations_are_vector_addition(k, data):

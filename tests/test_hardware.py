@@ -199,6 +199,7 @@ def test_standin_robot_follows_the_gait_and_swims_as_geometry_predicts(tmp_path)
     assert abs(rel[2] - expected[2]) < 0.05
 
 
+@pytest.mark.slow
 def test_abort_mid_trial_saves_samples_and_stops_sending(tmp_path):
     """Deterministic (simulated clock): it used to fail 1 time in 3 on a loaded machine on wall time."""
     gait = circle_gait()
@@ -534,6 +535,7 @@ def test_safety_clamp_never_exceeds_limits_or_rate(data, n, T, dt, rate, with_st
     np.testing.assert_allclose(y[reachable], target[reachable], atol=1e-12)
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None)
 @given(seed=st.integers(0, 2 ** 32 - 1), T=st.integers(2, 60), n=st.integers(1, 4))
 def test_safety_clamp_passes_slow_in_range_setpoints_unchanged(seed, T, n):
@@ -583,6 +585,7 @@ def test_setpoint_table_samples_the_gait_and_round_trips_through_csv(tmp_path):
 
 # ------------------------------------------------------------------ options and seeds (issue 26)
 
+@pytest.mark.slow
 def test_unknown_options_are_refused_and_a_proposal_runs_with_its_seed_recorded():
     from geogait.errors import UnknownOptionError
     from geogait.optimize.proposal import Proposal

@@ -78,6 +78,7 @@ def test_body_velocity_tends_to_the_stokes_connection_with_the_first_order_corre
     assert residual[2] < 0.1 * lag[2]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("eps", [0.01, 1.0])
 def test_only_epsilon_per_period_matters(eps):
     """Eq. 4.37 has one time constant, epsilon: running the same shape path k times slower at k times the
@@ -142,6 +143,7 @@ def test_fitted_acceleration_coefficients_tend_to_eps_times_the_true_map():
     assert errors[0.01] < 0.1 and errors[0.01] < errors[0.03], errors
 
 
+@pytest.mark.slow
 def test_perturbed_model_round_trips_through_its_state():
     d = NoisyGaitDriver(_circle).sample(8, np.random.default_rng(3))
     rec = InertialPaddleBoat(0.3).run(d.t, d.r)

@@ -81,6 +81,7 @@ def _graph():
                      for m, p in modules.items()}
 
 
+@pytest.mark.slow
 def test_every_stage_of_the_package_has_a_layer():
     modules, _ = _graph()
     stages = {_stage(m) for m in modules}

@@ -176,6 +176,7 @@ def test_wrap_angle_boundaries_and_tiny():
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @FAST
 @given(se2_arrays())
 def test_se2_log_exp_round_trip(xi):
@@ -188,6 +189,7 @@ def test_se2_log_exp_round_trip(xi):
     assert np.array_equal(back[..., 2], xi[..., 2])
 
 
+@pytest.mark.slow
 @FAST
 @given(se2_arrays(max_abs_angle=50.0))
 def test_se2_exp_log_round_trip_and_wrapping(g):
@@ -196,6 +198,7 @@ def test_se2_exp_log_round_trip_and_wrapping(g):
     assert_same_pose(se2_exp(xi), g)
 
 
+@pytest.mark.slow
 @FAST
 @given(se2_arrays(max_abs_angle=3 * PI))
 def test_se2_exp_matches_matrix_exponential(xi):
@@ -305,6 +308,7 @@ def test_se2_from_matrix_half_turn_is_wrapped():
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @FAST
 @given(st.data())
 def test_se2_group_axioms(data):
@@ -333,6 +337,7 @@ def test_se2_compose_broadcasts_and_known_value():
     np.testing.assert_allclose(se2_inverse([1.0, 2.0, PI / 2]), [-2.0, 1.0, -PI / 2], atol=1e-15)
 
 
+@pytest.mark.slow
 @FAST
 @given(se2_arrays(max_abs_angle=10.0))
 def test_se2_matrix_round_trip(g):
@@ -349,6 +354,7 @@ def test_se2_matrix_round_trip(g):
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @FAST
 @given(st.data())
 def test_se2_adjoint_conjugation(data):
@@ -366,6 +372,7 @@ def test_se2_adjoint_conjugation(data):
     assert_same_pose(se2_exp(ad_xi), rhs, atol=1e-11)
 
 
+@pytest.mark.slow
 @FAST
 @given(st.data())
 def test_se2_adjoint_is_homomorphism(data):
@@ -432,6 +439,7 @@ def test_se2_cumprod_known_square():
     np.testing.assert_allclose(se2_cumprod(batch.swapaxes(0, 1), axis=0), out.swapaxes(0, 1), atol=0)
 
 
+@pytest.mark.slow
 @FAST
 @given(se2_arrays(shape=(), max_abs_angle=2.0), st.integers(1, 200), st.floats(1e-3, 0.1))
 def test_se2_product_of_constant_twist_is_exp(xi, n, dt):
@@ -486,6 +494,7 @@ def test_se2_distance_half_turn_weighs_one_body_length():
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @FAST
 @given(se3_twists())
 def test_se3_exp_matches_expm_and_scipy(xi):
@@ -498,6 +507,7 @@ def test_se3_exp_matches_expm_and_scipy(xi):
         np.testing.assert_allclose(T.reshape(-1, 4, 4), ref.as_matrix(), rtol=0, atol=1e-13)
 
 
+@pytest.mark.slow
 @FAST
 @given(se3_twists())
 def test_se3_log_exp_round_trip(xi):
@@ -510,6 +520,7 @@ def test_se3_log_exp_round_trip(xi):
     assert np.all(err <= 1e-14 * np.linalg.norm(w, axis=-1))
 
 
+@pytest.mark.slow
 @FAST
 @given(se3_twists(), st.sampled_from([1.0, -1.0, 2.0, 1.5]))
 def test_se3_exp_log_round_trip_any_angle(xi, scale):

@@ -76,6 +76,7 @@ def test_fewer_cycles_than_folds_is_a_clear_input_error(purcell_trial):
 # the scores are held-out Gamma
 # --------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_scores_equal_gamma_computed_by_hand_for_one_fold(purcell_trial):
     sw, tr, fm = purcell_trial
     xi = tr.body_velocity
@@ -104,6 +105,7 @@ def test_scores_equal_gamma_computed_by_hand_for_one_fold(purcell_trial):
         assert choice.score_se[name] == pytest.approx(np.std(fold_means, ddof=1) / np.sqrt(5), abs=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("weighted", [False, True])
 def test_shared_cross_validation_fits_equal_each_candidates_own_fit(purcell_trial, weighted):
     """The batched path gives the numbers of fit_arrays on the training folds (weights, ridge, radius, rddot)."""
@@ -156,6 +158,7 @@ def _affine_trial(rng, noise, cycles=30):
     return rec, rdot, truth, truth + noise * rng.standard_normal(truth.shape)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_a_connection_linear_in_the_shape_chooses_eq_2_13(seed):
     """For A affine in r eq. 2.13 is exact; the quadratic term only adds variance, and truth agrees."""
@@ -232,6 +235,7 @@ def test_nine_link_swimmer_keeps_eq_2_13_at_30_cycles_and_adds_the_quadratic_ter
     assert err[expected] < err[other]
 
 
+@pytest.mark.slow
 def test_metric_candidates_choose_the_shape_dependent_metric_on_the_purcell_swimmer():
     """The 3-link swimmer's metric varies strongly over a 2.4 rad stroke: dM/dr pays, and truth agrees."""
     sw = PurcellSwimmer(3)

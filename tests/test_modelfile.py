@@ -150,6 +150,7 @@ def _set(keys, value):
     return edit
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("edit, match", [
     (_set(["fields", "phaser", "value", "kind"], "builtins.eval"), "unknown kind 'builtins.eval'"),
     (_set(["fields", "connection", "value", "kind"], "os.system"), "unknown kind 'os.system'"),

@@ -148,6 +148,7 @@ def test_zero_gait_gives_no_motion_and_no_power():
     assert traj.cost_rate.max() < 1e-12
 
 
+@pytest.mark.slow
 def test_power_nonnegative_and_grows_with_amplitude():
     src = source()
     means = []

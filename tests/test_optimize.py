@@ -257,6 +257,7 @@ def test_noise_aware_radius_judges_steps_against_the_trials_noise(tmp_path):
     assert opt._radius(big, 0.126, 0.003) == pytest.approx(0.5 * RADIUS_GROW)
 
 
+@pytest.mark.slow
 def test_batch_standard_error_matches_the_spread_of_trial_means():
     """Over many simulated trials of independent cycles, the batch-means SE matches the scatter of the means."""
     from geogait.optimize.optimizer import _batch_standard_error
@@ -382,6 +383,7 @@ def test_an_objective_by_name_and_the_default_come_from_the_registry():
         GaitOptimizer(source, par, "straigth")
 
 
+@pytest.mark.slow
 def test_resuming_with_other_step_options_names_each_difference(tmp_path):
     from geogait.optimize.optimizer import CheckpointError
 

@@ -99,6 +99,7 @@ def test_an_implausible_or_out_of_limits_gait_is_refused_before_its_trial():
     assert Recorder.calls == 0
 
 
+@pytest.mark.slow
 def test_a_timed_out_trial_is_cancelled_so_the_robot_stops():
     """Review of issue 11: after the optimizer gave up on a trial the robot kept moving. A source with
     cancel() is asked to stop, and the message says it did."""

@@ -80,6 +80,7 @@ def test_bad_jobs(jobs):
         parallel_map(square_and_pid, ITEMS, jobs=jobs)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend, module, extra", [("dask", "distributed", "geogait[dask]"),
                                                      ("ray", "ray", "geogait[ray]")])
 def test_missing_cluster_package_says_what_to_install(monkeypatch, backend, module, extra):

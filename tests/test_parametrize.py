@@ -86,6 +86,7 @@ def central_difference(model, p, phi, h=1e-6):
 ELLIPSE_CASES = [(1, 5, 2.0), (2, 7, 1.0), (3, 12, 2.0), (2, 9, 3.0), (3, 10, 1.5), (2, 0, 2.0)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n, K, f", ELLIPSE_CASES)
 def test_ellipse_bumps_matches_direct_loop_for_batch_and_phases_outside_one_turn(n, K, f):
     rng = np.random.default_rng(1000 * n + 10 * K + int(10 * f))
@@ -254,6 +255,7 @@ def test_gait_callable():
 # ----------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("K, f", [(3, 1.0), (7, 2.0), (12, 2.0), (9, 3.0), (30, 2.0), (10, 1.5), (18, 2.0)])
 def test_bump_basis_compact_support(K, f):
     M = 7919  # prime, so grid points do not land on support edges

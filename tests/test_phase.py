@@ -30,6 +30,7 @@ def hopf_fit(hopf):
 
 # -- 1. accuracy on the Hopf oscillator of thesis Fig. 2.2 ------------------
 
+@pytest.mark.slow
 def test_hopf_radial_isochrons(hopf_fit):
     phaser, trials, truth = hopf_fit
     rms, _ = circular_rms(phaser.phase(trials), truth)
@@ -109,6 +110,7 @@ def five_channel(hopf):
     return trials, truth
 
 
+@pytest.mark.slow
 def test_noisy_channel_barely_degrades_the_combined_phase(five_channel):
     clean, truth = five_channel
     rng = np.random.default_rng(12)
@@ -156,6 +158,7 @@ def test_noisy_gait_driver_phase(gait, n):
 
 # -- 4. API -------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_new_data_as_accurate_as_training_data(hopf_fit):
     phaser, trials, truth = hopf_fit
     train, _ = circular_rms(phaser.phase(trials), truth)
@@ -384,6 +387,7 @@ def test_bad_container():
 
 # -- state protocol, errors, the minimum-cycles rule ----------------------------------------------
 
+@pytest.mark.slow
 def test_fitted_phaser_round_trip_through_a_file_is_bit_identical(hopf_fit, tmp_path):
     from geogait.data.fileio import load_state, save_state
 

@@ -104,6 +104,7 @@ def test_phase_bent_between_harmonics_warns():
 
 # -- 2. the fix ----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed, section, hip_noise", [(0, 2, 0.2), (1, 2, 0.2), (2, 2, 0.1), (0, 0, 0.2)],
                          ids=["step-locked-0", "step-locked-1", "first-fit-fails", "bent-by-knees"])
 def test_fit_fundamental_phases_once_per_stride(seed, section, hip_noise):
@@ -163,6 +164,7 @@ def test_expected_period_guides_the_estimate_and_warns_when_no_channel_agrees():
             Phaser(expected_period=bad)
 
 
+@pytest.mark.slow
 def test_the_suggested_fix_works_as_written_in_seconds_and_joint_indices():
     """The warning's ``Phaser(expected_period=..., section_channel=...)`` is in the user's units: pasted, it works.
 
@@ -207,6 +209,7 @@ def test_the_suggested_fix_works_as_written_in_seconds_and_joint_indices():
     assert again.period == pytest.approx(SAMPLES_PER_STRIDE * dt, rel=0.02) and again.section_channel in (1, 2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed, section, hip_noise", [(0, 2, 0.2), (2, 2, 0.1)], ids=["report-fix", "cycles-fix"])
 def test_joint_names_and_seconds_leave_the_fit_fundamental_numbers_bit_identical(seed, section, hip_noise):
     """A pipeline may label its columns (channels=, dt=): both refit paths of fit_fundamental give the same bits.
@@ -227,6 +230,7 @@ def test_joint_names_and_seconds_leave_the_fit_fundamental_numbers_bit_identical
 
 # -- 3. no false alarms on the project's ordinary data ------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gait", [serpenoid_gait(8), purcell_x_extremal_gait()], ids=["serpenoid-9link", "purcell-3link"])
 def test_single_frequency_driver_data_raise_no_warning(gait):
     for seed in (0, 1, 2):
@@ -297,6 +301,7 @@ def test_adaptive_highpass_keeps_the_slow_band_of_a_noise_driven_oscillator_only
     assert not Phaser(adaptive_highpass=False).fit(rec.r).highpass_floor.any()
 
 
+@pytest.mark.slow
 def test_a_joint_only_at_twice_the_rate_does_not_bend_the_fundamental_fit():
     """A figure-eight gait: one joint at 2x the gait's rate with no fundamental at all. Low-passed to the
     fundamental it is only noise, so fit_fundamental leaves it out of the combination (it bent the phase

@@ -77,6 +77,7 @@ def test_fit_models_rejects_non_trajectories():
         fit_models(np.zeros((100, 3)))
 
 
+@pytest.mark.slow
 def test_a_weak_irregular_channel_is_dropped_rather_than_failing_the_trial():
     """A joint that swings enough to pass the first threshold but winds irregularly."""
     from geogait.data.trajectory import Trajectory

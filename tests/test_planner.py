@@ -125,6 +125,7 @@ def test_plan_at_least_as_good_as_best_single_word(horizon):
                 assert len(plan) <= horizon
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("chunk", [None, 37])
 def test_converged_plan_is_a_local_optimum_of_the_look_ahead(chunk, monkeypatch):
     """A converged plan with horizon H ends where no word of <= H + 2 letters gets closer
@@ -223,6 +224,7 @@ def test_translation_group_r1():
 SLIDES = np.array([[0.3, 0.0, 0.0], [0.0, 0.25, 0.0], [0.2, -0.1, 0.0]])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("nets, goal", [(CAR, [0.3, -0.4, 2.0]), (CAR, [2.5, 3.0, -1.0]),
                                         (CAR, [-4.0, 0.5, 3.0]), (SLIDES, [1.3, -0.6, 0.0]),
                                         (SLIDES, [-2.1, 1.7, 0.5])])
@@ -243,6 +245,7 @@ def test_left_invariance(nets, goal):
 # 4. distant goals
 # ---------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_distant_goals_are_reached():
     """20 random goals 2-5 body lengths away with random heading, car-like library.
 
@@ -286,6 +289,7 @@ def test_scallop_library_stays_put():
     assert "cannot approach" in plan.message
 
 
+@pytest.mark.slow
 def test_budget_is_respected_and_reported():
     goal = np.array([4.0, -3.0, 1.0])
     d0 = se2_dist_batch(mat(goal), np.eye(3)[None])[0]

@@ -71,6 +71,7 @@ def test_kinematic_plant_and_source_are_bit_identical_to_the_simulator():
     assert repr(SimulatedTrialSource(sw, eta=0.01)) == f"SimulatedTrialSource({sw!r}, {{'eta': 0.01}})"
 
 
+@pytest.mark.slow
 def test_trajectory_records_setpoints_and_joint_roles():
     sw = PurcellSwimmer(3)
     traj = SimulatedTrialSource(sw).run(purcell_x_extremal_gait(), 2, np.random.default_rng(0))
@@ -258,6 +259,7 @@ def test_passive_plant_converges_at_second_order_to_an_independent_integration()
     assert np.all(errors[-1] < 1e-3 * np.array([np.ptp(p), np.abs(g).max(), cost.max()])), errors
 
 
+@pytest.mark.slow
 def test_infinitely_stiff_passive_joint_is_a_locked_joint():
     """K -> inf: the joint stays at rest (deviation ~ 1/K) and the motion is the kinematic one."""
     sw = PurcellSwimmer(3)
@@ -276,6 +278,7 @@ def test_infinitely_stiff_passive_joint_is_a_locked_joint():
     assert np.abs(locked.g).max() > 1e-3 and np.abs(locked.g[-1]).max() < 1e-12
 
 
+@pytest.mark.slow
 def test_passive_plant_is_rate_independent():
     """Running the same path twice as slowly with half the stiffness gives the same motion."""
     sw = PurcellSwimmer(3)

@@ -29,6 +29,7 @@ def swimmer_trials():
 
 # -- weighted local fits ----------------------------------------------------------
 
+@pytest.mark.slow
 def test_sample_weights_are_row_weights(swimmer_trials):
     """Weighted least squares: a sample of weight 2 is the same sample twice; equal weights change nothing."""
     _, _, trials = swimmer_trials
@@ -235,6 +236,7 @@ def test_run_memory_counts_rounds():
 
 # -- commanded and executed gaits -------------------------------------------------------------
 
+@pytest.mark.slow
 def test_candidates_are_evaluated_at_the_gait_the_servo_will_execute():
     """Behind a first-order servo (tau = 0.1 period) the learned map predicts a candidate's executed gait
     (the servo's noise-free periodic steady state, computed independently) far better than the command does."""

@@ -55,6 +55,7 @@ def from_csv(cli_run):
     return propose(Trajectory.from_csv(csv), EllipseBumps(2, DEFAULT_BUMPS), "straight", limits="trial")
 
 
+@pytest.mark.slow
 def test_propose_gives_the_table_geogait_propose_writes_bit_for_bit(cli_run, from_csv):
     _, table, spec = cli_run
     assert isinstance(from_csv, Proposal)
@@ -86,6 +87,7 @@ def test_the_table_is_within_the_limits_and_repeatable(trial, from_csv):
     assert int(np.count_nonzero(np.any(raw != r, axis=1))) == lim["clamped_setpoints"]
 
 
+@pytest.mark.slow
 def test_propose_from_a_trajectory_in_memory_equals_propose_from_its_csv(trial, cli_run, from_csv):
     csv, _, _ = cli_run
     back = Trajectory.from_csv(csv)
@@ -97,6 +99,7 @@ def test_propose_from_a_trajectory_in_memory_equals_propose_from_its_csv(trial, 
     np.testing.assert_array_equal(in_memory.times, from_csv.times)
 
 
+@pytest.mark.slow
 def test_with_the_commanded_params_it_matches_geogait_propose_params(trial, cli_run, tmp_path):
     """The loop's next round: the gait that was commanded given as ``--params`` / ``params=``."""
     from geogait.cli.app import main
@@ -116,6 +119,7 @@ def test_with_the_commanded_params_it_matches_geogait_propose_params(trial, cli_
     np.testing.assert_array_equal(got.details["start_params"], p0)
 
 
+@pytest.mark.slow
 def test_without_limits_there_is_no_table_and_the_step_is_the_same(trial):
     from geogait.optimize.objectives import StraightEfficiency
 

@@ -137,6 +137,7 @@ def test_one_offline_step_from_a_recorded_trial(tmp_path):
         offline.step(p0, np.random.default_rng(0))
 
 
+@pytest.mark.slow
 def test_recorded_trials_pass_through_setpoints_and_joint_roles(tmp_path):
     from geogait.systems import PassiveJointPlant
 

@@ -303,6 +303,7 @@ def _biped(strides=30, noise=0.05, seed=0, samples=100):
     return Trajectory(t=t, r=r, g=g), phi
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_a_biped_is_phased_by_stride_not_by_step(seed):
     """Issue 17: knees flex twice per stride and swing more than the hips; the phase runs once per stride."""

@@ -194,6 +194,7 @@ def plugin(tmp_path, monkeypatch):
     registry.reload_plugins()
 
 
+@pytest.mark.slow
 def test_a_plug_in_objective_works_in_python_and_on_the_command_line(plugin, tmp_path):
     from geogait.cli.app import build_parser, main
     from geogait.optimize.objectives import objective_from_dict

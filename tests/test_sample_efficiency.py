@@ -44,6 +44,7 @@ def test_robot_measurement_without_noise_equals_true_simulator(bench):
     assert charged == pytest.approx(4.0, abs=1e-3)  # the robot is charged what it ran
 
 
+@pytest.mark.slow
 def test_random_search_never_lowers_the_noiseless_incumbent(bench):
     task = {"n_links": 3, "seed": 5, "joints": (0, 1), "eta": 0.0, "alpha": _optim.ALPHA, "cycles": 2,
             "budget": 120, "sigma0": 0.05}
@@ -57,6 +58,7 @@ def test_random_search_never_lowers_the_noiseless_incumbent(bench):
     assert np.all(np.diff(out["cycles"]) >= 0) and out["cycles"][-1] >= task["budget"]
 
 
+@pytest.mark.slow
 def test_cma_baseline_smoke(bench):
     pytest.importorskip("cma")
     task = {"n_links": 3, "seed": 1, "joints": (0, 1), "eta": _optim.ETA, "alpha": _optim.ALPHA, "cycles": 3,
@@ -96,6 +98,7 @@ def _servo_command(n=100):
     return system, par, p, par.shapes(p, phi)
 
 
+@pytest.mark.slow
 def test_servo_steady_state_is_what_the_servo_plant_settles_into(bench):
     """Repeating one commanded cycle through ServoPlant.executed converges to the steady state, rate limit binding."""
     system, par, p, u = _servo_command()
@@ -133,6 +136,7 @@ def test_servo_cycle_motion_matches_a_noiseless_robot_run_through_the_plant(benc
     assert abs(kinematic.net[0] - motion.net[0]) > 1e-3
 
 
+@pytest.mark.slow
 def test_servo_oracle_with_an_ideal_servo_is_the_kinematic_oracle():
     """An instantaneous, unlimited servo executes the set-points: its oracle is the plain oracle, step for step."""
     system, par = PurcellSwimmer(3), EllipseBumps(2, 0)
@@ -248,6 +252,7 @@ def test_tiny_servo_run_of_every_new_path(bench, tmp_path, monkeypatch):
         assert t["status"] == ("PASS" if ok else "MISS")
 
 
+@pytest.mark.slow
 def test_free_lead_in_lets_the_servo_settle_before_a_measurement(bench):
     """After the lead-in a short noiseless measurement reads the executed steady state; without it, the transient."""
     system, par, p, _ = _servo_command()

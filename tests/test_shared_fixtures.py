@@ -18,6 +18,7 @@ def test_the_shared_trial_is_the_simulated_one_and_a_private_copy(swimmer_trial,
     assert _swimmer_trial_once.r[0, 0] == fresh.r[0, 0]  # ... leaves the shared one alone
 
 
+@pytest.mark.slow
 def test_the_shared_fit_is_fit_models_of_the_trial_and_its_file_reloads_it(swimmer_fit, swimmer_model_file):
     from geogait.models.fitting import fit_models
     from geogait.models.modelfile import load_models
@@ -43,6 +44,7 @@ def test_the_shared_csv_is_what_geogait_simulate_writes(simulated_csv, _simulate
     assert simulated_csv != _simulated_csv_once and simulated_csv.parent == tmp_path
 
 
+@pytest.mark.slow
 def test_the_shared_run_is_a_finished_one_iteration_run_in_a_private_folder(cli_optimize_run, tmp_path,
                                                                              _cli_optimize_run_once):
     assert cli_optimize_run.folder.parent == tmp_path and cli_optimize_run.argv == RUN_ARGS

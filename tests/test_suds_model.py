@@ -102,6 +102,7 @@ def test_misspelt_options_are_refused_by_name():
 
 # ------------------------------------------------------------------ ground truth
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, cycles", [("linear-passive", 3), ("pushmepullyou", 3), ("purcell3-passive", 1)])
 def test_true_affine_map_reproduces_the_plant(name, cycles):
     """Eq. 4.16 from the metric and springs gives the plant's own (xi, rdot_p) at every sample, and the
@@ -201,6 +202,7 @@ def test_gamma_split_is_eq_4_32_per_output():
 
 # ------------------------------------------------------------------ the trajectory API, model files
 
+@pytest.mark.slow
 def test_fit_from_trajectory_via_pipeline_and_model_file_round_trip(tmp_path):
     """fit_models fits a SUDSModel from the trajectory's own channels (actuated joints from its roles); the
     model survives a model file; predictions, coefficients and the actuated joints are restored."""

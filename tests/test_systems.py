@@ -211,6 +211,7 @@ def test_closed_gait_net_motion_converges_at_second_order():
     assert 1.8 < rate_s < 2.3, err_s
 
 
+@pytest.mark.slow
 def test_simulation_matches_ode_integration():
     """Poses from the chord reconstruction agree with an ODE solver on g-dot = g A(r) r-dot."""
     from scipy.integrate import solve_ivp

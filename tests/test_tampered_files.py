@@ -118,6 +118,7 @@ TAMPERED_MODELS.update({
 })
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(TAMPERED_MODELS))
 def test_a_tampered_model_file_is_refused_by_geometry_naming_the_field(model_state, tmp_path, capsys, case):
     path, state = model_state
@@ -133,6 +134,7 @@ def test_a_tampered_model_file_is_refused_by_geometry_naming_the_field(model_sta
     assert not (tmp_path / "out" / "model_geometry.json").exists()
 
 
+@pytest.mark.slow
 def test_the_valid_model_file_still_loads_and_geometry_runs_without_warnings(model_state, tmp_path, capsys):
     path, _ = model_state
     models = load_models(path)
@@ -143,6 +145,7 @@ def test_the_valid_model_file_still_loads_and_geometry_runs_without_warnings(mod
     assert "null" not in json.dumps(summary)  # every standard error finite
 
 
+@pytest.mark.slow
 def test_large_but_accepted_values_give_finite_geometry_without_warnings(model_state, tmp_path, capsys):
     """Values just under MAX_STATE_MAGNITUDE must not overflow in the geometry's products.
 
@@ -265,6 +268,7 @@ TAMPERED_CHECKPOINTS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(TAMPERED_CHECKPOINTS))
 def test_a_tampered_checkpoint_is_refused_on_resume_naming_the_field(finished_run, tmp_path, capsys, case):
     fn, field = TAMPERED_CHECKPOINTS[case]
@@ -356,6 +360,7 @@ def normal_step():
     return opt.step(P0, np.random.default_rng(0))
 
 
+@pytest.mark.slow
 def test_a_normal_step_is_not_shortened(normal_step):
     _, rec = normal_step
     assert rec.step_note == ""

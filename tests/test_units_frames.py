@@ -86,6 +86,7 @@ def _heading_glitch(tr, tmp_path):
     return path, theta
 
 
+@pytest.mark.slow
 def test_one_sample_heading_glitch_is_refused_by_fit_and_by_propose(clean, tmp_path, capsys):
     path, _ = _heading_glitch(clean, tmp_path)
     for command in ("fit", "propose"):
@@ -116,6 +117,7 @@ def test_heading_and_joint_swapped_is_named_by_fit_and_by_propose(clean, tmp_pat
         assert "is the theta column the body's heading?" in err and "swapped" in err, (command, err)
 
 
+@pytest.mark.slow
 def test_a_slowly_steered_swimmer_is_counted_by_its_strides(tmp_path, capsys):
     """A joint's slow steering offset (one slow wave per record) is not the gait: fit and propose count
     the strides (the floor counted 1 cycle and refused the trial)."""
@@ -138,6 +140,7 @@ def test_a_slowly_steered_swimmer_is_counted_by_its_strides(tmp_path, capsys):
     assert code == 0 and "cycles" not in err, err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("time_constant, max_rate", [(0.1, None), (0.02, 6.0)])
 def test_the_commands_of_a_lagging_or_rate_limited_servo_give_the_limits(time_constant, max_rate):
     """A servo that lags (or cannot follow) differs from its commands as a whole: the commands are what

@@ -424,8 +424,7 @@ def create(kind: str, name: str, /, **options: Any) -> Any:
     if not callable(factory):
         raise InputError(f"the {kind} {name!r} is a {type(factory).__name__}, not a factory: nothing to create; "
                          f"registry.lookup({kind!r}, {name!r}) gives it")
-    _refuse_unknown_options(f"{kind} {name!r}", factory, options)
-    _require_options(kind, name, factory, options)
+    _check_options(kind, name, factory, options)
     return factory(**options)
 
 
@@ -439,12 +438,13 @@ def _factory_name(factory: Any) -> str:
     return getattr(factory, "__qualname__", None) or getattr(factory, "__name__", None) or type(factory).__name__
 
 
-def _require_options(kind: str, name: str, factory: Any, options: Mapping[str, Any]) -> None:
-    """Raise InputError when ``options`` lack a required parameter of ``factory`` (or cannot be bound to it).
+def _check_options(kind: str, name: str, factory: Any, options: Mapping[str, Any]) -> None:
+    """Check ``options`` against ``factory``'s signature before the call.
 
-    The options are bound to the factory's signature before the call, so a factory that needs options
-    (``"coverage"`` needs ``goals`` and ``n_gaits``) is refused by name, not with the factory's own
-    TypeError. A factory whose signature cannot be read is called as it is.
+    A name the factory cannot take by keyword raises :class:`UnknownOptionError` (unless it takes
+    ``**kwargs``: it refuses for itself); a missing required parameter, or options that cannot be
+    bound, raise :class:`InputError` naming them (``"coverage"`` needs ``goals`` and ``n_gaits``),
+    not the factory's own TypeError. A factory whose signature cannot be read is called as it is.
     """
     import inspect
 
@@ -452,6 +452,10 @@ def _require_options(kind: str, name: str, factory: Any, options: Mapping[str, A
         sig = inspect.signature(factory)
     except (TypeError, ValueError):
         return
+    params = sig.parameters.values()
+    if options and not any(p.kind is p.VAR_KEYWORD for p in params):
+        refuse_unknown(f"{kind} {name!r}", options,
+                       [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)])
     try:
         sig.bind(**options)
         return
@@ -459,7 +463,7 @@ def _require_options(kind: str, name: str, factory: Any, options: Mapping[str, A
         reason = str(exc)
     what = _TABLE[kind][name].description if name in _TABLE[kind] else ""
     what = f" ({what})" if what else ""
-    missing = [p.name for p in sig.parameters.values()
+    missing = [p.name for p in params
                if p.default is p.empty and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD) and p.name not in options]
     call = _factory_name(factory)
     if missing:
@@ -471,26 +475,6 @@ def _require_options(kind: str, name: str, factory: Any, options: Mapping[str, A
                          f"as {call}({shown})" + (f" {hint}" if hint else ""))
     raise InputError(f"the {kind} {name!r}{what} cannot be built from these options ({reason}); build it as "
                      f"{call}(...)")
-
-
-def _refuse_unknown_options(where: str, factory: Any, options: Mapping[str, Any]) -> None:
-    """Raise UnknownOptionError for a name of ``options`` that ``factory`` cannot take by keyword.
-
-    A factory whose signature cannot be read, or that takes ``**kwargs``, is called as it is.
-    """
-    if not options:
-        return
-    import inspect
-
-    try:
-        sig = inspect.signature(factory)
-    except (TypeError, ValueError):
-        return
-    params = sig.parameters.values()
-    if any(p.kind is p.VAR_KEYWORD for p in params):
-        return
-    allowed = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
-    refuse_unknown(where, options, allowed)
 
 
 def describe(kind: str, name: str) -> str:
